@@ -206,6 +206,16 @@ def make_executor():
         return SingleThreadedExecutor()
 
 
+def apply_discovery_defaults() -> None:
+    """The discovery defaults of every process of the graph (nodes, recorder, replay).
+
+    Localhost-only discovery unless ``ROS_AUTOMATIC_DISCOVERY_RANGE`` is set, so that
+    nothing on the network can drive the robot by accident.
+    """
+    os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+    os.environ.setdefault('ROS_DOMAIN_ID', DEFAULT_DOMAIN_ID)
+
+
 def run_node(factory, argv=None) -> int:
     """The main() of every node: localhost-only defaults, clean SIGINT/SIGTERM, exit codes.
 
@@ -213,8 +223,7 @@ def run_node(factory, argv=None) -> int:
     goes down (the controller publishes a final zero command).  Exit 0 on a clean stop
     or when the node reports ``finished``; 2 on a configuration error.
     """
-    os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
-    os.environ.setdefault('ROS_DOMAIN_ID', DEFAULT_DOMAIN_ID)
+    apply_discovery_defaults()
     rclpy.init(args=sys.argv if argv is None else argv,
                signal_handler_options=SignalHandlerOptions.NO)
     stop = {'signal': None}
