@@ -1,10 +1,14 @@
-"""Shared test fixtures: the repository root and the paper scenario's parameter file."""
-import subprocess
+"""Shared test fixtures: the repository root, the paper scenario's parameter file, and
+``spawn`` for processes of a graph (the harness in ``diffbot_interception.testing``).
+
+The plugin ``diffbot_interception.testing.leaks`` (loaded by pyproject's addopts) fails
+any test that leaves a process running.
+"""
 from pathlib import Path
 
 import pytest
 
-from rosgraph import graph_env
+from diffbot_interception.testing.graph import GraphProcess
 
 REPO = Path(__file__).resolve().parents[1]
 PAPER_YAML = REPO / 'config' / 'paper_circle.yaml'
@@ -24,20 +28,15 @@ def paper_yaml() -> Path:
 
 @pytest.fixture
 def spawn(tmp_path):
-    """Start processes (output in ``tmp_path/<name>.log``); kill leftovers on teardown."""
+    """``spawn(name, args, domain)``: a `GraphProcess` logging to ``tmp_path/<name>.log``
+    (its ``log_path``), in ``tmp_path``; stopped on teardown (SIGINT, then SIGKILL)."""
     started = []
 
     def start(name, args, domain):
-        log = open(tmp_path / f'{name}.log', 'w')
-        proc = subprocess.Popen(args, env=graph_env(domain), stdout=log,
-                                stderr=subprocess.STDOUT, cwd=tmp_path)
-        proc.log_path = tmp_path / f'{name}.log'
-        started.append((proc, log))
+        proc = GraphProcess(args, domain, log=tmp_path / f'{name}.log', cwd=tmp_path)
+        started.append(proc)
         return proc
 
     yield start
-    for proc, log in started:
-        if proc.poll() is None:
-            proc.kill()
-        proc.wait(timeout=10)
-        log.close()
+    for proc in started:
+        proc.stop(timeout=10)

@@ -14,9 +14,11 @@ from geometry_msgs.msg import PoseStamped, TwistStamped
 from nav_msgs.msg import Odometry
 
 from diffbot_interception.core.params import dump_config, load_config
-from rosgraph import Listener, graph_env, next_domain
+from rosgraph import Listener, graph_env, next_domain, start_node
 
 QOS = 100
+# real processes over DDS: seconds alone, several times that on a loaded 2-core machine
+pytestmark = pytest.mark.timeout(150)
 
 
 def _stamp(header, t):
@@ -48,23 +50,20 @@ def controller(tmp_path):
     params = tmp_path / 'params.yaml'
     dump_config(cfg, params)
     log = tmp_path / 'controller.log'
-    with open(log, 'wb') as fh:
-        proc = subprocess.Popen([sys.executable, '-m', 'diffbot_interception.nodes.controller_node',
-                                 '--ros-args', '--params-file', str(params)], stdout=fh,
-                                stderr=subprocess.STDOUT, env=graph_env(domain))
+    proc = start_node('controller_node', domain, params, log=log)
     lis = Listener(domain)
-    cmds = []
-    lis.node.create_subscription(TwistStamped, 'cmd_vel', lambda m: cmds.append(
-        (time.monotonic(), m.twist.linear.x, m.twist.angular.z)), QOS)
-    lis.err_pub = lis.node.create_publisher(PoseStamped, 'tracking_error', QOS)
-    lis.ref_pub = lis.node.create_publisher(Odometry, 'reference', QOS)
-    lis.spin_for(15.0, until=lambda: len(cmds) > 5)
-    assert cmds, f'controller never published: {log.read_text()}'
-    yield lis, proc, cmds, log
-    if proc.poll() is None:
-        proc.kill()
-    proc.wait()
-    lis.close()
+    try:
+        cmds = []
+        lis.node.create_subscription(TwistStamped, 'cmd_vel', lambda m: cmds.append(
+            (time.monotonic(), m.twist.linear.x, m.twist.angular.z)), QOS)
+        lis.err_pub = lis.node.create_publisher(PoseStamped, 'tracking_error', QOS)
+        lis.ref_pub = lis.node.create_publisher(Odometry, 'reference', QOS)
+        lis.spin_for(15.0, until=lambda: len(cmds) > 5)
+        assert cmds, f'controller never published: {log.read_text()}'
+        yield lis, proc, cmds, log
+    finally:
+        proc.stop(timeout=10)
+        lis.close()
 
 
 def _feed(lis, seconds, rate, make):
@@ -205,28 +204,23 @@ class StandInDriver:
 def test_no_plant_real_driver_closes_the_loop_and_survives_odometry_loss(tmp_path):
     from rosgraph import start_bringup
     domain = next_domain()
-    lis = Listener(domain)
-    driver = StandInDriver(lis)
     out = tmp_path / 'run'
-    proc = start_bringup(out, '--no-plant', '--duration', '9', '--strategy', 'reference',
-                         '--set', 'scenario.dt_control=0.01', domain=domain)
-    try:
-        while not (out / 'params.yaml').exists():
-            lis.spin_for(0.1)
-        t0 = load_config(out / 'params.yaml').ros.start_time
-        lis.spin_for(t0 + 5.0 - time.time())           # converge for 5 s
-        driver.paused = True
-        t_pause = time.time()
-        lis.spin_for(1.0)                                # the driver is dead for 1 s
-        driver.paused = False
-        t_resume = time.time()
-        lis.spin_for(60.0, until=lambda: proc.poll() is not None)
-        _, err = proc.communicate(timeout=30)
-        assert proc.returncode == 0, err
-    finally:
-        if proc.poll() is None:
-            proc.kill()
-        lis.close()
+    with Listener(domain) as lis:
+        driver = StandInDriver(lis)
+        with start_bringup(out, '--no-plant', '--duration', '9', '--strategy', 'reference',
+                           '--set', 'scenario.dt_control=0.01', domain=domain) as proc:
+            while not (out / 'params.yaml').exists():
+                lis.spin_for(0.1)
+            t0 = load_config(out / 'params.yaml').ros.start_time
+            lis.spin_for(t0 + 5.0 - time.time())           # converge for 5 s
+            driver.paused = True
+            t_pause = time.time()
+            lis.spin_for(1.0)                                # the driver is dead for 1 s
+            driver.paused = False
+            t_resume = time.time()
+            lis.spin_for(60.0, until=lambda: proc.poll() is not None)
+            _, err = proc.communicate(timeout=30)
+            assert proc.returncode == 0, err
     converged = [abs(x) + abs(y) for t, x, y in driver.errors if t0 + 4.0 <= t < t_pause]
     assert converged and max(converged) < 0.2, 'the loop with the stand-in driver did not converge'
     dead = [c for c in driver.cmds if t_pause + 0.35 <= c[0] < t_resume]
@@ -238,24 +232,18 @@ def test_no_plant_real_driver_closes_the_loop_and_survives_odometry_loss(tmp_pat
 
 def test_killed_recorder_stops_the_run_and_its_bag_is_repairable(tmp_path):
     from mcap_ros2.reader import read_ros2_messages
-    from rosgraph import gone, node_pids, start_bringup, wait_for_logs
+    from rosgraph import gone, start_bringup, wait_for_logs, wait_until
     out = tmp_path / 'run'
-    proc = start_bringup(out, '--duration', '60')
-    try:
+    mcap = out / 'bag' / 'bag_0.mcap'
+    with start_bringup(out, '--duration', '60') as proc:
         wait_for_logs(out, ['plant'])
-        deadline = time.monotonic() + 60
-        while time.monotonic() < deadline and not (
-                (out / 'bag' / 'bag_0.mcap').exists()
-                and (out / 'bag' / 'bag_0.mcap').stat().st_size > 200_000):
-            time.sleep(0.1)  # a few chunks are on disk
-        children = node_pids(proc)
+        # a few chunks are on disk
+        wait_until(lambda: mcap.exists() and mcap.stat().st_size > 200_000, 60, 'a bag of 200 kB')
+        children = proc.nodes()
         children['recorder'].kill()
         _, err = proc.communicate(timeout=10)
         assert proc.returncode == 1 and "node 'recorder' exited" in err
         assert gone(children.values())
-    finally:
-        if proc.poll() is None:
-            proc.kill()
     rep = subprocess.run([sys.executable, '-m', 'diffbot_interception.tools.cli', 'bag-repair',
                           str(out / 'bag')], capture_output=True, text=True, timeout=60)
     assert rep.returncode == 0, rep.stderr
@@ -334,11 +322,7 @@ def _start_node(tmp_path, module, overrides, domain):
     params = tmp_path / f'{module}.yaml'
     dump_config(cfg, params)
     log = tmp_path / f'{module}.log'
-    with open(log, 'wb') as fh:
-        proc = subprocess.Popen([sys.executable, '-m', f'diffbot_interception.nodes.{module}',
-                                 '--ros-args', '--params-file', str(params)], stdout=fh,
-                                stderr=subprocess.STDOUT, env=graph_env(domain))
-    return proc, log
+    return start_node(module, domain, params, log=log), log
 
 
 def _odom_msg(t, x, y, th, v=0.0, w=0.0):
@@ -380,8 +364,7 @@ def test_plant_drops_malformed_cmd_vel_and_brakes_when_it_stops(tmp_path):
         lis.spin_for(1.5)  # no command at all: cmd_vel_timeout brakes the robot
         assert proc.poll() is None, 'the plant crashed:\n' + log.read_text()
     finally:
-        proc.send_signal(signal.SIGINT)
-        proc.wait(timeout=10)
+        proc.stop(timeout=10)
         lis.close()
     assert all(math.isfinite(x) and math.isfinite(y) and math.isfinite(v) for _, x, y, v in odom)
     braked = [v for t, _, _, v in odom if t > t_stop + 1.0]
@@ -411,8 +394,7 @@ def test_error_transform_drops_malformed_odometry_and_reference(tmp_path):
         lis.spin_for(0.5)
         assert proc.poll() is None, 'the error transform crashed:\n' + log.read_text()
     finally:
-        proc.send_signal(signal.SIGINT)
-        proc.wait(timeout=10)
+        proc.stop(timeout=10)
         lis.close()
     assert errors, 'no tracking error was published for the good samples:\n' + log.read_text()
     assert all(all(math.isfinite(c) or abs(c) > 1e200 for c in e) for e in errors)

@@ -15,7 +15,10 @@ from mcap_ros2.reader import read_ros2_messages
 from diffbot_interception.core.metrics import run_metrics
 from diffbot_interception.core.params import load_config
 from diffbot_interception.core.simulate import simulate
-from rosgraph import gone, node_pids, run_bringup, start_bringup, wait_for_logs
+from rosgraph import gone, run_bringup, start_bringup, wait_for_logs
+
+# each test runs a real graph: seconds alone, several times that on a loaded 2-core machine
+pytestmark = pytest.mark.timeout(150)
 
 
 def _yaw(q):
@@ -100,11 +103,10 @@ def test_bad_params_stop_bringup_before_any_node(tmp_path):
 
 def test_killed_node_stops_the_run(tmp_path):
     out = tmp_path / 'run'
-    proc = start_bringup(out, '--duration', '60')
-    try:
+    with start_bringup(out, '--duration', '60') as proc:
         wait_for_logs(out, ['plant'])
         time.sleep(2.0)
-        children = node_pids(proc)
+        children = proc.nodes()
         assert {'controller', 'plant', 'recorder'} <= set(children)
         children['controller'].kill()
         t0 = time.monotonic()
@@ -113,26 +115,19 @@ def test_killed_node_stops_the_run(tmp_path):
         assert proc.returncode != 0
         assert "node 'controller' exited" in err
         assert gone(children.values())
-    finally:
-        if proc.poll() is None:
-            proc.kill()
 
 
 def test_sigint_leaves_no_process(tmp_path):
     out = tmp_path / 'run'
-    proc = start_bringup(out, '--duration', '60')
-    try:
+    with start_bringup(out, '--duration', '60') as proc:
         wait_for_logs(out, ['plant'])
         time.sleep(1.5)
-        children = node_pids(proc)
+        children = proc.nodes()
         assert len(children) == 5
         proc.send_signal(signal.SIGINT)
         proc.communicate(timeout=15)
         assert gone(children.values(), timeout=1.0)
         assert (out / 'bag' / 'metadata.yaml').exists()  # the recorder finalised the bag
-    finally:
-        if proc.poll() is None:
-            proc.kill()
 
 
 def test_cmd_vel_as_plain_twist(tmp_path):
