@@ -90,7 +90,8 @@ def test_malformed_inputs_never_reach_cmd_vel(controller):
         ('nan', 0.6, 100, lambda t: (_error_msg(t, math.nan, 0.0, 0.0), _ref_msg(t, 4.0, 1.0))),
         ('good', 0.4, 100, good),
         ('inf', 0.6, 100, lambda t: (_error_msg(t, 0.1, 0.0, 0.0), _ref_msg(t, math.inf, 1.0))),
-        ('huge', 0.4, 100, lambda t: (_error_msg(t, 1e300, -1e300, 3.0), _ref_msg(t, 1e300, 1e300))),
+        ('good', 0.4, 100, good),
+        ('huge', 0.6, 100, lambda t: (_error_msg(t, 1e300, -1e300, 3.0), _ref_msg(t, 1e300, 1e300))),
         ('zero_stamp', 0.6, 100, lambda t: (_error_msg(0.0, 0.1, 0.0, 0.0), _ref_msg(0.0, 4.0, 1.0))),
         ('backward', 0.6, 100, lambda t: (_error_msg(t - 100, 0.1, 0, 0), _ref_msg(t - 100, 4, 1))),
         ('burst', 0.4, 1000, good),
@@ -110,10 +111,19 @@ def test_malformed_inputs_never_reach_cmd_vel(controller):
         nxt = marks[[n for n, _ in marks].index(bad) + 1][1]
         late = _window(cmds, t0 + 0.35, nxt)  # after input_timeout plus delivery slack
         assert late and all(v == 0.0 and w == 0.0 for _, v, w in late), bad
+    # huge but finite inputs are accepted; the law's output overflows (v ~ -1e300, w NaN)
+    # and the safe-command step sends zero instead: right after a phase that tracked
+    names = [n for n, _ in marks]
+    i_huge = names.index('huge')
+    before = _window(cmds, marks[i_huge - 1][1] + 0.2, marks[i_huge][1])
+    assert before and any(v != 0.0 for _, v, _ in before), 'no tracking before the huge phase'
+    huge = _window(cmds, marks[i_huge][1] + 0.2, marks[i_huge + 1][1])
+    assert huge and all(v == 0.0 and w == 0.0 for _, v, w in huge), huge[:5]
     final = _window(cmds, marks[-2][1] + 0.2, marks[-1][1])
     assert final and any(v != 0.0 for _, v, _ in final), 'tracking did not resume'
     text = log.read_text()
     assert 'ignored' in text and 'zero command' in text
+    assert 'control law gave a non-finite command: zero sent' in text
     assert text.count('\n') < 60, 'warnings are not throttled'
 
 
@@ -396,7 +406,11 @@ def test_error_transform_drops_malformed_odometry_and_reference(tmp_path):
     finally:
         proc.stop(timeout=10)
         lis.close()
-    assert errors, 'no tracking error was published for the good samples:\n' + log.read_text()
-    assert all(all(math.isfinite(c) or abs(c) > 1e200 for c in e) for e in errors)
-    assert not any(math.isnan(c) for e in errors for c in e)
+    # one tracking error per /odom with a finite pose (225 of the 300), none for the others;
+    # a finite 1e300 position is no reason to drop a sample, and its error stays finite
+    finite_odom = sum(1 for i in range(300) if i % 3 or math.isfinite(bad[i % 4]))
+    assert 0.5 * finite_odom <= len(errors) <= finite_odom, (len(errors), log.read_text())
+    nonfinite = [e for e in errors if not all(math.isfinite(c) for c in e)]
+    assert not nonfinite, nonfinite[:5]
+    assert any(abs(e[0]) > 1e299 or abs(e[1]) > 1e299 for e in errors), 'the 1e300 odometry was dropped'
     assert 'non-finite /odom dropped' in log.read_text()
