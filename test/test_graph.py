@@ -102,6 +102,7 @@ def test_bad_params_stop_bringup_before_any_node(tmp_path):
 
 
 def test_killed_node_stops_the_run(tmp_path):
+    """README: a node that exits early stops the run, bringup exits 1 naming it."""
     out = tmp_path / 'run'
     with start_bringup(out, '--duration', '60') as proc:
         wait_for_logs(out, ['plant'])
@@ -112,12 +113,13 @@ def test_killed_node_stops_the_run(tmp_path):
         t0 = time.monotonic()
         _, err = proc.communicate(timeout=10)
         assert time.monotonic() - t0 < 3.5
-        assert proc.returncode != 0
+        assert proc.returncode == 1, err
         assert "node 'controller' exited" in err
         assert gone(children.values())
 
 
 def test_sigint_leaves_no_process(tmp_path):
+    """README: Ctrl-C or SIGINT stops everything cleanly, exit code 130."""
     out = tmp_path / 'run'
     with start_bringup(out, '--duration', '60') as proc:
         wait_for_logs(out, ['plant'])
@@ -125,7 +127,8 @@ def test_sigint_leaves_no_process(tmp_path):
         children = proc.nodes()
         assert len(children) == 5
         proc.send_signal(signal.SIGINT)
-        proc.communicate(timeout=15)
+        _, err = proc.communicate(timeout=15)
+        assert proc.returncode == 130, err
         assert gone(children.values(), timeout=1.0)
         assert (out / 'bag' / 'metadata.yaml').exists()  # the recorder finalised the bag
 
