@@ -138,8 +138,15 @@ def test_seeds_spread_and_bad_seeds(tmp_path):
     assert proc.returncode == 0, proc.stderr
     doc = json.loads((tmp_path / 'reproduction.json').read_text())
     assert [s['seed'] for s in doc['per_seed']] == [0, 1]
-    stats = doc['spread'][rc.TVR]['g1']
-    assert stats['min'] <= stats['mean'] <= stats['max'] and stats['n'] == 2 and stats['std'] >= 0
+    # the spread is that of the per-seed tuned values (sample std of two: |a - b| / sqrt 2)
+    for name in ('g1', 'J_own'):
+        rec = [s['evaluation'][rc.TVR]['tuned'] for s in doc['per_seed']]
+        a, b = (r['values'][name] if name in r['values'] else r[name] for r in rec)
+        stats = doc['spread'][rc.TVR][name]
+        assert stats['n'] == 2 and stats['never'] == 0, stats
+        assert stats['mean'] == pytest.approx((a + b) / 2, rel=1e-12), (name, stats, a, b)
+        assert stats['std'] == pytest.approx(abs(a - b) / math.sqrt(2), rel=1e-12, abs=1e-15)
+        assert (stats['min'], stats['max']) == (min(a, b), max(a, b))
     md = (tmp_path / 'REPRODUCTION.md').read_text()
     assert '## Spread over 2 tuning seeds' in md and 'of 2 seeds' in md
     assert not (tmp_path / 'figures').exists()
