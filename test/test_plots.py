@@ -1,10 +1,12 @@
 """Paper-style figures from plain arrays: synthetic runs, non-uniform time, no leaks."""
 import json
 import math
+from pathlib import Path
 
 import matplotlib.pyplot as plt
 import numpy as np
 import pytest
+from matplotlib.figure import Figure
 
 from diffbot_interception.plots import RunSeries, series_from_sim, write_figures
 from diffbot_interception.tools.results import format_table, read_metrics, write_metrics
@@ -24,12 +26,26 @@ def synthetic_run(label, t, decay=3.0, spike=False, torque=True):
     return RunSeries(label, t, pose, ref, err, cmd, tq)
 
 
-def test_write_figures_uniform_and_nonuniform(tmp_path):
+def _spy_on_savefig(monkeypatch):
+    """{file name: (y-limits of each axes, legend texts)} of every figure saved."""
+    seen = {}
+    save = Figure.savefig
+
+    def spy(fig, fname, *args, **kwargs):
+        texts = [t.get_text() for legend in fig.legends for t in legend.get_texts()]
+        seen[Path(fname).name] = ([ax.get_ylim() for ax in fig.axes], texts)
+        return save(fig, fname, *args, **kwargs)
+    monkeypatch.setattr(Figure, 'savefig', spy)
+    return seen
+
+
+def test_write_figures_uniform_and_nonuniform(tmp_path, monkeypatch):
     rng = np.random.default_rng(0)
     t_uniform = np.linspace(0.0, 6.0, 601)
     t_jitter = np.sort(np.concatenate([[0.0], rng.uniform(0.0, 5.0, 300)]))  # like a bag
     runs = [synthetic_run(r'$\theta_r$ + FOSMC', t_uniform, spike=True),
             synthetic_run('bag run', t_jitter, decay=1.5, torque=False)]
+    seen = _spy_on_savefig(monkeypatch)
     before = plt.get_fignums()
     paths = write_figures(runs, tmp_path / 'figs', perturb_window=(3.0, 4.0), title='test',
                           eps_c=0.05)
@@ -40,6 +56,16 @@ def test_write_figures_uniform_and_nonuniform(tmp_path):
     for p in paths:
         data = p.read_bytes()
         assert p.exists() and len(data) > 1000 and data.startswith(PNG_MAGIC)
+    # Figure 9: the omega_c row (axes 2, 3) does not follow the 500 rad/s spike but covers
+    # the rest of both runs' samples; the legend gives the spike's peak
+    limits, legend = seen['fig9_velocity_commands.png']
+    w = np.concatenate([np.delete(runs[0].cmd[:, 1], len(t_uniform) // 10), runs[1].cmd[:, 1]])
+    for lo, hi in limits[2:]:
+        assert hi < 10.0 and lo <= np.percentile(w, 1) and hi >= np.percentile(w, 99), (lo, hi)
+    assert any('peak 500' in text for text in legend), legend
+    v = np.concatenate([runs[0].cmd[:, 0], runs[1].cmd[:, 0]])  # no spike: the whole range
+    for lo, hi in limits[:2]:
+        assert lo <= v.min() and hi >= v.max() * 0.99, (lo, hi, v.min(), v.max())
 
 
 def test_without_torques_or_window(tmp_path):
