@@ -382,14 +382,18 @@ def test_figure_eight_shape():
                                    atol=1e-12)
 
 
-def test_figure_eight_with_zero_frequency_is_rejected_or_finite():
+def test_figure_eight_with_zero_frequency_is_rejected():
+    """The figure-eight's speed is A w_d: at w_d = 0 its heading and curvature are 0/0, so
+    the loader refuses it (one line, naming the key and the allowed range); w_d = 0 is a
+    valid straight line for the circle's unicycle."""
     from diffbot_interception.core.params import ConfigError
-    try:
-        cfg = load_config(None, {'scenario.trajectory': 'figure_eight', 'scenario.w_d': 0.0,
-                                 'scenario.duration': 0.01})
-    except ConfigError as exc:
-        assert 'scenario.w_d' in str(exc)
-        return
+    with pytest.raises(ConfigError) as info:
+        load_config(None, {'scenario.trajectory': 'figure_eight', 'scenario.w_d': 0.0})
+    msg = str(info.value)
+    assert "'scenario.w_d'" in msg and 'figure_eight' in msg and '(0, 50]' in msg, msg
+    assert len(msg.splitlines()) == 1
+    cfg = load_config(None, {'scenario.trajectory': 'circle', 'scenario.w_d': 0.0,
+                             'scenario.duration': 0.01})
     r = simulate(cfg)
     assert np.isfinite(r.ref).all() and np.isfinite(r.state).all()
 

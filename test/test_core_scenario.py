@@ -117,14 +117,17 @@ def test_cost_mode_equals_recorded_run(paper_yaml):
     np.testing.assert_array_equal(J[:3], rec.J_own)
 
 
-def test_cost_with_an_out_of_range_row_does_not_crash_the_batch(paper_yaml):
+def test_cost_refuses_an_out_of_range_row_naming_the_parameter(paper_yaml):
+    """A finite value outside the tunable's range, in any row, refuses the batch with one
+    line naming the tunable, its config key and the range (PSO keeps to its bounds, so
+    it is the caller's error); a non-finite row only costs +inf (see the test above)."""
     cfg = load_config(paper_yaml, {'scenario.duration': 0.5})
-    for name in ('phi', 'lambda1'):
+    for name, key in (('phi', 'fosmc.phi'), ('lambda1', 'fosmc.lambda1')):
         for X in ([[0.5], [0.0]], [[0.0], [0.5]]):
-            bad = [row[0] for row in X].index(0.0)
-            try:
-                J = cost(cfg, (name,), X)
-            except ValueError as exc:  # includes ConfigError
-                assert name in str(exc)
-                continue
-            assert math.isfinite(J[1 - bad]) and J[bad] == math.inf, (name, X, J)
+            with pytest.raises(ValueError) as info:
+                cost(cfg, (name,), X)
+            msg = str(info.value)
+            assert f"'{name}'" in msg and key in msg and '[1e-06, 1e+06]' in msg, msg
+            assert len(msg.splitlines()) == 1
+        J = cost(cfg, (name,), [[0.5], [1.0]])  # the same batch in range runs
+        assert J.shape == (2,) and np.isfinite(J).all() and J[0] != J[1], J
