@@ -14,6 +14,8 @@ import time
 import pytest
 
 PUBLISHER = os.path.abspath(__file__)
+# graph tests: a few seconds alone; a hang fails the test, not the run
+pytestmark = pytest.mark.timeout(120)
 RECORDER = [sys.executable, '-m', 'diffbot_interception.nodes.recorder_node']
 #: Topics of the test publisher: name -> type.
 TOPIC_TYPES = {'/odom': 'nav_msgs/msg/Odometry', '/cmd_vel': 'geometry_msgs/msg/Twist',
