@@ -42,15 +42,15 @@ import json
 import math
 import os
 import shutil
-import signal
 import statistics
-import subprocess
-import sys
 import tempfile
 import time
 from pathlib import Path
 
 import numpy as np
+
+from diffbot_interception.testing.graph import start_bringup, watch
+from diffbot_interception.testing.listener import Listener
 
 REPO = Path(__file__).resolve().parents[1]
 PAPER_YAML = REPO / 'config' / 'paper_circle.yaml'
@@ -65,74 +65,28 @@ RUN_TIMEOUT = 180.0   # [s] per bringup run
 SKIP_STEPS = 5        # lockstep start-up steps left out of the rate
 
 
-def _env() -> dict:
-    return dict(os.environ, ROS_DOMAIN_ID=str(DOMAIN), ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST',
-                PYTHONUNBUFFERED='1')
-
-
 # ----------------------------------------------------------------------------- running bringup
-
-def _alive(procs) -> list:
-    out = []
-    for p in procs:
-        try:
-            if p.is_running() and p.status() != 'zombie':
-                out.append(p)
-        except Exception:  # noqa: BLE001 - gone between the calls
-            pass
-    return out
-
 
 def bringup(out: Path, args, spin=None, timeout=RUN_TIMEOUT) -> dict:
     """Run bringup to its end; ``spin(seconds)`` (a Listener) is called while it runs.
 
-    Every process it started is tracked by PID and killed if still there at the end
-    (SIGINT first, as Ctrl-C would).  Returns ``{'rc', 'wall', 'stdout'}``.
+    The harness (diffbot_interception.testing.graph) tracks every process bringup
+    started and ends any still there at the end (SIGINT first, as Ctrl-C would).
+    Returns ``{'rc', 'wall', 'stdout'}``.
     """
-    import psutil
     out.parent.mkdir(parents=True, exist_ok=True)
-    cmd = [sys.executable, '-m', 'diffbot_interception.bringup', '--out', str(out),
-           '--domain-id', str(DOMAIN), *args]
     log_path = out.parent / f'{out.name}.bringup.txt'
     t0 = time.monotonic()
-    with open(log_path, 'w') as log:
-        proc = subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT, env=_env(),
-                                stdin=subprocess.DEVNULL, cwd=REPO)
-    tracked = {}
-    try:
-        parent = psutil.Process(proc.pid)
-        while proc.poll() is None:
-            try:
-                for child in parent.children(recursive=True):
-                    tracked.setdefault(child.pid, child)
-            except psutil.Error:
-                pass
-            if spin is not None:
-                spin(0.25)
-            else:
-                time.sleep(0.25)
-            if time.monotonic() - t0 > timeout:
-                raise TimeoutError(f'bringup {" ".join(args)} ran longer than {timeout} s')
-    finally:
-        if proc.poll() is None:
-            proc.send_signal(signal.SIGINT)
-            try:
-                proc.wait(timeout=15)
-            except subprocess.TimeoutExpired:
-                proc.kill()
-                proc.wait()
-        left = _alive(tracked.values())
-        for p in left:
-            p.kill()
-        if left:
-            psutil.wait_procs(left, timeout=5)
+    with start_bringup(out, *args, domain=DOMAIN, log=log_path, cwd=REPO) as proc:
+        if watch(proc, timeout, tick=spin) == 'timeout':
+            raise TimeoutError(f'bringup {" ".join(args)} ran longer than {timeout} s')
     wall = time.monotonic() - t0
     text = log_path.read_text(errors='replace')
     if proc.returncode != 0:
         raise RuntimeError(f'bringup {" ".join(args)} exited {proc.returncode}:\n{text[-2000:]}')
-    if left:
-        print(f'  WARNING: {len(left)} node process(es) outlived bringup and were killed: '
-              f'{[p.pid for p in left]}', flush=True)
+    if proc.outlived:
+        print(f'  WARNING: {len(proc.outlived)} node process(es) outlived bringup and were '
+              f'killed: {[p.pid for p in proc.outlived]}', flush=True)
     return {'rc': proc.returncode, 'wall': wall, 'stdout': text}
 
 
@@ -140,11 +94,11 @@ class ClockListener:
     """A best-effort /clock subscriber in this process: (stamp, DDS receive time) pairs."""
 
     def __init__(self):
-        if str(REPO / 'test') not in sys.path:
-            sys.path.insert(0, str(REPO / 'test'))
-        from rosgraph import Listener  # test/rosgraph.py: an rclpy context on a domain
+        from geometry_msgs.msg import PoseStamped, TwistStamped
+        from nav_msgs.msg import Odometry
         from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
         from rosgraph_msgs.msg import Clock
+        from sensor_msgs.msg import JointState
         self.listener = Listener(DOMAIN)
         self.samples = []
         qos = QoSProfile(depth=1000, reliability=ReliabilityPolicy.BEST_EFFORT,
@@ -152,9 +106,6 @@ class ClockListener:
         self.listener.node.create_subscription(Clock, '/clock', self._on_clock, qos)
         # listen on every topic the plant's start gate counts, so that with
         # ros.wait_for_subscribers = 1 the graph waits for this listener too
-        from geometry_msgs.msg import PoseStamped, TwistStamped
-        from nav_msgs.msg import Odometry
-        from sensor_msgs.msg import JointState
         for topic, kind in (('/odom', Odometry), ('/reference', Odometry),
                             ('/tracking_error', PoseStamped), ('/cmd_vel', TwistStamped),
                             ('/wheel_states', JointState), ('/perturbation', TwistStamped)):
@@ -388,13 +339,14 @@ def realtime_run(root: Path, dt: float, i: int, say) -> dict:
     return res
 
 
-def run(keep: Path | None = None, say=print) -> list[dict]:
-    """Run every measurement (~4 minutes), print per-run details with ``say``, return the figures."""
-    root = Path(keep) if keep else Path(tempfile.mkdtemp(prefix='bench_graph_'))
-    load0 = os.getloadavg()[0]
-    t_start = time.monotonic()
-    rates = {}  # (dt, recorded) -> [stepping_rate dicts]
-    for r in range(ROUNDS):  # configurations interleaved, so a busy spell hits all alike
+def measure(root: Path, say):
+    """Every bringup run of the benchmark, configurations interleaved (a busy spell hits all).
+
+    Returns (lockstep rates ``{(dt, recorded): [stepping_rate dicts]}``, the lockstep run
+    directories for J ``{dt: dir}``, realtime runs ``{dt: [realtime_run dicts]}``).
+    """
+    rates = {}
+    for r in range(ROUNDS):
         for dt in (0.01, 0.001):
             for rec in (True, False):
                 rates.setdefault((dt, rec), []).append(lockstep_rate_run(root, dt, rec, r, say))
@@ -403,8 +355,11 @@ def run(keep: Path | None = None, say=print) -> list[dict]:
     bringup(root / name, ['--set', 'scenario.dt_control=0.005', 'scenario.dt_plant=0.001'])
     ls_dirs[0.005] = root / name
     rt = {dt: [realtime_run(root, dt, i, say) for i in range(n)] for dt, n in RT_RUNS.items()}
-    elapsed = time.monotonic() - t_start
+    return rates, ls_dirs, rt
 
+
+def rate_entries(rates) -> list[dict]:
+    """Lockstep steps per second (median), realtime factor, with/without recorder ratio."""
     out = []
     for dt in (0.01, 0.001):
         for rec in (True, False):
@@ -421,13 +376,21 @@ def run(keep: Path | None = None, say=print) -> list[dict]:
             statistics.median(m['rate'] for m in rates[(dt, False)])
         out.append(entry(f'graph.lockstep.record_over_no_record.{_hz(dt)}', ratio,
                          'x (rate with the recorder / without)'))
-    labels = (('jitter_pub', 'cmd_vel period jitter, write times'),
-              ('jitter_recv', 'cmd_vel period jitter, receive times'),
-              ('odom_jitter_pub', '/odom period jitter, write times (plant timer)'),
-              ('latency_pub', 'odom write -> cmd_vel write'),
-              ('latency_recv', 'odom write -> cmd_vel received'))
+    return out
+
+
+REALTIME_LABELS = (('jitter_pub', 'cmd_vel period jitter, write times'),
+                   ('jitter_recv', 'cmd_vel period jitter, receive times'),
+                   ('odom_jitter_pub', '/odom period jitter, write times (plant timer)'),
+                   ('latency_pub', 'odom write -> cmd_vel write'),
+                   ('latency_recv', 'odom write -> cmd_vel received'))
+
+
+def realtime_entries(rt) -> list[dict]:
+    """Jitter and latency percentiles [ms], each the median over the realtime runs."""
+    out = []
     for dt, runs in rt.items():
-        for key, label in labels:
+        for key, label in REALTIME_LABELS:
             for p in ('p50', 'p99', 'max'):
                 value = statistics.median(r['timing'][key][p] for r in runs) * 1e3
                 target = meets = None
@@ -435,6 +398,12 @@ def run(keep: Path | None = None, say=print) -> list[dict]:
                     target, meets = f'< {JITTER_TARGET * 1e3:g}', value < JITTER_TARGET * 1e3
                 out.append(entry(f'graph.realtime.{_hz(dt)}.{key}.{p}', value,
                                  f'ms ({label}; median of {len(runs)})', target, meets))
+    return out
+
+
+def j_entries(ls_dirs, rt, say) -> list[dict]:
+    """J_ITSE of realtime vs lockstep (bags and metrics.json) beside the offline simulator."""
+    out = []
     for dt in (0.01, 0.005):
         hz, ls_dir = _hz(dt), ls_dirs[dt]
         j_ls_bag, _ = tracking_error_J(ls_dir / 'bag', run_config(ls_dir))
@@ -461,6 +430,17 @@ def run(keep: Path | None = None, say=print) -> list[dict]:
         ]
         say(f'  J {hz}: realtime runs ' + ', '.join(f'{r["J_bag"]:.4f}' for r in rt[dt])
             + f'; lockstep {j_ls_bag:.4f}')
+    return out
+
+
+def run(keep: Path | None = None, say=print) -> list[dict]:
+    """Run every measurement (~4 minutes), print per-run details with ``say``, return the figures."""
+    root = Path(keep) if keep else Path(tempfile.mkdtemp(prefix='bench_graph_'))
+    load0 = os.getloadavg()[0]
+    t_start = time.monotonic()
+    rates, ls_dirs, rt = measure(root, say)
+    elapsed = time.monotonic() - t_start
+    out = rate_entries(rates) + realtime_entries(rt) + j_entries(ls_dirs, rt, say)
     out.append(entry('graph.benchmark_wall_time', elapsed, 's'))
     out.append(entry('machine.load_average_1min', load0, 'runnable processes at start'))
     say(f'  NOTE: FOSMC with the paper\'s gains chatters at 100 Hz control. Offline (the kernel '

@@ -24,14 +24,14 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import os
 import re
 import signal
-import subprocess
 import sys
 import time
 from datetime import datetime, timezone
 from pathlib import Path
+
+from diffbot_interception.testing.graph import running, start_bringup, watch
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -61,17 +61,6 @@ def parse_args(argv=None):
     if args.minutes <= 0 or args.dt_control <= 0 or args.period <= 0:
         p.error('--minutes, --dt-control and --period must be positive')
     return args
-
-
-def node_name(proc) -> str | None:
-    """``recorder``, ``plant``, ... for a node process of bringup, else None."""
-    try:
-        for part in proc.cmdline():
-            if part.startswith('diffbot_interception.nodes.'):
-                return part.rsplit('.', 1)[1].removesuffix('_node')
-    except Exception:  # noqa: BLE001 - the process went away
-        return None
-    return None
 
 
 def sim_time(run_dir: Path) -> float:
@@ -128,192 +117,193 @@ def missing_after_start(bag, topic, dt_ns) -> tuple[int, float] | None:
     return int(expected - len(on_grid)), first * 1e-9
 
 
-def running(proc) -> bool:
-    """The psutil process still exists and is not a zombie."""
-    import psutil
-    try:
-        return proc.is_running() and proc.status() != psutil.STATUS_ZOMBIE
-    except psutil.Error:
-        return False
-
-
 def mb(n: int) -> float:
     return n / 2**20
 
 
-def main(argv=None) -> int:
-    import psutil
-    args = parse_args(argv)
-    duration = args.minutes * 60.0
-    steps = int(round(duration / args.dt_control))
-    stamp = datetime.now(timezone.utc).strftime('%Y%m%dT%H%M%SZ')
-    run_dir = args.out or REPO / 'runs' / f'{stamp}_soak'
-    timeout = args.timeout or 60.0 + 0.04 * steps
-    env = dict(os.environ, ROS_DOMAIN_ID=str(args.domain_id),
-               ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST', PYTHONUNBUFFERED='1')
-    cmd = [sys.executable, '-m', 'diffbot_interception.bringup', '--mode', 'lockstep',
-           '--duration', repr(duration), '--set', f'scenario.dt_control={args.dt_control}',
-           'scenario.dt_plant=0.001', '--out', str(run_dir), '--domain-id', str(args.domain_id)]
-    print(f'soak: {args.minutes:g} simulated minutes = {steps:,} control steps of '
-          f'{args.dt_control * 1e3:g} ms (dt_plant 1 ms), lockstep with the recorder, '
-          f'ROS_DOMAIN_ID={args.domain_id}; run directory {run_dir}', flush=True)
-    run_dir.mkdir(parents=True, exist_ok=True)
-    out_log = run_dir / 'bringup.txt'
-    t0 = time.monotonic()
-    with open(out_log, 'w') as log:
-        proc = subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT, env=env,
-                                stdin=subprocess.DEVNULL, cwd=REPO)
-    interrupted = timed_out = False
-    tracked = {}      # pid -> psutil.Process (every node process seen)
-    names = {}        # pid -> node name
-    samples = []      # (wall s, sim s, {name: rss})
-    plant_ended_at = None
+class Sampler:
+    """The ``tick`` of the watch loop: every ``period`` wall s, the RSS of each node process.
 
-    def stop(signum, _frame):
-        nonlocal interrupted
-        interrupted = True
-    old = {s: signal.signal(s, stop) for s in (signal.SIGINT, signal.SIGTERM)}
-    try:
-        parent = psutil.Process(proc.pid)
-        next_sample = time.monotonic()
-        header_done = False
-        while proc.poll() is None and not interrupted:
-            now = time.monotonic()
-            if now - t0 > timeout:
-                timed_out = True
-                break
-            if now >= next_sample:
-                next_sample += args.period
-                try:
-                    children = parent.children(recursive=True)
-                except psutil.Error:
-                    children = []
-                rss = {}
-                for c in children:
-                    if c.pid not in names:
-                        name = node_name(c)
-                        if name is None:
-                            continue
-                        names[c.pid], tracked[c.pid] = name, c
-                    try:
-                        rss[names[c.pid]] = c.memory_info().rss
-                    except psutil.Error:
-                        pass
-                plant_alive = any(n == 'plant' and running(tracked[p]) for p, n in names.items())
-                if rss and plant_alive:
-                    t_sim = sim_time(run_dir)
-                    samples.append((now - t0, t_sim, rss))
-                    order = sorted(rss)
-                    if not header_done:
-                        print('  wall [s]  sim [s]  ' + '  '.join(f'{n:>15}' for n in order)
-                              + '   RSS [MB]', flush=True)
-                        header_done = True
-                    print(f'  {now - t0:8.1f}  {t_sim:7.1f}  '
-                          + '  '.join(f'{mb(rss[n]):15.1f}' for n in order), flush=True)
-                elif names and not plant_alive and plant_ended_at is None:
-                    plant_ended_at = now - t0
-            time.sleep(0.05)
-    finally:
-        if proc.poll() is None:
-            proc.send_signal(signal.SIGINT)  # bringup stops its nodes cleanly
+    ``samples``: ``(wall s, sim s, {node: rss})`` while the plant runs; ``names``: every
+    node process seen, ``{pid: node}``.
+    """
+
+    def __init__(self, proc, run_dir: Path, period: float, t0: float):
+        self.proc, self.run_dir, self.period, self.t0 = proc, run_dir, period, t0
+        self.samples, self.names = [], {}
+        self.next_sample = t0
+        self.header_done = False
+        self.plant_ended_at = None
+
+    def __call__(self, pause: float) -> None:
+        now = time.monotonic()
+        if now >= self.next_sample:
+            self.next_sample += self.period
+            self.sample(now)
+        time.sleep(pause)
+
+    def sample(self, now: float) -> None:
+        import psutil
+        nodes = self.proc.nodes()
+        self.names.update((p.pid, n) for n, p in nodes.items())
+        rss = {}
+        for name, p in nodes.items():
             try:
-                proc.wait(timeout=30)
-            except subprocess.TimeoutExpired:
-                proc.kill()
-                proc.wait()
-        left = [p for p in tracked.values() if running(p)]
-        for p in left:
-            p.kill()
-        if left:
-            psutil.wait_procs(left, timeout=5)
+                rss[name] = p.memory_info().rss
+            except psutil.Error:
+                pass
+        plant_alive = 'plant' in nodes and running(nodes['plant'])
+        if rss and plant_alive:
+            t_sim = sim_time(self.run_dir)
+            self.samples.append((now - self.t0, t_sim, rss))
+            self.print_row(now - self.t0, t_sim, rss)
+        elif nodes and not plant_alive and self.plant_ended_at is None:
+            self.plant_ended_at = now - self.t0
+
+    def print_row(self, wall: float, t_sim: float, rss: dict) -> None:
+        order = sorted(rss)
+        if not self.header_done:
+            print('  wall [s]  sim [s]  ' + '  '.join(f'{n:>15}' for n in order) + '   RSS [MB]',
+                  flush=True)
+            self.header_done = True
+        print(f'  {wall:8.1f}  {t_sim:7.1f}  ' + '  '.join(f'{mb(rss[n]):15.1f}' for n in order),
+              flush=True)
+
+
+def run_soak(args, run_dir: Path, timeout: float):
+    """bringup for the soak, watched to its end (or ``timeout``, or SIGINT/SIGTERM here).
+
+    Returns (bringup's exit code, the Sampler, wall s, failures so far).
+    """
+    duration = args.minutes * 60.0
+    interrupted = []
+    old = {s: signal.signal(s, lambda *_: interrupted.append(True))
+           for s in (signal.SIGINT, signal.SIGTERM)}
+    t0 = time.monotonic()
+    try:
+        with start_bringup(run_dir, '--mode', 'lockstep', '--duration', repr(duration), '--set',
+                           f'scenario.dt_control={args.dt_control}', 'scenario.dt_plant=0.001',
+                           domain=args.domain_id, log=run_dir / 'bringup.txt', cwd=REPO) as proc:
+            sampler = Sampler(proc, run_dir, args.period, t0)
+            outcome = watch(proc, timeout, tick=sampler, period=0.05, stop=lambda: interrupted)
+            proc.stop(timeout=30)  # bringup stops its nodes cleanly (SIGINT first)
+    finally:
         for s, h in old.items():
             signal.signal(s, h)
-    wall = time.monotonic() - t0
     failures = []
-    text = out_log.read_text(errors='replace')
-    if interrupted:
+    if outcome == 'stopped':
         failures.append('interrupted')
-    if timed_out:
+    if outcome == 'timeout':
         failures.append(f'bringup did not finish within {timeout:.0f} s (stopped)')
     if proc.returncode != 0:
         failures.append(f'bringup exited {proc.returncode}')
-        print(text[-3000:])
-    if left:
-        failures.append(f'{len(left)} process(es) outlived bringup: '
-                        + ', '.join(f'{names.get(p.pid, "?")} pid {p.pid}' for p in left))
+        print((run_dir / 'bringup.txt').read_text(errors='replace')[-3000:])
+    if proc.outlived:
+        failures.append(f'{len(proc.outlived)} process(es) outlived bringup: ' + ', '.join(
+            f'{sampler.names.get(p.pid, "?")} pid {p.pid}' for p in proc.outlived))
+    return proc.returncode, sampler, time.monotonic() - t0, failures
 
-    # ------------------------------------------------------------------ memory
-    print(f'\nwall time {wall:.1f} s for {steps:,} control steps '
-          f'({steps / max(wall, 1e-9):.0f} steps/s including start-up and report)')
+
+def check_memory(samples, args, failures) -> None:
+    """Print RSS growth per process from the first sample after the warm-up to the last."""
     start = next((s for s in samples if s[1] >= args.warmup), None)
     end = samples[-1] if samples else None
     if start is None or end is None or start is end:
         failures.append('too few RSS samples after the warm-up to judge memory')
-    else:
-        span = end[1] - start[1]
-        print(f'\nRSS per process: start = first sample after {args.warmup:g} simulated s '
-              f'(wall {start[0]:.0f} s, sim {start[1]:.0f} s), end = last sample while the plant '
-              f'ran (wall {end[0]:.0f} s, sim {end[1]:.0f} s); bound: growth < '
-              f'{args.max_growth_mb:g} MB per process')
-        print(f'  {"process":16} {"start MB":>9} {"end MB":>9} {"growth MB":>10} {"growth %":>9} '
-              f'{"MB/sim-min":>11}  check')
-        for name in sorted(start[2]):
-            a, b = start[2][name], end[2].get(name)
-            if b is None:
-                failures.append(f'{name}: no end sample')
-                continue
-            growth = mb(b - a)
-            ok = growth < args.max_growth_mb
-            rate = growth / (span / 60.0) if span > 0 else math.nan
-            print(f'  {name:16} {mb(a):9.1f} {mb(b):9.1f} {growth:10.2f} {100 * (b - a) / a:8.1f}% '
-                  f'{rate:11.3f}  {"ok" if ok else "EXCEEDS BOUND"}')
-            if not ok:
-                failures.append(f'{name}: RSS grew {growth:.1f} MB (bound {args.max_growth_mb:g} MB)')
+        return
+    span = end[1] - start[1]
+    print(f'\nRSS per process: start = first sample after {args.warmup:g} simulated s '
+          f'(wall {start[0]:.0f} s, sim {start[1]:.0f} s), end = last sample while the plant '
+          f'ran (wall {end[0]:.0f} s, sim {end[1]:.0f} s); bound: growth < '
+          f'{args.max_growth_mb:g} MB per process')
+    print(f'  {"process":16} {"start MB":>9} {"end MB":>9} {"growth MB":>10} {"growth %":>9} '
+          f'{"MB/sim-min":>11}  check')
+    for name in sorted(start[2]):
+        a, b = start[2][name], end[2].get(name)
+        if b is None:
+            failures.append(f'{name}: no end sample')
+            continue
+        growth = mb(b - a)
+        ok = growth < args.max_growth_mb
+        rate = growth / (span / 60.0) if span > 0 else math.nan
+        print(f'  {name:16} {mb(a):9.1f} {mb(b):9.1f} {growth:10.2f} {100 * (b - a) / a:8.1f}% '
+              f'{rate:11.3f}  {"ok" if ok else "EXCEEDS BOUND"}')
+        if not ok:
+            failures.append(f'{name}: RSS grew {growth:.1f} MB (bound {args.max_growth_mb:g} MB)')
 
-    # ------------------------------------------------------------------ messages
-    bag = run_dir / 'bag'
-    published = published_counts(run_dir)
+
+def _recorded(bag: Path, failures) -> dict:
     try:
         from diffbot_interception.bag.reader import topic_counts
-        recorded = topic_counts(bag)
+        return topic_counts(bag)
     except Exception as exc:  # noqa: BLE001 - say why, fail the check
-        recorded = {}
         failures.append(f'bag unreadable: {exc}')
+        return {}
+
+
+def _missing_note(bag: Path, topic: str, miss: int, dt_ns: int) -> str:
+    """Where the missing messages of ``topic`` lie (before the first recorded, or later)."""
+    where = missing_after_start(bag, topic, dt_ns) if topic != '/reference_path' else None
+    if where is None:
+        return ''
+    after, first = where
+    return (f' ({miss - after} before the first recorded message at t = {first:.2f} s, '
+            f'i.e. published before the recorder subscribed; {after} later)')
+
+
+def check_messages(run_dir: Path, dt_control: float, failures) -> None:
+    """Print, per topic, published (the nodes' log lines) against recorded (the bag)."""
+    bag = run_dir / 'bag'
+    published, recorded = published_counts(run_dir), _recorded(bag, failures)
     gaps = recorder_gaps(run_dir)
-    dt_ns = int(round(args.dt_control * 1e9))
+    dt_ns = int(round(dt_control * 1e9))
     print('\nmessages per topic: published (nodes\' "published:" log lines) vs recorded (bag)')
     print(f'  {"topic":18} {"published":>10} {"recorded":>10} {"missing":>8} {"seq gaps":>9}  check')
     for topic in sorted(set(published) | set(recorded)):
-        n_pub, n_rec = published.get(topic), recorded.get(topic, 0)
+        n_pub, n_rec, n_gap = published.get(topic), recorded.get(topic, 0), gaps.get(topic, 0)
         if n_pub is None:
-            print(f'  {topic:18} {"?":>10} {n_rec:10d} {"":>8} {gaps.get(topic, 0):9d}  '
-                  f'(no publisher count)')
+            print(f'  {topic:18} {"?":>10} {n_rec:10d} {"":>8} {n_gap:9d}  (no publisher count)')
             continue
         miss = n_pub - n_rec
-        note = 'ok' if miss == 0 and not gaps.get(topic) else 'DROPPED'
+        note = 'ok' if miss == 0 and not n_gap else 'DROPPED'
         if miss != 0 and n_rec:
-            where = missing_after_start(bag, topic, dt_ns) if topic not in (
-                '/reference_path',) else None
-            if where is not None:
-                after, first = where
-                note += (f' ({miss - after} before the first recorded message at t = {first:.2f} s, '
-                         f'i.e. published before the recorder subscribed; {after} later)')
-        if miss != 0 or gaps.get(topic):
+            note += _missing_note(bag, topic, miss, dt_ns)
+        if miss != 0 or n_gap:
             failures.append(f'{topic}: {n_pub} published, {n_rec} recorded'
-                            + (f', {gaps[topic]} sequence gaps' if gaps.get(topic) else ''))
-        print(f'  {topic:18} {n_pub:10d} {n_rec:10d} {miss:8d} {gaps.get(topic, 0):9d}  {note}')
+                            + (f', {n_gap} sequence gaps' if n_gap else ''))
+        print(f'  {topic:18} {n_pub:10d} {n_rec:10d} {miss:8d} {n_gap:9d}  {note}')
 
-    # ------------------------------------------------------------------ metrics
+
+def print_metrics(run_dir: Path, failures) -> None:
+    """The run's metrics line (J, T_c, ...) from bringup's metrics.json."""
     try:
         runs = json.loads((run_dir / 'metrics.json').read_text())['runs']
-        for r in runs:
-            print(f'\nmetrics: {r["strategy"]} + {r["controller"]}, J_itse_own {r["J_itse_own"]}, '
-                  f'J_itse_pose {r["J_itse_pose"]}, T_c {r["T_c"]}, samples {r["samples"]}, '
-                  f'duration {r["duration"]} s, guard activations {r["guard_activations"]}, '
-                  f'non-finite commands {r["nonfinite_commands"]}')
     except (OSError, KeyError, ValueError) as exc:
         failures.append(f'no metrics.json: {exc}')
+        return
+    for r in runs:
+        print(f'\nmetrics: {r["strategy"]} + {r["controller"]}, J_itse_own {r["J_itse_own"]}, '
+              f'J_itse_pose {r["J_itse_pose"]}, T_c {r["T_c"]}, samples {r["samples"]}, '
+              f'duration {r["duration"]} s, guard activations {r["guard_activations"]}, '
+              f'non-finite commands {r["nonfinite_commands"]}')
 
+
+def main(argv=None) -> int:
+    args = parse_args(argv)
+    steps = int(round(args.minutes * 60.0 / args.dt_control))
+    stamp = datetime.now(timezone.utc).strftime('%Y%m%dT%H%M%SZ')
+    run_dir = args.out or REPO / 'runs' / f'{stamp}_soak'
+    timeout = args.timeout or 60.0 + 0.04 * steps
+    print(f'soak: {args.minutes:g} simulated minutes = {steps:,} control steps of '
+          f'{args.dt_control * 1e3:g} ms (dt_plant 1 ms), lockstep with the recorder, '
+          f'ROS_DOMAIN_ID={args.domain_id}; run directory {run_dir}', flush=True)
+    run_dir.mkdir(parents=True, exist_ok=True)
+    _, sampler, wall, failures = run_soak(args, run_dir, timeout)
+    print(f'\nwall time {wall:.1f} s for {steps:,} control steps '
+          f'({steps / max(wall, 1e-9):.0f} steps/s including start-up and report)')
+    check_memory(sampler.samples, args, failures)
+    check_messages(run_dir, args.dt_control, failures)
+    print_metrics(run_dir, failures)
     print()
     if failures:
         print('soak: FAILED:\n  ' + '\n  '.join(failures))
