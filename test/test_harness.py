@@ -16,7 +16,7 @@ import psutil
 import pytest
 
 from diffbot_interception.testing.graph import GraphProcess, gone, running, wait_until
-from rosgraph import start_bringup, wait_for_logs
+from rosgraph import run_bringup, start_bringup, wait_for_logs
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -93,6 +93,28 @@ def test_sigkilled_bringup_leaves_no_node(tmp_path):
         left = proc.stop()
     assert {p.pid for p in nodes.values()} <= {p.pid for p in left}
     assert gone(nodes.values(), timeout=0.5)
+
+
+def _processes_mentioning(text):
+    found = []
+    for p in psutil.process_iter():
+        try:
+            if any(text in part for part in p.cmdline()) and running(p):
+                found.append(p)
+        except psutil.Error:
+            continue
+    return found
+
+
+@pytest.mark.timeout(120)
+def test_run_bringup_timeout_stops_the_whole_graph(tmp_path):
+    """subprocess.run's timeout killed bringup alone; run_bringup stops the graph."""
+    out = tmp_path / 'run'
+    with pytest.raises(subprocess.TimeoutExpired) as info:
+        run_bringup(out, '--duration', '60', '--no-record', timeout=6)
+    assert 'bringup: ' in info.value.stdout  # what it printed is kept
+    assert list((out / 'logs').glob('*.log')), 'no node was started within 6 s'
+    assert not _processes_mentioning(str(out))  # the nodes' command lines name the run dir
 
 
 INNER = '''
