@@ -22,6 +22,7 @@ from diffbot_interception.core import dynamics, metrics, simulate as sim, trajec
 from diffbot_interception.core.controllers import control, pack_controller
 from diffbot_interception.core.params import load_config
 from diffbot_interception.core.simulate import simulate
+from diffbot_interception.core.timebase import Timing
 from diffbot_interception.core.trajectories import pack_trajectory, reference_state
 from diffbot_interception.core.transform import pack_strategy, tracking_error
 
@@ -296,7 +297,7 @@ def test_every_kernel_equals_its_python_function(paper_yaml):
     rng = np.random.default_rng(20240601)
     draws = _draws(rng, cfgs)
     kernels = _all_kernels()
-    loops = {'metrics._itse', 'simulate.plant_interval', 'simulate._rollout', 'simulate._batch',
+    loops = {'metrics._itse', 'dynamics.plant_interval', 'simulate._rollout', 'simulate._batch',
              'simulate._reference_table'}
     assert set(kernels) == set(draws) | loops, 'a kernel without a py_func check'
     for name, draw in draws.items():
@@ -310,7 +311,7 @@ def test_every_kernel_equals_its_python_function(paper_yaml):
         rp = np.array([0.15, 0.03, 4.5, 3.0, 0.05, 0.01, 4.0])
         args = (1.3, -0.4, 3_000_000_000, 4, 250_000, rp, 1.2 * rp, np.array([50., 50., np.nan, np.nan]),
                 np.array([1.0, 3.0, 4.0, 4.0, 2.0, -math.pi, 3.0, 1.0, -math.pi, 0.0, 0.0]))
-        fn = kernels['simulate.plant_interval']
+        fn = kernels['dynamics.plant_interval']
         _same(fn(*s0, *args), fn.py_func(*s0, *args))
     t = np.sort(rng.uniform(0, 5, 300))
     err = rng.normal(size=(300, 3))
@@ -322,7 +323,8 @@ def _check_batch_py_func(cfgs):
     for cfg in cfgs:
         cfg = cfg.replace(**{'scenario.duration': 0.05})
         vec = sim.batch_vectors(cfg, ('g1',), [[5.0], [9.0]])
-        n_steps, n_sub, dtc, dtp = sim._timing(cfg)
+        tm = Timing.of(cfg.scenario)
+        n_steps, n_sub, dtc, dtp = tm.n_steps, tm.n_sub, tm.dtc_ns, tm.dtp_ns
         ref = np.zeros((n_steps + 1, 5))
         ref_py = np.zeros((n_steps + 1, 5))
         sim._reference_table(vec['TP'], n_steps, dtc, ref)

@@ -14,10 +14,10 @@ from hypothesis import assume, given, settings, strategies as st
 
 from diffbot_interception.core import controllers as ctl
 from diffbot_interception.core.dynamics import (
-    dynamic_controller, perturbation, plant_step, robot_acceleration)
+    dynamic_controller, perturbation, plant_interval, plant_step, robot_acceleration)
 from diffbot_interception.core.metrics import convergence_time, itse
 from diffbot_interception.core.params import load_config
-from diffbot_interception.core.simulate import plant_interval, simulate
+from diffbot_interception.core.simulate import simulate
 from diffbot_interception.core.trajectories import pack_trajectory, reference_state
 from diffbot_interception.core.transform import wrap_angle
 

@@ -20,8 +20,9 @@ import numpy as np
 from . import controllers as ctl
 from ._jit import JIT_OPTIONS, kernel, numba
 from .controllers import control, limit_command, pack_controller, pack_limits
-from .dynamics import dynamic_controller, pack_dynamics, pack_perturbation, pack_robot, plant_step
+from .dynamics import pack_dynamics, pack_perturbation, pack_robot, plant_interval
 from .metrics import itse_term
+from .timebase import Timing
 from .trajectories import pack_trajectory, reference_state
 from .transform import pack_strategy, tracking_error
 
@@ -33,33 +34,6 @@ PARAM_SPECS = {'phi': 'fosmc.phi', 'lambda1': 'fosmc.lambda1', 'lambda2': 'fosmc
                'gamma1': 'hptc.gamma1', 'gamma2': 'hptc.gamma2', 't_p': 'hptc.t_p',
                'k_x': 'kanayama.k_x', 'k_y': 'kanayama.k_y', 'k_theta': 'kanayama.k_theta',
                'T_h': 'strategy.horizon'}
-
-
-def ns(seconds: float) -> int:
-    """Seconds to integer nanoseconds: the one time base of the simulator and the graph."""
-    return int(round(seconds * 1e9))
-
-
-@kernel
-def plant_interval(x, y, th, v, w, p_r, p_l, v_c, w_c, t0_ns, n_sub, dtp_ns, rp_nom, rp_true, dp, qp):
-    """One control period of the plant: n_sub steps of dynamic controller and plant.
-
-    The dynamic controller (nominal ``rp_nom``) computes torques each plant step; the
-    plant integrates (8)-(9) with the true ``rp_true``.  Takes and returns the plant state
-    (x, y, theta, v, w, phi_R, phi_L), followed by the first step's (tau_R, tau_L, dv, dw).
-    The first step is written apart so that, inlined into the batch loop, it shares
-    sin/cos(theta) with the error transform of the same sample.
-    """
-    tau_r, tau_l = dynamic_controller(v_c, w_c, v, w, rp_nom, dp)
-    x, y, th, v, w, p_r, p_l, dv, dw = plant_step(x, y, th, v, w, p_r, p_l, tau_r, tau_l,
-                                                  t0_ns * 1e-9, dtp_ns * 1e-9, rp_true, qp)
-    first_r, first_l = tau_r, tau_l
-    for j in range(1, n_sub):
-        tau_r, tau_l = dynamic_controller(v_c, w_c, v, w, rp_nom, dp)
-        x, y, th, v, w, p_r, p_l, _, _ = plant_step(x, y, th, v, w, p_r, p_l, tau_r, tau_l,
-                                                    (t0_ns + j * dtp_ns) * 1e-9, dtp_ns * 1e-9,
-                                                    rp_true, qp)
-    return x, y, th, v, w, p_r, p_l, first_r, first_l, dv, dw
 
 
 def _reference_table(tp, n_steps, dtc_ns, out):
@@ -199,16 +173,12 @@ def _check_column(name, column) -> None:
                          f'[{spec.lo:g}, {spec.hi:g}] (as {spec.name}), got {finite.min():g}..{finite.max():g}')
 
 
-def _timing(cfg):
-    dtc, dtp = ns(cfg.scenario.dt_control), ns(cfg.scenario.dt_plant)
-    return int(round(ns(cfg.scenario.duration) / dtc)), dtc // dtp, dtc, dtp
-
-
 def simulate(cfg, names=(), X=None, record=True) -> SimResult:
     """Run the closed loop for each row of X (default: one run of ``cfg`` as it is)."""
     vec = batch_vectors(cfg, names, X)
     n = vec['CP'].shape[0]
-    n_steps, n_sub, dtc, dtp = _timing(cfg)
+    timing = Timing.of(cfg.scenario)
+    n_steps, n_sub, dtc, dtp = timing.n_steps, timing.n_sub, timing.dtc_ns, timing.dtp_ns
     m = n_steps + 1 if record else 1
     state, err = np.zeros((n, m, 5)), np.zeros((n, m, 3))
     thp, cmd = np.zeros((n, m)), np.zeros((n, m, 2))
@@ -219,7 +189,7 @@ def simulate(cfg, names=(), X=None, record=True) -> SimResult:
     _batch(vec['S0'], vec['TP'], ref, vec['SP'], vec['CP'], vec['LP'], vec['RPN'], vec['RPT'],
            vec['DP'], vec['QP'], n_steps, n_sub, dtc, dtp, record,
            state, err, thp, cmd, torque, pert, stats, threads)
-    t = np.arange(m) * dtc * 1e-9
+    t = np.arange(m) * dtc * 1e-9  # = timing.step_time(k), vectorised
     # a row with a non-finite parameter is no controller at all: it costs +inf
     bad_row = ~np.isfinite(vec['CP']).all(axis=1) | ~np.isfinite(vec['SP']).all(axis=1)
     return SimResult(t, ref if record else ref[:1], state, err, thp, cmd, torque, pert,

@@ -22,6 +22,7 @@ from rclpy.signals import SignalHandlerOptions
 
 from ..core.params import ConfigError, check_value, config_from_flat
 from ..core.spec import SPEC_BY_NAME, SPECS
+from ..core.timebase import scenario_start_ns, seconds
 
 #: Default domain of a node started on its own (bringup picks one per run).
 DEFAULT_DOMAIN_ID = '42'
@@ -67,12 +68,7 @@ class ConfiguredNode(Node):
         self.cfg = config_from_flat(values)
         self.add_on_set_parameters_callback(self._on_set)
         ros = self.cfg.ros
-        if ros.mode == 'lockstep':
-            self.t0_ns = 0
-        elif ros.start_time > 0.0:
-            self.t0_ns = int(round(ros.start_time * 1e9))
-        else:
-            self.t0_ns = self.get_clock().now().nanoseconds
+        self.t0_ns = scenario_start_ns(ros, self.get_clock().now().nanoseconds)
         # the first log call of a process takes tens of ms: make it now, not mid-run
         self.get_logger().info(f'{name}: {ros.mode} mode, parameters read')
 
@@ -109,7 +105,7 @@ class ConfiguredNode(Node):
 
     def scenario_time(self, stamp_ns: int) -> float:
         """Scenario time t [s] of a stamp: sim time in lockstep, since ros.start_time otherwise."""
-        return ns_to_s(stamp_ns - self.t0_ns)
+        return seconds(stamp_ns - self.t0_ns)
 
 
 class StampPairs:
@@ -147,11 +143,6 @@ class CountingPublisher:
 
     def get_subscription_count(self) -> int:
         return self.pub.get_subscription_count()
-
-
-def ns_to_s(t_ns: int) -> float:
-    """Integer nanoseconds to seconds, exactly as the simulator forms its times."""
-    return t_ns * 1e-9
 
 
 def stamp_ns(stamp) -> int:

@@ -15,7 +15,8 @@ from geometry_msgs.msg import PoseStamped, Twist, TwistStamped
 from nav_msgs.msg import Odometry
 
 from ..core.controllers import control, limit_command, pack_controller, pack_limits
-from ._common import (DATA_QOS, ConfiguredNode, StampPairs, Throttle, all_finite, ns_to_s,
+from ..core.timebase import seconds
+from ._common import (DATA_QOS, ConfiguredNode, StampPairs, Throttle, all_finite,
                       run_node, set_stamp, stamp_ns, yaw_from_quaternion)
 
 class ControllerNode(ConfiguredNode):
@@ -87,7 +88,7 @@ class ControllerNode(ConfiguredNode):
         now = self.get_clock().now().nanoseconds
         if self.last['error'] is None or self.last['reference'] is None:
             return False
-        age = max(ns_to_s(now - self.last['error'][1]), ns_to_s(now - self.last['reference'][1]))
+        age = max(seconds(now - self.last['error'][1]), seconds(now - self.last['reference'][1]))
         return age <= self.cfg.ros.input_timeout
 
     def _on_timer(self) -> None:

@@ -10,7 +10,8 @@ from nav_msgs.msg import Odometry
 
 from ..core.trajectories import pack_trajectory, unicycle_arc
 from ..core.transform import pack_strategy, tracking_error
-from ._common import (DATA_QOS, ConfiguredNode, StampPairs, Throttle, all_finite, ns_to_s,
+from ..core.timebase import seconds
+from ._common import (DATA_QOS, ConfiguredNode, StampPairs, Throttle, all_finite,
                       quaternion_from_yaw, run_node, set_stamp, stamp_ns, yaw_from_quaternion)
 
 def pose_twist(msg: Odometry):
@@ -55,10 +56,10 @@ class ErrorTransformNode(ConfiguredNode):
         if self.latest_ref is None:
             return
         r_ns, recv_ns, (x_r, y_r, th_r, v_r, w_r) = self.latest_ref
-        if ns_to_s(self.get_clock().now().nanoseconds - recv_ns) > self.cfg.ros.input_timeout:
+        if seconds(self.get_clock().now().nanoseconds - recv_ns) > self.cfg.ros.input_timeout:
             self.warn(self.get_logger().warn, '/reference is stale: no tracking error published')
             return
-        x_r, y_r, th_r = unicycle_arc(x_r, y_r, th_r, v_r, w_r, ns_to_s(t_ns - r_ns))
+        x_r, y_r, th_r = unicycle_arc(x_r, y_r, th_r, v_r, w_r, seconds(t_ns - r_ns))
         self.publish(t_ns, odom, (x_r, y_r, th_r, v_r, w_r))
 
     def _paired(self, t_ns, pair) -> None:

@@ -15,13 +15,13 @@ from nav_msgs.msg import Odometry
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
-from ..core.dynamics import pack_dynamics, pack_perturbation, pack_robot, wheel_speeds
-from ..core.simulate import ns, plant_interval
-from ._common import (DATA_QOS, ConfiguredNode, Throttle, all_finite, ns_to_s, quaternion_from_yaw,
+from ..core.dynamics import pack_dynamics, pack_perturbation, pack_robot, plant_interval, wheel_speeds
+from ..core.timebase import NS_PER_S, Timing, seconds
+from ._common import (DATA_QOS, ConfiguredNode, Throttle, all_finite, quaternion_from_yaw,
                       run_node, set_stamp, stamp_ns)
 
 
-PROGRESS_NS = 1_000_000_000  # log the scenario time every simulated second
+PROGRESS_NS = NS_PER_S  # log the scenario time every simulated second
 #: lockstep start gate: subscribers the graph's own nodes have on each topic
 GRAPH_SUBSCRIBERS = {'odom': 1, 'clock': 1, 'reference': 2, 'tracking_error': 1, 'cmd_vel': 1,
                      'wheel_states': 0, 'perturbation': 0}
@@ -38,8 +38,8 @@ class PlantNode(ConfiguredNode):
         self.rp_true = pack_robot(c.robot, c.plant.mass_scale, c.plant.inertia_scale)
         self.dp, self.qp = pack_dynamics(c.dynamics), pack_perturbation(c.perturbation)
         self.s = np.array([sc.x0, sc.y0, sc.theta0, 0.0, 0.0, 0.0, 0.0])
-        self.dtc, self.dtp = ns(sc.dt_control), ns(sc.dt_plant)
-        self.end_ns = int(round(ns(sc.duration) / self.dtc)) * self.dtc
+        self.timing = Timing.of(sc)
+        self.dtc, self.dtp, self.end_ns = self.timing.dtc_ns, self.timing.dtp_ns, self.timing.end_ns
         self.t_ns, self.finished, self.lockstep = 0, False, c.ros.mode == 'lockstep'
         self.cmd = (0.0, 0.0, None)  # v, w, receive time [ns]
         self.warn = Throttle(2.0)
@@ -99,7 +99,7 @@ class PlantNode(ConfiguredNode):
         if self.t_ns >= self.end_ns:
             self.finished = True
             return
-        self._integrate(v, w, self.dtc // self.dtp)
+        self._integrate(v, w, self.timing.n_sub)
 
     def _integrate(self, v, w, n_sub) -> None:
         """Advance one interval; publish the new state first (the graph waits for it)."""
@@ -112,8 +112,8 @@ class PlantNode(ConfiguredNode):
         self._publish_state(self.t_ns)
         self._publish_inputs(js, t0 + self.t0_ns, *out[7:])
         if self.t_ns // PROGRESS_NS != t0 // PROGRESS_NS:
-            self.get_logger().info(f'progress: t = {ns_to_s(self.t_ns):.1f} of '
-                                   f'{ns_to_s(self.end_ns):.1f} s')
+            self.get_logger().info(f'progress: t = {seconds(self.t_ns):.1f} of '
+                                   f'{seconds(self.end_ns):.1f} s')
 
     def _resend(self) -> None:
         if self.started and self.sent_ns == self.t_ns:
@@ -125,7 +125,7 @@ class PlantNode(ConfiguredNode):
         if target < 0:
             return self._publish_state(self.t_ns)
         v, w, recv = self.cmd
-        if recv is None or ns_to_s(self.get_clock().now().nanoseconds - recv) > self.cfg.ros.cmd_vel_timeout:
+        if recv is None or seconds(self.get_clock().now().nanoseconds - recv) > self.cfg.ros.cmd_vel_timeout:
             if recv is not None:
                 self.warn(self.get_logger().warn, 'cmd_vel timed out: braking to zero')
             v = w = 0.0

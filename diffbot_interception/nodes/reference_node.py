@@ -10,7 +10,7 @@ from nav_msgs.msg import Odometry, Path
 from geometry_msgs.msg import PoseStamped
 from rosgraph_msgs.msg import Clock
 
-from ..core.simulate import ns
+from ..core.timebase import ns
 from ..core.trajectories import pack_trajectory, reference_state
 from ._common import (DATA_QOS, LATCHED_QOS, ConfiguredNode, quaternion_from_yaw, run_node,
                       set_stamp, stamp_ns)
@@ -41,7 +41,7 @@ class ReferenceNode(ConfiguredNode):
             t = duration * i / PATH_POINTS
             x, y, th = reference_state(self.tp, t)[:3]
             pose = PoseStamped()
-            set_stamp(pose.header, int(t * 1e9), self.cfg.ros.odom_frame)
+            set_stamp(pose.header, ns(t), self.cfg.ros.odom_frame)
             pose.pose.position.x, pose.pose.position.y = x, y
             quaternion_from_yaw(th, pose.pose.orientation)
             path.poses.append(pose)

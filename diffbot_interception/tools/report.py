@@ -16,6 +16,7 @@ import numpy as np
 from ..bag.reader import iter_messages
 from ..core.controllers import control, pack_controller
 from ..core.metrics import run_metrics
+from ..core.timebase import ns, scenario_start_ns, seconds
 from ..core.trajectories import pack_trajectory, unicycle_arc
 from ..core.transform import pack_strategy, tracking_error, wrap_angle
 from ..nodes._common import stamp_ns, yaw_from_quaternion
@@ -68,9 +69,8 @@ def align(series, cfg) -> dict:
     ref_t, ref = series['/reference']
     if len(odom_t) == 0 or len(ref_t) == 0:
         raise ValueError('the bag needs /odom and /reference messages')
-    t0 = 0 if cfg.ros.mode == 'lockstep' else (
-        int(round(cfg.ros.start_time * 1e9)) if cfg.ros.start_time > 0 else int(ref_t[0]))
-    end = t0 + int(round(cfg.scenario.duration * 1e9))
+    t0 = scenario_start_ns(cfg.ros, int(ref_t[0]))  # a node started alone: its first stamp
+    end = t0 + ns(cfg.scenario.duration)
     err_t, err = series['/tracking_error']
     first = max(t0, ref_t[0], err_t[0] if len(err_t) else 0)  # samples the graph acted on
     keep = (odom_t >= first) & (odom_t <= end)
@@ -78,9 +78,9 @@ def align(series, cfg) -> dict:
     if len(at) == 0:
         raise ValueError('no /odom sample inside the scenario window')
     idx = np.searchsorted(ref_t, at, side='right') - 1
-    refs = np.array([unicycle_arc(*ref[i, :3], ref[i, 3], ref[i, 4], (a - ref_t[i]) * 1e-9)
+    refs = np.array([unicycle_arc(*ref[i, :3], ref[i, 3], ref[i, 4], seconds(a - ref_t[i]))
                      + (ref[i, 3], ref[i, 4]) for i, a in zip(idx, at)])
-    t = (at - t0) * 1e-9
+    t = seconds(at - t0)
     if len(err_t):
         err = _hold(err_t, err, at, 3)
     else:
@@ -91,7 +91,7 @@ def align(series, cfg) -> dict:
     cmd_t, cmd = series['/cmd_vel']
     torque_t, torque = series['/wheel_states']
     warnings = []
-    late = (first - t0) * 1e-9
+    late = seconds(first - t0)
     if late > 2 * cfg.scenario.dt_control:
         warnings.append(f'the bag starts {late:.3f} s after scenario t = 0 (first /odom, '
                         f'/reference or /tracking_error): J and T_c cover only what was recorded')
