@@ -18,7 +18,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import controllers as ctl
-from ._jit import JIT_OPTIONS, kernel, numba
+from ._jit import JIT_OPTIONS, numba
 from .controllers import control, limit_command, pack_controller, pack_limits
 from .dynamics import pack_dynamics, pack_perturbation, pack_robot, plant_interval
 from .metrics import itse_term

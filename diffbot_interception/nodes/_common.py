@@ -145,23 +145,6 @@ class CountingPublisher:
         return self.pub.get_subscription_count()
 
 
-def stamp_ns(stamp) -> int:
-    return stamp.sec * 1_000_000_000 + stamp.nanosec
-
-
-def set_stamp(header, t_ns: int, frame_id: str) -> None:
-    header.stamp.sec, header.stamp.nanosec = divmod(int(t_ns), 1_000_000_000)
-    header.frame_id = frame_id
-
-
-def quaternion_from_yaw(yaw: float, q) -> None:
-    q.x, q.y, q.z, q.w = 0.0, 0.0, math.sin(0.5 * yaw), math.cos(0.5 * yaw)
-
-
-def yaw_from_quaternion(q) -> float:
-    return math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z))
-
-
 def all_finite(*values) -> bool:
     return all(math.isfinite(v) for v in values)
 

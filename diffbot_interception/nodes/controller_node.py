@@ -16,8 +16,8 @@ from nav_msgs.msg import Odometry
 
 from ..core.controllers import control, limit_command, pack_controller, pack_limits
 from ..core.timebase import seconds
-from ._common import (DATA_QOS, ConfiguredNode, StampPairs, Throttle, all_finite,
-                      run_node, set_stamp, stamp_ns, yaw_from_quaternion)
+from ..messages import posture, set_stamp, stamp_ns, twist_of
+from ._common import DATA_QOS, ConfiguredNode, StampPairs, Throttle, all_finite, run_node
 
 class ControllerNode(ConfiguredNode):
     SECTIONS = ('scenario', 'strategy', 'controller', 'fosmc', 'hptc', 'kanayama', 'limits')
@@ -57,8 +57,7 @@ class ControllerNode(ConfiguredNode):
         return True
 
     def _on_error(self, msg: PoseStamped) -> None:
-        p = msg.pose
-        values = (p.position.x, p.position.y, yaw_from_quaternion(p.orientation))
+        values = posture(msg)
         t_ns = stamp_ns(msg.header.stamp)
         if self.lockstep:
             self._paired(t_ns, self.pairs.offer(0, t_ns, values))
@@ -66,7 +65,7 @@ class ControllerNode(ConfiguredNode):
             self.command(self.get_clock().now().nanoseconds, values, self.last['reference'][2], t_ns)
 
     def _on_reference(self, msg: Odometry) -> None:
-        values = (msg.twist.twist.linear.x, msg.twist.twist.angular.z)
+        values = twist_of(msg.twist.twist)
         t_ns = stamp_ns(msg.header.stamp)
         if self.lockstep:
             self._paired(t_ns, self.pairs.offer(1, t_ns, values))

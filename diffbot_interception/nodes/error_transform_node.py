@@ -11,13 +11,8 @@ from nav_msgs.msg import Odometry
 from ..core.trajectories import pack_trajectory, unicycle_arc
 from ..core.transform import pack_strategy, tracking_error
 from ..core.timebase import seconds
-from ._common import (DATA_QOS, ConfiguredNode, StampPairs, Throttle, all_finite,
-                      quaternion_from_yaw, run_node, set_stamp, stamp_ns, yaw_from_quaternion)
-
-def pose_twist(msg: Odometry):
-    p, t = msg.pose.pose, msg.twist.twist
-    return (p.position.x, p.position.y, yaw_from_quaternion(p.orientation), t.linear.x, t.angular.z)
-
+from ..messages import pose_twist, quaternion_from_yaw, set_stamp, stamp_ns
+from ._common import DATA_QOS, ConfiguredNode, StampPairs, Throttle, all_finite, run_node
 
 class ErrorTransformNode(ConfiguredNode):
     SECTIONS = ('scenario', 'strategy')

@@ -17,8 +17,8 @@ from sensor_msgs.msg import JointState
 
 from ..core.dynamics import pack_dynamics, pack_perturbation, pack_robot, plant_interval, wheel_speeds
 from ..core.timebase import NS_PER_S, Timing, seconds
-from ._common import (DATA_QOS, ConfiguredNode, Throttle, all_finite, quaternion_from_yaw,
-                      run_node, set_stamp, stamp_ns)
+from ..messages import fill_pose_twist, set_stamp, set_time, stamp_ns, twist_of
+from ._common import DATA_QOS, ConfiguredNode, Throttle, all_finite, run_node
 
 
 PROGRESS_NS = NS_PER_S  # log the scenario time every simulated second
@@ -83,8 +83,7 @@ class PlantNode(ConfiguredNode):
         self._publish_state(self.t_ns)
 
     def _on_cmd(self, msg) -> None:
-        twist = msg.twist if hasattr(msg, 'header') else msg
-        v, w = twist.linear.x, twist.angular.z
+        v, w = twist_of(msg)
         if not self.lockstep:
             if all_finite(v, w):
                 self.cmd = (v, w, self.get_clock().now().nanoseconds)
@@ -142,13 +141,11 @@ class PlantNode(ConfiguredNode):
         odom = Odometry()
         set_stamp(odom.header, stamp, self.cfg.ros.odom_frame)
         odom.child_frame_id = self.cfg.ros.base_frame
-        odom.pose.pose.position.x, odom.pose.pose.position.y = float(x), float(y)
-        quaternion_from_yaw(float(th), odom.pose.pose.orientation)
-        odom.twist.twist.linear.x, odom.twist.twist.angular.z = float(v), float(w)
+        fill_pose_twist(odom, x, y, th, v, w)
         self.odom_pub.publish(odom)
         if self.lockstep:  # after /odom: the graph's critical path starts with /odom
             clock = Clock()
-            clock.clock.sec, clock.clock.nanosec = divmod(stamp, 1_000_000_000)
+            set_time(clock.clock, stamp)
             self.clock_pub.publish(clock)
 
     def _wheel_msg(self, stamp) -> JointState:

@@ -12,8 +12,8 @@ from rosgraph_msgs.msg import Clock
 
 from ..core.timebase import ns
 from ..core.trajectories import pack_trajectory, reference_state
-from ._common import (DATA_QOS, LATCHED_QOS, ConfiguredNode, quaternion_from_yaw, run_node,
-                      set_stamp, stamp_ns)
+from ..messages import fill_pose_twist, quaternion_from_yaw, set_stamp, stamp_ns
+from ._common import DATA_QOS, LATCHED_QOS, ConfiguredNode, run_node
 
 PATH_POINTS = 400
 
@@ -70,9 +70,7 @@ class ReferenceNode(ConfiguredNode):
         msg = Odometry()
         set_stamp(msg.header, t_ns, self.cfg.ros.odom_frame)
         msg.child_frame_id = 'reference'
-        msg.pose.pose.position.x, msg.pose.pose.position.y = x, y
-        quaternion_from_yaw(th, msg.pose.pose.orientation)
-        msg.twist.twist.linear.x, msg.twist.twist.angular.z = v, w
+        fill_pose_twist(msg, x, y, th, v, w)
         self.pub.publish(msg)
 
 

@@ -19,7 +19,7 @@ from ..core.metrics import run_metrics
 from ..core.timebase import ns, scenario_start_ns, seconds
 from ..core.trajectories import pack_trajectory, unicycle_arc
 from ..core.transform import pack_strategy, tracking_error, wrap_angle
-from ..nodes._common import stamp_ns, yaw_from_quaternion
+from ..messages import pose_twist, posture, stamp_ns, twist_of
 
 TOPICS = ('/odom', '/reference', '/tracking_error', '/cmd_vel', '/wheel_states')
 
@@ -29,14 +29,11 @@ def _row(topic, msg, log_ns):
     header = getattr(msg, 'header', None)
     t_ns = stamp_ns(header.stamp) if header is not None else log_ns
     if topic in ('/odom', '/reference'):
-        p, tw = msg.pose.pose, msg.twist.twist
-        return t_ns, (p.position.x, p.position.y, yaw_from_quaternion(p.orientation),
-                      tw.linear.x, tw.angular.z)
+        return t_ns, pose_twist(msg)
     if topic == '/tracking_error':
-        return t_ns, (msg.pose.position.x, msg.pose.position.y, yaw_from_quaternion(msg.pose.orientation))
+        return t_ns, posture(msg)
     if topic == '/cmd_vel':
-        tw = msg.twist if header is not None else msg
-        return t_ns, (tw.linear.x, tw.angular.z)
+        return t_ns, twist_of(msg)
     return t_ns, tuple(msg.effort[:2]) if len(msg.effort) >= 2 else (math.nan, math.nan)
 
 

@@ -1,0 +1,62 @@
+"""Conversions between ROS messages and the core's numbers: stamps, headings, poses, twists.
+
+The one place where a stamp becomes nanoseconds, a yaw becomes a quaternion (and back),
+and an Odometry or Twist(Stamped) becomes the tuples the core takes.  Nodes, tools and
+benchmarks import these; nothing here creates a node or needs an rclpy context.
+"""
+from __future__ import annotations
+
+import math
+
+from .core.timebase import NS_PER_S
+
+
+def stamp_ns(stamp) -> int:
+    """builtin_interfaces/Time to integer nanoseconds [ns]."""
+    return stamp.sec * NS_PER_S + stamp.nanosec
+
+
+def set_time(stamp, t_ns: int) -> None:
+    """Write integer nanoseconds [ns] into a builtin_interfaces/Time."""
+    stamp.sec, stamp.nanosec = divmod(int(t_ns), NS_PER_S)
+
+
+def set_stamp(header, t_ns: int, frame_id: str) -> None:
+    """Fill a std_msgs/Header: stamp from nanoseconds [ns] and the frame id."""
+    set_time(header.stamp, t_ns)
+    header.frame_id = frame_id
+
+
+def quaternion_from_yaw(yaw: float, q) -> None:
+    """Write the rotation about z by ``yaw`` [rad] into a geometry_msgs/Quaternion."""
+    q.x, q.y, q.z, q.w = 0.0, 0.0, math.sin(0.5 * yaw), math.cos(0.5 * yaw)
+
+
+def yaw_from_quaternion(q) -> float:
+    """Heading [rad] in (-pi, pi] of a geometry_msgs/Quaternion (rotation about z)."""
+    return math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z))
+
+
+def pose_twist(msg) -> tuple:
+    """nav_msgs/Odometry to (x [m], y [m], theta [rad], v [m/s], w [rad/s])."""
+    p, t = msg.pose.pose, msg.twist.twist
+    return (p.position.x, p.position.y, yaw_from_quaternion(p.orientation), t.linear.x, t.angular.z)
+
+
+def fill_pose_twist(msg, x: float, y: float, theta: float, v: float, w: float) -> None:
+    """Write a planar pose and twist into a nav_msgs/Odometry (the inverse of :func:`pose_twist`)."""
+    msg.pose.pose.position.x, msg.pose.pose.position.y = float(x), float(y)
+    quaternion_from_yaw(float(theta), msg.pose.pose.orientation)
+    msg.twist.twist.linear.x, msg.twist.twist.angular.z = float(v), float(w)
+
+
+def posture(msg) -> tuple:
+    """geometry_msgs/PoseStamped of a tracking error to (x_e [m], y_e [m], theta_e [rad])."""
+    p = msg.pose
+    return p.position.x, p.position.y, yaw_from_quaternion(p.orientation)
+
+
+def twist_of(msg) -> tuple:
+    """(v [m/s], w [rad/s]) of a geometry_msgs/Twist or TwistStamped."""
+    twist = msg.twist if hasattr(msg, 'header') else msg
+    return twist.linear.x, twist.angular.z
