@@ -106,7 +106,7 @@ def test_control_law_output_is_finite(paper_yaml, controller, strategy, x_e, y_e
 def test_tracking_error_is_finite_and_wrapped(paper_yaml, strategy, trajectory, t, dx, dy, th,
                                               horizon):
     sp, tp = _strategy_vectors(paper_yaml, strategy, trajectory)
-    sp[1] = horizon  # T_h
+    sp[transform.T_H] = horizon
     x_r, y_r, th_r, v_r = reference_state(tp, t)[:4]
     out = tracking_error(sp, tp, t, x_r + dx, y_r + dy, th, x_r, y_r, th_r, v_r)
     assert all(math.isfinite(o) for o in out)
@@ -333,7 +333,7 @@ def _check_batch_py_func(cfgs):
         outs = []
         for fn in (sim._batch, sim._batch.py_func):
             arrays = [np.zeros((2, n_steps + 1, k)) for k in (5, 3)] + [np.zeros((2, n_steps + 1))] + \
-                [np.zeros((2, n_steps + 1, 2)) for _ in range(3)] + [np.zeros((2, 5))]
+                [np.zeros((2, n_steps + 1, 2)) for _ in range(3)] + [np.zeros((2, 6))]
             fn(vec['S0'], vec['TP'], ref, vec['SP'], vec['CP'], vec['LP'], vec['RPN'], vec['RPT'],
                vec['DP'], vec['QP'], n_steps, n_sub, dtc, dtp, True, *arrays)
             outs.append(arrays)

@@ -10,6 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from diffbot_interception.core import tunables
 from diffbot_interception.core.params import dump_config, load_config
 from diffbot_interception.core.simulate import cost, simulate
 from diffbot_interception.core.spec import SPEC_BY_NAME
@@ -103,7 +104,8 @@ def test_cli_bad_bounds_exit_2_one_line(item, needle, tmp_path):
     ('reference', 'hptc'), ('interception', 'hptc'), ('interception', 'kanayama')])
 def test_apply_values_places_every_name_where_the_simulator_reads_it(strategy, controller):
     cfg = tuning.combo_config(load_config(CONFIG), strategy, controller)
-    names = list(tuning.USED_BY[controller]) + (['T_h'] if strategy == 'interception' else [])
+    names = list(tunables.used_names(strategy, controller))
+    assert ('T_h' in names) == (strategy == 'interception')
     values = np.linspace(0.11, 0.9, len(names)) * 7.0
     out = tuning.apply_values(cfg, names, values)
     np.testing.assert_allclose(tuning.current_values(out, names), values)
@@ -206,7 +208,7 @@ def test_cli_hptc_yaml_places_gains(short_yaml, tmp_path):
     cfg, base = load_config(out), load_config(short_yaml)
     assert cfg.controller.name == 'hptc' and cfg.fosmc.gains_reference == base.fosmc.gains_reference
     for name in ('gamma1', 'gamma2', 't_p'):
-        lo, hi = tuning.DEFAULT_BOUNDS['hptc'][name]
+        lo, hi = tunables.default_bounds('hptc')[name]
         assert lo <= getattr(cfg.hptc, name) <= hi
     assert SPEC_BY_NAME['hptc.gains'].length == 2 and len(cfg.hptc.gains) == 2
 

@@ -19,9 +19,8 @@ FOSMC, HPTC, KANAYAMA = 0, 1, 2
 # layout of the packed controller vector cp
 (PHI, L1, L2, L3, G1, G2, FLOOR, SCHED, GAMMA1, GAMMA2, T_P, EPS_X, EPS_T,
  K_X, K_Y, K_TH, CODE) = range(17)
-TUNABLE = {'phi': PHI, 'lambda1': L1, 'lambda2': L2, 'lambda3': L3, 'g1': G1, 'g2': G2,
-           'gamma1': GAMMA1, 'gamma2': GAMMA2, 't_p': T_P,
-           'k_x': K_X, 'k_y': K_Y, 'k_theta': K_TH}
+#: layout of the packed limits vector lp (NaN = no limit)
+V_MAX, W_MAX, A_MAX, ALPHA_MAX = range(4)
 
 
 def pack_controller(cfg) -> np.ndarray:
@@ -131,8 +130,11 @@ def control(t, x_e, y_e, th_e, v_r, w_r, cp):
 
 
 def pack_limits(limits) -> np.ndarray:
-    """``lp = [v_max [m/s], w_max [rad/s], a_max [m/s^2], alpha_max [rad/s^2]]`` (NaN = none)."""
-    return np.array([limits.v_max, limits.w_max, limits.a_max, limits.alpha_max])
+    """``lp[V_MAX [m/s], W_MAX [rad/s], A_MAX [m/s^2], ALPHA_MAX [rad/s^2]]`` (NaN = none)."""
+    lp = np.zeros(4)
+    lp[V_MAX], lp[W_MAX], lp[A_MAX], lp[ALPHA_MAX] = (limits.v_max, limits.w_max, limits.a_max,
+                                                      limits.alpha_max)
+    return lp
 
 
 @kernel
@@ -150,8 +152,8 @@ def limit_command(v, w, v_prev, w_prev, dt, lp):
     """
     if not (math.isfinite(v) and math.isfinite(w)):
         return 0.0, 0.0, 1
-    v, w = _clip(v, lp[0]), _clip(w, lp[1])
+    v, w = _clip(v, lp[V_MAX]), _clip(w, lp[W_MAX])
     if dt > 0.0:
-        v = v_prev + _clip(v - v_prev, lp[2] * dt)
-        w = w_prev + _clip(w - w_prev, lp[3] * dt)
+        v = v_prev + _clip(v - v_prev, lp[A_MAX] * dt)
+        w = w_prev + _clip(w - w_prev, lp[ALPHA_MAX] * dt)
     return v, w, 0

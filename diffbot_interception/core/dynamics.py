@@ -1,7 +1,7 @@
 """Torque-level robot: dynamic controller, dynamic model (8), kinematics (9), perturbation (30).
 
-Packed vectors: ``rp = [L, R, m, I, d, I_w, m_c]`` (robot, SI units),
-``dp = [k_v [1/s], k_w [1/s], tau_max [N m], wheel_speed_max [rad/s]]`` (NaN = no limit), ``qp`` (see :func:`pack_perturbation`).
+Packed vectors (slot names below): ``rp`` the robot (SI units), ``dp`` the dynamic
+controller (NaN = no limit), ``qp`` the perturbation.
 The plant state is ``(x [m], y [m], theta [rad], v [m/s], w [rad/s], phi_R [rad], phi_L [rad])``.
 
 Reference: eqs. (8), (9), (30); DESIGN.md section 3 ("Dynamic controller", "Plant").
@@ -13,7 +13,14 @@ import numpy as np
 from ._jit import kernel
 from .transform import wrap_angle
 
+#: rp: L [m], R [m], m [kg], I [kg m^2], d [m], I_w [kg m^2], m_c [kg]
 RL, RR, RM, RI, RD, RIW, RMC = range(7)
+#: dp: k_v [1/s], k_w [1/s], tau_max [N m], wheel_speed_max [rad/s]
+K_V, K_W, TAU_MAX, WHEEL_SPEED_MAX = range(4)
+#: qp: enabled, window [t_start, t_end) [s], dv = V_AMP sin(V_FREQ t + V_PHASE), dw likewise,
+#: torque disturbance TAU_AMP cos(TAU_FREQ t)
+(Q_ENABLED, Q_T_START, Q_T_END, Q_V_AMP, Q_V_FREQ, Q_V_PHASE, Q_W_AMP, Q_W_FREQ, Q_W_PHASE,
+ Q_TAU_AMP, Q_TAU_FREQ) = range(11)
 
 
 def pack_robot(robot, mass_scale=1.0, inertia_scale=1.0) -> np.ndarray:
@@ -23,23 +30,31 @@ def pack_robot(robot, mass_scale=1.0, inertia_scale=1.0) -> np.ndarray:
 
 
 def pack_dynamics(dynamics) -> np.ndarray:
-    return np.array([dynamics.k_v, dynamics.k_w, dynamics.tau_max, dynamics.wheel_speed_max])
+    """``dp[K_V, K_W, TAU_MAX, WHEEL_SPEED_MAX]``."""
+    dp = np.zeros(4)
+    dp[K_V], dp[K_W] = dynamics.k_v, dynamics.k_w
+    dp[TAU_MAX], dp[WHEEL_SPEED_MAX] = dynamics.tau_max, dynamics.wheel_speed_max
+    return dp
 
 
 def pack_perturbation(p) -> np.ndarray:
-    """``qp = [enabled, t_start, t_end, v_amp, v_freq, v_phase, w_amp, w_freq, w_phase,
-    torque_amp, torque_freq]``."""
-    return np.array([1.0 if p.enabled else 0.0, p.t_start, p.t_end, p.v_amp, p.v_freq,
-                     p.v_phase, p.w_amp, p.w_freq, p.w_phase, p.torque_amp, p.torque_freq])
+    """``qp[Q_ENABLED .. Q_TAU_FREQ]`` of ``cfg.perturbation``."""
+    qp = np.zeros(11)
+    qp[Q_ENABLED], qp[Q_T_START], qp[Q_T_END] = 1.0 if p.enabled else 0.0, p.t_start, p.t_end
+    qp[Q_V_AMP], qp[Q_V_FREQ], qp[Q_V_PHASE] = p.v_amp, p.v_freq, p.v_phase
+    qp[Q_W_AMP], qp[Q_W_FREQ], qp[Q_W_PHASE] = p.w_amp, p.w_freq, p.w_phase
+    qp[Q_TAU_AMP], qp[Q_TAU_FREQ] = p.torque_amp, p.torque_freq
+    return qp
 
 
 @kernel
 def perturbation(t, qp):
     """(dv [m/s], dw [rad/s], dtau [N m]) at t [s], eq. (30), inside [t_start, t_end)."""
-    if qp[0] < 0.5 or t < qp[1] or t >= qp[2]:
+    if qp[Q_ENABLED] < 0.5 or t < qp[Q_T_START] or t >= qp[Q_T_END]:
         return 0.0, 0.0, 0.0
-    return (qp[3] * math.sin(qp[4] * t + qp[5]), qp[6] * math.sin(qp[7] * t + qp[8]),
-            qp[9] * math.cos(qp[10] * t))
+    return (qp[Q_V_AMP] * math.sin(qp[Q_V_FREQ] * t + qp[Q_V_PHASE]),
+            qp[Q_W_AMP] * math.sin(qp[Q_W_FREQ] * t + qp[Q_W_PHASE]),
+            qp[Q_TAU_AMP] * math.cos(qp[Q_TAU_FREQ] * t))
 
 
 @kernel
@@ -59,17 +74,17 @@ def dynamic_controller(v_c, w_c, v, w, rp, dp):
     tau_R - tau_L = (R/L) [(I + 2 L^2 I_w/R^2) a_w + m_c d w v]; clipped at tau_max.
     """
     L, R = rp[RL], rp[RR]
-    wmax = dp[3]
+    wmax = dp[WHEEL_SPEED_MAX]
     if wmax == wmax:  # not NaN
         w_r, w_l = wheel_speeds(v_c, w_c, rp)
         peak = max(abs(w_r), abs(w_l))
         if peak > wmax:
             v_c, w_c = v_c * wmax / peak, w_c * wmax / peak
-    a_v, a_w = dp[0] * (v_c - v), dp[1] * (w_c - w)
+    a_v, a_w = dp[K_V] * (v_c - v), dp[K_W] * (w_c - w)
     total = R * ((rp[RM] + 2.0 * rp[RIW] / (R * R)) * a_v - rp[RMC] * rp[RD] * w * w)
     diff = (R / L) * ((rp[RI] + 2.0 * L * L * rp[RIW] / (R * R)) * a_w + rp[RMC] * rp[RD] * w * v)
     tau_r, tau_l = 0.5 * (total + diff), 0.5 * (total - diff)
-    tmax = dp[2]
+    tmax = dp[TAU_MAX]
     if tmax == tmax:  # not NaN
         tau_r = max(-tmax, min(tmax, tau_r))
         tau_l = max(-tmax, min(tmax, tau_l))

@@ -17,7 +17,6 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import controllers as ctl
 from ._jit import JIT_OPTIONS, numba
 from .controllers import control, limit_command, pack_controller, pack_limits
 from .dynamics import pack_dynamics, pack_perturbation, pack_robot, plant_interval
@@ -25,15 +24,13 @@ from .metrics import itse_term
 from .timebase import Timing
 from .trajectories import pack_trajectory, reference_state
 from .transform import pack_strategy, tracking_error
+from .tunables import tunable
 
 DIVERGED = 1e6  # |error| [m, rad] beyond which a run is stopped and costs +inf
-PARAM_NAMES = tuple(ctl.TUNABLE) + ('T_h',)
-#: the spec entry whose range bounds each tunable parameter
-PARAM_SPECS = {'phi': 'fosmc.phi', 'lambda1': 'fosmc.lambda1', 'lambda2': 'fosmc.lambda2',
-               'lambda3': 'fosmc.lambda3', 'g1': 'hptc.gains', 'g2': 'hptc.gains',
-               'gamma1': 'hptc.gamma1', 'gamma2': 'hptc.gamma2', 't_p': 'hptc.t_p',
-               'k_x': 'kanayama.k_x', 'k_y': 'kanayama.k_y', 'k_theta': 'kanayama.k_theta',
-               'T_h': 'strategy.horizon'}
+#: the per-run statistics of the rollout, stats[i, ...]
+J_OWN, J_POSE, GUARDS, NONFINITE, DIVERGED_FLAG, N_VALID = range(6)
+#: the packed vectors of a batch, each (n, k): one row per run
+VECTORS = ('S0', 'SP', 'CP', 'LP', 'RPN', 'RPT', 'DP', 'QP')
 
 
 def _reference_table(tp, n_steps, dtc_ns, out):
@@ -44,9 +41,10 @@ def _reference_table(tp, n_steps, dtc_ns, out):
             out[k, c] = ref[c]
 
 
-def _rollout(lo, hi, S, tp, ref, SP, CP, lp, rp_nom, rp_true, dp, qp, n_steps, n_sub, dtc_ns,
+def _rollout(lo, hi, S, tp, ref, SP, CP, LP, RPN, RPT, DP, QP, n_steps, n_sub, dtc_ns,
              dtp_ns, rec, state, err, thp, cmd, torque, pert, stats):
-    """Simulate runs lo..hi-1; stats[i] = (J_own, J_pose, guard count, non-finite count, diverged).
+    """Simulate runs lo..hi-1; stats[i] = (J_own, J_pose, guard count, non-finite count,
+    diverged, valid samples) at the slots J_OWN..N_VALID.
 
     Step-major (for each control step, every run of the chunk) so that what depends on the
     step only (the reference row and its sin/cos) is computed once per step; each run's
@@ -60,20 +58,20 @@ def _rollout(lo, hi, S, tp, ref, SP, CP, lp, rp_nom, rp_true, dp, qp, n_steps, n
         t = (k * dtc_ns) * 1e-9
         x_r, y_r, th_r, v_r, w_r = ref[k, 0], ref[k, 1], ref[k, 2], ref[k, 3], ref[k, 4]
         for i in range(lo, hi):
-            if stats[i, 4] != 0.0:
+            if stats[i, DIVERGED_FLAG] != 0.0:
                 continue
-            sp = SP[i]
-            cp = CP[i]
+            sp, cp, lp, dp = SP[i], CP[i], LP[i], DP[i]
             x, y, th, v, w, p_r, p_l, v_prev, w_prev = (S[i, 0], S[i, 1], S[i, 2], S[i, 3], S[i, 4],
                                                       S[i, 5], S[i, 6], S[i, 7], S[i, 8])
             x_e, y_e, th_e, th_p = tracking_error(sp, tp, t, x, y, th, x_r, y_r, th_r, v_r)
             v_c, w_c, g = control(t, x_e, y_e, th_e, v_r, w_r, cp)
             v_c, w_c, nf = limit_command(v_c, w_c, v_prev, w_prev, dt_c, lp)
+            stats[i, N_VALID] = k + 1
             if k < n_steps:
-                stats[i, 2] += g
-                stats[i, 3] += nf
-                stats[i, 0] += itse_term(t, x_e, y_e, th_e, dt_c)
-                stats[i, 1] += itse_term(t, x_e, y_e, th_p, dt_c)
+                stats[i, GUARDS] += g
+                stats[i, NONFINITE] += nf
+                stats[i, J_OWN] += itse_term(t, x_e, y_e, th_e, dt_c)
+                stats[i, J_POSE] += itse_term(t, x_e, y_e, th_p, dt_c)
             if rec:
                 state[i, k, 0], state[i, k, 1], state[i, k, 2] = x, y, th
                 state[i, k, 3], state[i, k, 4] = v, w
@@ -82,14 +80,14 @@ def _rollout(lo, hi, S, tp, ref, SP, CP, lp, rp_nom, rp_true, dp, qp, n_steps, n
             if k < n_steps:
                 x, y, th, v, w, p_r, p_l, tau_r, tau_l, dv_p, dw_p = plant_interval(
                     x, y, th, v, w, p_r, p_l, v_c, w_c, k * dtc_ns, n_sub, dtp_ns,
-                    rp_nom, rp_true, dp, qp)
+                    RPN[i], RPT[i], dp, QP[i])
                 if rec:
                     torque[i, k, 0], torque[i, k, 1] = tau_r, tau_l
                     pert[i, k, 0], pert[i, k, 1] = dv_p, dw_p
             S[i, 0], S[i, 1], S[i, 2], S[i, 3], S[i, 4], S[i, 5], S[i, 6], S[i, 7], S[i, 8] = (
                 x, y, th, v, w, p_r, p_l, v_c, w_c)
             if not (abs(x_e) < DIVERGED and abs(y_e) < DIVERGED and math.isfinite(th)):
-                stats[i, 4] = 1.0
+                stats[i, DIVERGED_FLAG] = 1.0
 
 
 if numba is not None:
@@ -112,7 +110,7 @@ def _batch(S0, TP, REF, SP, CP, LP, RPN, RPT, DP, QP, n_steps, n_sub, dtc_ns, dt
     S = np.zeros((n, 9))
     for i in range(n):
         for c in range(7):
-            S[i, c] = S0[c]
+            S[i, c] = S0[i, c]
     stats[:, :] = 0.0
     m = max(1, min(n_chunks, n))
     for c in _prange(m):
@@ -122,7 +120,13 @@ def _batch(S0, TP, REF, SP, CP, LP, RPN, RPT, DP, QP, n_steps, n_sub, dtc_ns, dt
 
 @dataclass(frozen=True)
 class SimResult:
-    """Arrays of a batch run (shapes in the module docstring) and per-run statistics."""
+    """Arrays of a batch run (shapes in the module docstring) and per-run statistics.
+
+    ``n_valid`` (n,): samples recorded per run (a diverged run stops early; its arrays
+    are zero after that); ``names`` and ``X`` (n, len(names)): the tunables varied per
+    run; ``vectors``: every packed vector of the runs, ``{name: (n, k)}`` (see
+    :data:`VECTORS`), i.e. the values the simulator really used.
+    """
 
     t: np.ndarray
     ref: np.ndarray
@@ -137,39 +141,57 @@ class SimResult:
     guard_activations: np.ndarray
     nonfinite: np.ndarray
     diverged: np.ndarray
+    n_valid: np.ndarray
+    names: tuple
+    X: np.ndarray
+    vectors: dict
+
+    def value(self, name: str, i: int = 0) -> float:
+        """The value tunable ``name`` had in run ``i`` (from the packed vectors)."""
+        t = tunable(name)
+        return float(self.vectors[VECTOR_OF[t.vector]][i, t.slot])
 
 
-def batch_vectors(cfg, names=(), X=None):
-    """Packed parameter vectors; column j of X (n, len(names)) overrides parameter names[j]."""
-    cp0, sp0 = pack_controller(cfg), pack_strategy(cfg.strategy)
-    X = np.zeros((1, 0)) if X is None else np.atleast_2d(np.asarray(X, dtype=np.float64))
-    n = X.shape[0]
-    CP, SP = np.tile(cp0, (n, 1)), np.tile(sp0, (n, 1))
-    for j, name in enumerate(names):
-        _check_column(name, X[:, j])
-        if name == 'T_h':
-            SP[:, 1] = X[:, j]
-        elif name in ctl.TUNABLE:
-            CP[:, ctl.TUNABLE[name]] = X[:, j]
-        else:
-            raise ValueError(f'unknown tunable parameter {name!r}; allowed: {", ".join(PARAM_NAMES)}')
+#: the batch vector holding each registry vector name
+VECTOR_OF = {'cp': 'CP', 'sp': 'SP', 'dp': 'DP'}
+
+
+def config_vectors(cfg) -> dict:
+    """Every packed vector of one config, ``{name: (k,)}`` (see :data:`VECTORS`), and TP."""
     sc = cfg.scenario
-    s0 = np.array([sc.x0, sc.y0, sc.theta0, 0.0, 0.0, 0.0, 0.0])
-    return dict(S0=s0, TP=pack_trajectory(sc), SP=SP, CP=CP, LP=pack_limits(cfg.limits),
-                RPN=pack_robot(cfg.robot),
+    return dict(S0=np.array([sc.x0, sc.y0, sc.theta0, 0.0, 0.0, 0.0, 0.0]),
+                TP=pack_trajectory(sc), SP=pack_strategy(cfg.strategy), CP=pack_controller(cfg),
+                LP=pack_limits(cfg.limits), RPN=pack_robot(cfg.robot),
                 RPT=pack_robot(cfg.robot, cfg.plant.mass_scale, cfg.plant.inertia_scale),
                 DP=pack_dynamics(cfg.dynamics), QP=pack_perturbation(cfg.perturbation))
 
 
-def _check_column(name, column) -> None:
+def batch_vectors(cfg, names=(), X=None) -> dict:
+    """Packed vectors, one row per run; column j of X (n, len(names)) sets tunable names[j].
+
+    Raises ValueError for an unknown name or a finite value outside the range of the
+    config key it stands for under ``cfg``'s strategy and controller.
+    """
+    one = config_vectors(cfg)
+    X = np.zeros((1, 0)) if X is None else np.atleast_2d(np.asarray(X, dtype=np.float64))
+    n = X.shape[0]
+    out = {'TP': one['TP']}
+    out.update({k: np.tile(one[k], (n, 1)) for k in VECTORS})
+    for j, name in enumerate(names):
+        t = tunable(name)
+        _check_column(t, X[:, j], cfg.strategy.name, cfg.controller.name)
+        out[VECTOR_OF[t.vector]][:, t.slot] = X[:, j]
+    return out
+
+
+def _check_column(t, column, strategy, controller) -> None:
     """Finite values of a tunable must lie in its spec range (non-finite rows cost +inf)."""
-    from .spec import SPEC_BY_NAME
-    if name not in PARAM_SPECS:
-        raise ValueError(f'unknown tunable parameter {name!r}; allowed: {", ".join(PARAM_NAMES)}')
-    spec = SPEC_BY_NAME[PARAM_SPECS[name]]
+    spec = t.spec(strategy, controller) if controller in t.keys else None
     finite = column[np.isfinite(column)]
-    if finite.size and (finite.min() < spec.lo or finite.max() > spec.hi):
-        raise ValueError(f'tunable parameter {name!r} out of range: allowed '
+    if spec is None or not finite.size:
+        return
+    if finite.min() < spec.lo or finite.max() > spec.hi:
+        raise ValueError(f'tunable parameter {t.name!r} out of range: allowed '
                          f'[{spec.lo:g}, {spec.hi:g}] (as {spec.name}), got {finite.min():g}..{finite.max():g}')
 
 
@@ -182,7 +204,7 @@ def simulate(cfg, names=(), X=None, record=True) -> SimResult:
     m = n_steps + 1 if record else 1
     state, err = np.zeros((n, m, 5)), np.zeros((n, m, 3))
     thp, cmd = np.zeros((n, m)), np.zeros((n, m, 2))
-    torque, pert, stats = np.zeros((n, m, 2)), np.zeros((n, m, 2)), np.zeros((n, 5))
+    torque, pert, stats = np.zeros((n, m, 2)), np.zeros((n, m, 2)), np.zeros((n, 6))
     ref = np.zeros((n_steps + 1, 5))
     _reference_table(vec['TP'], n_steps, dtc, ref)
     threads = numba.get_num_threads() if numba is not None else 1
@@ -192,9 +214,12 @@ def simulate(cfg, names=(), X=None, record=True) -> SimResult:
     t = np.arange(m) * dtc * 1e-9  # = timing.step_time(k), vectorised
     # a row with a non-finite parameter is no controller at all: it costs +inf
     bad_row = ~np.isfinite(vec['CP']).all(axis=1) | ~np.isfinite(vec['SP']).all(axis=1)
+    X = np.zeros((n, 0)) if X is None else np.atleast_2d(np.asarray(X, dtype=np.float64))
     return SimResult(t, ref if record else ref[:1], state, err, thp, cmd, torque, pert,
-                     stats[:, 0], stats[:, 1], stats[:, 2].astype(int), stats[:, 3].astype(int),
-                     (stats[:, 4] > 0) | bad_row)
+                     stats[:, J_OWN], stats[:, J_POSE], stats[:, GUARDS].astype(int),
+                     stats[:, NONFINITE].astype(int), (stats[:, DIVERGED_FLAG] > 0) | bad_row,
+                     n_valid=stats[:, N_VALID].astype(int), names=tuple(names), X=X,
+                     vectors=vec)
 
 
 def cost(cfg, names, X, variant='own') -> np.ndarray:

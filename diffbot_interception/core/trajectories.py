@@ -14,12 +14,17 @@ from ._jit import kernel
 from .spec import TRAJECTORIES
 
 CIRCLE, LINE, FIGURE_EIGHT = 0, 1, 2
+#: layout of the packed trajectory vector tp
+KIND, X0, Y0, THETA0, V_D, W_D, SIZE = range(7)
 
 
 def pack_trajectory(scenario) -> np.ndarray:
-    """``tp = [kind, x0 [m], y0 [m], theta0 [rad], v_d [m/s], w_d [rad/s], size [m]]``."""
-    return np.array([TRAJECTORIES.index(scenario.trajectory), scenario.ref_x0, scenario.ref_y0,
-                     scenario.ref_theta0, scenario.v_d, scenario.w_d, scenario.eight_size])
+    """``tp[KIND, X0 [m], Y0 [m], THETA0 [rad], V_D [m/s], W_D [rad/s], SIZE [m]]``."""
+    tp = np.zeros(7)
+    tp[KIND] = TRAJECTORIES.index(scenario.trajectory)
+    tp[X0], tp[Y0], tp[THETA0] = scenario.ref_x0, scenario.ref_y0, scenario.ref_theta0
+    tp[V_D], tp[W_D], tp[SIZE] = scenario.v_d, scenario.w_d, scenario.eight_size
+    return tp
 
 
 @kernel
@@ -38,7 +43,7 @@ def unicycle_arc(x0, y0, th0, v, w, t):
 
 @kernel
 def _figure_eight(tp, t):
-    a, om = tp[6], tp[5]
+    a, om = tp[SIZE], tp[W_D]
     s1, c1 = math.sin(om * t), math.cos(om * t)
     s2, c2 = math.sin(2 * om * t), math.cos(2 * om * t)
     xd, yd = a * om * c1, a * om * c2
@@ -50,7 +55,7 @@ def _figure_eight(tp, t):
     dot = xd * xdd + yd * ydd
     w = cross / v2
     dw = ((xd * yddd - yd * xddd) * v2 - 2 * cross * dot) / (v2 * v2)
-    return tp[1] + a * s1, tp[2] + 0.5 * a * s2, math.atan2(yd, xd), v, w, dot / v, dw
+    return tp[X0] + a * s1, tp[Y0] + 0.5 * a * s2, math.atan2(yd, xd), v, w, dot / v, dw
 
 
 @kernel
@@ -61,9 +66,9 @@ def reference_state(tp, t):
     - line: the same with w = 0;
     - figure_eight: x = x0 + A sin(w_d t), y = y0 + A/2 sin(2 w_d t), heading the tangent.
     """
-    kind = int(tp[0])
+    kind = int(tp[KIND])
     if kind == FIGURE_EIGHT:
         return _figure_eight(tp, t)
-    w = tp[5] if kind == CIRCLE else 0.0
-    x, y, th = unicycle_arc(tp[1], tp[2], tp[3], tp[4], w, t)
-    return x, y, th, tp[4], w, 0.0, 0.0
+    w = tp[W_D] if kind == CIRCLE else 0.0
+    x, y, th = unicycle_arc(tp[X0], tp[Y0], tp[THETA0], tp[V_D], w, t)
+    return x, y, th, tp[V_D], w, 0.0, 0.0

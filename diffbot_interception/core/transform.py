@@ -15,12 +15,17 @@ from .trajectories import reference_state
 
 REFERENCE, LINE_OF_SIGHT, INTERCEPTION = 0, 1, 2
 TANGENT, TRAJECTORY = 0, 1
+#: layout of the packed strategy vector sp: strategy code, horizon T_h [s], prediction code
+STRATEGY_CODE, T_H, PREDICTION = range(3)
 
 
 def pack_strategy(strategy) -> np.ndarray:
-    """``sp = [code, T_h [s], prediction code]``."""
-    return np.array([STRATEGIES.index(strategy.name), strategy.horizon,
-                     0.0 if strategy.prediction == 'tangent' else 1.0])
+    """``sp[STRATEGY_CODE, T_H, PREDICTION]``; T_h is ``strategy.horizon``."""
+    sp = np.zeros(3)
+    sp[STRATEGY_CODE] = STRATEGIES.index(strategy.name)
+    sp[T_H] = strategy.horizon
+    sp[PREDICTION] = TANGENT if strategy.prediction == 'tangent' else TRAJECTORY
+    return sp
 
 
 @kernel
@@ -51,10 +56,11 @@ def virtual_reference(sp, tp, t, x_r, y_r, th_r, v_r):
     prediction ``tangent``: x_vr = x_r + T_h v_r cos(theta_r), y_vr likewise;
     ``trajectory``: the exact future position p_r(t + T_h) of trajectory ``tp``.
     """
-    if sp[2] == TRAJECTORY:
-        fut = reference_state(tp, t + sp[1])
+    T_h = sp[T_H]
+    if sp[PREDICTION] == TRAJECTORY:
+        fut = reference_state(tp, t + T_h)
         return fut[0], fut[1]
-    return x_r + sp[1] * v_r * math.cos(th_r), y_r + sp[1] * v_r * math.sin(th_r)
+    return x_r + T_h * v_r * math.cos(th_r), y_r + T_h * v_r * math.sin(th_r)
 
 
 @kernel
@@ -74,7 +80,7 @@ def tracking_error(sp, tp, t, x, y, th, x_r, y_r, th_r, v_r):
     Returns (x_e [m], y_e [m], theta_e [rad], theta_e_pose [rad]) where
     theta_e_pose = wrap(theta_r - theta) compares strategies on equal terms.
     """
-    code = int(sp[0])
+    code = int(sp[STRATEGY_CODE])
     x_vr, y_vr = x_r, y_r
     if code == INTERCEPTION:
         x_vr, y_vr = virtual_reference(sp, tp, t, x_r, y_r, th_r, v_r)

@@ -20,11 +20,6 @@ STRATEGY_LABELS = {'reference': r'$\theta_{d1}=\theta_r$',
                    'line_of_sight': r'$\theta_{d2}=\theta_{TR}$',
                    'interception': r'$\theta_{d3}=\theta_{TVR}$'}
 CONTROLLER_LABELS = {'fosmc': 'FOSMC', 'hptc': 'HPTC', 'kanayama': 'Kanayama'}
-#: constants of each control law reported as "gains" (names of controllers.TUNABLE)
-GAIN_NAMES = {'fosmc': ('g1', 'g2', 'phi', 'lambda1', 'lambda2', 'lambda3'),
-              'hptc': ('gamma1', 'gamma2', 't_p', 'g1', 'g2', 'phi',
-                       'lambda1', 'lambda2', 'lambda3'),
-              'kanayama': ('k_x', 'k_y', 'k_theta')}
 
 DESCRIPTION = """\
 Simulate the closed loop of the paper's Figure 2 offline (compiled batch simulator),
@@ -83,11 +78,10 @@ def combo_label(strategy: str, controller: str) -> str:
     return f'{STRATEGY_LABELS[strategy]} + {CONTROLLER_LABELS[controller]}'
 
 
-def gains_used(cfg) -> dict:
-    """``{name: value}`` of the control law's constants exactly as the simulator packs them."""
-    from ..core.controllers import TUNABLE, pack_controller
-    cp = pack_controller(cfg)
-    return {name: float(cp[TUNABLE[name]]) for name in GAIN_NAMES[cfg.controller.name]}
+def gains_used(res, controller: str, i: int = 0) -> dict:
+    """``{name: value}`` of the control law's constants exactly as run ``i`` used them."""
+    from ..core.tunables import gain_names
+    return {name: res.value(name, i) for name in gain_names(controller)}
 
 
 def _needs_compile() -> bool:
@@ -99,15 +93,6 @@ def _needs_compile() -> bool:
         return False
 
 
-def _valid_length(res, i: int) -> int:
-    """Number of recorded samples of run i (a diverged run stops early, rest is zeros)."""
-    import numpy as np
-    if not res.diverged[i]:
-        return res.t.size
-    used = np.nonzero(np.any(res.state[i] != 0.0, axis=1) | np.any(res.err[i] != 0.0, axis=1))[0]
-    return int(used[-1]) + 1 if used.size else 1
-
-
 def simulate_combo(cfg, strategy, controller, config_path):
     """Simulate one combination; returns (metrics entry, RunSeries)."""
     from ..core.metrics import run_metrics
@@ -115,11 +100,11 @@ def simulate_combo(cfg, strategy, controller, config_path):
     from ..plots import RunSeries, series_from_sim
     cfg = cfg.replace(**{'strategy.name': strategy, 'controller.name': controller})
     res = simulate(cfg)
-    n = _valid_length(res, 0)
+    n = int(res.n_valid[0])
     entry = run_metrics(res.t[:n], res.err[0, :n], res.theta_e_pose[0, :n], res.cmd[0, :n],
                         cfg, res.guard_activations[0], res.nonfinite[0])
     entry.update(source='simulate', label=f'{strategy}+{controller}', config=str(config_path),
-                 gains=gains_used(cfg), diverged=bool(res.diverged[0]),
+                 gains=gains_used(res, controller), diverged=bool(res.diverged[0]),
                  T_h=cfg.strategy.horizon if strategy == 'interception' else None)
     series = series_from_sim(res, 0, combo_label(strategy, controller))
     if n < res.t.size:

@@ -1,7 +1,7 @@
 """Shared logic of ``diffbot tune`` and ``diffbot reproduce``: bounds, objective, one tune.
 
 A tune minimises J_ITSE (27) of one (strategy, controller) combination over box
-bounds on some of :data:`~diffbot_interception.core.simulate.PARAM_NAMES` with the
+bounds on some of the tunables of :mod:`diffbot_interception.core.tunables` with the
 MATLAB-style PSO of :mod:`diffbot_interception.core.pso` (paper section 3.5, eq. 28).
 The configuration's current values of the tuned names (the paper's gains in
 config/paper_circle.yaml) are the first particle of the initial swarm.
@@ -20,11 +20,10 @@ from typing import Optional, Sequence
 
 import numpy as np
 
-from ..core.controllers import TUNABLE, pack_controller
+from ..core import tunables
 from ..core.params import ConfigError, dump_config
 from ..core.pso import PSOOptions, PSOResult, particleswarm
-from ..core.simulate import PARAM_NAMES, cost
-from ..core.spec import SPEC_BY_NAME
+from ..core.simulate import VECTOR_OF, batch_vectors, cost
 from .cli import UsageError as _CliUsageError
 
 
@@ -36,22 +35,6 @@ class UsageError(_CliUsageError, ConfigError):
     class, which ``tools.cli.UsageError`` raised here would slip past; ConfigError
     (from core.params, imported once) is caught either way.
     """
-
-#: names each control law uses (T_h additionally needs strategy ``interception``)
-USED_BY = {'fosmc': ('g1', 'g2', 'phi', 'lambda1', 'lambda2', 'lambda3'),
-           'hptc': ('g1', 'g2', 'phi', 'lambda1', 'lambda2', 'lambda3', 'gamma1', 'gamma2', 't_p'),
-           'kanayama': ('k_x', 'k_y', 'k_theta')}
-
-#: default bounds per controller (``diffbot tune`` without --bounds, ``diffbot reproduce``):
-#: gains in [0, 100] hold all of the paper's Tables 3-4; gamma in [0.001, 10] and
-#: t_p in [0.001, 2] s hold Table 4's 0.01, 0.01 and 0.001 s.
-DEFAULT_BOUNDS = {
-    'fosmc': {'g1': (0.0, 100.0), 'g2': (0.0, 100.0)},
-    'hptc': {'gamma1': (0.001, 10.0), 'gamma2': (0.001, 10.0), 't_p': (0.001, 2.0),
-             'g1': (0.0, 100.0), 'g2': (0.0, 100.0)},
-    'kanayama': {'k_x': (0.0, 50.0), 'k_y': (0.0, 50.0), 'k_theta': (0.0, 50.0)},
-}
-
 
 @dataclass(frozen=True)
 class Bounds:
@@ -70,25 +53,14 @@ class Bounds:
 
 
 def config_key(name: str, strategy: str, controller: str) -> tuple:
-    """``(dotted config key, index or None)`` where tunable ``name`` lives.
-
-    g1/g2: ``fosmc.gains.<strategy>`` or, for hptc, ``hptc.gains``; phi: ``fosmc.phi``
-    or ``hptc.phi`` (the boundary layer the law uses); T_h: ``strategy.horizon``.
-    """
-    if name in ('g1', 'g2'):
-        key = 'hptc.gains' if controller == 'hptc' else f'fosmc.gains.{strategy}'
-        return key, int(name[1]) - 1
-    if name == 'phi':
-        return ('hptc.phi' if controller == 'hptc' else 'fosmc.phi'), None
-    if name == 'T_h':
-        return 'strategy.horizon', None
-    if name.startswith('lambda'):
-        return f'fosmc.{name}', None
-    if name in ('gamma1', 'gamma2', 't_p'):
-        return f'hptc.{name}', None
-    if name in ('k_x', 'k_y', 'k_theta'):
-        return f'kanayama.{name}', None
-    raise UsageError(f'unknown tunable parameter {name!r}; allowed: {", ".join(PARAM_NAMES)}')
+    """``(dotted config key, index or None)`` where tunable ``name`` lives for the
+    combination (see :data:`diffbot_interception.core.tunables.TUNABLES`)."""
+    try:
+        t = tunables.tunable(name)
+        return t.config_key(strategy, controller), t.index
+    except (ValueError, KeyError) as exc:
+        raise UsageError(str(exc) if isinstance(exc, ValueError) else
+                         f'{name} has no config key for controller {controller}') from None
 
 
 def _number(text: str, item: str) -> float:
@@ -102,40 +74,41 @@ def _number(text: str, item: str) -> float:
 
 
 def _check_used(name: str, strategy: str, controller: str, item: str) -> None:
-    if name == 'T_h':
-        if strategy != 'interception':
-            raise UsageError(f'bounds {item!r}: T_h only acts with strategy interception, '
-                             f'not {strategy}')
-    elif name not in USED_BY[controller]:
+    t = tunables.tunable(name)
+    if controller not in t.keys:
+        used = ', '.join(tunables.used_names(strategy, controller))
         raise UsageError(f'bounds {item!r}: {name} has no effect on controller {controller} '
-                         f'(it uses {", ".join(USED_BY[controller])})')
+                         f'(it uses {used})')
+    if not t.acts_on(strategy, controller):
+        raise UsageError(f'bounds {item!r}: {name} only acts with strategy '
+                         f'{" or ".join(t.strategies)}, not {strategy}')
 
 
 def parse_bounds(items: Optional[Sequence[str]], strategy: str, controller: str) -> Bounds:
-    """Bounds from ``NAME=LO:HI`` items (None or empty: :data:`DEFAULT_BOUNDS`).
+    """Bounds from ``NAME=LO:HI`` items (None or empty: the registry's default bounds).
 
     Raises UsageError naming the item: bad syntax, unknown or repeated name, a name
     the combination does not use, a non-number, ``lo >= hi``, or a bound outside the
     parameter's allowed range (core/spec.py).
     """
     if not items:
-        items = [f'{n}={lo:g}:{hi:g}' for n, (lo, hi) in DEFAULT_BOUNDS[controller].items()]
+        items = [f'{n}={lo:g}:{hi:g}' for n, (lo, hi) in tunables.default_bounds(controller).items()]
     names, lb, ub = [], [], []
     for item in items:
         name, eq, rng = item.partition('=')
         lo_text, colon, hi_text = rng.partition(':')
         if not (eq and colon) or not name:
             raise UsageError(f'bounds {item!r}: expected NAME=LO:HI, e.g. g1=0:100')
-        if name not in PARAM_NAMES:
+        if name not in tunables.BY_NAME:
             raise UsageError(f'bounds {item!r}: unknown parameter {name!r}; '
-                             f'allowed: {", ".join(PARAM_NAMES)}')
+                             f'allowed: {", ".join(tunables.NAMES)}')
         if name in names:
             raise UsageError(f'bounds {item!r}: {name} given twice')
         _check_used(name, strategy, controller, item)
         lo, hi = _number(lo_text, item), _number(hi_text, item)
         if lo >= hi:
             raise UsageError(f'bounds {item!r}: lower bound {lo:g} must be below upper bound {hi:g}')
-        spec = SPEC_BY_NAME[config_key(name, strategy, controller)[0]]
+        spec = tunables.tunable(name).spec(strategy, controller)
         if (spec.lo is not None and lo < spec.lo) or (spec.hi is not None and hi > spec.hi):
             raise UsageError(f'bounds {item!r}: {name} ({spec.name}) must lie in {spec.range_text()}')
         names.append(name)
@@ -146,8 +119,8 @@ def parse_bounds(items: Optional[Sequence[str]], strategy: str, controller: str)
 
 def current_values(cfg, names: Sequence[str]) -> np.ndarray:
     """The values (d,) the simulator uses for ``names`` under ``cfg`` (its packed vectors)."""
-    cp = pack_controller(cfg)
-    return np.array([cfg.strategy.horizon if n == 'T_h' else cp[TUNABLE[n]] for n in names])
+    vec = batch_vectors(cfg)
+    return np.array([vec[VECTOR_OF[t.vector]][0, t.slot] for t in map(tunables.tunable, names)])
 
 
 def apply_values(cfg, names: Sequence[str], values: Sequence[float]):

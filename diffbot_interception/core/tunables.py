@@ -1,0 +1,107 @@
+"""The one registry of tunable parameters: what PSO tunes and the batch simulator varies.
+
+Each :class:`Tunable` names one quantity of the closed loop (``g1``, ``T_h``, ``k_v``...)
+and says where it lives: its slot in a packed vector of the simulator (``cp`` of
+:mod:`.controllers`, ``sp`` of :mod:`.transform`, ``dp`` of :mod:`.dynamics`), the
+config key it is read from for each controller (a strategy-dependent key is written with
+``{strategy}``), which strategies it acts on, and its default PSO bounds per controller.
+The tuning tools, the simulator's column overrides, the "gains" of metrics.json and the
+range checks are all derived from :data:`TUNABLES`; adding a tunable is one entry here.
+
+Order matters: it is the order of the default bounds (the PSO dimensions) and of the
+reported gains.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from types import MappingProxyType
+from typing import Mapping, Optional
+
+from . import controllers as ctl
+from . import dynamics as dyn
+from . import transform as tf
+from .spec import CONTROLLERS, SPEC_BY_NAME, STRATEGIES, ParamSpec
+
+def _keys(key: str, controllers=CONTROLLERS) -> Mapping[str, str]:
+    return {c: key for c in controllers}
+
+
+@dataclass(frozen=True)
+class Tunable:
+    """One tunable quantity (see the module docstring)."""
+
+    name: str
+    vector: str
+    slot: int
+    keys: Mapping[str, str]
+    index: Optional[int] = None
+    strategies: Optional[tuple] = None
+    bounds: Mapping[str, tuple] = field(default_factory=dict)
+    gain: bool = True
+
+    def acts_on(self, strategy: str, controller: str) -> bool:
+        """True when the combination's closed loop depends on this quantity."""
+        return controller in self.keys and (self.strategies is None or strategy in self.strategies)
+
+    def config_key(self, strategy: str, controller: str) -> str:
+        """The dotted config key holding it for the combination (KeyError if none)."""
+        return self.keys[controller].format(strategy=strategy)
+
+    def spec(self, strategy: str, controller: str) -> ParamSpec:
+        """The parameter table entry whose range bounds it for the combination."""
+        return SPEC_BY_NAME[self.config_key(strategy, controller)]
+
+
+_G = {'fosmc': 'fosmc.gains.{strategy}', 'hptc': 'hptc.gains'}
+_GAIN_BOUNDS = {'fosmc': (0.0, 100.0), 'hptc': (0.0, 100.0)}  # all of Tables 3-4 lies inside
+_FOSMC_HPTC = ('fosmc', 'hptc')
+
+#: Every tunable. Default bounds: gains in [0, 100] hold all of the paper's Tables 3-4;
+#: gamma in [0.001, 10] and t_p in [0.001, 2] s hold Table 4's 0.01, 0.01 and 0.001 s.
+TUNABLES: tuple[Tunable, ...] = (
+    Tunable('gamma1', 'cp', ctl.GAMMA1, _keys('hptc.gamma1', ('hptc',)), bounds={'hptc': (0.001, 10.0)}),
+    Tunable('gamma2', 'cp', ctl.GAMMA2, _keys('hptc.gamma2', ('hptc',)), bounds={'hptc': (0.001, 10.0)}),
+    Tunable('t_p', 'cp', ctl.T_P, _keys('hptc.t_p', ('hptc',)), bounds={'hptc': (0.001, 2.0)}),
+    Tunable('g1', 'cp', ctl.G1, _G, index=0, bounds=_GAIN_BOUNDS),
+    Tunable('g2', 'cp', ctl.G2, _G, index=1, bounds=_GAIN_BOUNDS),
+    Tunable('phi', 'cp', ctl.PHI, {'fosmc': 'fosmc.phi', 'hptc': 'hptc.phi'}),
+    Tunable('lambda1', 'cp', ctl.L1, _keys('fosmc.lambda1', _FOSMC_HPTC)),
+    Tunable('lambda2', 'cp', ctl.L2, _keys('fosmc.lambda2', _FOSMC_HPTC)),
+    Tunable('lambda3', 'cp', ctl.L3, _keys('fosmc.lambda3', _FOSMC_HPTC)),
+    Tunable('k_x', 'cp', ctl.K_X, _keys('kanayama.k_x', ('kanayama',)), bounds={'kanayama': (0.0, 50.0)}),
+    Tunable('k_y', 'cp', ctl.K_Y, _keys('kanayama.k_y', ('kanayama',)), bounds={'kanayama': (0.0, 50.0)}),
+    Tunable('k_theta', 'cp', ctl.K_TH, _keys('kanayama.k_theta', ('kanayama',)),
+            bounds={'kanayama': (0.0, 50.0)}),
+    Tunable('T_h', 'sp', tf.T_H, _keys('strategy.horizon'), strategies=('interception',), gain=False),
+    Tunable('k_v', 'dp', dyn.K_V, _keys('dynamics.k_v'), gain=False),
+    Tunable('k_w', 'dp', dyn.K_W, _keys('dynamics.k_w'), gain=False),
+)
+
+BY_NAME: Mapping[str, Tunable] = MappingProxyType({t.name: t for t in TUNABLES})
+NAMES: tuple[str, ...] = tuple(BY_NAME)
+assert all(set(t.keys) <= set(CONTROLLERS) and set(t.bounds) <= set(t.keys) for t in TUNABLES)
+assert all(t.strategies is None or set(t.strategies) <= set(STRATEGIES) for t in TUNABLES)
+
+
+def tunable(name: str) -> Tunable:
+    """The registry entry of ``name``; ValueError naming the allowed names otherwise."""
+    try:
+        return BY_NAME[name]
+    except KeyError:
+        raise ValueError(f'unknown tunable parameter {name!r}; allowed: {", ".join(NAMES)}') from None
+
+
+def used_names(strategy: str, controller: str) -> tuple[str, ...]:
+    """Names of the tunables that act on the combination, in registry order."""
+    return tuple(t.name for t in TUNABLES if t.acts_on(strategy, controller))
+
+
+def default_bounds(controller: str) -> dict[str, tuple]:
+    """``{name: (lo, hi)}`` tuned by default for ``controller`` (``diffbot tune`` without
+    --bounds, ``diffbot reproduce``), in registry order."""
+    return {t.name: t.bounds[controller] for t in TUNABLES if controller in t.bounds}
+
+
+def gain_names(controller: str) -> tuple[str, ...]:
+    """The control law's own constants, reported as its "gains" in metrics.json."""
+    return tuple(t.name for t in TUNABLES if t.gain and controller in t.keys)
