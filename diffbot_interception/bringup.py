@@ -17,7 +17,7 @@ import time
 from datetime import datetime, timezone
 from pathlib import Path
 
-from .core.params import ConfigError, dump_config, load_config
+from .core.params import ConfigError, default_config_path, dump_config, load_config
 from .core.spec import CONTROLLERS, STRATEGIES
 from .supervisor import NodeProcess, Supervisor
 
@@ -29,18 +29,6 @@ EPILOG = '''examples:
   bringup --no-plant --domain-id 7          with a real robot driver on cmd_vel/odom
 
 exit codes: 0 done, 1 a node failed or the report failed, 2 bad parameters, 130 stopped'''
-
-
-def default_config() -> Path:
-    """config/paper_circle.yaml from the installed share directory or the source tree."""
-    here = Path(__file__).resolve().parent.parent / 'config' / 'paper_circle.yaml'
-    if here.exists():
-        return here
-    try:
-        from ament_index_python.packages import get_package_share_directory
-        return Path(get_package_share_directory('diffbot_interception')) / 'config' / 'paper_circle.yaml'
-    except Exception:  # noqa: BLE001 - any lookup failure means: not installed that way
-        return here
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -84,7 +72,7 @@ def resolve_config(args):
                       ('controller', 'controller.name'), ('duration', 'scenario.duration')):
         if getattr(args, flag) is not None:
             overrides[key] = getattr(args, flag)
-    cfg = load_config(args.config or default_config(), overrides)
+    cfg = load_config(args.config or default_config_path(), overrides)
     if args.no_plant and 'ros.mode' not in overrides:
         cfg = cfg.replace(**{'ros.mode': 'realtime'})
     if cfg.ros.mode == 'realtime':

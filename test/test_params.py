@@ -2,6 +2,7 @@
 import dataclasses
 import math
 import textwrap
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -219,3 +220,15 @@ def test_any_valid_config_round_trips(tmp_path_factory, flat):
     assert same_flat(load_config(path), cfg)
     assert same_flat(cfg.replace(), cfg)
     np.testing.assert_equal(config_from_flat(cfg.flat()).flat(), cfg.flat())
+
+
+def test_default_config_from_the_source_tree_or_an_install_prefix(tmp_path, monkeypatch):
+    from diffbot_interception.core.params import default_config_path
+    repo = Path(__file__).resolve().parents[1]
+    assert default_config_path() == repo / 'config' / 'paper_circle.yaml'
+    share = tmp_path / 'share' / 'diffbot_interception' / 'config'
+    share.mkdir(parents=True)
+    (share / 'only_installed.yaml').write_text('/**:\n  ros__parameters: {}\n')
+    monkeypatch.setenv('AMENT_PREFIX_PATH', f'/nonexistent:{tmp_path}')
+    assert default_config_path('only_installed.yaml') == share / 'only_installed.yaml'
+    assert default_config_path('missing.yaml') == repo / 'config' / 'missing.yaml'

@@ -13,7 +13,7 @@ import pytest
 
 from diffbot_interception.core.params import load_config
 from diffbot_interception.core.simulate import simulate
-from diffbot_interception.tools import paper_values, reproduce_cmd as rc, tuning
+from diffbot_interception.tools import paper_values, reproduction as rc, tuning
 
 ROOT = Path(__file__).resolve().parents[1]
 CONFIG = ROOT / 'config' / 'paper_circle.yaml'
@@ -76,7 +76,7 @@ def test_our_numbers_are_computed(quick):
                               list(rec['values']), list(rec['values'].values()))
     assert simulate(cfg, record=False).J_own[0] == pytest.approx(rec['J_own'], rel=1e-12)
     assert rec['J_own'] != paper_values.TABLE4['J']
-    assert rc._g(rec['J_own']) in md
+    assert rc.fmt_value(rec['J_own']) in md
 
 
 def test_claims_marked_with_numbers(quick):

@@ -14,7 +14,9 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import os
 import re
+import sys
 from pathlib import Path
 from typing import Any, Mapping
 
@@ -220,3 +222,27 @@ def dump_config(cfg: Config, path: str | Path, node: str = '/**') -> None:
             cursor = cursor.setdefault(part, {})
         cursor[parts[-1]] = value
     Path(path).write_text(yaml.safe_dump({node: {'ros__parameters': tree}}, sort_keys=False))
+
+
+PACKAGE = 'diffbot_interception'
+
+
+def config_dirs() -> list[Path]:
+    """Where the package's config files live: the source tree, then each install prefix.
+
+    A colcon install puts them in ``<prefix>/share/diffbot_interception/config`` of a prefix
+    on ``AMENT_PREFIX_PATH`` (what ament_index looks up); ``pip install`` in
+    ``<venv>/share/diffbot_interception/config``.
+    """
+    dirs = [Path(__file__).resolve().parents[2] / 'config']
+    prefixes = [p for p in os.environ.get('AMENT_PREFIX_PATH', '').split(os.pathsep) if p]
+    for prefix in prefixes + [sys.prefix]:
+        dirs.append(Path(prefix) / 'share' / PACKAGE / 'config')
+    return dirs
+
+
+def default_config_path(name: str = 'paper_circle.yaml') -> Path:
+    """``config/<name>`` (default: the paper scenario) from the first of :func:`config_dirs`
+    that holds it; the source-tree path if none does (so the error names a real place)."""
+    dirs = config_dirs()
+    return next((d / name for d in dirs if (d / name).is_file()), dirs[0] / name)

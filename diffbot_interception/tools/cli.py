@@ -11,18 +11,10 @@ import importlib
 import sys
 
 from ..core.params import ConfigError
+from .errors import UsageError
 
-COMMANDS = (
-    'diffbot_interception.tools.simulate_cmd',
-    'diffbot_interception.tools.tune_cmd',
-    'diffbot_interception.tools.reproduce_cmd',
-    'diffbot_interception.tools.report_cmd',
-    'diffbot_interception.tools.repair_cmd',
-)
-
-
-class UsageError(ValueError):
-    """Bad command-line input; printed as one line, exit code 2."""
+COMMANDS = tuple(f'diffbot_interception.tools.commands.{name}'
+                 for name in ('simulate', 'tune', 'reproduce', 'report', 'repair'))
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -31,13 +23,7 @@ def build_parser() -> argparse.ArgumentParser:
         'paper scenario, tune gains by PSO, reproduce the paper, report on bags.')
     sub = parser.add_subparsers(dest='command', metavar='COMMAND', required=True)
     for name in COMMANDS:
-        try:
-            module = importlib.import_module(name)
-        except ModuleNotFoundError as exc:
-            if exc.name != name:
-                raise
-            continue  # a subcommand not written yet
-        module.add_parser(sub)
+        importlib.import_module(name).add_parser(sub)
     return parser
 
 
@@ -55,6 +41,4 @@ def main(argv=None) -> int:
 
 
 if __name__ == '__main__':
-    # run the imported module's main, so its exception classes are the ones raised elsewhere
-    from diffbot_interception.tools.cli import main as _main
-    sys.exit(_main())
+    sys.exit(main())

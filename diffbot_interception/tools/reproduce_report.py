@@ -1,6 +1,6 @@
 """Text and markdown of ``diffbot reproduce``: the printed summary and REPRODUCTION.md.
 
-Only formats the document that :mod:`.reproduce_cmd` computed; the paper's values come
+Only formats the document that :mod:`.reproduction` computed; the paper's values come
 from :mod:`.paper_values` and are labelled as the paper's.
 """
 from __future__ import annotations
@@ -8,7 +8,8 @@ from __future__ import annotations
 from pathlib import Path
 
 from . import paper_values as paper
-from .reproduce_cmd import HPTC, KEYS, LOS, NAMES, REF, TRANSIENT, TVR, _g
+from .combos import HPTC, KEYS, LOS, NAMES, REF, TVR
+from .reproduction import TRANSIENT, fmt_value
 
 # --- text output ---------------------------------------------------------------------------
 
@@ -22,8 +23,8 @@ def summary_text(doc) -> str:
         r = ev[key]['tuned']
         vals = ' '.join(f'{n}={v:.4g}' for n, v in r['values'].items())
         s, c = key.split('+')
-        lines.append(f'{NAMES[key]:<16}{vals:<56}{_g(r["J_own"]):>10}{_g(r["J_pose"]):>10}'
-                     f'{_g(r["T_c"], 3):>9}{paper.paper_J(s, c):>9.4g}'
+        lines.append(f'{NAMES[key]:<16}{vals:<56}{fmt_value(r["J_own"]):>10}{fmt_value(r["J_pose"]):>10}'
+                     f'{fmt_value(r["T_c"], 3):>9}{paper.paper_J(s, c):>9.4g}'
                      f'{paper.TABLE5[(s, c)]:>10.3g}')
     lines.append('(J: unperturbed, T = %g s; T_c from the perturbed run; "paper": the paper\'s '
                  'published values)' % doc['setup']['evaluation']['duration'])
@@ -53,8 +54,8 @@ def _md_table3(ev) -> list:
     rows = []
     for key in (REF, LOS, TVR):
         t, pg, pp = ev[key]['tuned'], ev[key]['paper_gains'], paper.TABLE3[key.split('+')[0]]
-        rows.append([NAMES[key].split(' +')[0], _g(t['values']['g1'], 6), _g(t['values']['g2'], 6),
-                     _g(t['J_own']), _g(t['J_pose']), _g(pg['J_own']), _g(pg['J_pose']),
+        rows.append([NAMES[key].split(' +')[0], fmt_value(t['values']['g1'], 6), fmt_value(t['values']['g2'], 6),
+                     fmt_value(t['J_own']), fmt_value(t['J_pose']), fmt_value(pg['J_own']), fmt_value(pg['J_pose']),
                      pp['g1'], pp['g2'], pp['J']])
     return ['### Table 3: optimal FOSMC gains', ''] + _table(
         ['θ_d', 'g1 (ours)', 'g2 (ours)', 'J_own (ours)', 'J_pose (ours)',
@@ -65,18 +66,18 @@ def _md_table3(ev) -> list:
 def _md_table4(ev) -> list:
     names = ('gamma1', 'gamma2', 't_p', 'g1', 'g2')
     t, pg = ev[HPTC]['tuned'], ev[HPTC]['paper_gains']
-    rows = [['ours (tuned)'] + [_g(t['values'][n], 6) for n in names]
-            + [_g(t['J_own']), _g(t['J_pose'])],
-            ['config gains, our simulator'] + [_g(pg['values'][n], 6) for n in names]
-            + [_g(pg['J_own']), _g(pg['J_pose'])],
+    rows = [['ours (tuned)'] + [fmt_value(t['values'][n], 6) for n in names]
+            + [fmt_value(t['J_own']), fmt_value(t['J_pose'])],
+            ['config gains, our simulator'] + [fmt_value(pg['values'][n], 6) for n in names]
+            + [fmt_value(pg['J_own']), fmt_value(pg['J_pose'])],
             ['paper'] + [paper.TABLE4[n] for n in names] + [paper.TABLE4['J'], '-']]
     return ['### Table 4: optimal HPTC parameters with θ_d1 = θ_r', ''] + _table(
         ['', 'γ1', 'γ2', 't_p [s]', 'g1', 'g2', 'J_own', 'J_pose'], rows)
 
 
 def _md_table5(ev) -> list:
-    rows = [[NAMES[k], _g(ev[k]['tuned']['T_c'], 3), _g(ev[k]['tuned']['T_c_pose'], 3),
-             _g(ev[k]['paper_gains']['T_c'], 3), paper.TABLE5[tuple(k.split('+'))]] for k in KEYS]
+    rows = [[NAMES[k], fmt_value(ev[k]['tuned']['T_c'], 3), fmt_value(ev[k]['tuned']['T_c_pose'], 3),
+             fmt_value(ev[k]['paper_gains']['T_c'], 3), paper.TABLE5[tuple(k.split('+'))]] for k in KEYS]
     return ['### Table 5: convergence time T_c [s]', ''] + _table(
         ['combination', 'T_c (ours, tuned)', 'T_c with θ_r − θ (ours, tuned)',
          'T_c, config gains', 'T_c (paper)'], rows)
@@ -108,11 +109,11 @@ def _md_effort(ev) -> list:
             r = ev[key][src]
             e, pk = r['effort'], r['peak_error']['during']
             rows.append([NAMES[key], 'tuned' if src == 'tuned' else 'config',
-                         _g(e['v_peak']), _g(e['w_peak']), _g(e['v_integral']), _g(e['w_integral']),
-                         _g(e['v_total_variation']), _g(e['w_total_variation']),
-                         _g(r['transient_tv']['v']), _g(r['transient_tv']['w']),
-                         _g(pk['x_e'], 3), _g(pk['y_e'], 3), _g(pk['theta_e'], 3),
-                         _g(r['J_own_perturbed']), r['guard_activations']])
+                         fmt_value(e['v_peak']), fmt_value(e['w_peak']), fmt_value(e['v_integral']), fmt_value(e['w_integral']),
+                         fmt_value(e['v_total_variation']), fmt_value(e['w_total_variation']),
+                         fmt_value(r['transient_tv']['v']), fmt_value(r['transient_tv']['w']),
+                         fmt_value(pk['x_e'], 3), fmt_value(pk['y_e'], 3), fmt_value(pk['theta_e'], 3),
+                         fmt_value(r['J_own_perturbed']), r['guard_activations']])
     return ['## Control effort and oscillation (perturbed runs)', '',
             f'|v|max, |ω|max: peak command; ∫|v|, ∫|ω|: integral of |command| over the run; '
             f'TV: total variation Σ|Δcommand| (oscillation) over the run and over the transient '
@@ -141,7 +142,7 @@ def _md_spread(doc) -> list:
     rows = []
     for key, stats in doc['spread'].items():
         for name, s in stats.items():
-            rows.append([NAMES[key], name, _g(s['mean']), _g(s['std']), _g(s['min']), _g(s['max']),
+            rows.append([NAMES[key], name, fmt_value(s['mean']), fmt_value(s['std']), fmt_value(s['min']), fmt_value(s['max']),
                          s['n'], s['never']])
     n = len(doc['per_seed'])
     return [f'## Spread over {n} tuning seeds {doc["setup"]["seeds"]}', '',
@@ -157,7 +158,7 @@ def _md_pso(first) -> list:
         bounds = ', '.join(f'{n} ∈ [{lo:g}, {hi:g}]' for n, (lo, hi) in st['bounds'].items())
         rows.append([2 if key == HPTC else 1, NAMES[key], bounds, st['iterations'],
                      st['simulations'], st['stop_reason'], f'{st["seconds"]:.1f}',
-                     _g(st['J_tuning']), ', '.join(st['at_bound']) or '-'])
+                     fmt_value(st['J_tuning']), ', '.join(st['at_bound']) or '-'])
     return ['### The PSO runs', ''] + _table(
         ['stage', 'combination', 'bounds', 'iterations', 'simulations', 'stop', 'time [s]',
          'J (tuning)', 'at a bound'], rows)

@@ -42,7 +42,7 @@ from typing import Any, Iterable, Mapping
 
 import numpy as np
 
-from .cli import UsageError
+from .errors import UsageError
 
 #: (header, unit, width, getter path, format) of each table column
 COLUMNS = (

@@ -21,20 +21,10 @@ from typing import Optional, Sequence
 import numpy as np
 
 from ..core import tunables
-from ..core.params import ConfigError, dump_config
+from ..core.params import dump_config
 from ..core.pso import PSOOptions, PSOResult, particleswarm
 from ..core.simulate import VECTOR_OF, batch_vectors, cost
-from .cli import UsageError as _CliUsageError
-
-
-class UsageError(_CliUsageError, ConfigError):
-    """Bad input of ``tune``/``reproduce`` (exit 2, one line).
-
-    Also a ConfigError: run as ``python -m diffbot_interception.tools.cli`` the CLI's
-    module is ``__main__`` and its ``except UsageError`` names a second copy of the
-    class, which ``tools.cli.UsageError`` raised here would slip past; ConfigError
-    (from core.params, imported once) is caught either way.
-    """
+from .errors import UsageError
 
 @dataclass(frozen=True)
 class Bounds:

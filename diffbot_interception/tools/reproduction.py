@@ -1,4 +1,4 @@
-"""``diffbot reproduce``: the paper's two-stage PSO tuning and comparison in one command.
+"""The paper's two-stage PSO tuning and comparison (the library of ``diffbot reproduce``).
 
 Stage 1 tunes FOSMC's g1, g2 for each desired orientation (Table 3); stage 2 tunes the
 hybrid prescribed-time controller's gamma1, gamma2, t_p, g1, g2 with theta_d1 = theta_r
@@ -12,66 +12,18 @@ Reference: paper section 4 (Tables 3-5, Figures 6-9); DESIGN.md section 3.
 """
 from __future__ import annotations
 
-import argparse
-import json
 import math
 import time
-from datetime import datetime, timezone
 from pathlib import Path
 
 import numpy as np
 
 from . import paper_values as paper
 from . import tuning
-from .results import to_json_value
+from .combos import HPTC, KEYS, LOS, NAMES, PAPER_COMBOS as COMBOS, REF, TVR
 
-COMBOS = (('reference', 'fosmc'), ('line_of_sight', 'fosmc'), ('interception', 'fosmc'),
-          ('reference', 'hptc'))
-KEYS = tuple(f'{s}+{c}' for s, c in COMBOS)
-REF, LOS, TVR, HPTC = KEYS
-NAMES = {REF: 'θ_r + FOSMC', LOS: 'θ_TR + FOSMC', TVR: 'θ_TVR + FOSMC', HPTC: 'θ_r + HPTC'}
 TRANSIENT = 2.0  # [s] end of the transient window of the smoothness claim
 QUICK = {'duration': 2.0, 'swarm': 6, 'max_iterations': 4}
-
-DESCRIPTION = """\
-Reproduce the paper's comparison with one command (section 4, Tables 3-5, Figures 6-9).
-
-Stage 1: FOSMC g1, g2 tuned by PSO for each strategy (reference, line_of_sight,
-interception), bounds g1, g2 in [0, 100] (all of Table 3 lies inside).
-Stage 2: HPTC gamma1, gamma2 in [0.001, 10], t_p in [0.001, 2] s, g1, g2 in [0, 100]
-with theta_d1 = theta_r (Table 4 lies inside).  T_h stays at the config's value.
-Cost: J_ITSE (27) with the strategy's own theta_e (what the paper tunes) over the
-config's duration, WITHOUT the perturbation; MATLAB's PSO defaults; the config's gains
-(the paper's) are the first particle.  Each stage uses --seed, so `diffbot tune --seed N`
-with the same bounds repeats any stage exactly.
-Evaluation: the four combinations WITH the perturbation (30) in its window, with our
-tuned gains and with the config's gains.  Writes REPRODUCTION.md (tables beside the
-paper's values, the paper's claims checked on our numbers, figures), reproduction.json
-and metrics.json into --out."""
-
-
-def add_parser(subparsers) -> argparse.ArgumentParser:
-    """Create the ``reproduce`` subcommand's parser and set its ``func``."""
-    p = subparsers.add_parser('reproduce', help="the paper's two-stage tuning and comparison; "
-                              'REPRODUCTION.md', description=DESCRIPTION,
-                              formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument('--config', type=Path, default=None, metavar='FILE',
-                   help='scenario params YAML (default: config/paper_circle.yaml, the paper\'s)')
-    p.add_argument('--seed', type=int, default=0, help='first PSO seed (default: %(default)s)')
-    p.add_argument('--seeds', type=int, default=1, metavar='K',
-                   help='tune with seeds seed .. seed+K-1 and report mean and spread; tables, '
-                   'claims and figures show the first seed (default: %(default)s)')
-    p.add_argument('--out', type=Path, default=None, metavar='DIR',
-                   help='output directory (default: runs/<UTC YYYYmmddTHHMMSSZ>_reproduce/)')
-    p.add_argument('--quick', action='store_true',
-                   help=f'smoke-test budget: tune over {QUICK["duration"]:g} s with '
-                   f'{QUICK["swarm"]} particles for {QUICK["max_iterations"]} iterations '
-                   '(evaluation unchanged); numbers are then NOT a reproduction')
-    p.add_argument('--no-figures', dest='figures', action='store_false',
-                   help='skip the PNG figures')
-    p.set_defaults(func=run)
-    return p
-
 
 # --- tuning and evaluation -------------------------------------------------------------
 
@@ -99,7 +51,7 @@ def evaluate(base, key: str, names, values, config_path):
     """
     from ..core.metrics import control_effort
     from ..core.simulate import simulate
-    from .simulate_cmd import simulate_combo
+    from .simulation import simulate_combo
     strategy, controller = key.split('+')
     cfg = tuning.apply_values(tuning.combo_config(base, strategy, controller), names, values)
     calm = simulate(cfg.replace(**{'perturbation.enabled': False}), record=False)
@@ -164,11 +116,11 @@ def _highest(values: dict, key: str) -> bool:
 
 
 def _fmt_values(label: str, values: dict, unit: str = '') -> str:
-    cells = ', '.join(f'{NAMES[k]} {_g(v)}' for k, v in values.items())
+    cells = ', '.join(f'{NAMES[k]} {fmt_value(v)}' for k, v in values.items())
     return f'{label}{unit}: {cells}'
 
 
-def _g(v, digits=4) -> str:
+def fmt_value(v, digits=4) -> str:
     v = _num(v)
     return '∞/never' if math.isinf(v) else f'{v:.{digits}g}'
 
@@ -242,27 +194,22 @@ def _stats(values) -> dict:
 
 # --- the command --------------------------------------------------------------------------
 
-def _default_config() -> Path:
-    from ..bringup import default_config
-    return default_config()
-
-
-def _stage_summary(outcomes: dict) -> dict:
+def stage_summary(outcomes: dict) -> dict:
     return {k: {'bounds': o.bounds.as_dict(), 'values': o.values, 'J_tuning': o.fun,
                 'start': dict(zip(o.bounds.names, map(float, o.start))),
-                'at_bound': _at_bound(o), 'iterations': o.result.iterations,
+                'at_bound': at_bound(o), 'iterations': o.result.iterations,
                 'simulations': o.result.evaluations, 'stop_reason': o.result.stop_reason,
                 'seconds': o.seconds, 'history': o.result.history} for k, o in outcomes.items()}
 
 
-def _at_bound(o, frac: float = 0.01) -> list:
+def at_bound(o, frac: float = 0.01) -> list:
     """Names whose tuned value lies within ``frac`` of the range from a bound."""
     tol = frac * (o.bounds.ub - o.bounds.lb)
     near = (o.x - o.bounds.lb <= tol) | (o.bounds.ub - o.x <= tol)
     return [n for n, hit in zip(o.bounds.names, near) if hit]
 
 
-def _setup(base, config_path, args) -> dict:
+def setup(base, config_path, args) -> dict:
     """What the run did and the config values the report's 'differences' section quotes."""
     p, sc = base.perturbation, base.scenario
     q = args.quick
@@ -272,7 +219,7 @@ def _setup(base, config_path, args) -> dict:
         'tuning': {'cost': 'own', 'perturbation': False,
                    'duration': QUICK['duration'] if q else sc.duration,
                    'bounds': {k: tuning.parse_bounds(None, *k.split('+')).as_dict() for k in KEYS},
-                   'pso': _pso_setup(q)},
+                   'pso': pso_setup(q)},
         'evaluation': {'duration': sc.duration, 'perturbation_window': [p.t_start, p.t_end],
                        'transient_window': [0.0, TRANSIENT], 'eps_c': base.metrics.eps_c},
         'model': {'dt_control': sc.dt_control, 'dt_plant': sc.dt_plant,
@@ -286,7 +233,7 @@ def _setup(base, config_path, args) -> dict:
     }
 
 
-def _pso_setup(quick: bool) -> dict:
+def pso_setup(quick: bool) -> dict:
     if quick:
         return {'swarm_size': QUICK['swarm'], 'max_iterations': QUICK['max_iterations']}
     from ..core.pso import PSOOptions
@@ -298,19 +245,19 @@ def _pso_setup(quick: bool) -> dict:
             'inertia_update': o.inertia_update}
 
 
-def _one_seed(base, seed, args, config_path) -> tuple:
+def one_seed(base, seed, args, config_path) -> tuple:
     t0 = time.perf_counter()
     outcomes = tune_seed(base, seed, args.quick)
     t1 = time.perf_counter()
     records, entries, series = evaluate_seed(base, outcomes, config_path, seed)
-    result = {'seed': seed, 'stages': _stage_summary(outcomes), 'evaluation': records,
+    result = {'seed': seed, 'stages': stage_summary(outcomes), 'evaluation': records,
               'claims': {src: claims({k: records[k][src] for k in KEYS})
                          for src in ('tuned', 'paper_gains')},
               'seconds': {'tuning': t1 - t0, 'evaluation': time.perf_counter() - t1}}
     return result, entries, series
 
 
-def _figures(out: Path, series: dict, base) -> dict:
+def figures(out: Path, series: dict, base) -> dict:
     from ..plots import write_figures
     p = base.perturbation
     title = f'{base.scenario.trajectory}, perturbed in [{p.t_start:g}, {p.t_end:g}] s'
@@ -323,61 +270,13 @@ def _figures(out: Path, series: dict, base) -> dict:
     return figs
 
 
-def _claim_counts(per_seed: list) -> dict:
+def claim_counts(per_seed: list) -> dict:
     ids = [c['id'] for c in per_seed[0]['claims']['tuned']]
     return {i: sum(next(c for c in s['claims']['tuned'] if c['id'] == i)['holds'] for s in per_seed)
             for i in ids}
 
 
-def run(args) -> int:
-    """Entry of ``diffbot reproduce``; returns the exit code."""
-    from ..core.params import load_config
-    from .results import format_table, write_metrics
-    if args.seeds < 1:
-        raise tuning.UsageError(f'--seeds must be at least 1, got {args.seeds}')
-    config_path = args.config or _default_config()
-    base = load_config(config_path)
-    stamp = datetime.now(timezone.utc)
-    out = Path(args.out) if args.out else Path('runs') / f'{stamp:%Y%m%dT%H%M%SZ}_reproduce'
-    t0 = time.perf_counter()
-    per_seed, entries, series = [], None, None
-    for seed in range(args.seed, args.seed + args.seeds):
-        result, seed_entries, seed_series = _one_seed(base, seed, args, config_path)
-        per_seed.append(result)
-        if entries is None:
-            entries, series = seed_entries, seed_series
-    t_fig = time.perf_counter()
-    figures = _figures(out, series, base) if args.figures else {}
-    wall = time.perf_counter() - t0
-    sims = sum(st['simulations'] for s in per_seed for st in s['stages'].values())
-    tune_s = sum(s['seconds']['tuning'] for s in per_seed)
-    doc = {'tool': 'reproduce', 'created': stamp.isoformat(timespec='seconds'),
-           'setup': _setup(base, config_path, args), 'paper': _paper_tables(),
-           'primary_seed': args.seed, 'per_seed': per_seed, 'claims_held': _claim_counts(per_seed),
-           'spread': spread(per_seed) if args.seeds > 1 else None, 'figures': figures,
-           'timing': {'wall_seconds': wall, 'tuning_seconds': tune_s,
-                      'figure_seconds': time.perf_counter() - t_fig if figures else 0.0,
-                      'tuning_simulations': sims, 'tuning_sims_per_second': sims / tune_s,
-                      # per combination and gain set: one calm and one perturbed run
-                      'evaluation_simulations': 2 * 2 * len(KEYS) * args.seeds}}
-    out.mkdir(parents=True, exist_ok=True)
-    (out / 'reproduction.json').write_text(json.dumps(to_json_value(doc), indent=1) + '\n')
-    write_metrics(out / 'metrics.json', entries, tool='reproduce', source='reproduce',
-                  created=doc['created'], config=str(config_path), seed=args.seed,
-                  perturbation_window=doc['setup']['evaluation']['perturbation_window'],
-                  eps_c=base.metrics.eps_c)
-    from .reproduce_report import render_markdown, summary_text
-    (out / 'REPRODUCTION.md').write_text(render_markdown(doc))
-    for src, what in (('tuned', 'our tuned gains'), ('paper_gains', "the config's gains")):
-        print(f'\nevaluation runs with the perturbation, {what}:')
-        print(format_table([e for e in entries if e['gains_source'] == src], note=src != 'tuned'))
-    print('\n' + summary_text(doc))
-    print(f'\nwritten: {out / "REPRODUCTION.md"}, reproduction.json, metrics.json'
-          + (', figures/, figures_config_gains/' if figures else ''))
-    return 0
-
-
-def _paper_tables() -> dict:
+def paper_tables() -> dict:
     return {'label': "the paper's published values (not computed here)",
             'table3': {k: dict(v) for k, v in paper.TABLE3.items()}, 'table4': dict(paper.TABLE4),
             'table5': {f'{s}+{c}': v for (s, c), v in paper.TABLE5.items()}}

@@ -12,14 +12,8 @@ import time
 from datetime import datetime, timezone
 from pathlib import Path
 
-from ..core.spec import CONTROLLERS, STRATEGIES
-
-PAPER_COMBOS = (('reference', 'fosmc'), ('line_of_sight', 'fosmc'),
-                ('interception', 'fosmc'), ('reference', 'hptc'))
-STRATEGY_LABELS = {'reference': r'$\theta_{d1}=\theta_r$',
-                   'line_of_sight': r'$\theta_{d2}=\theta_{TR}$',
-                   'interception': r'$\theta_{d3}=\theta_{TVR}$'}
-CONTROLLER_LABELS = {'fosmc': 'FOSMC', 'hptc': 'HPTC', 'kanayama': 'Kanayama'}
+from ...core.spec import CONTROLLERS, STRATEGIES
+from ..simulation import combinations, simulate_combo
 
 DESCRIPTION = """\
 Simulate the closed loop of the paper's Figure 2 offline (compiled batch simulator),
@@ -66,51 +60,13 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     return p
 
 
-def combinations(cfg, strategy=None, controller=None) -> list[tuple[str, str]]:
-    """The (strategy, controller) pairs to run: the paper's four, or the one asked for."""
-    if strategy is None and controller is None:
-        return list(PAPER_COMBOS)
-    return [(strategy or cfg.strategy.name, controller or cfg.controller.name)]
-
-
-def combo_label(strategy: str, controller: str) -> str:
-    """Legend label of a combination, in the paper's notation."""
-    return f'{STRATEGY_LABELS[strategy]} + {CONTROLLER_LABELS[controller]}'
-
-
-def gains_used(res, controller: str, i: int = 0) -> dict:
-    """``{name: value}`` of the control law's constants exactly as run ``i`` used them."""
-    from ..core.tunables import gain_names
-    return {name: res.value(name, i) for name in gain_names(controller)}
-
-
 def _needs_compile() -> bool:
     """True when numba's on-disk cache of the batch simulator looks absent."""
-    from ..core import simulate as sim
+    from ...core import simulate as sim
     try:
         return not Path(sim._batch._cache._cache_file._index_path).exists()
     except AttributeError:  # numba internals changed, or no numba: just do not say
         return False
-
-
-def simulate_combo(cfg, strategy, controller, config_path):
-    """Simulate one combination; returns (metrics entry, RunSeries)."""
-    from ..core.metrics import run_metrics
-    from ..core.simulate import simulate
-    from ..plots import RunSeries, series_from_sim
-    cfg = cfg.replace(**{'strategy.name': strategy, 'controller.name': controller})
-    res = simulate(cfg)
-    n = int(res.n_valid[0])
-    entry = run_metrics(res.t[:n], res.err[0, :n], res.theta_e_pose[0, :n], res.cmd[0, :n],
-                        cfg, res.guard_activations[0], res.nonfinite[0])
-    entry.update(source='simulate', label=f'{strategy}+{controller}', config=str(config_path),
-                 gains=gains_used(res, controller), diverged=bool(res.diverged[0]),
-                 T_h=cfg.strategy.horizon if strategy == 'interception' else None)
-    series = series_from_sim(res, 0, combo_label(strategy, controller))
-    if n < res.t.size:
-        series = RunSeries(series.label, series.t[:n], series.pose[:n], series.ref[:n],
-                           series.err[:n], series.cmd[:n], series.torque[:n])
-    return entry, series
 
 
 def _overrides(args) -> dict:
@@ -146,8 +102,8 @@ def _simulate_all(cfg, combos, config_path):
 
 def run(args) -> int:
     """Entry of ``diffbot simulate``; returns the exit code."""
-    from ..core.params import load_config
-    from .results import format_table, write_metrics
+    from ...core.params import load_config
+    from ..results import format_table, write_metrics
     cfg = load_config(args.config, _overrides(args))
     combos = combinations(cfg, args.strategy, args.controller)
     stamp = datetime.now(timezone.utc)
@@ -159,7 +115,7 @@ def run(args) -> int:
     window = (p.t_start, p.t_end) if p.enabled else None
     figures = []
     if args.figures:
-        from ..plots import write_figures
+        from ...plots import write_figures
         print('writing figures...', flush=True)
         title = (f'{cfg.scenario.trajectory}, {"perturbed" if p.enabled else "unperturbed"}, '
                  f'T = {cfg.scenario.duration:g} s')

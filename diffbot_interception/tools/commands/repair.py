@@ -1,7 +1,7 @@
 """``diffbot bag-repair BAG``: rebuild a finished MCAP and metadata.yaml after a kill."""
 from __future__ import annotations
 
-from .cli import UsageError
+from ..errors import UsageError
 
 
 def add_parser(sub) -> None:
@@ -16,8 +16,8 @@ def add_parser(sub) -> None:
 
 
 def run(args) -> int:
-    from ..bag.reader import BagError
-    from ..bag.repair import repair_bag
+    from ...bag.reader import BagError
+    from ...bag.repair import repair_bag
     try:
         print(repair_bag(args.bag, args.compression))
     except (BagError, OSError) as exc:

@@ -12,8 +12,8 @@ import shlex
 import sys
 from pathlib import Path
 
-from ..core.spec import CONTROLLERS, STRATEGIES
-from . import tuning
+from ...core.spec import CONTROLLERS, STRATEGIES
+from .. import tuning
 
 DESCRIPTION = """\
 Tune the gains of one strategy/controller combination by particle swarm optimisation
@@ -34,15 +34,18 @@ lambda1-3 -> fosmc.*; k_x, k_y, k_theta -> kanayama.*) and strategy.name and
 controller.name set; everything else, perturbation.enabled included, as in the input,
 so that `bringup --config FILE` runs the tuned combination on the input's scenario."""
 
-EPILOG = """\
-default bounds (without --bounds):
-  fosmc:    g1=0:100 g2=0:100
-  hptc:     gamma1=0.001:10 gamma2=0.001:10 t_p=0.001:2 g1=0:100 g2=0:100
-  kanayama: k_x=0:50 k_y=0:50 k_theta=0:50
-tunable names: phi lambda1 lambda2 lambda3 g1 g2 gamma1 gamma2 t_p k_x k_y k_theta T_h
-PSO defaults (MATLAB's): swarm min(100, 10 x nvars), at most 200 x nvars iterations,
-stop after 20 iterations whose relative change of the best J is below 1e-6.
+def _epilog_bounds() -> str:
+    """The registry's default bounds and names, as the epilog shows them."""
+    from ...core import tunables
+    lines = ['default bounds (without --bounds):']
+    for c in CONTROLLERS:
+        items = ' '.join(f'{n}={lo:g}:{hi:g}' for n, (lo, hi) in tunables.default_bounds(c).items())
+        lines.append(f'  {c + ":":<9} {items}')
+    lines.append('tunable names: ' + ' '.join(tunables.NAMES) + ' (each where it acts)')
+    return '\n'.join(lines) + '\n'
 
+
+EPILOG = _epilog_bounds() + """\
 examples:
   diffbot tune --config config/paper_circle.yaml --strategy interception --controller fosmc \\
       --bounds g1=0:100 g2=0:100 T_h=0.05:1
@@ -93,7 +96,7 @@ def _row(label, names, values, entry) -> str:
 
 def _report(outcome, cfg, config_path) -> tuple[str, dict]:
     """The printed comparison of start and tuned values, and the tuned run's entry."""
-    from .simulate_cmd import simulate_combo
+    from ..simulation import simulate_combo
     s, c = cfg.strategy.name, cfg.controller.name
     names = outcome.bounds.names
     tuned, _ = simulate_combo(outcome.cfg, s, c, config_path)
@@ -116,7 +119,7 @@ def _report(outcome, cfg, config_path) -> tuple[str, dict]:
 
 def run(args) -> int:
     """Entry of ``diffbot tune``; returns the exit code."""
-    from ..core.params import load_config
+    from ...core.params import load_config
     base = load_config(args.config)
     strategy = args.strategy or base.strategy.name
     controller = args.controller or base.controller.name

@@ -3,8 +3,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from ..core.params import load_config
-from .cli import UsageError
+from ...core.params import default_config_path, load_config
+from ..errors import UsageError
 
 
 def add_parser(sub) -> None:
@@ -21,8 +21,8 @@ def add_parser(sub) -> None:
 
 
 def run(args) -> int:
-    from .report import report_bag
-    from .results import format_table
+    from ..report import report_bag
+    from ..results import format_table
     bag = args.bag
     if not bag.exists():
         raise UsageError(f'no bag at {bag}')
@@ -31,8 +31,7 @@ def run(args) -> int:
     if config is None and (run_dir / 'params.yaml').exists():
         config = run_dir / 'params.yaml'
     if config is None:
-        from ..bringup import default_config
-        config = default_config()
+        config = default_config_path()
         print(f'diffbot report: no params.yaml beside the bag; using {config}')
     cfg = load_config(config)
     out = args.out or run_dir
