@@ -11,7 +11,6 @@ import math
 import os
 import signal
 import sys
-import time
 
 import rclpy
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, SetParametersResult
@@ -26,6 +25,9 @@ from ..core.timebase import scenario_start_ns, seconds
 
 #: Default domain of a node started on its own (bringup picks one per run).
 DEFAULT_DOMAIN_ID = '42'
+
+#: one warning of a kind at most this often [s] (rclpy's throttle: one budget per call site)
+WARN_PERIOD = 2.0
 
 DATA_QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE,
                       history=HistoryPolicy.KEEP_LAST)
@@ -43,7 +45,12 @@ def _descriptor(spec) -> ParameterDescriptor:
 
 
 class ConfiguredNode(Node):
-    """A Node whose parameters are the spec sections ``SECTIONS`` (plus ``ros``)."""
+    """A Node whose parameters are the spec sections ``SECTIONS`` (plus ``ros``).
+
+    Subclasses take ``node_name`` and rclpy.node.Node's keyword arguments (``namespace``,
+    ``context``, ``parameter_overrides``, ``cli_args``...), as the composable nodes of
+    ros2/demos do, so that several can share one process and one executor.
+    """
 
     SECTIONS: tuple[str, ...] = ()
 
@@ -147,27 +154,6 @@ class CountingPublisher:
 
 def all_finite(*values) -> bool:
     return all(math.isfinite(v) for v in values)
-
-
-class Throttle:
-    """Log each kind of warning at most once per ``period`` [s] of wall time.
-
-    The kind is the message up to its first digit, so "inputs are 0.3 s old" and
-    "inputs are 0.5 s old" share one budget while different warnings do not.
-    """
-
-    def __init__(self, period: float = 1.0):
-        self.period, self.last, self.suppressed = period, {}, {}
-
-    def __call__(self, fn, message: str) -> None:
-        key = next((message[:i] for i, ch in enumerate(message) if ch.isdigit()), message)
-        now = time.monotonic()
-        if now - self.last.get(key, -math.inf) >= self.period:
-            n = self.suppressed.pop(key, 0)
-            fn(message + (f' ({n} more since last)' if n else ''))
-            self.last[key] = now
-        else:
-            self.suppressed[key] = self.suppressed.get(key, 0) + 1
 
 
 def make_executor():

@@ -17,13 +17,13 @@ from nav_msgs.msg import Odometry
 from ..core.controllers import control, limit_command, pack_controller, pack_limits
 from ..core.timebase import seconds
 from ..messages import posture, set_stamp, stamp_ns, twist_of
-from ._common import DATA_QOS, ConfiguredNode, StampPairs, Throttle, all_finite, run_node
+from ._common import DATA_QOS, ConfiguredNode, WARN_PERIOD, StampPairs, all_finite, run_node
 
 class ControllerNode(ConfiguredNode):
     SECTIONS = ('scenario', 'strategy', 'controller', 'fosmc', 'hptc', 'kanayama', 'limits')
 
-    def __init__(self):
-        super().__init__('controller')
+    def __init__(self, node_name: str = 'controller', **kwargs):
+        super().__init__(node_name, **kwargs)
         self.cp, self.lp = pack_controller(self.cfg), pack_limits(self.cfg.limits)
         self.stamped = self.cfg.ros.cmd_vel_stamped
         self.pub = self.publisher(TwistStamped if self.stamped else Twist, 'cmd_vel', DATA_QOS)
@@ -32,10 +32,10 @@ class ControllerNode(ConfiguredNode):
         self.lockstep = self.cfg.ros.mode == 'lockstep'
         self.pairs = StampPairs()  # lockstep: (tracking error, reference) of one stamp
         self.last = {'error': None, 'reference': None}  # (stamp_ns, receive_ns, values)
+        self.kind_log = {k: self.get_logger().get_child(k) for k in self.last}  # own budgets
         self.prev = (0.0, 0.0)
         self.last_cmd = (None, 0.0, 0.0)  # lockstep: a re-sent step gets the same command
         self.guard_activations = self.rejected = 0
-        self.warn = Throttle(2.0)
         self.dt = self.cfg.scenario.dt_control
         control(0.0, 0.1, 0.1, 0.1, 1.0, 0.0, self.cp)  # load the compiled kernels now, not
         limit_command(0.0, 0.0, 0.0, 0.0, self.dt, self.lp)  # on the first real sample
@@ -47,11 +47,13 @@ class ControllerNode(ConfiguredNode):
         last = self.last[kind]
         if not all_finite(*values):
             self.rejected += 1
-            self.warn(self.get_logger().warn, f'non-finite /{kind} ignored')
+            self.kind_log[kind].warn(f'non-finite /{kind} ignored',
+                                     throttle_duration_sec=WARN_PERIOD)
             return False
         if last is not None and t_ns < last[0]:
             self.rejected += 1
-            self.warn(self.get_logger().warn, f'out-of-order /{kind} ignored (stamp went back)')
+            self.kind_log[kind].warn(f'out-of-order /{kind} ignored (stamp went back)',
+                                     throttle_duration_sec=WARN_PERIOD)
             return False
         self.last[kind] = (t_ns, self.get_clock().now().nanoseconds, values)
         return True
@@ -79,7 +81,8 @@ class ControllerNode(ConfiguredNode):
         if all_finite(*err, *ref):
             self.command(t_ns, err, ref)
         else:
-            self.warn(self.get_logger().warn, 'non-finite input: zero command')
+            self.get_logger().warn('non-finite input: zero command',
+                                   throttle_duration_sec=WARN_PERIOD)
             self.publish(t_ns, 0.0, 0.0)
 
     def _fresh(self) -> bool:
@@ -95,8 +98,8 @@ class ControllerNode(ConfiguredNode):
         if self._fresh():
             return
         if self.last['error'] is not None:
-            self.warn(self.get_logger().warn,
-                      f'inputs older than {self.cfg.ros.input_timeout} s: zero command')
+            self.get_logger().warn(f'inputs older than {self.cfg.ros.input_timeout} s: zero command',
+                                   throttle_duration_sec=WARN_PERIOD)
         self.prev = (0.0, 0.0)
         self.publish(self.get_clock().now().nanoseconds, 0.0, 0.0)
 
@@ -108,7 +111,8 @@ class ControllerNode(ConfiguredNode):
         v, w, nonfinite = limit_command(v, w, self.prev[0], self.prev[1], self.dt, self.lp)
         self.guard_activations += guarded
         if nonfinite:
-            self.warn(self.get_logger().warn, 'control law gave a non-finite command: zero sent')
+            self.get_logger().warn('control law gave a non-finite command: zero sent',
+                                   throttle_duration_sec=WARN_PERIOD)
         self.prev = (v, w)
         self.last_cmd = (stamp, v, w)
         self.publish(stamp, v, w)

@@ -12,20 +12,19 @@ from ..core.trajectories import pack_trajectory, unicycle_arc
 from ..core.transform import pack_strategy, tracking_error
 from ..core.timebase import seconds
 from ..messages import pose_twist, quaternion_from_yaw, set_stamp, stamp_ns
-from ._common import DATA_QOS, ConfiguredNode, StampPairs, Throttle, all_finite, run_node
+from ._common import DATA_QOS, ConfiguredNode, WARN_PERIOD, StampPairs, all_finite, run_node
 
 class ErrorTransformNode(ConfiguredNode):
     SECTIONS = ('scenario', 'strategy')
 
-    def __init__(self):
-        super().__init__('error_transform')
+    def __init__(self, node_name: str = 'error_transform', **kwargs):
+        super().__init__(node_name, **kwargs)
         self.sp, self.tp = pack_strategy(self.cfg.strategy), pack_trajectory(self.cfg.scenario)
         self.pub = self.publisher(PoseStamped, 'tracking_error', DATA_QOS)
         self.create_subscription(Odometry, 'odom', self._on_odom, DATA_QOS)
         self.create_subscription(Odometry, 'reference', self._on_reference, DATA_QOS)
         self.pairs = StampPairs()  # lockstep: (odom, reference) of one stamp
         self.latest_ref = None  # (stamp_ns, receive_ns, pose_twist)
-        self.warn = Throttle(2.0)
         self.lockstep = self.cfg.ros.mode == 'lockstep'
         tracking_error(self.sp, self.tp, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 1.0)  # load kernels now
         unicycle_arc(0.0, 0.0, 0.0, 1.0, 1.0, 0.01)
@@ -33,7 +32,8 @@ class ErrorTransformNode(ConfiguredNode):
     def _on_reference(self, msg: Odometry) -> None:
         t_ns, ref = stamp_ns(msg.header.stamp), pose_twist(msg)
         if not all_finite(*ref):
-            self.warn(self.get_logger().warn, 'non-finite /reference dropped')
+            self.get_logger().warn('non-finite /reference dropped',
+                                   throttle_duration_sec=WARN_PERIOD)
             return
         if self.lockstep:
             self._paired(t_ns, self.pairs.offer(1, t_ns, ref))
@@ -43,7 +43,7 @@ class ErrorTransformNode(ConfiguredNode):
     def _on_odom(self, msg: Odometry) -> None:
         t_ns, odom = stamp_ns(msg.header.stamp), pose_twist(msg)
         if not all_finite(*odom[:3]):
-            self.warn(self.get_logger().warn, 'non-finite /odom dropped')
+            self.get_logger().warn('non-finite /odom dropped', throttle_duration_sec=WARN_PERIOD)
             return
         if self.lockstep:
             self._paired(t_ns, self.pairs.offer(0, t_ns, odom))
@@ -52,7 +52,8 @@ class ErrorTransformNode(ConfiguredNode):
             return
         r_ns, recv_ns, (x_r, y_r, th_r, v_r, w_r) = self.latest_ref
         if seconds(self.get_clock().now().nanoseconds - recv_ns) > self.cfg.ros.input_timeout:
-            self.warn(self.get_logger().warn, '/reference is stale: no tracking error published')
+            self.get_logger().warn('/reference is stale: no tracking error published',
+                                   throttle_duration_sec=WARN_PERIOD)
             return
         x_r, y_r, th_r = unicycle_arc(x_r, y_r, th_r, v_r, w_r, seconds(t_ns - r_ns))
         self.publish(t_ns, odom, (x_r, y_r, th_r, v_r, w_r))

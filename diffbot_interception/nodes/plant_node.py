@@ -18,7 +18,7 @@ from sensor_msgs.msg import JointState
 from ..core.dynamics import pack_dynamics, pack_perturbation, pack_robot, plant_interval, wheel_speeds
 from ..core.timebase import NS_PER_S, Timing, seconds
 from ..messages import fill_pose_twist, set_stamp, set_time, stamp_ns, twist_of
-from ._common import DATA_QOS, ConfiguredNode, Throttle, all_finite, run_node
+from ._common import DATA_QOS, ConfiguredNode, WARN_PERIOD, all_finite, run_node
 
 
 PROGRESS_NS = NS_PER_S  # log the scenario time every simulated second
@@ -31,8 +31,8 @@ START_WAIT, SETTLE = 10.0, 0.3  # [s]
 class PlantNode(ConfiguredNode):
     SECTIONS = ('robot', 'plant', 'scenario', 'dynamics', 'perturbation')
 
-    def __init__(self):
-        super().__init__('plant')
+    def __init__(self, node_name: str = 'plant', **kwargs):
+        super().__init__(node_name, **kwargs)
         c, sc = self.cfg, self.cfg.scenario
         self.rp_nom = pack_robot(c.robot)
         self.rp_true = pack_robot(c.robot, c.plant.mass_scale, c.plant.inertia_scale)
@@ -42,7 +42,6 @@ class PlantNode(ConfiguredNode):
         self.dtc, self.dtp, self.end_ns = self.timing.dtc_ns, self.timing.dtp_ns, self.timing.end_ns
         self.t_ns, self.finished, self.lockstep = 0, False, c.ros.mode == 'lockstep'
         self.cmd = (0.0, 0.0, None)  # v, w, receive time [ns]
-        self.warn = Throttle(2.0)
         plant_interval(*self.s, 0.0, 0.0, 0, 1, self.dtp, self.rp_nom, self.rp_true,
                        self.dp, self.qp)  # load the compiled kernel now, not at t = 0
         self.odom_pub = self.publisher(Odometry, 'odom', DATA_QOS)
@@ -88,12 +87,14 @@ class PlantNode(ConfiguredNode):
             if all_finite(v, w):
                 self.cmd = (v, w, self.get_clock().now().nanoseconds)
             else:
-                self.warn(self.get_logger().warn, 'non-finite /cmd_vel dropped')
+                self.get_logger().warn('non-finite /cmd_vel dropped',
+                                       throttle_duration_sec=WARN_PERIOD)
             return
         if not self.started or (hasattr(msg, 'header') and stamp_ns(msg.header.stamp) != self.t_ns):
             return  # a command for another step (a re-sent one)
         if not all_finite(v, w):
-            self.warn(self.get_logger().warn, 'non-finite /cmd_vel: this step brakes')
+            self.get_logger().warn('non-finite /cmd_vel: this step brakes',
+                                   throttle_duration_sec=WARN_PERIOD)
             v = w = 0.0
         if self.t_ns >= self.end_ns:
             self.finished = True
@@ -126,7 +127,8 @@ class PlantNode(ConfiguredNode):
         v, w, recv = self.cmd
         if recv is None or seconds(self.get_clock().now().nanoseconds - recv) > self.cfg.ros.cmd_vel_timeout:
             if recv is not None:
-                self.warn(self.get_logger().warn, 'cmd_vel timed out: braking to zero')
+                self.get_logger().warn('cmd_vel timed out: braking to zero',
+                                       throttle_duration_sec=WARN_PERIOD)
             v = w = 0.0
         n_sub = min((target - self.t_ns) // self.dtp, (self.end_ns - self.t_ns) // self.dtp)
         if n_sub > 0:

@@ -21,8 +21,8 @@ PATH_POINTS = 400
 class ReferenceNode(ConfiguredNode):
     SECTIONS = ('scenario',)
 
-    def __init__(self):
-        super().__init__('reference')
+    def __init__(self, node_name: str = 'reference', **kwargs):
+        super().__init__(node_name, **kwargs)
         self.tp = pack_trajectory(self.cfg.scenario)
         self.pub = self.publisher(Odometry, 'reference', DATA_QOS)
         self.path_pub = self.publisher(Path, 'reference_path', LATCHED_QOS)
