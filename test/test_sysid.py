@@ -272,14 +272,14 @@ def test_the_profile_passes_the_check():
     assert excitation_ok(*profile(10.0)) == (True, '')
 
 
-@pytest.mark.parametrize('name, bad', [('t_cmd', np.zeros((2, 2))), ('v_cmd', [0.0, 1.0]),
-                                       ('theta', None), ('x', 'nan')])
+@pytest.mark.parametrize('name, bad', [('t_cmd', [[0.0, 0.0], [0.0, 0.0]]), ('v_cmd', [0.0, 1.0]),
+                                       ('theta', None), ('x', 'nan'), ('y', ['a', 'b'])])
 def test_identify_names_malformed_input(name, bad):
     t, v, w = profile(12.0)
     odom = standin(t, v, w, FREE, QUIET)
     args = {'t_cmd': t, 'v_cmd': v, 'w_cmd': w, 't_odom': odom['t'], 'x': odom['x'],
             'y': odom['y'], 'theta': odom['theta']}
-    args[name] = np.full(odom['t'].size, math.nan) if isinstance(bad, str) else bad
+    args[name] = np.full(odom['t'].size, math.nan) if bad == 'nan' else bad
     with pytest.raises(ValueError, match=name):
         identify(**args)
 

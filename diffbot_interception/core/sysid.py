@@ -90,7 +90,10 @@ def _array(name: str, a, n=None, optional=False):
     """A finite float array of shape (n,), or a one-line ValueError naming ``name``."""
     if a is None and optional:
         return None
-    a = np.asarray(a, dtype=np.float64)
+    try:
+        a = np.asarray(a, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise ValueError(f'identify: {name} must be an array of numbers') from None
     if a.ndim != 1 or (n is not None and a.size != n):
         want = f'({n},)' if n is not None else '(n,)'
         raise ValueError(f'identify: {name} must have shape {want}; got {a.shape}')
