@@ -1,10 +1,10 @@
 """The path core (issue 11) against derivations written here, independent of the core's.
 
-The spline against a dense solve of its defining conditions; the timing against the circle's
-closed form (kappa = 1/r, v = min(v_d, sqrt(a_lat r)), omega = v / r) and against the textbook
-forward-backward loop; the samples against the unicycle they claim to be (integrating
-v cos theta, v sin theta, w and dv reproduces x, y, theta and v); replanning, path error and
-bad inputs against what the issue asks.
+The timing against the circle's closed form (kappa = 1/r, v = min(v_d, sqrt(a_lat r)),
+omega = v / r) and against the textbook forward-backward loop; the samples against the
+unicycle they claim to be (integrating v cos theta, v sin theta, w and dv reproduces x, y,
+theta and v); path_state compiled against plain Python; replanning and path error against
+what issue 11 asks.  Files and bad input: test_path_input.py; the spline: test_spline.py.
 """
 import math
 
@@ -14,12 +14,10 @@ import pytest
 from hypothesis import given, settings, strategies as st
 
 from diffbot_interception.core.path import (
-    PathError, build_timed_path, clean_waypoints, lemniscate, pack_path, path_error, path_state,
-    read_waypoints, replan, rounded_rectangle)
+    build_timed_path, lemniscate, pack_path, path_error, path_state, replan, rounded_rectangle)
 from diffbot_interception.core.path_timing import speed_profile
-from diffbot_interception.core.spline import curvature, curvature_rate, fit_spline, spline_eval
 
-A_LAT, A_MAX = 1.0, 0.5
+A_LAT, A_MAX, W_MAX = 1.0, 0.5, 2.0
 
 
 def arc(r, a0, a1, n, cx=0.0, cy=0.0):
@@ -32,78 +30,13 @@ def cumtrapz(y, dt):
     return np.concatenate(([0.0], np.cumsum(0.5 * (y[1:] + y[:-1]) * dt)))
 
 
-def dense_not_a_knot(u, y):
-    """Coefficients (K-1, 4) of the not-a-knot cubic spline from its 4(K-1) conditions, dense."""
-    k = u.shape[0] - 1
-    a = np.zeros((4 * k, 4 * k))
-    b = np.zeros(4 * k)
-    row = 0
-
-    def poly(j, h, der):  # row of d^der/du^der of piece j at offset h
-        out = np.zeros(4 * k)
-        for p in range(der, 4):
-            out[4 * j + p] = math.factorial(p) / math.factorial(p - der) * h ** (p - der)
-        return out
-    for j in range(k):
-        h = u[j + 1] - u[j]
-        a[row], b[row] = poly(j, 0.0, 0), y[j]
-        a[row + 1], b[row + 1] = poly(j, h, 0), y[j + 1]
-        row += 2
-    for j in range(k - 1):
-        h = u[j + 1] - u[j]
-        for der in (1, 2):
-            a[row] = poly(j, h, der) - poly(j + 1, 0.0, der)
-            row += 1
-    for j in (0, k - 2):
-        a[row] = poly(j, u[j + 1] - u[j], 3) - poly(j + 1, 0.0, 3)
-        row += 1
-    return np.linalg.solve(a, b).reshape(k, 4)
-
-
-# --- spline --------------------------------------------------------------------------------
-
-@pytest.mark.parametrize('n', [4, 5, 9, 30])
-def test_spline_equals_dense_solve_of_its_conditions(n):
-    rng = np.random.default_rng(n)
-    pts = np.cumsum(rng.uniform(0.1, 1.0, (n, 2)) * rng.choice([-1, 1], (n, 2)), axis=0)
-    sp = fit_spline(pts)
-    u = np.concatenate(([0.0], np.cumsum(np.hypot(*np.diff(pts, axis=0).T))))
-    np.testing.assert_allclose(sp.u, u, rtol=1e-14)
-    for c in range(2):
-        np.testing.assert_allclose(sp.coef[:, :, c], dense_not_a_knot(u, pts[:, c]), rtol=1e-9, atol=1e-9)
-
-
-def test_spline_through_three_points_is_the_parabola_and_two_the_line():
-    pts = np.array([[0.0, 0.0], [1.0, 1.0], [2.0, 0.0]])
-    sp = fit_spline(pts)
-    uu = np.linspace(0.0, sp.length, 50)
-    d3 = spline_eval(sp, uu)[3]
-    assert np.allclose(d3, 0.0, atol=1e-12)  # one quadratic in u for both coordinates
-    np.testing.assert_allclose(spline_eval(sp, sp.u)[0], pts, atol=1e-12)
-    line = fit_spline(np.array([[0.0, 0.0], [3.0, 4.0]]))
-    p, d1, d2, _ = spline_eval(line, np.array([0.0, 2.5, 5.0]))
-    np.testing.assert_allclose(p, [[0, 0], [1.5, 2.0], [3, 4]], atol=1e-12)
-    np.testing.assert_allclose(d1, [[0.6, 0.8]] * 3, atol=1e-12)
-    assert np.abs(d2).max() < 1e-12
-
-
-def test_curvature_rate_is_the_derivative_of_curvature_along_s():
-    sp = fit_spline(lemniscate(2.0, 60))
-    u = np.linspace(0.3, sp.length - 0.3, 4001)
-    _, d1, d2, d3 = spline_eval(sp, u)
-    kappa, rate = curvature(d1, d2), curvature_rate(d1, d2, d3)
-    ds = np.hypot(*d1.T) * (u[1] - u[0])
-    fd = np.gradient(kappa) / ds
-    knots = np.min(np.abs(u[:, None] - sp.u[None]), axis=1) < 3 * (u[1] - u[0])  # rate jumps there
-    np.testing.assert_allclose(fd[~knots][1:-1], rate[~knots][1:-1], atol=2e-3 * np.abs(rate).max())
-
-
 # --- timing --------------------------------------------------------------------------------
 
-@pytest.mark.parametrize('r, v_d', [(4.0, 4.0), (4.0, 1.5), (1.0, -2.0)])
+@pytest.mark.parametrize('r, v_d', [(4.0, 4.0), (4.0, 1.5), (1.0, -2.0), (0.1, 1.0)])
 def test_circle_kappa_speed_and_omega(r, v_d):
-    tp = build_timed_path(arc(r, 0.0, 1.5 * math.pi, 400), v_d, A_LAT, A_MAX, dt=0.01)
-    v_exp = min(abs(v_d), math.sqrt(A_LAT * r))
+    """v = min(|v_d|, sqrt(a_lat r), w_max r): cruise, lateral and (r = 0.1 m) yaw-rate limits."""
+    tp = build_timed_path(arc(r, 0.0, 1.5 * math.pi, 400), v_d, A_LAT, A_MAX, dt=0.01, max_yaw_rate=W_MAX)
+    v_exp = min(abs(v_d), math.sqrt(A_LAT * r), W_MAX * r)
     moving = np.abs(tp.v) > 0.05
     kappa = tp.w[moving] / np.abs(tp.v[moving])
     np.testing.assert_allclose(kappa, 1.0 / r, rtol=2e-4)
@@ -112,6 +45,7 @@ def test_circle_kappa_speed_and_omega(r, v_d):
     assert np.all(np.sign(tp.v[moving]) == np.sign(v_d))
     plateau = np.abs(np.abs(tp.v) - v_exp) < 1e-6
     assert tp.t[plateau][-1] - tp.t[plateau][0] > 0.5 * tp.length / v_exp  # it cruises, not only ramps
+    assert np.abs(tp.w).max() <= W_MAX * 1.001 and np.abs(tp.v * tp.w).max() <= A_LAT * 1.001
 
 
 def test_backwards_is_the_same_motion_facing_the_other_way():
@@ -135,9 +69,9 @@ def test_samples_are_a_unicycle_within_the_limits(shape):
     assert np.abs(tp.x[0] + cumtrapz(tp.v * np.cos(th), dt) - tp.x).max() < 2e-3
     assert np.abs(tp.y[0] + cumtrapz(tp.v * np.sin(th), dt) - tp.y).max() < 2e-3
     assert np.abs(th[0] + cumtrapz(tp.w, dt) - th).max() < 2e-3
-    # dv is piecewise constant: each step's change of v lies within the two samples' dv
-    dv_lo, dv_hi = np.minimum(tp.dv[:-1], tp.dv[1:]), np.maximum(tp.dv[:-1], tp.dv[1:])
-    assert np.all((np.diff(tp.v) >= dv_lo * dt - 1e-12) & (np.diff(tp.v) <= dv_hi * dt + 1e-12))
+    # dv is piecewise constant, switching between samples: the trapezoid sum misses by
+    # at most max_accel dt per switch
+    assert np.abs(cumtrapz(tp.dv, dt) - tp.v).max() < 1e-2
     if shape == 'lemniscate':  # smooth curvature: dw integrates to w
         assert np.abs(tp.w[0] + cumtrapz(tp.dw, dt) - tp.w).max() < 2e-3 * np.abs(tp.w).max()
     # limits: |dv/dt| <= max_accel, |v| <= v_d, lateral v w <= a_lat (the cap binds on the curves)
@@ -218,6 +152,19 @@ def test_speed_profile_equals_the_two_pass_loop(seed, v0, a):
         assert v[0] == pytest.approx(v0) and v[-1] == 0.0
         assert np.all(v >= ref - 1e-12)
         assert np.all(dw <= max(a, v0 ** 2 / (2 * s[-1])) * (1 + 1e-9))
+
+
+def test_a_path_that_reverses_stops_and_backs_up_keeping_its_heading():
+    pts = np.array([[0.0, 0.0], [1.0, 0.0], [2.0, 0.0], [1.0, 0.0], [0.0, 0.0]])
+    tp = build_timed_path(pts, 1.0, A_LAT, A_MAX, dt=0.01)
+    assert any('reverses 1 times' in w for w in tp.warnings)
+    assert np.abs(tp.theta).max() < 1e-9 and np.abs(tp.w).max() < 1e-9  # faces +x throughout
+    turn = np.argmax(tp.x)
+    assert tp.x[turn] == pytest.approx(2.0, abs=1e-4) and abs(tp.v[turn]) < A_MAX * tp.dt
+    assert np.all(tp.v[:turn] >= 0.0) and np.all(tp.v[turn + 1:] <= 0.0) and tp.v.min() < -0.9
+    assert np.abs(np.diff(tp.v)).max() <= A_MAX * tp.dt * (1 + 1e-6)
+    assert np.abs(tp.x[0] + cumtrapz(tp.v, tp.dt) - tp.x).max() < 1e-3  # x' = v cos 0
+    assert abs(tp.x[-1]) < 1e-9 and tp.length == pytest.approx(4.0, abs=1e-6)
 
 
 # --- path_state ----------------------------------------------------------------------------
@@ -314,124 +261,14 @@ def test_path_error_chunks_agree_and_scale():
     robots = rng.uniform(poly.min(0), poly.max(0), (10_000, 2))
     err = path_error(poly, robots)
     sub = rng.choice(10_000, 50, replace=False)
-    brute = [min(_segment_distance(p, poly[j], poly[j + 1]) for j in range(len(poly) - 1)) for p in robots[sub[:5]]]
-    np.testing.assert_allclose(err[sub[:5]], brute, rtol=1e-12)
+    brute = [_polyline_distance(p, poly) for p in robots[sub]]
+    np.testing.assert_allclose(err[sub], brute, rtol=1e-12)
     np.testing.assert_allclose(path_error(poly, robots[sub], chunk=7), err[sub], rtol=0, atol=0)
     assert path_error([[1.0, 1.0]], [[4.0, 5.0]])[0] == 5.0
 
 
-def _segment_distance(p, a, b):
-    ab, ap = b - a, p - a
-    f = min(max(np.dot(ap, ab) / np.dot(ab, ab), 0.0), 1.0)
-    return float(np.linalg.norm(ap - f * ab))
-
-
-# --- bad input -----------------------------------------------------------------------------
-
-@pytest.mark.parametrize('points, message', [
-    (np.zeros((0, 2)), 'empty path'),
-    ([[1.0, 2.0]], 'one pose'),
-    ([[1.0, 2.0], [1.0, 2.0 + 1e-9], [1.0 + 1e-9, 2.0]], 'one pose'),
-    ([[math.nan, 0.0], [0.0, math.inf]], 'empty path'),
-    ([[math.nan, 0.0], [1.0, 1.0]], 'one pose'),
-    (np.zeros((3, 4)), 'shape'),
-])
-def test_degenerate_paths_raise_one_line(points, message):
-    with pytest.raises(PathError, match=message) as exc:
-        build_timed_path(points, 1.0, dt=0.01)
-    assert '\n' not in str(exc.value)
-
-
-@pytest.mark.parametrize('kw, name', [
-    ({'v_d': 0.0}, 'scenario.v_d'), ({'v_d': math.nan}, 'scenario.v_d'),
-    ({'max_lateral_accel': 0.0}, 'path.max_lateral_accel'), ({'max_accel': -1.0}, 'path.max_accel'),
-    ({'dt': 0.0}, 'dt'), ({'v_start': -1.0}, 'v_start'),
-])
-def test_bad_limits_name_the_parameter(kw, name):
-    args = dict(v_d=1.0, dt=0.01) | kw
-    with pytest.raises(PathError, match=rf'^{name} must be'):
-        build_timed_path([[0.0, 0.0], [1.0, 0.0]], **args)
-
-
-def test_nan_and_repeated_rows_are_dropped_with_warnings():
-    pts = np.array([[0, 0], [1, 0], [1, 0], [math.nan, 3], [2, 1], [2 + 1e-8, 1], [3, 3]], dtype=float)
-    cleaned, warnings = clean_waypoints(pts)
-    np.testing.assert_array_equal(cleaned, [[0, 0], [1, 0], [2, 1], [3, 3]])
-    assert len(warnings) == 2
-    assert 'non-finite' in warnings[0] and 'row 3' in warnings[0]
-    assert 'repeated' in warnings[1] and 'row 2' in warnings[1] and '2 repeated' in warnings[1]
-    tp = build_timed_path(pts, 1.0, dt=0.01)
-    assert tp.warnings[:2] == tuple(warnings)
-    assert all(np.all(np.isfinite(getattr(tp, f))) for f in ('x', 'y', 'theta', 'v', 'w', 'dv', 'dw'))
-
-
-def test_100000_poses_are_thinned_and_stay_on_the_input():
-    a = np.linspace(0.0, 6.0, 100_000)
-    pts = np.column_stack((10 * np.cos(a), 10 * np.sin(a)))
-    pts[::1000] += 1e-9  # some tiny jitter, no effect
-    tp = build_timed_path(pts, 1.0, dt=0.001)
-    assert any('thinned 100000' in w for w in tp.warnings)
-    assert tp.length == pytest.approx(60.0, rel=1e-6)
-    assert path_error(tp.curve, pts[::50]).max() < 1e-6
-    assert np.all(np.isfinite(tp.dw)) and tp.v[-1] == 0.0
-
-
-# --- files ---------------------------------------------------------------------------------
-
-@pytest.mark.parametrize('name, text, shape', [
-    ('p.csv', 'x,y\n0,0\n1,0\n\n# a comment\n2,1\n', (3, 2)),
-    ('p.csv', 'x, y, yaw\n0,0,0\n1,0,0.5\n', (2, 3)),
-    ('p.csv', 'time,y,x,theta\n0,5,1,0\n1,6,2,0.1\n', (2, 3)),
-    ('p.csv', '0,0\n1,1\n', (2, 2)),
-    ('p.yaml', '- [0, 0]\n- [1, 0.5]\n- [2, 1]\n', (3, 2)),
-    ('p.yml', 'poses:\n  - [0, 0, 0]\n  - {x: 1, y: 2, yaw: 0.3}\n', (2, 3)),
-    ('p.yaml', 'x: [0, 1, 2]\ny: [3, 4, 5]\n', (3, 2)),
-])
-def test_read_waypoints_formats(tmp_path, name, text, shape):
-    f = tmp_path / name
-    f.write_text(text)
-    pts = read_waypoints(f)
-    assert pts.shape == shape and pts.dtype == np.float64
-    if name == 'p.csv' and text.startswith('time'):
-        np.testing.assert_array_equal(pts, [[1, 5, 0], [2, 6, 0.1]])
-
-
-@pytest.mark.parametrize('name, text, match', [
-    ('p.csv', 'x,y\n0,0\n1,zero\n', r'p\.csv:3: expected 2'),
-    ('p.csv', 'x,y\n0,0\n1,2,3\n', r'p\.csv:3:'),
-    ('p.csv', 'a,b\n0,0\n', 'header must name columns x and y'),
-    ('p.csv', 'x,y\n', 'no waypoints'),
-    ('p.yaml', 'poses:\n  - [0, 0]\n  - [1, "a"]\n', r'poses\[1\]'),
-    ('p.yaml', '- [0, 0]\n- [1, 1, 0]\n', r'row\[1\]: has 3 values'),
-    ('p.yaml', 'poses: [0, 0\n', 'not valid YAML'),
-    ('p.yaml', '{x: [0, 1], y: [0]}\n', 'same length'),
-    ('p.yaml', '42\n', 'expected a list'),
-    ('p.txt', '0,0\n', 'unknown waypoint file type'),
-])
-def test_read_waypoints_errors_name_file_and_row(tmp_path, name, text, match):
-    f = tmp_path / name
-    f.write_text(text)
-    with pytest.raises(PathError, match=match) as exc:
-        read_waypoints(f)
-    assert '\n' not in str(exc.value) and name in str(exc.value)
-
-
-def test_read_waypoints_missing_file(tmp_path):
-    with pytest.raises(PathError, match='cannot read waypoints .*nope.csv'):
-        read_waypoints(tmp_path / 'nope.csv')
-
-
-def test_file_path_times_like_the_array(tmp_path):
-    pts = lemniscate(1.5, 120)
-    f = tmp_path / 'eight.csv'
-    f.write_text('x,y\n' + '\n'.join(f'{float(x)!r},{float(y)!r}' for x, y in pts) + '\n')
-    a = build_timed_path(read_waypoints(f), 0.7, dt=0.01)
-    b = build_timed_path(pts, 0.7, dt=0.01)
-    np.testing.assert_array_equal(pack_path(a), pack_path(b))
-
-
-def test_shapes_reject_bad_sizes():
-    with pytest.raises(PathError, match='radius'):
-        rounded_rectangle(2.0, 1.0, 0.6)
-    with pytest.raises(PathError, match='a must be'):
-        lemniscate(-1.0)
+def _polyline_distance(p, poly):
+    """Distance from p to each segment by projection, then the least (one point at a time)."""
+    a, ab = poly[:-1], np.diff(poly, axis=0)
+    f = np.clip(np.einsum('ij,ij->i', p - a, ab) / np.einsum('ij,ij->i', ab, ab), 0.0, 1.0)
+    return float(np.linalg.norm(p - (a + f[:, None] * ab), axis=1).min())

@@ -7,9 +7,11 @@ along the arc length at the cruise speed |``scenario.v_d``|, capped by curvature
 :func:`pack_path` flattens it for the numba kernel :func:`path_state`, which the reference node
 and the batch simulator both evaluate.  After its end the reference holds the last pose at zero
 twist.  A negative v_d drives the path backwards: the robot moves along the path as for |v_d|
-but faces the other way (theta = tangent + pi, v < 0).
+but faces the other way (theta = tangent + pi, v < 0).  Where the path itself reverses (a cusp,
+:mod:`.curve`) the reference stops and goes on in the other direction, keeping its heading.
 
-Defaults: ``path.max_lateral_accel`` 1.0 m/s^2, ``path.max_accel`` 0.5 m/s^2.
+Defaults: ``path.max_lateral_accel`` 1.0 m/s^2, ``path.max_accel`` 0.5 m/s^2,
+``path.max_yaw_rate`` 2.0 rad/s.
 Reference: DESIGN.md section 4 ("The reference comes from ... a nav_msgs/Path"); issue 11.
 """
 from __future__ import annotations
@@ -20,15 +22,16 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ._jit import kernel
-from .path_timing import (
-    CAP_FLOOR, arc_length, curvature_speed_cap, fine_parameters, sample_profile, speed_profile)
-from .spline import curvature, curvature_rate, fit_spline, spline_eval, tangent_heading
+from .curve import PathCurve
+from .path_timing import sample_profile, speed_profile
+from .spline import curvature, curvature_rate, tangent_heading
 from .transform import wrap_angle
 from .waypoints import (  # noqa: F401  (re-exported: the path API is this module)
     PathError, clean_waypoints, lemniscate, read_waypoints, rounded_rectangle, thin_waypoints)
 
 MAX_LATERAL_ACCEL = 1.0  #: default ``path.max_lateral_accel`` [m/s^2]
 MAX_ACCEL = 0.5          #: default ``path.max_accel`` [m/s^2]
+MAX_YAW_RATE = 2.0       #: default ``path.max_yaw_rate`` [rad/s]
 HEADER = 3               #: packed vector: [dt, m, t0], then m rows of COLUMNS
 COLUMNS = 7              #: x, y, theta, v, w, dv, dw
 _SNAP = 1e-9             #: (t - t0) / dt this close to an integer is that sample
@@ -62,82 +65,83 @@ class TimedPath:
     v_d: float
     max_lateral_accel: float
     max_accel: float
+    max_yaw_rate: float
     warnings: tuple = field(default=())
 
 
 def _require(name: str, value, unit: str, rule: str, ok) -> float:
-    value = float(value)
+    try:
+        value = float(value)
+    except (TypeError, ValueError):
+        raise PathError(f'{name} must be a number {rule} [{unit}], got {value!r}') from None
     if not (math.isfinite(value) and ok(value)):
         raise PathError(f'{name} must be {rule} [{unit}], got {value!r}')
     return value
 
 
-def _check_limits(v_d, max_lateral_accel, max_accel, dt):
+def _check_limits(v_d, max_lateral_accel, max_accel, max_yaw_rate, dt):
+    """(v_d, a_lat, a_max, w_max, dt) as floats, each checked; w_max may be inf (no limit)."""
+    if not (isinstance(max_yaw_rate, float) and max_yaw_rate == math.inf):
+        max_yaw_rate = _require('path.max_yaw_rate', max_yaw_rate, 'rad/s', '> 0 (or inf: none)', lambda x: x > 0)
     return (_require('scenario.v_d', v_d, 'm/s', 'finite and nonzero (negative: backwards)', lambda x: x != 0),
             _require('path.max_lateral_accel', max_lateral_accel, 'm/s^2', '> 0', lambda x: x > 0),
             _require('path.max_accel', max_accel, 'm/s^2', '> 0', lambda x: x > 0),
-            _require('dt', dt, 's', '> 0', lambda x: x > 0))
+            max_yaw_rate, _require('dt', dt, 's', '> 0', lambda x: x > 0))
 
 
-class _Curve:
-    """The spline through cleaned waypoints on its fine grid: u, s (N,), xy (N, 2), cap (N,)."""
-
-    def __init__(self, points, v_d, max_lateral_accel):
-        self.spline = fit_spline(points)
-        self.u = fine_parameters(self.spline.u)
-        pos, d1, d2, _ = spline_eval(self.spline, self.u)
-        _, mid1, _, _ = spline_eval(self.spline, 0.5 * (self.u[:-1] + self.u[1:]))
-        self.s = arc_length(self.u, np.hypot(*d1.T), np.hypot(*mid1.T))
-        self.xy = pos
-        self.cap = curvature_speed_cap(curvature(d1, d2), v_d, max_lateral_accel)
-
-
-def _prepare(points, v_d, max_lateral_accel):
+def _prepare(points, v_d, max_lateral_accel, max_yaw_rate):
     pts, warnings = clean_waypoints(points)
     knots = thin_waypoints(pts)
     if knots.shape[0] < pts.shape[0]:
         warnings.append(f'thinned {pts.shape[0]} waypoints to {knots.shape[0]} spline knots')
-    curve = _Curve(knots, v_d, max_lateral_accel)
-    if np.any(curve.cap <= CAP_FLOOR * abs(v_d) * (1 + 1e-9)):
-        i = int(np.argmin(curve.cap))
-        warnings.append(f'the path turns (nearly) on the spot near ({curve.xy[i, 0]:.3g}, {curve.xy[i, 1]:.3g}) m: '
-                        f'speed floored at {curve.cap[i]:.3g} m/s there')
+    curve = PathCurve(knots, v_d, max_lateral_accel, max_yaw_rate)
+    if curve.cusps.size:
+        x, y = curve.xy[curve.cusps[0]]
+        warnings.append(f'the path reverses {curve.cusps.size} times (first at ({x:.3g}, {y:.3g}) m): '
+                        f'the reference stops there and goes on facing the same way')
+    if curve.trimmed > 0.0:
+        warnings.append(f'the spline overshoots an end backwards: {curve.trimmed:.3g} m trimmed off')
+    if curve.hairpins.shape[0]:
+        x, y = curve.hairpins[0]
+        warnings.append(f'the path turns back in a hairpin {curve.hairpins.shape[0]} times (first near '
+                        f'({x:.3g}, {y:.3g}) m): the reference crawls round it at path.max_yaw_rate')
     return curve, warnings
 
 
-def _time_curve(curve: _Curve, i0, v_d, max_lateral_accel, max_accel, dt, v_start, t0, warnings):
+def _time_curve(curve: PathCurve, i0, limits, v_start, t0, warnings):
     """Time the curve from fine-grid index i0 on; see :func:`build_timed_path`."""
+    v_d, max_lateral_accel, max_accel, max_yaw_rate, dt = limits
     s = curve.s[i0:] - curve.s[i0]
     if v_start > curve.cap[i0] * (1 + 1e-9):
         warnings.append(f'start speed {v_start:.3g} m/s exceeds the path\'s limit {curve.cap[i0]:.3g} m/s '
                         f'there: slowing at path.max_accel')
     v_grid = speed_profile(s, curve.cap[i0:].copy(), v_start, max_accel)
     tau, s_t, v, dv, t_end = sample_profile(s, v_grid, dt)
-    u = np.interp(s_t + curve.s[i0], curve.s, curve.u)
-    pos, d1, d2, d3 = spline_eval(curve.spline, u)
+    pos, d1, d2, d3, direction = curve.at(s_t + curve.s[i0])
     kappa = curvature(d1, d2)
     w = kappa * v
     dw = curvature_rate(d1, d2, d3) * v * v + kappa * dv
-    theta = tangent_heading(d1)
-    if v_d < 0:
-        theta, v, dv = np.arctan2(-d1[:, 1], -d1[:, 0]), -v, -dv
+    direction = direction * math.copysign(1.0, v_d)
+    theta = np.where(direction > 0, tangent_heading(d1), tangent_heading(-d1))
+    v, dv = direction * v, direction * dv
     arrays = dict(t=t0 + tau, x=pos[:, 0], y=pos[:, 1], theta=theta, v=v, w=w, dv=dv, dw=dw, s=s_t,
                   final_pose=np.array([pos[-1, 0], pos[-1, 1], theta[-1]]), curve=curve.xy[i0:].copy())
     for a in arrays.values():
         a.flags.writeable = False
     return TimedPath(**arrays, dt=dt, t0=float(t0), t_end=float(t0) + t_end, length=float(s[-1]), v_d=v_d,
-                     max_lateral_accel=max_lateral_accel, max_accel=max_accel, warnings=tuple(warnings))
+                     max_lateral_accel=max_lateral_accel, max_accel=max_accel, max_yaw_rate=max_yaw_rate,
+                     warnings=tuple(warnings))
 
 
 def build_timed_path(points, v_d: float, max_lateral_accel: float = MAX_LATERAL_ACCEL,
                      max_accel: float = MAX_ACCEL, dt: float = 0.001, v_start: float = 0.0,
-                     t0: float = 0.0) -> TimedPath:
+                     t0: float = 0.0, max_yaw_rate: float = MAX_YAW_RATE) -> TimedPath:
     """Waypoints ``(n, 2)`` or ``(n, 3)`` [m] as a reference timed at ``dt`` [s] from ``t0`` [s].
 
     The points are cleaned (:func:`clean_waypoints`; its warnings go to ``TimedPath.warnings``)
     and thinned to a bounded number of knots; a not-a-knot cubic spline in chord length runs
     through them (heading and curvature continuous); the speed is
-    v(s) <= min(|v_d|, sqrt(max_lateral_accel / |kappa(s)|)) with |dv/dt| <= max_accel, from
+    v(s) <= min(|v_d|, sqrt(max_lateral_accel / |kappa|), max_yaw_rate / |kappa|), |dv/dt| <= max_accel, from
     ``v_start`` [m/s] to 0 at the end; heading from the tangent, w = kappa |v|,
     dw = dkappa/ds v^2 + kappa d|v|/dt.
 
@@ -147,20 +151,26 @@ def build_timed_path(points, v_d: float, max_lateral_accel: float = MAX_LATERAL_
     max_lateral_accel : ``path.max_lateral_accel`` [m/s^2] > 0
     max_accel : ``path.max_accel`` [m/s^2] > 0
     dt : sample step [s] > 0 (the control period ``scenario.dt_control`` in the simulator)
+    v_start : speed at the start [m/s] >= 0
+    t0 : time of the first sample [s]
+    max_yaw_rate : ``path.max_yaw_rate`` [rad/s] > 0 or inf; binds only on turns tighter than
+        max_lateral_accel / max_yaw_rate^2 [m] of radius (0.25 m by default) and hairpins
 
     Raises
     ------
     PathError
         for an empty path, one pose, no finite point, or a parameter out of range (named).
     """
-    v_d, max_lateral_accel, max_accel, dt = _check_limits(v_d, max_lateral_accel, max_accel, dt)
+    limits = _check_limits(v_d, max_lateral_accel, max_accel, max_yaw_rate, dt)
     v_start = _require('v_start', v_start, 'm/s', '>= 0', lambda x: x >= 0)
-    curve, warnings = _prepare(points, v_d, max_lateral_accel)
-    return _time_curve(curve, 0, v_d, max_lateral_accel, max_accel, dt, v_start, t0, warnings)
+    t0 = _require('t0', t0, 's', 'finite', lambda x: True)
+    curve, warnings = _prepare(points, limits[0], limits[1], limits[3])
+    return _time_curve(curve, 0, limits, v_start, t0, warnings)
 
 
 def replan(old: TimedPath, new_points, t_now: float, robot_xy=None, *, v_d=None,
-           max_lateral_accel=None, max_accel=None, dt=None, tie_tolerance: float = 0.02) -> TimedPath:
+           max_lateral_accel=None, max_accel=None, max_yaw_rate=None, dt=None,
+           tie_tolerance: float = 0.02) -> TimedPath:
     """A new path taking over from ``old`` at ``t_now`` [s] without a jump in the commanded speed.
 
     The new curve is entered at its point nearest the anchor: ``robot_xy`` (x, y) [m] if given,
@@ -171,17 +181,17 @@ def replan(old: TimedPath, new_points, t_now: float, robot_xy=None, *, v_d=None,
     ``path_state(pack_path(new), t)`` continues the reference for t >= t_now.  Limits and dt
     default to the old path's.
     """
-    v_d, max_lateral_accel, max_accel, dt = _check_limits(
-        old.v_d if v_d is None else v_d, old.max_lateral_accel if max_lateral_accel is None else max_lateral_accel,
-        old.max_accel if max_accel is None else max_accel, old.dt if dt is None else dt)
+    given = dict(v_d=v_d, max_lateral_accel=max_lateral_accel, max_accel=max_accel,
+                 max_yaw_rate=max_yaw_rate, dt=dt)
+    limits = _check_limits(**{k: getattr(old, k) if v is None else v for k, v in given.items()})
     t_now = _require('t_now', t_now, 's', 'finite', lambda x: True)
     ref = path_state(pack_path(old), t_now)
-    anchor = np.array(ref[:2]) if robot_xy is None else np.asarray(robot_xy, dtype=np.float64).reshape(2)
-    if not np.all(np.isfinite(anchor)):
-        raise PathError(f'replan: robot_xy must be finite [m], got {anchor.tolist()}')
-    curve, warnings = _prepare(new_points, v_d, max_lateral_accel)
+    anchor = np.array(ref[:2]) if robot_xy is None else np.asarray(robot_xy, dtype=np.float64).ravel()
+    if anchor.shape != (2,) or not np.all(np.isfinite(anchor)):
+        raise PathError(f'replan: robot_xy must be a finite (x, y) [m], got {anchor.tolist()}')
+    curve, warnings = _prepare(new_points, limits[0], limits[1], limits[3])
     i0 = min(_entry_index(np.hypot(*(curve.xy - anchor).T), tie_tolerance), curve.s.shape[0] - 2)
-    return _time_curve(curve, i0, v_d, max_lateral_accel, max_accel, dt, abs(ref[3]), t_now, warnings)
+    return _time_curve(curve, i0, limits, abs(ref[3]), t_now, warnings)
 
 
 def _entry_index(dist: np.ndarray, tie_tolerance: float) -> int:
@@ -231,7 +241,8 @@ def path_error(path_xy, robot_xy, chunk: int = 1_000_000) -> np.ndarray:
     """Distance [m] from each robot position (n, 2) to the polyline ``path_xy`` (m, 2): (n,).
 
     Vectorised over chunks of robot rows so that rows x segments stays near ``chunk`` values
-    (10,000 x 10,000 runs in a few hundred MB at most).  A non-finite robot row gives NaN.
+    (about 50 MB for the default, whatever the sizes: 10,000 x 10,000 is 100 chunks).
+    A non-finite robot row gives NaN.
     """
     p = np.asarray(path_xy, dtype=np.float64).reshape(-1, 2)
     r = np.asarray(robot_xy, dtype=np.float64).reshape(-1, 2)

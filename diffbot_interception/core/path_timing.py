@@ -20,25 +20,25 @@ DS_FINE = 0.01
 #: at least this many fine-grid intervals per spline segment
 MIN_SUB = 4
 MAX_FINE = 500_000
-#: the curvature speed cap never goes below this fraction of |v_d| (cusps, turns on the spot)
-CAP_FLOOR = 0.02
 #: a timed path holds at most this many time samples
 MAX_SAMPLES = 2_000_000
 
 
-def curvature_speed_cap(kappa: np.ndarray, v_d: float, max_lateral_accel: float) -> np.ndarray:
-    """Speed limit v_max(s) = min(|v_d|, sqrt(a_lat / |kappa|)) [m/s], floored at CAP_FLOOR |v_d|.
+def curvature_speed_cap(kappa: np.ndarray, v_d: float, max_lateral_accel: float,
+                        max_yaw_rate: float = math.inf) -> np.ndarray:
+    """Speed limit v_max(s) = min(|v_d|, sqrt(a_lat / |kappa|), w_max / |kappa|) [m/s].
 
     Parameters
     ----------
     kappa : (N,) curvature [1/m]
     v_d : cruise speed ``scenario.v_d`` [m/s]
-    max_lateral_accel : ``path.max_lateral_accel`` [m/s^2]
+    max_lateral_accel : ``path.max_lateral_accel`` a_lat [m/s^2]: |v w| <= a_lat
+    max_yaw_rate : ``path.max_yaw_rate`` w_max [rad/s]: |w| <= w_max, so that a hairpin
+        (a turn of the path's tangent within a few mm) is crawled through at a bounded turn rate
     """
-    speed = abs(v_d)
-    with np.errstate(divide='ignore'):
-        cap = np.sqrt(max_lateral_accel / np.abs(kappa))
-    return np.clip(cap, CAP_FLOOR * speed, speed)
+    with np.errstate(divide='ignore', over='ignore'):
+        inv = 1.0 / np.abs(kappa)
+    return np.minimum(np.minimum(np.sqrt(max_lateral_accel * inv), max_yaw_rate * inv), abs(v_d))
 
 
 def speed_profile(s: np.ndarray, v_cap: np.ndarray, v_start: float, max_accel: float) -> np.ndarray:
@@ -68,6 +68,7 @@ def speed_profile(s: np.ndarray, v_cap: np.ndarray, v_start: float, max_accel: f
     if v_start * v_start > w[0]:
         decel = max(two_a, v_start * v_start / s[-1])
         w = np.maximum(w, v_start * v_start - decel * s)
+        w[-1] = 0.0
     return np.sqrt(np.maximum(w, 0.0))
 
 
@@ -89,7 +90,7 @@ def sample_profile(s: np.ndarray, v: np.ndarray, dt: float):
                         f'{MAX_SAMPLES}; raise dt or shorten the path')
     tau = np.arange(m) * dt
     i = np.clip(np.searchsorted(t_grid, tau, side='right') - 1, 0, ds.shape[0] - 1)
-    acc = (v[1:] ** 2 - v[:-1] ** 2) / (2.0 * ds)
+    acc = np.where(ds > 0.0, (v[1:] ** 2 - v[:-1] ** 2) / (2.0 * np.where(ds > 0.0, ds, 1.0)), 0.0)
     r = np.clip(tau - t_grid[i], 0.0, dt_grid[i])
     v_t = np.maximum(v[i] + acc[i] * r, 0.0)
     s_t = np.minimum(s[i] + v[i] * r + 0.5 * acc[i] * r * r, s[-1])
