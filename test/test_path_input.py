@@ -20,6 +20,8 @@ from diffbot_interception.core.path import (
     ([[math.nan, 0.0], [0.0, math.inf]], 'empty path'),
     ([[math.nan, 0.0], [1.0, 1.0]], 'one pose'),
     (np.zeros((3, 4)), 'shape'),
+    ([[0.0, 'a'], [1.0, 1.0]], 'must be numbers'),
+    ([[0.0, 0.0], [1.0]], 'must be numbers'),
 ])
 def test_degenerate_paths_raise_one_line(points, message):
     with pytest.raises(PathError, match=message) as exc:

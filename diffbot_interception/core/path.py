@@ -45,6 +45,9 @@ class TimedPath:
     length from this path's start.  ``t_end`` [s] is when it reaches its end (t[-1] is the first
     sample at or after it); ``final_pose`` (x, y, theta) is held after that.  ``curve`` (k, 2)
     is the timed curve densely sampled in arc length (for :func:`path_error` and figures).
+    ``length`` [m] is its arc length; the limits it was timed with are kept for :func:`replan`;
+    ``warnings`` holds one line per thing done to the input (rows dropped, knots thinned,
+    cusps, hairpins, an over-fast start).
     """
 
     t: np.ndarray

@@ -38,7 +38,7 @@ def read_waypoints(path) -> np.ndarray:
     PathError
         naming the file and the line or row that cannot be read or parsed.
     """
-    p = Path(path)
+    p = Path(path).expanduser()
     try:
         text = p.read_text()
     except (OSError, UnicodeDecodeError) as exc:
@@ -145,7 +145,11 @@ def clean_waypoints(points, tol: float = REPEAT_TOL) -> tuple[np.ndarray, list[s
     PathError
         for an empty path, no finite row, or fewer than 2 distinct points (one pose).
     """
-    pts = np.asarray(points, dtype=np.float64)
+    try:
+        pts = np.asarray(points, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise PathError(f'waypoints must be numbers, (n, 2) or (n, 3) rows of x, y[, yaw], '
+                        f'got {str(points)[:60]}') from None
     if pts.ndim != 2 or pts.shape[1] not in (2, 3):
         raise PathError(f'waypoints must be (n, 2) or (n, 3) rows of x, y[, yaw], got shape {pts.shape}')
     n = pts.shape[0]
