@@ -1,5 +1,6 @@
 # Two commands do all set-up on a fresh machine: `make run` and `make test`.
-# Both create (or reuse) .venv from requirements.txt and install the package editable.
+# Both create (or reuse) .venv from requirements.txt (runtime pins) and requirements-test.txt
+# (test-only pins), install the package editable, and check that the pins satisfy setup.py.
 PYTHON ?= python3
 VENV   ?= .venv
 BIN    := $(VENV)/bin
@@ -7,11 +8,12 @@ STAMP  := $(VENV)/.installed
 
 .PHONY: run test bench soak clean
 
-$(STAMP): requirements.txt setup.py setup.cfg pyproject.toml package.xml
+$(STAMP): requirements.txt requirements-test.txt setup.py setup.cfg pyproject.toml package.xml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
-	$(BIN)/python -m pip install -q --upgrade "pip>=23" "setuptools>=65" wheel
-	$(BIN)/python -m pip install -q -r requirements.txt
+	$(BIN)/python -m pip install -q --upgrade "pip>=23" "setuptools>=65,<80" wheel
+	$(BIN)/python -m pip install -q -r requirements.txt -r requirements-test.txt
 	$(BIN)/python -m pip install -q --no-deps --no-build-isolation -e .
+	$(BIN)/python -m pip check
 	touch $(STAMP)
 
 run: $(STAMP)

@@ -9,6 +9,9 @@
   <maintainer email="dev@diffbot-interception.invalid">diffbot_interception developers</maintainer>
   <license>Apache-2.0</license>
 
+  <!-- rosdep keys as ros/rosdistro defines them (rosdep/base.yaml, rosdep/python.yaml,
+       jazzy/distribution.yaml); test/test_packaging.py checks that every module the
+       package imports is declared here. -->
   <exec_depend>rclpy</exec_depend>
   <exec_depend>builtin_interfaces</exec_depend>
   <exec_depend>std_msgs</exec_depend>
@@ -17,21 +20,20 @@
   <exec_depend>sensor_msgs</exec_depend>
   <exec_depend>rosgraph_msgs</exec_depend>
   <exec_depend>rcl_interfaces</exec_depend>
+  <exec_depend>diagnostic_msgs</exec_depend>
+  <exec_depend>visualization_msgs</exec_depend>
   <exec_depend>ament_index_python</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
+  <exec_depend>python3-numba</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
-  <exec_depend>python3-psutil</exec_depend>
-  <exec_depend>python3-zstandard</exec_depend>
-  <exec_depend>python3-lz4</exec_depend>
-  <!-- not in rosdep's base keys: installed with pip (requirements.txt) -->
-  <exec_depend>python3-numba</exec_depend>
-  <exec_depend>python3-mcap</exec_depend>
+  <!-- pip: mcap (the MCAP library, with its zstandard and lz4 compressors) has no rosdep
+       key; install it with `pip install -r requirements.txt` (or `pip install mcap`). -->
 
-  <test_depend>ament_flake8</test_depend>
-  <test_depend>ament_pep257</test_depend>
   <test_depend>python3-pytest</test_depend>
   <test_depend>python3-hypothesis</test_depend>
+  <test_depend>python3-psutil</test_depend>
+  <test_depend>mcap-ros2-support</test_depend>
 
   <export>
     <build_type>ament_python</build_type>

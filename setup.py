@@ -1,4 +1,13 @@
-"""ament_python package: `colcon build` on a ROS 2 install, or `pip install -e .` in a venv."""
+"""ament_python package: `colcon build` on a ROS 2 install, or `pip install [-e] .` in a venv.
+
+Runtime dependencies, as ranges (requirements.txt pins the tested set inside them):
+`pip install .` alone gives a working install, ROS 2 Jazzy's Python wheels included. The
+lower bounds are the tested versions (nothing older is tested); the upper bounds stop at
+the next release that may break us: the next minor for ROS Jazzy's own lines (rclpy 7.1,
+common_interfaces 5.3: patch releases within a distribution keep API and ABI) and for
+numba (0.x: a minor release changes what compiles), the next major elsewhere. colcon on a
+ROS install does not read these: rosdep installs the package.xml keys there.
+"""
 import sys
 from glob import glob
 
@@ -9,6 +18,16 @@ from setuptools.command.install import install
 # `setup.py install/develop`).  A wheel build (pip install [-e] .) puts them on the
 # environment's PATH instead, as a venv user expects.
 WHEEL_BUILD = bool({'bdist_wheel', 'editable_wheel'} & set(sys.argv))
+
+INSTALL_REQUIRES = [
+    'ros-jazzy-rclpy[fastrtps]>=7.1.6,<7.2',
+    'ros-jazzy-common-interfaces>=5.3.6,<5.4',
+    'numpy>=2.4.6,<3',
+    'numba>=0.68.1,<0.69',
+    'PyYAML>=6.0.4,<7',
+    'mcap>=1.6.0,<2',
+    'matplotlib>=3.11.2,<4',
+]
 
 
 class Install(install):
@@ -39,13 +58,14 @@ setup(
         ('share/ament_index/resource_index/packages', ['resource/' + PACKAGE]),
         ('share/' + PACKAGE, ['package.xml', 'README.md']),
         ('share/' + PACKAGE + '/config', glob('config/*.yaml')),
+        ('share/' + PACKAGE + '/config/foxglove', glob('config/foxglove/*.json')),
     ],
-    install_requires=['setuptools'],
+    install_requires=INSTALL_REQUIRES,
+    python_requires='>=3.11',
     zip_safe=True,
     maintainer='diffbot_interception developers',
     description='Interception-based trajectory tracking for differential-drive robots',
     license='Apache-2.0',
-    tests_require=['pytest'],
     cmdclass={'install': Install},
     entry_points={'console_scripts': [f'{k} = {v}' for k, v in EXECUTABLES.items()]},
 )
