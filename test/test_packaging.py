@@ -7,7 +7,8 @@
   from setup.py, ROS wheels included);
 - requirements.txt pins the tested set inside setup.py's ranges, test-only packages stay
   in requirements-test.txt, and every module the package imports is declared, in
-  setup.py for pip and in package.xml for rosdep.
+  setup.py for pip and in package.xml for rosdep (optional imports, inside
+  ``try: ... except ImportError``, aside).
 """
 import ast
 import importlib.metadata as metadata
@@ -207,12 +208,28 @@ def test_requirements_pin_the_tested_set_inside_setup_py_ranges():
     assert not set(test) & pulled, f'test-only packages in the runtime set: {set(test) & pulled}'
 
 
+def _optional_imports(tree):
+    """Import nodes inside ``try: ... except ImportError`` (optional by construction)."""
+    optional = set()
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Try) and any(
+                isinstance(h.type, ast.Name) and h.type.id in ('ImportError', 'ModuleNotFoundError')
+                for h in node.handlers):
+            optional |= {id(n) for stmt in node.body for n in ast.walk(stmt)}
+    return optional
+
+
 def _third_party_imports(*dirs):
+    """Top-level modules imported (not optionally) by the .py files under ``dirs``."""
     local = {p.stem for d in dirs for p in (REPO / d).rglob('*.py')} | {PKG}
     found = set()
     for d in dirs:
         for path in (REPO / d).rglob('*.py'):
-            for node in ast.walk(ast.parse(path.read_text())):
+            tree = ast.parse(path.read_text())
+            optional = _optional_imports(tree)
+            for node in ast.walk(tree):
+                if id(node) in optional:
+                    continue
                 if isinstance(node, ast.Import):
                     found |= {a.name.split('.')[0] for a in node.names}
                 elif isinstance(node, ast.ImportFrom) and not node.level:
