@@ -87,7 +87,7 @@ def test_sourced_colcon_install_runs_as_ros2_run_finds_it(colcon_ws, tmp_path):
     prefix, env = colcon_ws
     code = ('from ament_index_python.packages import get_package_prefix\n'
             'import diffbot_interception\n'
-            'from diffbot_interception.bringup import default_config\n'
+            'from diffbot_interception.core.params import default_config_path as default_config\n'
             f'print(get_package_prefix("{PKG}"), diffbot_interception.__file__, default_config())')
     out = _run([sys.executable, '-c', code], cwd=tmp_path, env=env)
     assert out.returncode == 0, out.stderr
@@ -144,10 +144,8 @@ def test_pip_install_imports_every_module_and_ships_share(pip_venv, tmp_path):
     assert (pip_venv / 'share' / 'ament_index' / 'resource_index' / 'packages' / PKG).exists()
 
 
-@pytest.mark.xfail(strict=True, reason='bringup.default_config() reaches share/ only through '
-                   'the ament index, i.e. AMENT_PREFIX_PATH, which a plain venv does not set')
 def test_pip_installed_bringup_finds_its_default_config(pip_venv, tmp_path):
-    code = 'from diffbot_interception.bringup import default_config; print(default_config())'
+    code = 'from diffbot_interception.core.params import default_config_path as f; print(f())'
     out = _run([str(pip_venv / 'bin' / 'python'), '-c', code], cwd=tmp_path, env=_clean_env())
     assert out.returncode == 0, out.stderr
     assert Path(out.stdout.strip()) == pip_venv / 'share' / PKG / 'config' / 'paper_circle.yaml'
