@@ -11,7 +11,6 @@ import math
 import os
 import signal
 import sys
-import time
 
 import rclpy
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, SetParametersResult
@@ -22,9 +21,13 @@ from rclpy.signals import SignalHandlerOptions
 
 from ..core.params import ConfigError, check_value, config_from_flat
 from ..core.spec import SPEC_BY_NAME, SPECS
+from ..core.timebase import scenario_start_ns, seconds
 
 #: Default domain of a node started on its own (bringup picks one per run).
 DEFAULT_DOMAIN_ID = '42'
+
+#: one warning of a kind at most this often [s] (rclpy's throttle: one budget per call site)
+WARN_PERIOD = 2.0
 
 DATA_QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE,
                       history=HistoryPolicy.KEEP_LAST)
@@ -42,7 +45,12 @@ def _descriptor(spec) -> ParameterDescriptor:
 
 
 class ConfiguredNode(Node):
-    """A Node whose parameters are the spec sections ``SECTIONS`` (plus ``ros``)."""
+    """A Node whose parameters are the spec sections ``SECTIONS`` (plus ``ros``).
+
+    Subclasses take ``node_name`` and rclpy.node.Node's keyword arguments (``namespace``,
+    ``context``, ``parameter_overrides``, ``cli_args``...), as the composable nodes of
+    ros2/demos do, so that several can share one process and one executor.
+    """
 
     SECTIONS: tuple[str, ...] = ()
 
@@ -67,12 +75,7 @@ class ConfiguredNode(Node):
         self.cfg = config_from_flat(values)
         self.add_on_set_parameters_callback(self._on_set)
         ros = self.cfg.ros
-        if ros.mode == 'lockstep':
-            self.t0_ns = 0
-        elif ros.start_time > 0.0:
-            self.t0_ns = int(round(ros.start_time * 1e9))
-        else:
-            self.t0_ns = self.get_clock().now().nanoseconds
+        self.t0_ns = scenario_start_ns(ros, self.get_clock().now().nanoseconds)
         # the first log call of a process takes tens of ms: make it now, not mid-run
         self.get_logger().info(f'{name}: {ros.mode} mode, parameters read')
 
@@ -109,7 +112,7 @@ class ConfiguredNode(Node):
 
     def scenario_time(self, stamp_ns: int) -> float:
         """Scenario time t [s] of a stamp: sim time in lockstep, since ros.start_time otherwise."""
-        return ns_to_s(stamp_ns - self.t0_ns)
+        return seconds(stamp_ns - self.t0_ns)
 
 
 class StampPairs:
@@ -149,51 +152,8 @@ class CountingPublisher:
         return self.pub.get_subscription_count()
 
 
-def ns_to_s(t_ns: int) -> float:
-    """Integer nanoseconds to seconds, exactly as the simulator forms its times."""
-    return t_ns * 1e-9
-
-
-def stamp_ns(stamp) -> int:
-    return stamp.sec * 1_000_000_000 + stamp.nanosec
-
-
-def set_stamp(header, t_ns: int, frame_id: str) -> None:
-    header.stamp.sec, header.stamp.nanosec = divmod(int(t_ns), 1_000_000_000)
-    header.frame_id = frame_id
-
-
-def quaternion_from_yaw(yaw: float, q) -> None:
-    q.x, q.y, q.z, q.w = 0.0, 0.0, math.sin(0.5 * yaw), math.cos(0.5 * yaw)
-
-
-def yaw_from_quaternion(q) -> float:
-    return math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z))
-
-
 def all_finite(*values) -> bool:
     return all(math.isfinite(v) for v in values)
-
-
-class Throttle:
-    """Log each kind of warning at most once per ``period`` [s] of wall time.
-
-    The kind is the message up to its first digit, so "inputs are 0.3 s old" and
-    "inputs are 0.5 s old" share one budget while different warnings do not.
-    """
-
-    def __init__(self, period: float = 1.0):
-        self.period, self.last, self.suppressed = period, {}, {}
-
-    def __call__(self, fn, message: str) -> None:
-        key = next((message[:i] for i, ch in enumerate(message) if ch.isdigit()), message)
-        now = time.monotonic()
-        if now - self.last.get(key, -math.inf) >= self.period:
-            n = self.suppressed.pop(key, 0)
-            fn(message + (f' ({n} more since last)' if n else ''))
-            self.last[key] = now
-        else:
-            self.suppressed[key] = self.suppressed.get(key, 0) + 1
 
 
 def make_executor():

@@ -10,10 +10,10 @@ from nav_msgs.msg import Odometry, Path
 from geometry_msgs.msg import PoseStamped
 from rosgraph_msgs.msg import Clock
 
-from ..core.simulate import ns
+from ..core.timebase import ns
 from ..core.trajectories import pack_trajectory, reference_state
-from ._common import (DATA_QOS, LATCHED_QOS, ConfiguredNode, quaternion_from_yaw, run_node,
-                      set_stamp, stamp_ns)
+from ..messages import fill_pose_twist, quaternion_from_yaw, set_stamp, stamp_ns
+from ._common import DATA_QOS, LATCHED_QOS, ConfiguredNode, run_node
 
 PATH_POINTS = 400
 
@@ -21,8 +21,8 @@ PATH_POINTS = 400
 class ReferenceNode(ConfiguredNode):
     SECTIONS = ('scenario',)
 
-    def __init__(self):
-        super().__init__('reference')
+    def __init__(self, node_name: str = 'reference', **kwargs):
+        super().__init__(node_name, **kwargs)
         self.tp = pack_trajectory(self.cfg.scenario)
         self.pub = self.publisher(Odometry, 'reference', DATA_QOS)
         self.path_pub = self.publisher(Path, 'reference_path', LATCHED_QOS)
@@ -41,7 +41,7 @@ class ReferenceNode(ConfiguredNode):
             t = duration * i / PATH_POINTS
             x, y, th = reference_state(self.tp, t)[:3]
             pose = PoseStamped()
-            set_stamp(pose.header, int(t * 1e9), self.cfg.ros.odom_frame)
+            set_stamp(pose.header, ns(t), self.cfg.ros.odom_frame)
             pose.pose.position.x, pose.pose.position.y = x, y
             quaternion_from_yaw(th, pose.pose.orientation)
             path.poses.append(pose)
@@ -70,9 +70,7 @@ class ReferenceNode(ConfiguredNode):
         msg = Odometry()
         set_stamp(msg.header, t_ns, self.cfg.ros.odom_frame)
         msg.child_frame_id = 'reference'
-        msg.pose.pose.position.x, msg.pose.pose.position.y = x, y
-        quaternion_from_yaw(th, msg.pose.pose.orientation)
-        msg.twist.twist.linear.x, msg.twist.twist.angular.z = v, w
+        fill_pose_twist(msg, x, y, th, v, w)
         self.pub.publish(msg)
 
 
