@@ -8,3 +8,9 @@ from diffbot_interception.testing.graph import (GraphProcess, bringup_cmd, gone,
                                                 start_node, wait_for_logs, wait_for_text,
                                                 wait_until)
 from diffbot_interception.testing.listener import Listener  # noqa: F401
+
+
+def node_pids(proc: GraphProcess) -> dict:
+    """``{node short name: psutil.Process}`` of a bringup's nodes: ``proc.nodes()``, kept under
+    its old name for tests written before the harness."""
+    return proc.nodes()
