@@ -28,6 +28,7 @@ EXECUTABLES = {
     'controller_node': 'diffbot_interception.nodes.controller_node:main',
     'plant_node': 'diffbot_interception.nodes.plant_node:main',
     'recorder_node': 'diffbot_interception.nodes.recorder_node:main',
+    'excite_node': 'diffbot_interception.nodes.excite_node:main',
     'mcap_replay': 'diffbot_interception.tools.replay:main',
 }
 

@@ -17,6 +17,7 @@ import time
 from datetime import datetime, timezone
 from pathlib import Path
 
+from . import bringup_excite as excite
 from .core.params import ConfigError, default_config_path, dump_config, load_config
 from .core.spec import CONTROLLERS, STRATEGIES
 from .supervisor import NodeProcess, Supervisor
@@ -27,6 +28,7 @@ EPILOG = '''examples:
   bringup --strategy reference --controller hptc --duration 5
   bringup --mode realtime --set scenario.dt_control=0.005
   bringup --no-plant --domain-id 7          with a real robot driver on cmd_vel/odom
+  bringup --no-plant --excite --duration 60 record the bag `diffbot identify` fits
 
 exit codes: 0 done, 1 a node failed or the report failed, 2 bad parameters, 130 stopped'''
 
@@ -56,6 +58,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument('--startup-delay', type=float, default=6.0,
                    help='realtime: seconds from start to scenario t = 0, for the nodes to start '
                         'and discover each other (default: 6)')
+    excite.add_arguments(p)
     return p
 
 
@@ -81,6 +84,8 @@ def resolve_config(args):
 
 
 def node_processes(cfg, args, run_dir: Path, params: Path) -> list[NodeProcess]:
+    if args.excite:
+        return excite.processes(args, run_dir, params)
     sim_time = cfg.ros.mode == 'lockstep'
     names = [n for n in NODES if not (args.no_plant and n == 'plant')]
     procs = []
@@ -98,11 +103,14 @@ def main(argv=None) -> int:
     args = build_parser().parse_args(argv)
     try:
         cfg = resolve_config(args)
+        if args.excite:
+            excite.check(args)
     except ConfigError as exc:
         print(f'bringup: error: {exc}', file=sys.stderr)
         return 2
     stamp = datetime.now(timezone.utc).strftime('%Y%m%dT%H%M%SZ')
     name = f'{cfg.scenario.trajectory}_{cfg.strategy.name}_{cfg.controller.name}'
+    name = 'excite' if args.excite else name
     run_dir = args.out or Path('runs') / f'{stamp}_{name}'
     (run_dir / 'logs').mkdir(parents=True, exist_ok=True)
     if args.no_record is False:
@@ -117,7 +125,9 @@ def main(argv=None) -> int:
     procs = node_processes(cfg, args, run_dir, params)
     end_node = None if args.no_plant else 'plant'
     wall_limit = None
-    if args.no_plant:
+    if args.excite:
+        end_node, wall_limit = 'excite', excite.wall_limit(args)
+    elif args.no_plant:
         wall_limit = cfg.ros.start_time - time.time() + cfg.scenario.duration
     elif cfg.ros.mode == 'realtime':
         wall_limit = cfg.ros.start_time - time.time() + cfg.scenario.duration + 30.0
@@ -134,6 +144,8 @@ def main(argv=None) -> int:
 
 def finish_run(cfg, run_dir: Path, args) -> int:
     """Report on the bag: metrics.json, figures, the printed table."""
+    if args.excite:
+        return excite.finish(run_dir, args)
     if args.no_record:
         print(f'bringup: done (no recording); run directory {run_dir}')
         return 0

@@ -6,7 +6,7 @@ from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[1]
 EXECUTABLES = ('bringup', 'diffbot', 'reference_node', 'error_transform_node', 'controller_node',
-               'plant_node', 'recorder_node', 'mcap_replay')
+               'plant_node', 'recorder_node', 'mcap_replay', 'excite_node')
 
 
 def test_colcon_style_install_gives_the_ros2_run_layout(tmp_path):

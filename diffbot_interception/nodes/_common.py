@@ -181,7 +181,8 @@ def run_node(factory, argv=None) -> int:
 
     rclpy's own signal handler is replaced so that a node can act before the context
     goes down (the controller publishes a final zero command).  Exit 0 on a clean stop
-    or when the node reports ``finished``; 2 on a configuration error.
+    or when the node reports ``finished`` (then its ``exit_code``, if it has one); 2 on a
+    configuration error.
     """
     apply_discovery_defaults()
     rclpy.init(args=sys.argv if argv is None else argv,
@@ -210,4 +211,4 @@ def run_node(factory, argv=None) -> int:
         node.log_counts()
         node.destroy_node()
         rclpy.try_shutdown()
-    return 0
+    return getattr(node, 'exit_code', 0)

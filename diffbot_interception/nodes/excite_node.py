@@ -1,0 +1,146 @@
+"""excite_node: drive a robot through the identification excitation on /cmd_vel, in real time.
+
+Publishes :func:`~diffbot_interception.core.excitation.excitation_profile` (steps and
+chirps in v and omega, never both at once, within ``--v-max`` and ``--w-max``, ending
+where it started) at ``--rate`` on ``cmd_vel`` (TwistStamped, or Twist with
+``ros.cmd_vel_stamped: false``), each sample at its time on the steady clock.  It starts
+once ``--wait-subscribers`` subscriptions (the driver; plus a recorder) have matched, and
+fails (exit 1) if they have not within ``--wait-timeout``.  Zero at the end of the profile
+(then exit 0) and on SIGINT/SIGTERM.  ``bringup --no-plant --excite`` runs it with a
+recorder; ``diffbot identify`` fits the bag.
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+
+from geometry_msgs.msg import Twist, TwistStamped
+
+from ..core.excitation import excitation_profile
+from ..messages import set_stamp
+from ._common import DATA_QOS, ConfiguredNode, run_node
+
+PROGRESS_PERIOD = 2.0  # [s] between 'progress:' log lines (bringup prints one per 3 s)
+RATE_RANGE = (10.0, 1000.0)  # [Hz] command rates offered (the profile's dt is <= 0.1 s)
+
+
+class ExciteNode(ConfiguredNode):
+    """Publish a command profile ``(t [s], v [m/s], w [rad/s])`` on cmd_vel in real time."""
+
+    SECTIONS = ()
+
+    def __init__(self, profile, wait_subscribers: int = 1, wait_timeout: float = 30.0,
+                 node_name: str = 'excite', **kwargs):
+        super().__init__(node_name, **kwargs)
+        self.t, self.v, self.w = profile
+        self.dt = float(self.t[1] - self.t[0])
+        self.wait_subscribers, self.wait_timeout = int(wait_subscribers), float(wait_timeout)
+        self.stamped = self.cfg.ros.cmd_vel_stamped
+        self.pub = self.publisher(TwistStamped if self.stamped else Twist, 'cmd_vel', DATA_QOS)
+        self.created = time.monotonic()
+        self.start = None  # steady time [s] of sample 0
+        self.sent = -1  # last sample index published
+        self.finished, self.exit_code = False, 0
+        self.next_progress = PROGRESS_PERIOD
+        self.create_timer(self.dt, self._on_timer)
+        self.get_logger().info(f'waiting for {self.wait_subscribers} subscriber(s) on '
+                               f'{self.pub.pub.topic_name} (the driver, and a recorder)')
+
+    def _ready(self) -> bool:
+        """Whether the subscribers are there; fail after wait_timeout."""
+        count = self.pub.get_subscription_count()
+        if count >= self.wait_subscribers:
+            return True
+        if time.monotonic() - self.created > self.wait_timeout:
+            self.get_logger().error(
+                f'only {count} of {self.wait_subscribers} subscriber(s) on '
+                f'{self.pub.pub.topic_name} after {self.wait_timeout:g} s: is the driver '
+                'running in this ROS domain?')
+            self.finished, self.exit_code = True, 1
+        return False
+
+    def _on_timer(self) -> None:
+        if self.finished:
+            return
+        if self.start is None:
+            if not self._ready():
+                return
+            self.start = time.monotonic()
+            self.get_logger().info(f'excitation started: {self.t[-1]:g} s at '
+                                   f'{1.0 / self.dt:g} Hz')
+        elapsed = time.monotonic() - self.start
+        k = min(int(round(elapsed / self.dt)), self.t.size - 1)
+        if k > self.sent:
+            self.sent = k
+            self.publish(self.v[k], self.w[k])
+        if elapsed >= self.next_progress:
+            self.next_progress += PROGRESS_PERIOD
+            self.get_logger().info(f'progress: excitation {elapsed:.0f} of {self.t[-1]:g} s')
+        if k == self.t.size - 1:  # the profile's last sample is zero
+            self.get_logger().info(f'excitation done: {k + 1} commands sent')
+            self.finished = True
+
+    def publish(self, v: float, w: float) -> None:
+        if self.stamped:
+            msg = TwistStamped()
+            set_stamp(msg.header, self.get_clock().now().nanoseconds, self.cfg.ros.base_frame)
+            twist = msg.twist
+        else:
+            msg = twist = Twist()
+        twist.linear.x, twist.angular.z = float(v), float(w)
+        self.pub.publish(msg)
+
+    def on_shutdown(self) -> None:
+        """A final zero, whatever stopped the node."""
+        self.publish(0.0, 0.0)
+        time.sleep(0.1)  # let the reliable writer deliver it before the node goes
+        self.get_logger().info('final zero command sent')
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(
+        prog='excite_node', description=__doc__.split('\n\n')[0],
+        epilog='ROS arguments follow --ros-args (e.g. -p ros.cmd_vel_stamped:=false, '
+               '-r cmd_vel:=/robot/cmd_vel).')
+    p.add_argument('--duration', type=float, default=60.0, help='length [s], >= 10 '
+                   '(default: %(default)s)')
+    p.add_argument('--v-max', type=float, default=0.3,
+                   help='largest |v| commanded [m/s] (default: %(default)s)')
+    p.add_argument('--w-max', type=float, default=1.0,
+                   help='largest |omega| commanded [rad/s] (default: %(default)s)')
+    p.add_argument('--rate', type=float, default=50.0,
+                   help='command rate [Hz], in [10, 1000] (default: %(default)s)')
+    p.add_argument('--wait-subscribers', type=int, default=1, metavar='N',
+                   help='start once N subscriptions match on cmd_vel (default: %(default)s)')
+    p.add_argument('--wait-timeout', type=float, default=30.0, metavar='S',
+                   help='fail if they have not within S seconds (default: %(default)s)')
+    return p
+
+
+def profile_of(args):
+    """The excitation profile of parsed arguments; ValueError names the bad one."""
+    if not RATE_RANGE[0] <= args.rate <= RATE_RANGE[1]:  # False for NaN too
+        raise ValueError(f'rate = {args.rate!r} is out of range; allowed '
+                         f'[{RATE_RANGE[0]:g}, {RATE_RANGE[1]:g}] Hz')
+    try:
+        return excitation_profile(args.duration, args.v_max, args.w_max, 1.0 / args.rate)
+    except ValueError as exc:
+        raise ValueError(str(exc).replace('excitation_profile: ', '')) from None
+
+
+def main(argv=None):
+    from rclpy.utilities import remove_ros_args
+    argv = sys.argv if argv is None else argv
+    args = build_parser().parse_args(remove_ros_args(argv)[1:])
+    try:
+        profile = profile_of(args)
+    except ValueError as exc:
+        print(f'excite_node: error: {exc}', file=sys.stderr)
+        raise SystemExit(2) from None
+    raise SystemExit(run_node(lambda: ExciteNode(profile, args.wait_subscribers,
+                                                 args.wait_timeout), argv))
+
+
+if __name__ == '__main__':
+    main()
