@@ -114,8 +114,13 @@ class RecorderNode(Node):
             self.get_logger().info(line)
 
 
-def _drain(executor, node, quiet=0.05, limit=2.0):
-    """Take what is still queued after a stop request, until ``quiet`` [s] pass idle."""
+def _drain(executor, node, quiet=0.05, limit=0.5):
+    """Take what is still queued after a stop request, until ``quiet`` [s] pass idle.
+
+    A live robot driver keeps publishing, so the queue may never run idle: ``limit`` [s]
+    ends the drain well inside bringup's grace period (supervisor.GRACE, 1.2 s), leaving
+    the rest of it to finish the bag.
+    """
     end = time.monotonic() + limit
     while rclpy.ok() and time.monotonic() < end:
         before, start = sum(node.counts.values()), time.monotonic()
