@@ -220,3 +220,28 @@ def test_identify_recording_is_the_core_fit(tmp_path, record):
     core = identify(*cmd, odom['t'], odom['x'], odom['y'], odom['theta'], odom['v'], odom['w'])
     assert ident.v.tau == pytest.approx(core.v.tau, rel=1e-6)
     assert ident.w.delay == pytest.approx(core.w.delay, abs=1e-6)
+
+
+# --- the excitation's flags ------------------------------------------------------------------
+
+@pytest.mark.parametrize('args, words', [
+    (('--excite',), "--excite drives a real robot's driver: use it with --no-plant"),
+    (('--no-plant', '--excite', '--v-max', '-2'),
+     '--excite: v_max = -2.0 is out of range; allowed (0, 1000]'),
+    (('--no-plant', '--excite', '--duration', '5'),
+     '--excite: duration = 5.0 is out of range; allowed [10, 100000]')])
+def test_bringup_refuses_bad_excitation_before_any_node_starts(tmp_path, args, words):
+    proc = subprocess.run([sys.executable, '-m', 'diffbot_interception.bringup', '--out',
+                           str(tmp_path / 'run'), *args], capture_output=True, text=True,
+                          timeout=60)
+    assert proc.returncode == 2 and proc.stderr == f'bringup: error: {words}\n'
+    assert not (tmp_path / 'run').exists()
+
+
+@pytest.mark.parametrize('args, words', [
+    (('--rate', '5'), 'rate = 5.0 is out of range; allowed [10, 1000] Hz'),
+    (('--w-max', 'nan'), 'w_max = nan is out of range; allowed (0, 1000]')])
+def test_excite_node_refuses_bad_flags(args, words):
+    proc = subprocess.run([sys.executable, '-m', 'diffbot_interception.nodes.excite_node', *args],
+                          capture_output=True, text=True, timeout=60)
+    assert proc.returncode == 2 and proc.stderr == f'excite_node: error: {words}\n'

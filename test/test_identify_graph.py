@@ -206,3 +206,31 @@ def test_excite_node_without_a_driver_fails_saying_so(tmp_path):
     assert proc.returncode == 1
     assert 'only 0 of 1 subscriber(s) on /cmd_vel after 1 s: is the driver running' in \
         proc.stdout + proc.stderr
+
+
+def test_ctrl_c_stops_the_excitation_with_a_zero_and_keeps_the_bag(tmp_path):
+    from rosgraph import start_bringup, wait_for_logs
+    domain = next_domain()
+    driver = start_standin(tmp_path, domain)
+    out = tmp_path / 'run'
+    proc = start_bringup(out, '--no-plant', '--excite', '--duration', '10', domain=domain)
+    try:
+        wait_for_logs(out, ['excite'])
+        log = out / 'logs' / 'excite.log'
+        deadline = time.monotonic() + 30
+        while 'excitation started' not in log.read_text() and time.monotonic() < deadline:
+            time.sleep(0.1)
+        time.sleep(1.5)  # into the first v steps
+        proc.send_signal(signal.SIGINT)
+        stdout, stderr = proc.communicate(timeout=30)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+        stop(*driver)
+    assert proc.returncode == 130, stderr
+    assert f'bringup: bag {out / "bag"}' in stdout and 'next: diffbot identify' in stdout
+    assert (out / 'bag' / 'metadata.yaml').exists()
+    cmd = [m.twist for _, m in decoded(out / 'bag', '/cmd_vel')]
+    assert any(t.linear.x != 0.0 for t in cmd)
+    assert cmd[-1].linear.x == 0.0 and cmd[-1].angular.z == 0.0
+    assert len(cmd) < 10.0 * RATE * 0.5  # stopped early
