@@ -1,7 +1,7 @@
 """Helpers for tests that run real ROS graphs: domains, bringup subprocesses, listeners.
 
 Every graph gets a ROS_DOMAIN_ID of its own (graph tests use 80-99 and 100-101;
-the recorder tests 60-79) and ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST, so tests never
+the recorder tests 60-79; the identification tests 40-59) and ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST, so tests never
 cross-talk with each other or with anything else on the network.
 """
 from __future__ import annotations

@@ -2,11 +2,12 @@
 
 The stand-in (standin_driver.py) is its own robot: a queue delay, a velocity limit on v,
 an acceleration limit on omega and a ZOH first-order lag on a 1 ms grid, 100 Hz odometry
-with noise, over Fast DDS in a ROS domain of its own.  bringup records the excitation;
+with noise, over Fast DDS in a ROS domain of its own (one of 40-59 found quiet).  bringup records the excitation;
 the bag is read back with mcap_ros2 (an independent decoder) and fitted by ``diffbot
 identify`` as a subprocess.  Run under ``flock /tmp/diffbot-graph.lock``.
 """
 import math
+import random
 import signal
 import subprocess
 import sys
@@ -15,7 +16,6 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-import yaml
 from mcap_ros2.reader import read_ros2_messages
 
 import standin_driver as standin
@@ -24,11 +24,31 @@ from diffbot_interception.bag.writer import BagWriter
 from diffbot_interception.core.params import load_config
 from diffbot_interception.core.spec import SPEC_BY_NAME
 from diffbot_interception.tools.identified_params import read_identified
-from rosgraph import Listener, graph_env, next_domain, run_bringup
+from rosgraph import Listener, graph_env, run_bringup
 
 HERE = Path(__file__).resolve().parent
 DURATION, V_MAX, W_MAX, RATE = 20.0, 0.5, 1.5, 50.0  # the excitation [s, m/s, rad/s, Hz]
 PNG_MAGIC = b'\x89PNG\r\n\x1a\n'
+
+
+def busy(lis) -> bool:
+    """Whether anything but the listener itself is on the listener's domain."""
+    return any(name not in ('/rosout', '/parameter_events')
+               for name, _ in lis.node.get_topic_names_and_types())
+
+
+def quiet_domain() -> int:
+    """A ROS domain of 40-59 on which nothing publishes: the stand-in's /odom must be the
+    only one (a graph left running by someone else on the same domain would be recorded)."""
+    for domain in random.sample(range(40, 60), 20):
+        lis = Listener(domain)
+        try:
+            lis.spin_for(1.0, until=lambda: busy(lis))
+            if not busy(lis):
+                return domain
+        finally:
+            lis.close()
+    pytest.fail('every ROS domain of 40-59 has publishers on it')
 
 
 def start_standin(run_dir, domain, *args):
@@ -62,7 +82,7 @@ def identify_cli(bag, *args):
 def excited(tmp_path_factory):
     """The run directory and bringup's output of one excitation of the stand-in."""
     root = tmp_path_factory.mktemp('excite')
-    domain = next_domain()
+    domain = quiet_domain()
     driver = start_standin(root, domain, '--seed', '3')
     try:
         proc = run_bringup(root / 'run', '--no-plant', '--excite', '--duration', str(DURATION),
@@ -173,7 +193,7 @@ def test_constant_commands_are_refused_saying_what_to_drive(excited):
 def test_excite_node_alone_twist_and_a_zero_on_sigterm(tmp_path):
     """Twist per ros.cmd_vel_stamped, waits for its subscriber, zero when stopped early."""
     from geometry_msgs.msg import Twist
-    domain = next_domain()
+    domain = quiet_domain()
     lis = Listener(domain)
     got = []
     lis.node.create_subscription(Twist, 'cmd_vel', got.append, 50)
@@ -202,7 +222,7 @@ def test_excite_node_alone_twist_and_a_zero_on_sigterm(tmp_path):
 def test_excite_node_without_a_driver_fails_saying_so(tmp_path):
     proc = subprocess.run([sys.executable, '-m', 'diffbot_interception.nodes.excite_node',
                            '--duration', '10', '--wait-timeout', '1'], capture_output=True,
-                          text=True, timeout=60, env=graph_env(next_domain()))
+                          text=True, timeout=60, env=graph_env(quiet_domain()))
     assert proc.returncode == 1
     assert 'only 0 of 1 subscriber(s) on /cmd_vel after 1 s: is the driver running' in \
         proc.stdout + proc.stderr
@@ -210,7 +230,7 @@ def test_excite_node_without_a_driver_fails_saying_so(tmp_path):
 
 def test_ctrl_c_stops_the_excitation_with_a_zero_and_keeps_the_bag(tmp_path):
     from rosgraph import start_bringup, wait_for_logs
-    domain = next_domain()
+    domain = quiet_domain()
     driver = start_standin(tmp_path, domain)
     out = tmp_path / 'run'
     proc = start_bringup(out, '--no-plant', '--excite', '--duration', '10', domain=domain)
