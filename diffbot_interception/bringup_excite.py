@@ -34,6 +34,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def duration(args) -> float:
+    """The excitation's length [s]: --duration, else DURATION."""
     return DURATION if args.duration is None else float(args.duration)
 
 

@@ -26,7 +26,20 @@ RATE_RANGE = (10.0, 1000.0)  # [Hz] command rates offered (the profile's dt is <
 
 
 class ExciteNode(ConfiguredNode):
-    """Publish a command profile ``(t [s], v [m/s], w [rad/s])`` on cmd_vel in real time."""
+    """Publish a command profile on cmd_vel in real time, then finish.
+
+    Parameters
+    ----------
+    profile : (t, v, w), each ndarray of shape (n,)
+        Sample times [s] (uniform, from 0), v [m/s] and omega [rad/s]; the last sample
+        should be zero (:func:`~diffbot_interception.core.excitation.excitation_profile`'s is).
+    wait_subscribers : int
+        Matched cmd_vel subscriptions needed before sample 0 is sent.
+    wait_timeout : float
+        [s] to wait for them; then the node finishes with ``exit_code`` 1.
+    node_name, **kwargs
+        As rclpy.node.Node (``namespace``, ``context``, ``parameter_overrides``...).
+    """
 
     SECTIONS = ()
 
@@ -99,6 +112,7 @@ class ExciteNode(ConfiguredNode):
 
 
 def build_parser() -> argparse.ArgumentParser:
+    """The node's own flags (ROS arguments are removed before parsing)."""
     p = argparse.ArgumentParser(
         prog='excite_node', description=__doc__.split('\n\n')[0],
         epilog='ROS arguments follow --ros-args (e.g. -p ros.cmd_vel_stamped:=false, '
@@ -130,6 +144,7 @@ def profile_of(args):
 
 
 def main(argv=None):
+    """Entry of ``excite_node``: exit 0 done or stopped, 1 no driver, 2 bad flags."""
     from rclpy.utilities import remove_ros_args
     argv = sys.argv if argv is None else argv
     args = build_parser().parse_args(remove_ros_args(argv)[1:])
