@@ -3,7 +3,8 @@
 Target on the 2-core reference machine: fitting a 60 s bag with 100 Hz odometry (50 Hz
 commands, both channels, limits acting) well under 10 s wall.  The process's CPU time is
 printed beside it: on a shared machine the wall time also counts others' load.  Also: a
-300 s bag, and a 60 s bag without twist (velocities from the pose).  The data come from
+300 s bag, a 60 s bag without twist (velocities from the pose), and the whole
+``diffbot identify`` command on a 60 s bag written to disk.  The data come from
 the core's own model (simulate_lag, with noise): this measures speed, not accuracy, which
 test/test_sysid.py checks against an independent stand-in.  The model's compiled loop is
 loaded (or compiled) once before timing.
@@ -59,6 +60,40 @@ def _timed(bag):
     return time.perf_counter() - start, time.process_time() - cpu, ident
 
 
+def write_bag(path, bag, t0_ns=1_765_000_000_000_000_000) -> None:
+    """A bag directory of a synthetic_bag: TwistStamped /cmd_vel, Odometry /odom (epoch stamps)."""
+    from geometry_msgs.msg import TwistStamped
+    from nav_msgs.msg import Odometry
+    from diffbot_interception.bag.writer import BagWriter
+    from diffbot_interception.messages import fill_pose_twist, set_stamp
+    t_cmd, v_cmd, w_cmd, t_odom, *odom = bag
+    with BagWriter(path) as writer:
+        for t, v, w in zip(t_cmd, v_cmd, w_cmd):
+            msg = TwistStamped()
+            set_stamp(msg.header, t0_ns + int(t * 1e9), 'base_link')
+            msg.twist.linear.x, msg.twist.angular.z = float(v), float(w)
+            writer.write_msg('/cmd_vel', msg, t0_ns + int(t * 1e9) + 1_000_000)
+        for i, t in enumerate(t_odom):
+            msg = Odometry()
+            set_stamp(msg.header, t0_ns + int(t * 1e9), 'odom')
+            fill_pose_twist(msg, *(a[i] for a in odom))
+            writer.write_msg('/odom', msg, t0_ns + int(t * 1e9) + 2_000_000)
+
+
+def _cli_wall(duration) -> float:
+    """Wall time [s] of ``diffbot identify`` (a subprocess: start, read, fit, figure, file)."""
+    import subprocess
+    import tempfile
+    from pathlib import Path
+    with tempfile.TemporaryDirectory() as tmp:
+        write_bag(Path(tmp) / 'bag', synthetic_bag(duration))
+        start = time.perf_counter()
+        subprocess.run([sys.executable, '-m', 'diffbot_interception.tools.cli', 'identify',
+                        str(Path(tmp) / 'bag'), '--out', str(Path(tmp) / 'robot.yaml')],
+                       check=True, capture_output=True, timeout=300)
+        return time.perf_counter() - start
+
+
 def run() -> list:
     """All rows ``{"name", "value", "unit", "target", "meets"}``, also printed."""
     warm, _, _ = _timed(synthetic_bag(10.0))
@@ -74,6 +109,8 @@ def run() -> list:
                  _row(f'{label}: CPU of this process', cpu, 's'),
                  _row(f'{label}: tau_v error', 100 * (ident.v.tau / TRUTH['v'][0] - 1), '%'),
                  _row(f'{label}: tau_w error', 100 * (ident.w.tau / TRUTH['w'][0] - 1), '%')]
+    rows.append(_row('diffbot identify 60 s bag (subprocess: read, fit, figure, params file): '
+                     'wall', _cli_wall(60.0), 's'))
     width = max(len(r['name']) for r in rows)
     for r in rows:
         target = '' if r['target'] is None else f'target <= {r["target"]:g}'
