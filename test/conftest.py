@@ -41,3 +41,31 @@ def spawn(tmp_path):
             proc.kill()
         proc.wait(timeout=10)
         log.close()
+
+
+@pytest.fixture
+def tmpfs(tmp_path):
+    """Mount a small tmpfs (a real filesystem that fills up); unmounted on teardown.
+
+    ``tmpfs(size='1m')`` returns the mount point. Needs root (the CI machines run as
+    root); elsewhere the test is skipped.
+    """
+    import os
+    mounts = []
+
+    def mount(size='1m'):
+        if os.geteuid() != 0:
+            pytest.skip('mounting a tmpfs needs root')
+        point = tmp_path / f'tmpfs{len(mounts)}'
+        point.mkdir()
+        subprocess.run(['mount', '-t', 'tmpfs', '-o', f'size={size}', 'tmpfs', str(point)],
+                       check=True, capture_output=True)
+        mounts.append(point)
+        return point
+
+    try:
+        yield mount
+    finally:
+        for point in reversed(mounts):
+            if subprocess.run(['umount', str(point)], capture_output=True).returncode != 0:
+                subprocess.run(['umount', '-l', str(point)], capture_output=True)

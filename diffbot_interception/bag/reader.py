@@ -1,40 +1,38 @@
 """Read rosbag2 MCAP bags: ours, rosbag2's own, or a bare ``.mcap`` file.
 
 A bag directory is resolved through its ``metadata.yaml`` (``relative_file_paths``,
-several files for a split bag) or, without one, the ``*.mcap`` files in it. A file
-without a summary (cut short by a crash) is read record by record up to the last
-complete chunk, so a bag can be inspected before :func:`.repair.repair_bag`.
+several files for a split bag) or, without one, the ``*.mcap`` files in it in the
+order of their index (``bag_2.mcap`` before ``bag_10.mcap``). The files of a split
+bag are merged in log-time order, each opened only when its first message is due
+(split files overlap only at their edges). A file without a summary (cut short by a
+crash) is read record by record up to the last complete chunk, so a bag can be
+inspected before :func:`.repair.repair_bag`.
 Messages deserialize with ``rclpy.serialization`` and the class that
 :func:`.msgdefs.message_class` imports by name.
 """
 import glob
-import io
+import heapq
+import itertools
 import os
+import re
 import struct
 from collections import namedtuple
 
 import yaml
-from mcap.data_stream import ReadDataStream
 from mcap.exceptions import McapError
-from mcap.opcode import Opcode
 from mcap.reader import make_reader
-from mcap.records import Channel, Chunk, Message, Schema
-from mcap.stream_reader import breakup_chunk
-from mcap.writer import MCAP0_MAGIC
+from mcap.records import Channel, Schema
 from rclpy.serialization import deserialize_message
 
 from . import msgdefs
-from .writer import METADATA_FILE_NAME
+from .metadata import METADATA_FILE_NAME
+from .scan import BagError, ScanState, has_summary, is_sealed, scan_records  # noqa: F401
 
 #: One stored message: ``data`` is CDR bytes, times in [ns since the epoch].
 RawMessage = namedtuple('RawMessage', 'topic type data log_time_ns publish_time_ns')
 #: One topic of a bag: ``offered_qos_profiles`` is the channel's YAML string.
 TopicInfo = namedtuple('TopicInfo',
                        'name type offered_qos_profiles message_count type_description_hash')
-
-
-class BagError(ValueError):
-    """A path that is not a readable bag (message names the path)."""
 
 
 def read_metadata(path):
@@ -63,7 +61,7 @@ def mcap_files(path):
     names = (meta or {}).get('relative_file_paths') or []
     files = [os.path.join(path, n) for n in names if os.path.isfile(os.path.join(path, n))]
     if not files:
-        files = sorted(glob.glob(os.path.join(path, '*.mcap')))
+        files = sorted(glob.glob(os.path.join(path, '*.mcap')), key=_file_order)
     if not files:
         raise BagError(f'no .mcap file in bag directory {path}')
     unsupported = [f for f in files if not f.endswith('.mcap')]
@@ -73,87 +71,21 @@ def mcap_files(path):
     return files
 
 
-class ScanState:
-    """What :func:`scan_records` found: counts, where and why it stopped."""
-
-    def __init__(self):
-        self.chunks = 0
-        self.data_end = False
-        self.valid_bytes = 0
-        self.stop_reason = ''
+def _file_order(file_name):
+    """Sort key of a bag's files: name, then the number before ``.mcap`` as a number."""
+    match = re.search(r'(\d+)\.mcap$', file_name)
+    return (file_name[:match.start()], int(match.group(1))) if match else (file_name, -1)
 
 
-_TOP_LEVEL = (Opcode.SCHEMA, Opcode.CHANNEL, Opcode.MESSAGE)
-
-
-def _parse(opcode, body):
-    """Parse an un-chunked schema, channel or message body."""
-    stream = ReadDataStream(io.BytesIO(body))
-    if opcode == Opcode.MESSAGE:
-        return Message.read(stream, len(body))
-    return Schema.read(stream) if opcode == Opcode.SCHEMA else Channel.read(stream)
-
-
-def scan_records(stream, state):
-    """Yield the schema, channel and message records of an MCAP stream in file order.
-
-    Reads record by record without seeking and stops, without raising, at the first
-    record that is cut short or corrupt (a chunk counts only when it decompresses
-    and its CRC matches), or at the data-end record.
-
-    Parameters
-    ----------
-    stream : binary file
-        Positioned at the start of the file.
-    state : ScanState
-        Filled in: complete chunks, ``data_end``, ``valid_bytes`` (length of the
-        intact prefix [bytes]) and ``stop_reason``.
-
-    Yields
-    ------
-    mcap.records.Schema or Channel or Message
-    """
-    if stream.read(8) != MCAP0_MAGIC:
-        raise BagError('not an MCAP file (bad magic)')
-    state.valid_bytes = 8
-    while True:
-        head = stream.read(9)
-        if len(head) < 9:
-            state.stop_reason = 'end of data' if not head else 'truncated record header'
-            return
-        opcode, length = struct.unpack('<BQ', head)
-        body = stream.read(length) if length < 2**32 else b''
-        if len(body) < length:
-            state.stop_reason = f'record (opcode 0x{opcode:02x}) cut short'
-            return
-        try:
-            if opcode == Opcode.CHUNK:
-                records = breakup_chunk(Chunk.read(ReadDataStream(io.BytesIO(body))),
-                                        validate_crc=True)
-            elif opcode in _TOP_LEVEL:
-                records = [_parse(opcode, body)]
-            else:
-                records = []
-        except Exception as exc:  # noqa: BLE001  (any decoding failure ends the scan)
-            state.stop_reason = f'corrupt record (opcode 0x{opcode:02x}): {exc}'
-            return
-        state.valid_bytes += 9 + length
-        state.chunks += opcode == Opcode.CHUNK
-        yield from (r for r in records if isinstance(r, (Schema, Channel, Message)))
-        if opcode in (Opcode.DATA_END, Opcode.FOOTER):
-            state.data_end = True
-            state.stop_reason = 'data end'
-            return
-
-
-def has_summary(file_name):
-    """Tell whether an MCAP file is finished (footer, summary with chunk indexes)."""
+def _first_log_time(file_name):
+    """Return the earliest log time of a finished file from its summary [ns], else None."""
     try:
         with open(file_name, 'rb') as stream:
             summary = make_reader(stream).get_summary()
     except (McapError, ValueError, OSError, EOFError, struct.error):
-        return False
-    return summary is not None and bool(summary.chunk_indexes)
+        return None
+    stats = summary.statistics if summary is not None else None
+    return stats.message_start_time if stats is not None and stats.message_count else None
 
 
 def _scan_messages(file_name, topics):
@@ -201,10 +133,40 @@ def iter_raw(path, topics=None, log_time_order=True):
         ``(topic, type 'pkg/msg/Type', data bytes, log_time_ns, publish_time_ns)``.
     """
     topics = None if topics is None else list(topics)
-    for file_name in mcap_files(path):
-        for schema, channel, message in _file_messages(file_name, topics, log_time_order):
-            yield RawMessage(channel.topic, _type_name(schema), bytes(message.data),
-                             message.log_time, message.publish_time)
+    files = mcap_files(path)
+    if log_time_order and len(files) > 1:
+        items = _merged(files, topics)
+    else:
+        items = itertools.chain.from_iterable(
+            _file_messages(f, topics, log_time_order) for f in files)
+    for schema, channel, message in items:
+        yield RawMessage(channel.topic, _type_name(schema), bytes(message.data),
+                         message.log_time, message.publish_time)
+
+
+def _merged(files, topics):
+    """Yield the messages of several files in log-time order (ties: file order).
+
+    A file is opened when the earliest pending message is not before its first log
+    time (from its summary; a file without one is opened when reached), so only the
+    files whose time ranges overlap are open at once.
+    """
+    heap, tie, starts = [], itertools.count(), [_first_log_time(f) for f in files]
+
+    def push(items):
+        item = next(items, None)
+        if item is not None:
+            heapq.heappush(heap, (item[2].log_time, next(tie), item, items))
+
+    k = 0
+    while heap or k < len(files):
+        while k < len(files) and (not heap or starts[k] is None or starts[k] <= heap[0][0]):
+            push(_file_messages(files[k], topics, True))
+            k += 1
+        if heap:
+            _, _, item, items = heapq.heappop(heap)
+            yield item
+            push(items)
 
 
 def deserialize(type_str, data):

@@ -1,29 +1,40 @@
 """Write rosbag2 bag directories with MCAP storage, as rosbag2 Jazzy does.
 
-A bag is a directory holding ``bag_0.mcap`` and ``metadata.yaml`` (version 9, key
-``rosbag2_bagfile_information``). The MCAP file has profile ``ros2``; one schema per
-type (encoding ``ros2msg``, the full definition text of :mod:`.msgdefs`); one channel
-per topic (message encoding ``cdr``, metadata ``offered_qos_profiles`` as a YAML
-string and ``topic_type_hash``); messages with log time = receive time and publish
-time = the sender's stamp; chunked and compressed (``zstd`` by default, ``lz4`` or
-``none``). On close, the bag metadata is also stored in the MCAP file as a metadata
-record named ``rosbag2``, as rosbag2 does.
+A bag is a directory holding ``bag_0.mcap`` (``bag_1.mcap``, ... when split) and
+``metadata.yaml`` (:mod:`.metadata`). Each MCAP file has profile ``ros2``; one schema
+per type (encoding ``ros2msg``, the full definition text of :mod:`.msgdefs`); one
+channel per topic (message encoding ``cdr``, metadata ``offered_qos_profiles`` as a
+YAML string and ``topic_type_hash``); messages with log time = receive time and
+publish time = the sender's stamp; chunked and compressed (``zstd`` by default,
+``lz4`` or ``none``). When a file is finished, the bag metadata is also stored in it
+as a metadata record named ``rosbag2``, as rosbag2 does.
+
+Splitting, as rosbag2's ``--max-bag-size`` / ``--max-bag-duration``: before a message
+is written, the open file is finished (summary, footer: a complete MCAP of its own)
+and the next one opened with every schema and channel again, when the file's size
+has reached ``max_file_size`` or the message's log time is more than
+``max_file_duration`` after the file's first message. The size counts the bytes
+written plus the open chunk uncompressed, so a file never ends above the limit by
+more than one message and its summary. ``metadata.yaml`` is rewritten at each split.
 
 Crash safety: every finished chunk goes to the operating system in one ``os.write``
 as soon as it fills (no user-space buffering), so a SIGKILL loses at most the chunk
 being filled, i.e. ``chunk_size`` bytes of uncompressed messages; call
 :meth:`BagWriter.flush` periodically to also bound the loss in time. ``fsync=True``
-also survives power loss, at a cost per chunk. :func:`.repair.repair_bag` rebuilds the
-summary and ``metadata.yaml`` of a file cut short.
+also survives power loss, at a cost per chunk. A write that fails (full disk) is cut
+back to the last whole record, and :meth:`BagWriter.abort` then ends the file with a
+footer (50 bytes), so every MCAP reader opens it; :func:`.repair.repair_bag` rebuilds
+the summary and ``metadata.yaml``.
 """
 import os
 
-import yaml
 from mcap.writer import LIBRARY_IDENTIFIER, CompressionType, Writer
 from rclpy.serialization import serialize_message
 
 from . import msgdefs
-from .qos import FlatDumper, default_qos_yaml
+from .directfile import DirectFile, seal_bytes
+from .metadata import build_metadata, file_stats, metadata_yaml, write_metadata
+from .qos import default_qos_yaml
 
 #: Default uncompressed chunk size [bytes]: ~85 Odometry messages, so a SIGKILL loses
 #: under 0.1 s of a 1 kHz topic while zstd still compresses well.
@@ -31,101 +42,11 @@ DEFAULT_CHUNK_SIZE = 64 * 1024
 COMPRESSIONS = {'zstd': CompressionType.ZSTD, 'lz4': CompressionType.LZ4,
                 'none': CompressionType.NONE}
 BAG_FILE_NAME = 'bag_0.mcap'
-METADATA_FILE_NAME = 'metadata.yaml'
-METADATA_VERSION = 9
+#: Name of the i-th file of a split bag.
+SPLIT_FILE_NAME = 'bag_{}.mcap'
 LIBRARY = f'diffbot_interception rosbag2-mcap writer; {LIBRARY_IDENTIFIER}'
-
-
-class _DirectFile:
-    """Write-through binary file: each ``write`` reaches the OS before it returns."""
-
-    def __init__(self, path, fsync=False):
-        self._fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o644)
-        self._pos = 0
-        self._fsync = fsync
-
-    def write(self, data):
-        view = memoryview(data)
-        while view:
-            written = os.write(self._fd, view)
-            self._pos += written
-            view = view[written:]
-        if self._fsync and data:
-            os.fsync(self._fd)
-        return len(data)
-
-    def tell(self):
-        return self._pos
-
-    def flush(self):
-        pass
-
-    def close(self):
-        if self._fd >= 0:
-            os.close(self._fd)
-            self._fd = -1
-
-
-class _Dumper(FlatDumper):
-    """Indents block sequences under their key, as yaml-cpp (rosbag2) does."""
-
-    def increase_indent(self, flow=False, indentless=False):
-        return super().increase_indent(flow, False)
-
-
-def build_metadata(file_name, topics, start_ns, end_ns):
-    """Return the ``rosbag2_bagfile_information`` mapping (version 9) of a one-file bag.
-
-    Parameters
-    ----------
-    file_name : str
-        MCAP file name relative to the bag directory.
-    topics : list of dict
-        Each with ``name``, ``type``, ``offered_qos_profiles`` (YAML string),
-        ``type_description_hash`` and ``message_count``.
-    start_ns, end_ns : int or None
-        Earliest and latest log time [ns]; ``None`` when there is no message.
-    """
-    start = int(start_ns or 0)
-    duration = int(end_ns - start_ns) if start_ns is not None else 0
-    total = sum(t['message_count'] for t in topics)
-    return {'rosbag2_bagfile_information': {
-        'version': METADATA_VERSION,
-        'storage_identifier': 'mcap',
-        'duration': {'nanoseconds': duration},
-        'starting_time': {'nanoseconds_since_epoch': start},
-        'message_count': total,
-        'topics_with_message_count': [{
-            'topic_metadata': {
-                'name': t['name'], 'type': t['type'], 'serialization_format': 'cdr',
-                'offered_qos_profiles': yaml.safe_load(t['offered_qos_profiles'] or '[]') or [],
-                'type_description_hash': t.get('type_description_hash', '')},
-            'message_count': t['message_count']} for t in topics],
-        'compression_format': '',
-        'compression_mode': '',
-        'relative_file_paths': [file_name],
-        'files': [{'path': file_name,
-                   'starting_time': {'nanoseconds_since_epoch': start},
-                   'duration': {'nanoseconds': duration},
-                   'message_count': total}],
-        'custom_data': {},
-        'ros_distro': 'jazzy',
-    }}
-
-
-def metadata_yaml(metadata):
-    """Return the YAML text of a metadata mapping, laid out like rosbag2's."""
-    return yaml.dump(metadata, Dumper=_Dumper, sort_keys=False, default_flow_style=False)
-
-
-def write_metadata(bag_dir, metadata):
-    """Write ``metadata.yaml`` atomically (temporary file, then rename)."""
-    path = os.path.join(bag_dir, METADATA_FILE_NAME)
-    tmp = path + '.tmp'
-    with open(tmp, 'w', encoding='utf-8') as stream:
-        stream.write(metadata_yaml(metadata))
-    os.replace(tmp, path)
-    return path
+#: Bytes of a message record besides its data (opcode, length, channel, sequence, times).
+MESSAGE_OVERHEAD = 31
 
 
 class BagWriter:
@@ -142,7 +63,13 @@ class BagWriter:
     fsync : bool
         ``os.fsync`` after every chunk (power-loss safety).
     file_name : str
-        MCAP file name inside ``path``.
+        Name of the first MCAP file inside ``path`` (later ones: ``bag_<i>.mcap``).
+    max_file_size : int
+        Split when the open file reaches this size [bytes]; 0: never.
+    max_file_duration : float
+        Split when a message is logged more than this after the file's first [s]; 0: never.
+    write_metadata_file : bool
+        Write ``metadata.yaml`` at each split and on close.
 
     Raises
     ------
@@ -150,28 +77,52 @@ class BagWriter:
         If the directory or file cannot be created (``FileExistsError`` if the file
         exists).
     ValueError
-        On an unknown compression or a chunk size below 1 byte.
+        On an unknown compression, a chunk size below 1 byte or a negative limit.
     """
 
     def __init__(self, path, compression='zstd', chunk_size=DEFAULT_CHUNK_SIZE,
-                 fsync=False, file_name=BAG_FILE_NAME):
+                 fsync=False, file_name=BAG_FILE_NAME, *, max_file_size=0,
+                 max_file_duration=0.0, write_metadata_file=True):
         if compression not in COMPRESSIONS:
             raise ValueError(f'compression must be one of {sorted(COMPRESSIONS)}, '
                              f'not {compression!r}')
         if int(chunk_size) < 1:
             raise ValueError(f'chunk_size must be >= 1 byte, not {chunk_size}')
+        if max_file_size < 0 or max_file_duration < 0:
+            raise ValueError('max_file_size and max_file_duration must be >= 0')
         self.path = os.fspath(path)
-        self.file_name = file_name
-        os.makedirs(self.path, exist_ok=True)
-        self.mcap_path = os.path.join(self.path, file_name)
-        self._file = _DirectFile(self.mcap_path, fsync)
-        self._mcap = Writer(self._file, chunk_size=int(chunk_size),
-                            compression=COMPRESSIONS[compression])
-        self._mcap.start(profile='ros2', library=LIBRARY)
-        self._topics = {}
-        self._schemas = {}
-        self._start_ns = self._end_ns = None
+        self._options = (COMPRESSIONS[compression], int(chunk_size), fsync)
+        self.max_file_size = int(max_file_size)
+        self._max_duration_ns = int(round(max_file_duration * 1e9))
+        self._write_metadata = write_metadata_file
+        self._topics, self._files, self._done_bytes = {}, [], 0
         self.closed = False
+        os.makedirs(self.path, exist_ok=True)
+        self._open(file_name)
+
+    def _open(self, file_name):
+        """Start the MCAP file ``file_name`` and register every known topic in it."""
+        compression, chunk_size, fsync = self._options
+        self.file_name = file_name
+        self.mcap_path = os.path.join(self.path, file_name)
+        self._file = DirectFile(self.mcap_path, fsync)
+        self._mcap = Writer(self._file, chunk_size=chunk_size, compression=compression)
+        self._mcap.start(profile='ros2', library=LIBRARY)
+        self._schemas, self._channels, self._pending = {}, {}, 0
+        self._files.append(file_stats(file_name))
+        for info in self._topics.values():
+            self._register(info)
+
+    def _register(self, info):
+        """Add the schema (once per type) and the channel of a topic to the open file."""
+        type_str = info['type']
+        if type_str not in self._schemas:
+            self._schemas[type_str] = self._mcap.register_schema(
+                name=type_str, encoding='ros2msg', data=info['definition'].encode('utf-8'))
+        self._channels[info['name']] = self._mcap.register_channel(
+            topic=info['name'], message_encoding='cdr', schema_id=self._schemas[type_str],
+            metadata={'offered_qos_profiles': info['offered_qos_profiles'],
+                      'topic_type_hash': info['type_description_hash']})
 
     def add_topic(self, name, type_str, qos_profiles_yaml=None, *, type_hash=None,
                   definition=None):
@@ -184,8 +135,8 @@ class BagWriter:
         type_str : str
             ``pkg/msg/Type``.
         qos_profiles_yaml : str, optional
-            Offered QoS profiles (:func:`qos_profiles_yaml`); default
-            :func:`default_qos_yaml`.
+            Offered QoS profiles (:func:`.qos.qos_profiles_yaml`); default
+            :func:`.qos.default_qos_yaml`.
         type_hash : str, optional
             RIHS01 hash; default from the installed type description.
         definition : str, optional
@@ -195,22 +146,19 @@ class BagWriter:
         if name in self._topics:
             return
         type_str = msgdefs.canonical_type(type_str)
-        if type_str not in self._schemas:
-            text = definition if definition is not None else msgdefs.full_definition(type_str)
-            self._schemas[type_str] = self._mcap.register_schema(
-                name=type_str, encoding='ros2msg', data=text.encode('utf-8'))
-        qos = default_qos_yaml() if qos_profiles_yaml is None else qos_profiles_yaml
-        if type_hash is None:
-            type_hash = msgdefs.type_hash(type_str)
-        channel = self._mcap.register_channel(
-            topic=name, message_encoding='cdr', schema_id=self._schemas[type_str],
-            metadata={'offered_qos_profiles': qos, 'topic_type_hash': type_hash})
-        self._topics[name] = {'name': name, 'type': type_str, 'offered_qos_profiles': qos,
-                              'type_description_hash': type_hash, 'message_count': 0,
-                              'channel': channel}
+        info = {'name': name, 'type': type_str,
+                'offered_qos_profiles': default_qos_yaml() if qos_profiles_yaml is None
+                else qos_profiles_yaml,
+                'type_description_hash': msgdefs.type_hash(type_str) if type_hash is None
+                else type_hash,
+                'message_count': 0,
+                'definition': msgdefs.full_definition(type_str) if definition is None
+                else definition}
+        self._register(info)
+        self._topics[name] = info
 
     def write(self, topic, data, log_time_ns, publish_time_ns=None, sequence=None):
-        """Append one serialized (CDR) message of a registered topic.
+        """Append one serialized (CDR) message of a registered topic (splitting first if due).
 
         Parameters
         ----------
@@ -233,15 +181,23 @@ class BagWriter:
             If the file cannot be written (disk full, ...).
         """
         info = self._topics[topic]
-        info['message_count'] += 1
         log_time_ns = int(log_time_ns)
-        self._start_ns = log_time_ns if self._start_ns is None else min(self._start_ns,
-                                                                        log_time_ns)
-        self._end_ns = log_time_ns if self._end_ns is None else max(self._end_ns, log_time_ns)
+        if self._split_due(log_time_ns):
+            self._split()
+        before = self._file.tell()
         self._mcap.add_message(
-            channel_id=info['channel'], log_time=log_time_ns, data=bytes(data),
+            channel_id=self._channels[topic], log_time=log_time_ns, data=bytes(data),
             publish_time=int(log_time_ns if publish_time_ns is None else publish_time_ns),
-            sequence=info['message_count'] if sequence is None else int(sequence))
+            sequence=info['message_count'] + 1 if sequence is None else int(sequence))
+        info['message_count'] += 1
+        current = self._files[-1]
+        current['message_count'] += 1
+        if current['start_ns'] is None:
+            current['start_ns'] = current['end_ns'] = log_time_ns
+        current['start_ns'] = min(current['start_ns'], log_time_ns)
+        current['end_ns'] = max(current['end_ns'], log_time_ns)
+        moved = self._file.tell() != before
+        self._pending = 0 if moved else self._pending + len(data) + MESSAGE_OVERHEAD
 
     def write_msg(self, topic, msg, log_time_ns, publish_time_ns=None, sequence=None):
         """Serialize a message object and :meth:`write` it (adds the topic if new)."""
@@ -250,6 +206,45 @@ class BagWriter:
             pkg = cls.__module__.split('.')[0]
             self.add_topic(topic, f'{pkg}/msg/{cls.__name__}')
         self.write(topic, serialize_message(msg), log_time_ns, publish_time_ns, sequence)
+
+    def _split_due(self, log_time_ns):
+        current = self._files[-1]
+        if current['message_count'] == 0:
+            return False
+        if self.max_file_size and self.file_size >= self.max_file_size:
+            return True
+        return bool(self._max_duration_ns) and \
+            log_time_ns - current['start_ns'] > self._max_duration_ns
+
+    def _split(self):
+        """Finish the open file and open the next one (``bag_<i>.mcap``)."""
+        self._finish_or_seal()
+        try:
+            self._open(SPLIT_FILE_NAME.format(len(self._files)))
+        except BaseException:
+            self.closed = True  # nothing is open any more
+            raise
+        if self._write_metadata:
+            write_metadata(self.path, self.metadata())
+
+    def _finish_or_seal(self):
+        """Finish the open file; if that fails, cut it back to before and seal it (then raise)."""
+        mark = self._file.tell()
+        try:
+            self._finish_file()
+        except BaseException:
+            self.closed = True
+            self._file.cut(mark)
+            self._seal()
+            raise
+
+    def _finish_file(self):
+        """Write the ``rosbag2`` metadata record, the summary and the footer; close the file."""
+        meta = self.metadata()['rosbag2_bagfile_information']
+        self._mcap.add_metadata('rosbag2', {'serialized_metadata': metadata_yaml(meta)})
+        self._mcap.finish()
+        self._done_bytes += self._file.tell()
+        self._file.close()
 
     @property
     def counts(self):
@@ -261,32 +256,65 @@ class BagWriter:
         """Return the registered topics, ``{topic: type}``."""
         return {name: t['type'] for name, t in self._topics.items()}
 
+    @property
+    def files(self):
+        """Return the file names of the bag so far, in recording order."""
+        return [f['path'] for f in self._files]
+
+    @property
+    def file_size(self):
+        """Return the open file's size, the open chunk counted uncompressed [bytes]."""
+        return self._file.tell() + self._pending
+
+    @property
+    def bytes_written(self):
+        """Return the bytes of the bag handed to the OS so far [bytes]."""
+        return self._done_bytes + self._file.tell()
+
+    @property
+    def size(self):
+        """Return the bag's size so far: finished files plus :attr:`file_size` [bytes]."""
+        return self._done_bytes + self.file_size
+
     def flush(self):
         """Finish the chunk being filled and hand it to the OS (bounds crash loss in time)."""
         self._mcap.flush()
+        self._pending = 0
 
     def metadata(self):
         """Return the ``metadata.yaml`` mapping of what has been written so far."""
-        topics = [{k: v for k, v in t.items() if k != 'channel'} for t in self._topics.values()]
-        return build_metadata(self.file_name, topics, self._start_ns, self._end_ns)
+        topics = [{k: v for k, v in t.items() if k != 'definition'}
+                  for t in self._topics.values()]
+        return build_metadata(self._files, topics)
 
     def close(self):
-        """Finish the MCAP file (summary, footer) and write ``metadata.yaml``; idempotent."""
+        """Finish the open file and write ``metadata.yaml``; idempotent.
+
+        If finishing fails (disk full), the file is cut back to before the attempt and
+        ended with a footer, as :meth:`abort` does, and the error is raised.
+        """
         if self.closed:
             return
+        self._finish_or_seal()
         self.closed = True
-        try:
-            meta = self.metadata()
-            self._mcap.add_metadata('rosbag2', {'serialized_metadata': metadata_yaml(
-                meta['rosbag2_bagfile_information'])})
-            self._mcap.finish()
-        finally:
-            self._file.close()
-        write_metadata(self.path, meta)
+        if self._write_metadata:
+            write_metadata(self.path, self.metadata())
 
     def abort(self):
-        """Close the file without finishing it (after a write error); repairable later."""
-        self.closed = True
+        """Stop after a write error: end the file with a footer (no summary) and close it.
+
+        The messages of the chunk being filled are lost; the file opens in any MCAP
+        reader, and :func:`.repair.repair_bag` gives it a summary and ``metadata.yaml``.
+        """
+        if not self.closed:
+            self.closed = True
+            self._seal()
+
+    def _seal(self):
+        try:
+            self._file.write(seal_bytes())
+        except OSError:
+            pass  # cut back to the last record: still repairable
         self._file.close()
 
     def __enter__(self):  # noqa: D105
