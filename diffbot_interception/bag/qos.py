@@ -98,6 +98,26 @@ def adapt_request_qos(offered, depth=1000):
         durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE)
 
 
+def request_refuses(request, offered):
+    """Tell whether a subscription QoS fails to match one of the offered publisher profiles.
+
+    The two incompatibilities :func:`adapt_request_qos` avoids: a reliable request
+    and a best-effort offer, a transient-local request and a volatile offer (such a
+    publisher's messages never reach the subscription).
+
+    Parameters
+    ----------
+    request : rclpy.qos.QoSProfile
+        The subscription's profile.
+    offered : list of rclpy.qos.QoSProfile
+        The publishers' profiles.
+    """
+    return any((request.reliability == ReliabilityPolicy.RELIABLE
+                and p.reliability == ReliabilityPolicy.BEST_EFFORT)
+               or (request.durability == DurabilityPolicy.TRANSIENT_LOCAL
+                   and p.durability == DurabilityPolicy.VOLATILE) for p in offered)
+
+
 def qos_from_yaml(text, depth=1000):
     """Return a publisher QoS that reproduces recorded offers (rosbag2 play's choice).
 

@@ -1,16 +1,31 @@
-"""The recorder's bookkeeping, free of ROS nodes: counts, drops, a writer that may fail.
+"""The recorder's bookkeeping, free of ROS nodes: counts, gaps, limits, a writer that may fail.
 
 :class:`Recording` wraps a :class:`.writer.BagWriter` for a live recorder. It counts
-the messages received per topic whether or not they can be written, counts gaps in
-each topic's publication sequence numbers (messages the middleware lost before the
-recorder took them), and turns the first ``OSError`` or bad setting (unwritable
-path, full disk) into one error report through ``on_error``, after which it keeps
-counting but stops writing: a recorder must never take a running graph down.
+the messages received per topic whether or not they can be written, counts the
+messages the middleware lost before the recorder took them (gaps in each
+publisher's sequence numbers, :mod:`.sequences`), drops the duplicates two
+subscriptions of one topic deliver while the recorder replaces one by the other, and
+splits the bag by size or duration. A recording never takes a running graph down:
+
+- the first ``OSError`` or bad setting (unwritable path, full disk) is reported once
+  through ``on_error``; the file is ended at its last whole chunk (repairable with
+  :func:`.repair.repair_bag`) and nothing more is written;
+- when the bag reaches ``max_total_size`` or the filesystem's free space falls below
+  ``min_free_space``, that is reported once and the bag is closed properly;
+- either way it goes on counting, and a :class:`.space.SpaceReserve` gives the last
+  writes their room on a full disk.
 """
+import os
 import time
 
 from .qos import qos_profiles_yaml
-from .writer import BagWriter
+from .sequences import PublisherSequences
+from .space import SpaceReserve, free_bytes
+from .writer import DEFAULT_CHUNK_SIZE, BagWriter
+
+
+def _size_text(n):
+    return f'{n} bytes ({n / 2**20:.3g} MiB)'
 
 
 class Recording:
@@ -20,24 +35,43 @@ class Recording:
     ----------
     bag_path : str
         Bag directory (required: an empty path is reported as the error).
+    on_error : callable
+        Called with a one-line message when the bag stops being written (once).
     compression : str
         ``'zstd'``, ``'lz4'`` or ``'none'``.
     chunk_size : int
         Uncompressed chunk size [bytes].
-    on_error : callable
-        Called once with a one-line message when the bag stops being written.
+    max_bag_size, max_bag_duration : int, float
+        Split a file at this size [bytes] or duration [s]; 0: never.
+    max_total_size, min_free_space : int
+        Stop writing when the bag reaches this size, or the free space of its
+        filesystem falls below this [bytes]; 0: no such limit.
+    publisher_count : callable, optional
+        ``publisher_count(topic)``: publishers of a topic now (default 1).
     """
 
-    def __init__(self, bag_path, compression, chunk_size, on_error):
-        self.bag_path = bag_path
-        self.counts, self.gaps, self._last_seq = {}, {}, {}
-        self.writer, self.error, self._on_error = None, None, on_error
+    def __init__(self, bag_path, on_error, *, compression='zstd', chunk_size=DEFAULT_CHUNK_SIZE,
+                 max_bag_size=0, max_bag_duration=0.0, max_total_size=0, min_free_space=0,
+                 publisher_count=None):
+        self.bag_path, self._on_error = bag_path, on_error
+        self.counts, self.gaps, self.other_types = {}, {}, {}
+        self._sequences, self._seen = {}, {}
+        self._publisher_count = publisher_count or (lambda topic: 1)
+        self._cap, self._floor, self._checked = int(max_total_size), int(min_free_space), -1
+        self.writer = self.error = self.stopped = self._reserve = None
+        self._aborted = False
         try:
             if not bag_path:
                 raise ValueError('parameter bag_path is required')
-            self.writer = BagWriter(bag_path, compression, chunk_size)
+            os.makedirs(bag_path, exist_ok=True)
+            self._reserve = SpaceReserve(bag_path)
+            self.writer = BagWriter(bag_path, compression, chunk_size,
+                                    max_file_size=max_bag_size,
+                                    max_file_duration=max_bag_duration)
         except (OSError, ValueError) as exc:
             self._fail(exc)
+            return
+        self._check_limits()
 
     def _fail(self, exc):
         if self.error is None:
@@ -47,9 +81,45 @@ class Recording:
             where = f' {where!s}' if where else ''
             self._on_error(f'cannot write bag{where}: {detail}; '
                            'recording stopped, the graph keeps running')
+        self._release()  # first: room for the footer on a full disk
         if self.writer is not None:
             self.writer.abort()
+            self._aborted = True
         self.writer = None
+
+    def _stop(self, reason):
+        """Close the bag properly and write no more (a limit was reached)."""
+        self.stopped = reason
+        self._on_error(f'recording stopped: {reason}; bag {self.bag_path} closed, '
+                       'the graph keeps running')
+        self._release()
+        writer, self.writer = self.writer, None
+        try:
+            writer.close()
+        except OSError as exc:
+            self.writer = writer
+            self._fail(exc)
+
+    def _release(self):
+        if self._reserve is not None:
+            self._reserve.release()
+            self._reserve = None
+
+    def _check_limits(self):
+        """Stop at ``max_total_size``; check the free space when bytes reached the disk."""
+        writer = self.writer
+        if self._cap and writer.size >= self._cap:
+            self._stop(f'the bag reached recorder.max_total_size = {_size_text(self._cap)}')
+        elif self._floor and writer.bytes_written != self._checked:
+            self._checked = writer.bytes_written
+            try:
+                free = free_bytes(self.bag_path)
+            except OSError as exc:
+                self._fail(exc)
+                return
+            if free < self._floor:
+                self._stop(f'free space on its filesystem, {_size_text(free)}, fell below '
+                           f'recorder.min_free_space = {_size_text(self._floor)}')
 
     def add_topic(self, name, type_str, offers):
         """Start counting a topic and add it to the bag.
@@ -59,7 +129,7 @@ class Recording:
         name, type_str : str
             Topic and ``pkg/msg/Type``.
         offers : list of rclpy.topic_endpoint_info.TopicEndpointInfo
-            Its publishers (QoS profiles and type hash go into the bag).
+            Its publishers of that type (QoS profiles and type hash go into the bag).
 
         Raises
         ------
@@ -74,9 +144,25 @@ class Recording:
             except OSError as exc:
                 self._fail(exc)
         self.counts[name], self.gaps[name] = 0, 0
+        self._sequences[name] = PublisherSequences(lambda: self._publisher_count(name))
+
+    def note_other_type(self, topic, type_str):
+        """Note a publisher of another type on a recorded topic; True the first time."""
+        seen = self.other_types.setdefault(topic, set())
+        new = type_str not in seen
+        seen.add(type_str)
+        return new
+
+    def start_overlap(self, topic):
+        """Two subscriptions of ``topic`` are about to deliver: drop repeated messages."""
+        self._seen.setdefault(topic, set())
+
+    def end_overlap(self, topic):
+        """One subscription again: stop looking for repeats."""
+        self._seen.pop(topic, None)
 
     def record(self, topic, data, info):
-        """Count and write one raw message.
+        """Count and write one raw message; returns False for a repeat (dropped).
 
         Parameters
         ----------
@@ -87,31 +173,42 @@ class Recording:
         info : dict
             rclpy MessageInfo: ``received_timestamp`` becomes the log time,
             ``source_timestamp`` the publish time [ns]; ``publication_sequence_number``
-            reveals gaps.
+            reveals gaps and, with the source time, repeats.
         """
+        seq = info.get('publication_sequence_number')
+        seen = self._seen.get(topic)
+        if seen is not None:
+            key = (info.get('source_timestamp'), seq)
+            if key in seen:
+                return False
+            seen.add(key)
         self.counts[topic] += 1
-        seq, last = info.get('publication_sequence_number'), self._last_seq.get(topic)
-        if seq and last and seq > last + 1:
-            self.gaps[topic] += seq - last - 1
-        self._last_seq[topic] = seq
+        self.gaps[topic] += self._sequences[topic].add(seq)
         if self.writer is None:
-            return
+            return True
         recv = info.get('received_timestamp') or time.time_ns()
         try:
             self.writer.write(topic, data, recv, info.get('source_timestamp') or recv)
         except OSError as exc:
             self._fail(exc)
+            return True
+        self._check_limits()
+        return True
 
     def flush(self):
         """Finish the open chunk (bounds what a crash can lose in time)."""
+        if self.writer is None:
+            return
         try:
-            if self.writer is not None:
-                self.writer.flush()
+            self.writer.flush()
         except OSError as exc:
             self._fail(exc)
+            return
+        self._check_limits()
 
     def close(self):
         """Finish the bag; returns report lines (per-topic counts, gaps, bag state)."""
+        self._release()
         try:
             if self.writer is not None:
                 self.writer.close()
@@ -120,6 +217,17 @@ class Recording:
         lines = []
         for topic in sorted(self.counts):
             gap = f', {self.gaps[topic]} missed' if self.gaps[topic] else ''
-            lines.append(f'{topic}: {self.counts[topic]} received{gap}')
-        lines.append('bag not written' if self.error else f'bag closed: {self.bag_path}')
+            other = ''.join(f', type {t} not recorded' for t in sorted(self.other_types.get(topic, ())))
+            lines.append(f'{topic}: {self.counts[topic]} received{gap}{other}')
+        lines.append(self._state())
         return lines
+
+    def _state(self):
+        if self._aborted:
+            return (f'bag cut short by the error: {self.bag_path}; '
+                    f'run: diffbot bag-repair {self.bag_path}')
+        if self.error is not None:
+            return 'bag not written'
+        if self.stopped:
+            return f'bag closed early ({self.stopped}): {self.bag_path}'
+        return f'bag closed: {self.bag_path}'
