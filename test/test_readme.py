@@ -23,19 +23,29 @@ def test_readme_parameter_table_matches_the_spec():
 
 
 @pytest.fixture(scope='module')
-def declared():
+def declared(tmp_path_factory):
     """{parameter: description} declared by every node, instantiated for real."""
+    import functools
+
     import rclpy
+    from rclpy.parameter import Parameter
+
     from diffbot_interception.nodes.controller_node import ControllerNode
     from diffbot_interception.nodes.error_transform_node import ErrorTransformNode
     from diffbot_interception.nodes.plant_node import PlantNode
+    from diffbot_interception.nodes.recorder_node import RecorderNode
     from diffbot_interception.nodes.reference_node import ReferenceNode
     os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
     rclpy.init(domain_id=100)
     out = {}
+    bag = str(tmp_path_factory.mktemp('readme') / 'bag')
+    recorder = functools.partial(RecorderNode,
+                                 parameter_overrides=[Parameter('bag_path', value=bag)])
     try:
-        for cls in (ReferenceNode, ErrorTransformNode, ControllerNode, PlantNode):
+        for cls in (ReferenceNode, ErrorTransformNode, ControllerNode, PlantNode, recorder):
             node = cls()
+            if hasattr(node, 'close'):
+                node.close()
             for name in node._parameters:
                 desc = node.describe_parameter(name).description
                 out.setdefault(name, desc)

@@ -3,7 +3,10 @@
 Run as a script, this file is the test publisher: ``python test_recorder_graph.py
 publish COUNT RATE [TOPIC ...]`` waits until every topic has a subscriber, publishes
 COUNT messages per topic at RATE [Hz], waits for their acknowledgement and exits.
-Domain IDs 60-69 belong to this file.
+Options: ``--best-effort`` (QoS), ``--offset K`` (payloads K, K+1, ... to tell two
+publishers apart), ``--twist`` (geometry_msgs/Twist on every topic), ``--no-wait``
+(publish without waiting for a subscriber). Domain IDs 60-63 belong to this file,
+64-69 to test_recorder_edges.py.
 """
 import os
 import signal
@@ -28,9 +31,9 @@ def recorder_args(bag, *params):
     return args
 
 
-def publisher_args(count, rate, topics=tuple(TOPIC_TYPES)):
-    """Test publisher command line."""
-    return [sys.executable, PUBLISHER, 'publish', str(count), str(rate), *topics]
+def publisher_args(count, rate, topics=tuple(TOPIC_TYPES), *options):
+    """Test publisher command line (options: see the module docstring)."""
+    return [sys.executable, PUBLISHER, 'publish', str(count), str(rate), *topics, *options]
 
 
 def stop(proc, sig=signal.SIGINT, timeout=15):
@@ -107,7 +110,8 @@ def test_sigkill_then_repair_keeps_complete_chunks(spawn, tmp_path):
 
     from diffbot_interception.bag.repair import repair_bag
     bag = tmp_path / 'bag'
-    recorder = spawn('recorder', recorder_args(bag, 'chunk_size:=4096', 'flush_period:=100.0'),
+    recorder = spawn('recorder', recorder_args(bag, 'recorder.chunk_size:=4096',
+                                               'recorder.flush_period:=100.0'),
                      61)
     publisher = spawn('publisher', publisher_args(5000, 500, ['/odom']), 61)
     wait_for_log(publisher, 'PUBLISHING')
@@ -164,7 +168,7 @@ def test_disk_full_while_recording_keeps_node_alive(tmp_path, monkeypatch, capfd
     try:
         rec = RecorderNode(context=ctx, parameter_overrides=[
             Parameter('bag_path', value=str(tmp_path / 'bag')),
-            Parameter('chunk_size', value=1024)])
+            Parameter('recorder.chunk_size', value=1024)])
 
         def full(*_):
             raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
@@ -194,24 +198,37 @@ def test_disk_full_while_recording_keeps_node_alive(tmp_path, monkeypatch, capfd
         rclpy.try_shutdown(context=ctx)
 
 
-def _publish(count, rate, topics):
-    """Test publisher: ``count`` messages per topic at ``rate`` [Hz], payloads = index."""
+def _publish(argv):
+    """Test publisher (see the module docstring); payloads are offset + index."""
+    import argparse
+
     import rclpy
     from geometry_msgs.msg import PoseStamped, Twist
     from nav_msgs.msg import Odometry, Path
     from rclpy.duration import Duration
-    from rclpy.qos import DurabilityPolicy, QoSProfile
+    from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
     from sensor_msgs.msg import JointState
+    parser = argparse.ArgumentParser()
+    parser.add_argument('count', type=int)
+    parser.add_argument('rate', type=float)
+    parser.add_argument('topics', nargs='*', default=list(TOPIC_TYPES))
+    parser.add_argument('--best-effort', action='store_true')
+    parser.add_argument('--offset', type=int, default=0)
+    parser.add_argument('--twist', action='store_true')
+    parser.add_argument('--no-wait', action='store_true')
+    args = parser.parse_args(argv)
+    topics = args.topics or list(TOPIC_TYPES)
 
     def make(topic, i):
-        if topic == '/cmd_vel':
+        x = float(args.offset + i)
+        if topic == '/cmd_vel' or args.twist:
             msg = Twist()
-            msg.linear.x = float(i)
+            msg.linear.x = x
         elif topic == '/wheel_states':
-            msg = JointState(name=['left', 'right'], position=[float(i), -float(i)])
+            msg = JointState(name=['left', 'right'], position=[x, -x])
         else:
             msg = Odometry(child_frame_id='base_link')
-            msg.pose.pose.position.x = float(i)
+            msg.pose.pose.position.x = x
         return msg
 
     rclpy.init()
@@ -221,25 +238,31 @@ def _publish(count, rate, topics):
         latched = node.create_publisher(Path, '/reference_path', QoSProfile(
             depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL))
         latched.publish(Path(poses=[PoseStamped() for _ in range(5)]))
+    qos = QoSProfile(depth=1000, reliability=ReliabilityPolicy.BEST_EFFORT
+                     if args.best_effort else ReliabilityPolicy.RELIABLE)
     classes = {'/cmd_vel': Twist, '/wheel_states': JointState}
-    pubs = {t: node.create_publisher(classes.get(t, Odometry), t, 1000) for t in topics}
+    pubs = {t: node.create_publisher(Twist if args.twist else classes.get(t, Odometry), t, qos)
+            for t in topics}
     end = time.monotonic() + 15
-    while any(p.get_subscription_count() == 0 for p in pubs.values()):
+    while not args.no_wait and any(p.get_subscription_count() == 0 for p in pubs.values()):
         if time.monotonic() > end:
             raise SystemExit('no subscriber')
         time.sleep(0.02)
     print('PUBLISHING', flush=True)
     start = time.monotonic()
-    for i in range(count):
+    for i in range(args.count):
         for topic, pub in pubs.items():
             pub.publish(make(topic, i))
-        time.sleep(max(0.0, start + (i + 1) / rate - time.monotonic()))
-    for pub in pubs.values():
-        pub.wait_for_all_acked(Duration(seconds=5))
-    print('DONE', count, flush=True)
+        time.sleep(max(0.0, start + (i + 1) / args.rate - time.monotonic()))
+    if not args.best_effort and not args.no_wait:
+        for pub in pubs.values():
+            pub.wait_for_all_acked(Duration(seconds=5))
+    else:
+        time.sleep(0.5)  # let the last samples go out
+    print('DONE', args.count, flush=True)
     node.destroy_node()
     rclpy.try_shutdown()
 
 
 if __name__ == '__main__' and sys.argv[1:2] == ['publish']:
-    _publish(int(sys.argv[2]), float(sys.argv[3]), sys.argv[4:] or list(TOPIC_TYPES))
+    _publish(sys.argv[2:])

@@ -138,3 +138,32 @@ def test_rate_topics_remap_and_clock(spawn, tmp_path):
     stamps = [reader.deserialize('rosgraph_msgs/msg/Clock', d).clock for d, _ in got['/clock']]
     ns = [s.sec * 10**9 + s.nanosec for s in stamps]
     assert len(ns) >= 5 and ns == sorted(ns) and T0 <= ns[0] and ns[-1] <= T0 + 490_000_000
+
+
+def test_split_bag_replays_whole_and_in_order(spawn, tmp_path):
+    """A bag split into several files plays as one: every message, in log-time order."""
+    source, out = tmp_path / 'source', tmp_path / 'out'
+    with BagWriter(source, compression='none', chunk_size=4096, max_file_size=40_000) as writer:
+        for i in range(200):
+            odom = Odometry()
+            odom.pose.pose.position.x = float(i)
+            writer.write_msg('/odom', odom, T0 + i * 5_000_000)
+        files = writer.files
+    assert len(files) >= 3
+    rec = spawn('recorder', RECORDER + ['--ros-args', '-p', f'bag_path:={out}'], 73)
+    play = spawn('replay', REPLAY + [str(source), '--wait-for-subscribers', '15'], 73)
+    assert 'published 200 messages' in finish(play)
+    interrupt(rec)
+    xs = [reader.deserialize('nav_msgs/msg/Odometry', d).pose.pose.position.x
+          for d, _ in per_topic(out)['/odom']]
+    assert xs == [float(i) for i in range(200)]
+
+
+def test_replay_defaults_to_localhost_discovery(tmp_path):
+    from test_recorder_edges import discovery_ports, multicast_port
+    bag = tmp_path / 'bag'
+    with BagWriter(bag) as writer:
+        writer.write_msg('/odom', Odometry(), T0)
+    args = REPLAY + [str(bag), '--wait-for-subscribers', '30']
+    assert multicast_port(74) not in discovery_ports(args, tmp_path, 'unset', 74)
+    assert multicast_port(74) in discovery_ports(args, tmp_path, 'subnet', 74, 'SUBNET')

@@ -72,6 +72,7 @@ class Config:
     perturbation: Any
     metrics: Any
     ros: Any
+    recorder: Any
 
     def flat(self) -> dict[str, Any]:
         """``{dotted name: value}``, the inverse of :func:`config_from_flat`."""

@@ -155,6 +155,26 @@ SPECS: tuple[ParamSpec, ...] = (
     _f('ros.start_time', 0.0, 's', 'realtime: epoch time of scenario t = 0 (0: when the node starts)', 0.0, 1e11),
     ParamSpec('ros.odom_frame', 'str', 'odom', '-', 'fixed frame id'),
     ParamSpec('ros.base_frame', 'str', 'base_link', '-', 'robot frame id'),
+    # recorder node (bag writing; the bag directory and topic lists are its own parameters)
+    _s('recorder.compression', 'zstd', ('zstd', 'lz4', 'none'), 'chunk compression of the MCAP files'),
+    ParamSpec('recorder.chunk_size', 'int', 64 * 1024, 'bytes',
+              'uncompressed chunk size; a recorder killed loses at most the open chunk', 1024, 1e8),
+    ParamSpec('recorder.max_bag_size', 'int', 0, 'bytes',
+              'split into bag_0.mcap, bag_1.mcap, ... at this file size, as rosbag2 --max-bag-size '
+              '(0: no split)', 0, 1e15),
+    _f('recorder.max_bag_duration', 0.0, 's', 'split when a file spans this long, as rosbag2 '
+       '--max-bag-duration (0: no split)', 0.0, 1e7),
+    ParamSpec('recorder.max_total_size', 'int', 16 * 2**30, 'bytes',
+              'stop writing (bag closed, one report) at this total size (0: no cap); 16 GiB is '
+              'about 16 h of the whole graph at 1 kHz (0.3 MB/s, zstd): only a forgotten '
+              'recorder meets it', 0, 1e15),
+    ParamSpec('recorder.min_free_space', 'int', 2**30, 'bytes',
+              'stop writing (bag closed, one report) when its disk has less free (0: no floor); '
+              '1 GiB leaves the system and other programs room to work', 0, 1e15),
+    _f('recorder.flush_period', 1.0, 's', 'finish the open chunk at least this often (bounds '
+       'what a crash loses in time)', 0.01, 3600.0),
+    _f('recorder.discovery_period', 0.2, 's', 'look for new topics, publishers, QoS and types this '
+       'often', 0.01, 60.0),
 )
 
 SPEC_BY_NAME = {s.name: s for s in SPECS}

@@ -27,6 +27,7 @@ from rosgraph_msgs.msg import Clock
 from diffbot_interception.bag.msgdefs import DefinitionNotFoundError, message_class
 from diffbot_interception.bag.qos import qos_from_yaml
 from diffbot_interception.bag.reader import BagError, iter_raw, topic_info
+from diffbot_interception.nodes._common import apply_discovery_defaults
 
 PROG = 'mcap_replay'
 
@@ -204,6 +205,7 @@ def main(argv=None):
     stop = threading.Event()
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, lambda *_: stop.set())
+    apply_discovery_defaults()
     rclpy.init(args=[PROG] + ros_args, signal_handler_options=SignalHandlerOptions.NO)
     try:
         _run(args, plan, remaps, stop)
