@@ -6,7 +6,8 @@
    Odometry); the recorder is then stopped with SIGINT and the bag counted. The
    figure is the highest rate up to which every step's bag holds every published
    message (and the publisher kept at least 95 % of the asked rate); when the whole
-   ramp passes it is a lower bound.
+   ramp passes it is a lower bound. Measured twice: one file, and split every
+   ``SPLIT_SIZE`` bytes (``recorder.max_bag_size``), so the cost of splitting shows.
 2. Bag size: ``BagWriter`` offline, the graph's mix at 1 kHz each (``/odom``,
    ``/reference``, ``/tracking_error``, ``/cmd_vel``, ``/wheel_states``,
    ``/perturbation``, ``/clock``) with circle-trajectory values, for ``SIM_S``
@@ -29,6 +30,7 @@ SIM_S = 10.0
 DOMAIN = 90
 RATE_TARGET = 1000      # the plant's /odom rate [msg/s]
 SIZE_TARGET = 1.0e6     # [bytes per simulated second] at default compression
+SPLIT_SIZE = 1_000_000  # [bytes] small on purpose: a split about every second of the ramp
 
 _PUBLISHER = r'''
 import json, sys, time
@@ -72,14 +74,18 @@ def _env():
                 PYTHONUNBUFFERED='1')
 
 
-def measure_rates(rates=RATES, step_s=STEP_S):
-    """``{rate: (published, recorded, achieved rate [msg/s])}`` from a real graph."""
-    from diffbot_interception.bag.reader import topic_counts
+def measure_rates(rates=RATES, step_s=STEP_S, params=()):
+    """``({rate: (published, recorded, achieved rate [msg/s])}, files)`` from a real graph.
+
+    ``params``: extra recorder parameters ``name:=value``; ``files``: MCAP files written.
+    """
+    from diffbot_interception.bag.reader import mcap_files, topic_counts
     with tempfile.TemporaryDirectory() as tmp:
         bag = os.path.join(tmp, 'bag')
+        extra = [arg for p in params for arg in ('-p', p)]
         recorder = subprocess.Popen(
             [sys.executable, '-m', 'diffbot_interception.nodes.recorder_node', '--ros-args',
-             '-p', f'bag_path:={bag}'], env=_env(), stdout=subprocess.DEVNULL,
+             '-p', f'bag_path:={bag}', *extra], env=_env(), stdout=subprocess.DEVNULL,
             stderr=subprocess.DEVNULL)
         try:
             out = subprocess.run(
@@ -97,9 +103,9 @@ def measure_rates(rates=RATES, step_s=STEP_S):
         if line is None:
             raise RuntimeError(f'benchmark publisher failed:\n{out.stdout}\n{out.stderr}')
         published = json.loads(line[len('RESULT '):])
-        counts = topic_counts(bag)
+        counts, files = topic_counts(bag), len(mcap_files(bag))
     return {int(r): (v['published'], counts.get(f'/bench_odom_{r}', 0), v['achieved'])
-            for r, v in published.items()}
+            for r, v in published.items()}, files
 
 
 def _graph_messages(k, dt):
@@ -135,7 +141,7 @@ def _graph_messages(k, dt):
             '/wheel_states': wheels, '/perturbation': pert, '/clock': clock}
 
 
-def measure_bag_size(compression, sim_s=SIM_S, dt=1e-3):
+def measure_bag_size(compression, sim_s=SIM_S, dt=1e-3, max_file_size=0):
     """(bytes per simulated second, messages written per wall second) offline."""
     from diffbot_interception.bag.writer import BagWriter
     from rclpy.serialization import serialize_message
@@ -147,7 +153,8 @@ def measure_bag_size(compression, sim_s=SIM_S, dt=1e-3):
              for t, m in _graph_messages(0, dt).items()}
     with tempfile.TemporaryDirectory() as tmp:
         start = time.perf_counter()
-        with BagWriter(os.path.join(tmp, 'bag'), compression=compression) as writer:
+        with BagWriter(os.path.join(tmp, 'bag'), compression=compression,
+                       max_file_size=max_file_size) as writer:
             for name, type_str in types.items():
                 writer.add_topic(name, type_str)
             t0 = time.time_ns()
@@ -155,26 +162,36 @@ def measure_bag_size(compression, sim_s=SIM_S, dt=1e-3):
                 for topic, data in step.items():
                     writer.write(topic, data, t0 + int(k * dt * 1e9))
         elapsed = time.perf_counter() - start
-        size = os.path.getsize(os.path.join(tmp, 'bag', 'bag_0.mcap'))
+        size = sum(os.path.getsize(os.path.join(tmp, 'bag', f)) for f in writer.files)
     return size / sim_s, steps * len(types) / elapsed
 
 
-def run():
-    """Measure, print and return the figures as ``[{name, value, unit, target, meets}]``."""
-    figures = []
-    rates = measure_rates()
+def _drop_free(rates):
+    """Highest rate up to which every step was recorded whole (and the publisher kept up)."""
     best = 0
     for rate, (pub, rec, achieved) in sorted(rates.items()):
         if rec != pub or achieved < 0.95 * rate:
             break
         best = rate  # sustained: this rate and every lower one without a drop
-    if best == max(rates):
-        print(f'  (every rate of the ramp passed: {best} msg/s is a lower bound)')
-    for rate, (pub, rec, achieved) in sorted(rates.items()):
-        print(f'  Odometry {rate:5d} msg/s asked, {achieved:7.0f} achieved: '
-              f'{rec}/{pub} recorded')
-    figures.append({'name': 'recorder max drop-free Odometry rate', 'value': best,
-                    'unit': 'msg/s', 'target': f'>= {RATE_TARGET}', 'meets': best >= RATE_TARGET})
+    return best
+
+
+def run():
+    """Measure, print and return the figures as ``[{name, value, unit, target, meets}]``."""
+    figures = []
+    for label, params in (('', ()), (f', split every {SPLIT_SIZE} B',
+                                     (f'recorder.max_bag_size:={SPLIT_SIZE}',))):
+        rates, files = measure_rates(params=params)
+        best = _drop_free(rates)
+        if best == max(rates):
+            print(f'  (every rate of the ramp passed: {best} msg/s is a lower bound)')
+        for rate, (pub, rec, achieved) in sorted(rates.items()):
+            print(f'  Odometry {rate:5d} msg/s asked, {achieved:7.0f} achieved: '
+                  f'{rec}/{pub} recorded')
+        print(f'  {files} MCAP file(s) written')
+        figures.append({'name': f'recorder max drop-free Odometry rate{label}', 'value': best,
+                        'unit': 'msg/s', 'target': f'>= {RATE_TARGET}',
+                        'meets': best >= RATE_TARGET})
     for compression in ('zstd', 'lz4', 'none'):
         per_s, throughput = measure_bag_size(compression)
         name = f'bag size per simulated second ({compression}, 7 topics at 1 kHz)'
@@ -185,6 +202,10 @@ def run():
         figures.append({'name': f'offline BagWriter throughput ({compression})',
                         'value': round(throughput), 'unit': 'msg/s', 'target': None,
                         'meets': None})
+    _, throughput = measure_bag_size('zstd', max_file_size=SPLIT_SIZE // 10)
+    figures.append({'name': f'offline BagWriter throughput (zstd, split every '
+                            f'{SPLIT_SIZE // 10} B)', 'value': round(throughput),
+                    'unit': 'msg/s', 'target': None, 'meets': None})
     for fig in figures:
         print(f"{fig['name']}: {fig['value']} {fig['unit']}"
               + (f" (target {fig['target']}: {'met' if fig['meets'] else 'NOT met'})"

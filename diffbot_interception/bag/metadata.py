@@ -21,6 +21,13 @@ class _Dumper(FlatDumper):
         return super().increase_indent(flow, False)
 
 
+class _FastDumper(getattr(yaml, 'CSafeDumper', FlatDumper)):
+    """libyaml's emitter (10x faster; its own layout), repeated values in full."""
+
+    def ignore_aliases(self, data):  # noqa: D102
+        return True
+
+
 def file_stats(path, start_ns=None, end_ns=None, message_count=0):
     """Return one file's bookkeeping for :func:`build_metadata`.
 
@@ -44,6 +51,11 @@ def _span(start_ns, end_ns):
     return {'nanoseconds_since_epoch': start}, {'nanoseconds': duration}
 
 
+def offered_profiles(qos_yaml):
+    """Return the ``offered_qos_profiles`` YAML string of a channel as a list."""
+    return yaml.load(qos_yaml or '[]', Loader=getattr(yaml, 'CSafeLoader', yaml.SafeLoader)) or []
+
+
 def build_metadata(files, topics):
     """Return the ``rosbag2_bagfile_information`` mapping (version 9) of a bag.
 
@@ -52,8 +64,9 @@ def build_metadata(files, topics):
     files : list of dict
         :func:`file_stats` of every file, in recording order.
     topics : list of dict
-        Each with ``name``, ``type``, ``offered_qos_profiles`` (YAML string),
-        ``type_description_hash`` and ``message_count`` (over all files).
+        Each with ``name``, ``type``, ``offered_qos_profiles`` (YAML string, or the
+        list :func:`offered_profiles` makes of it), ``type_description_hash`` and
+        ``message_count`` (over all files).
     """
     starts = [f['start_ns'] for f in files if f['start_ns'] is not None]
     ends = [f['end_ns'] for f in files if f['end_ns'] is not None]
@@ -72,7 +85,9 @@ def build_metadata(files, topics):
         'topics_with_message_count': [{
             'topic_metadata': {
                 'name': t['name'], 'type': t['type'], 'serialization_format': 'cdr',
-                'offered_qos_profiles': yaml.safe_load(t['offered_qos_profiles'] or '[]') or [],
+                'offered_qos_profiles': t['offered_qos_profiles']
+                if isinstance(t['offered_qos_profiles'], list)
+                else offered_profiles(t['offered_qos_profiles']),
                 'type_description_hash': t.get('type_description_hash', '')},
             'message_count': t['message_count']} for t in topics],
         'compression_format': '',
@@ -84,9 +99,14 @@ def build_metadata(files, topics):
     }}
 
 
-def metadata_yaml(metadata):
-    """Return the YAML text of a metadata mapping, laid out like rosbag2's."""
-    return yaml.dump(metadata, Dumper=_Dumper, sort_keys=False, default_flow_style=False)
+def metadata_yaml(metadata, fast=False):
+    """Return the YAML text of a metadata mapping, laid out like rosbag2's.
+
+    ``fast``: libyaml's layout instead (for the metadata record inside each MCAP
+    file, which only programs read; written at every split).
+    """
+    return yaml.dump(metadata, Dumper=_FastDumper if fast else _Dumper, sort_keys=False,
+                     default_flow_style=False)
 
 
 def write_metadata(bag_dir, metadata):

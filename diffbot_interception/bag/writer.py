@@ -15,7 +15,8 @@ and the next one opened with every schema and channel again, when the file's siz
 has reached ``max_file_size`` or the message's log time is more than
 ``max_file_duration`` after the file's first message. The size counts the bytes
 written plus the open chunk uncompressed, so a file never ends above the limit by
-more than one message and its summary. ``metadata.yaml`` is rewritten at each split.
+more than one message and its summary. ``metadata.yaml`` is written on close (the
+reader finds the files of a bag without it).
 
 Crash safety: every finished chunk goes to the operating system in one ``os.write``
 as soon as it fills (no user-space buffering), so a SIGKILL loses at most the chunk
@@ -33,7 +34,7 @@ from rclpy.serialization import serialize_message
 
 from . import msgdefs
 from .directfile import DirectFile, seal_bytes
-from .metadata import build_metadata, file_stats, metadata_yaml, write_metadata
+from .metadata import build_metadata, file_stats, metadata_yaml, offered_profiles, write_metadata
 from .qos import default_qos_yaml
 
 #: Default uncompressed chunk size [bytes]: ~85 Odometry messages, so a SIGKILL loses
@@ -69,7 +70,7 @@ class BagWriter:
     max_file_duration : float
         Split when a message is logged more than this after the file's first [s]; 0: never.
     write_metadata_file : bool
-        Write ``metadata.yaml`` at each split and on close.
+        Write ``metadata.yaml`` on close.
 
     Raises
     ------
@@ -146,9 +147,9 @@ class BagWriter:
         if name in self._topics:
             return
         type_str = msgdefs.canonical_type(type_str)
-        info = {'name': name, 'type': type_str,
-                'offered_qos_profiles': default_qos_yaml() if qos_profiles_yaml is None
-                else qos_profiles_yaml,
+        qos = default_qos_yaml() if qos_profiles_yaml is None else qos_profiles_yaml
+        info = {'name': name, 'type': type_str, 'offered_qos_profiles': qos,
+                'offers': offered_profiles(qos),  # parsed once, for every metadata()
                 'type_description_hash': msgdefs.type_hash(type_str) if type_hash is None
                 else type_hash,
                 'message_count': 0,
@@ -224,8 +225,6 @@ class BagWriter:
         except BaseException:
             self.closed = True  # nothing is open any more
             raise
-        if self._write_metadata:
-            write_metadata(self.path, self.metadata())
 
     def _finish_or_seal(self):
         """Finish the open file; if that fails, cut it back to before and seal it (then raise)."""
@@ -241,7 +240,7 @@ class BagWriter:
     def _finish_file(self):
         """Write the ``rosbag2`` metadata record, the summary and the footer; close the file."""
         meta = self.metadata()['rosbag2_bagfile_information']
-        self._mcap.add_metadata('rosbag2', {'serialized_metadata': metadata_yaml(meta)})
+        self._mcap.add_metadata('rosbag2', {'serialized_metadata': metadata_yaml(meta, fast=True)})
         self._mcap.finish()
         self._done_bytes += self._file.tell()
         self._file.close()
@@ -283,8 +282,7 @@ class BagWriter:
 
     def metadata(self):
         """Return the ``metadata.yaml`` mapping of what has been written so far."""
-        topics = [{k: v for k, v in t.items() if k != 'definition'}
-                  for t in self._topics.values()]
+        topics = [dict(t, offered_qos_profiles=t['offers']) for t in self._topics.values()]
         return build_metadata(self._files, topics)
 
     def close(self):
