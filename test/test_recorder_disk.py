@@ -21,6 +21,7 @@ from diffbot_interception.bag.space import free_bytes
 from diffbot_interception.core.metrics import run_metrics
 from diffbot_interception.core.params import load_config
 from diffbot_interception.core.simulate import simulate
+from diffbot_interception.tools.report import report_bag
 from rosgraph import run_bringup
 from test_recorder_graph import recorder_args, stop
 
@@ -69,6 +70,9 @@ def test_full_disk_and_free_space_floor_leave_the_lockstep_graph_running(spawn, 
     assert 100 < len(steps) < 1500 and consecutive(steps), 'a step is missing'
     total = sum(1 for _ in read_ros2_messages(str(full / 'bag' / 'bag_0.mcap')))
     assert metadata(full / 'bag')['message_count'] == total
+    runs = report_bag(full / 'bag', load_config(out / 'params.yaml'), tmp_path / 'report',
+                      figures=False)
+    assert any(w.startswith('the bag ends') for w in runs[0]['warnings']), runs[0]['warnings']
 
     log = rec_floor.log_path.read_text()
     assert log.count('recording stopped') == 1 and 'recorder.min_free_space' in log, log
@@ -102,3 +106,4 @@ def test_bringup_splits_the_bag_and_the_report_reads_it_whole(tmp_path):
     graph = json.loads((out / 'metrics.json').read_text())['runs'][0]
     for key in ('J_itse_own', 'J_itse_pose', 'T_c'):
         assert graph[key] == pytest.approx(offline[key], rel=1e-9, abs=1e-12), key
+    assert graph['warnings'] == []  # the bag covers the whole scenario

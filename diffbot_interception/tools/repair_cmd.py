@@ -6,12 +6,16 @@ from .cli import UsageError
 
 def add_parser(sub) -> None:
     p = sub.add_parser('bag-repair', help='rebuild a bag whose recorder was killed',
-                       description='Rebuild a finished MCAP file and metadata.yaml from a bag '
-                       'whose recorder was killed: every complete chunk is kept; the '
-                       'original file is kept beside it with the suffix .orig.')
+                       description='Rebuild finished MCAP files and metadata.yaml of a bag '
+                       'whose recorder was killed or ran out of disk (split bags too): every '
+                       'complete chunk is kept; an original file is kept beside it with the '
+                       'suffix .orig, or sealed in place when the disk has no room for a copy.')
     p.add_argument('bag', help='bag directory or .mcap file')
     p.add_argument('--compression', choices=('zstd', 'lz4', 'none'), default='zstd',
                    help='chunk compression of the rewritten file (default: %(default)s)')
+    p.add_argument('--in-place', action='store_true',
+                   help='seal cut files in place (truncate, add a footer) instead of rewriting '
+                        'them; chosen anyway when the disk has no room for a copy')
     p.set_defaults(func=run)
 
 
@@ -19,7 +23,7 @@ def run(args) -> int:
     from ..bag.reader import BagError
     from ..bag.repair import repair_bag
     try:
-        print(repair_bag(args.bag, args.compression))
+        print(repair_bag(args.bag, args.compression, in_place=True if args.in_place else None))
     except (BagError, OSError) as exc:
         raise UsageError(str(exc)) from None
     return 0

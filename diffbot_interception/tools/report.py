@@ -95,6 +95,10 @@ def align(series, cfg) -> dict:
     if late > 2 * cfg.scenario.dt_control:
         warnings.append(f'the bag starts {late:.3f} s after scenario t = 0 (first /odom, '
                         f'/reference or /tracking_error): J and T_c cover only what was recorded')
+    early = (end - at[-1]) * 1e-9
+    if early > max(2 * cfg.scenario.dt_control, 0.01 * cfg.scenario.duration):
+        warnings.append(f'the bag ends {early:.3f} s before the scenario end (last /odom; a full '
+                        f'disk or a stopped recorder?): J and T_c cover only what was recorded')
     return dict(warnings=warnings, t=t, pose=pose[:, :3], ref=refs, err=err, theta_e_pose=th_pose,
                 cmd=_hold(cmd_t, cmd, at, 2),
                 torque=_hold(torque_t, torque, at, 2) if len(torque_t) else None)
