@@ -151,7 +151,7 @@ def test_repair_in_place_seals_without_a_copy(tmp_path):
 
 def test_failed_write_is_cut_back_and_sealed(tmp_path, monkeypatch):
     """A write that stops half way (ENOSPC after a partial write) leaves whole records."""
-    from diffbot_interception.bag import directfile
+    from diffbot_interception.bag import mcapfile
     writer = BagWriter(tmp_path / 'bag', chunk_size=4096)
     for i in range(300):
         writer.write_msg('/odom', odom(i), T0 + i)
@@ -163,7 +163,7 @@ def test_failed_write_is_cut_back_and_sealed(tmp_path, monkeypatch):
             real_write(fd, view[:len(view) // 2])
             raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
         return real_write(fd, view)
-    monkeypatch.setattr(directfile.os, 'write', half_then_full)
+    monkeypatch.setattr(mcapfile.os, 'write', half_then_full)
     with pytest.raises(OSError):
         for i in range(300, 600):
             writer.write_msg('/odom', odom(i), T0 + i)
@@ -197,3 +197,26 @@ def test_full_tmpfs_writer_seals_and_repair_works_on_the_full_disk(tmpfs):
     xs = [x for _, x, _ in decoded(path)]
     assert len(xs) > 1000 and xs == [float(i) for i in range(len(xs))]
     assert metadata(bag)['message_count'] == len(xs) == report.messages
+
+
+def test_a_file_that_cannot_get_its_header_is_not_left_behind(tmp_path, monkeypatch):
+    """A split on a full disk: the next file cannot even take its header."""
+    from diffbot_interception.bag import mcapfile
+    writer = BagWriter(tmp_path / 'bag', chunk_size=4096, max_file_size=20_000,
+                       compression='none')
+    real_write = os.write
+
+    def full_once_split(fd, view):
+        if os.lseek(fd, 0, os.SEEK_CUR) == 0:  # the header of a new file
+            raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+        return real_write(fd, view)
+    monkeypatch.setattr(mcapfile.os, 'write', full_once_split)
+    with pytest.raises(OSError):
+        for i in range(1000):
+            writer.write_msg('/odom', odom(i), T0 + i)
+    monkeypatch.undo()
+    writer.abort()
+    assert sorted(os.listdir(tmp_path / 'bag')) == ['bag_0.mcap']
+    assert reader.has_summary(str(tmp_path / 'bag' / 'bag_0.mcap'))  # finished before
+    report = repair.repair_bag(str(tmp_path / 'bag'))
+    assert report.was_complete and report.messages == len(decoded(tmp_path / 'bag' / 'bag_0.mcap'))

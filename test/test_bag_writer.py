@@ -164,7 +164,7 @@ def test_disk_full_raises_and_close_does_not_hang(tmp_path, monkeypatch):
 
     def full(*_):
         raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
-    monkeypatch.setattr(writer._file, 'write', full)
+    monkeypatch.setattr(writer._file.stream, 'write', full)
     with pytest.raises(OSError) as info:
         for i in range(100):
             writer.write_msg('/odom', Odometry(), T0 + i)

@@ -172,7 +172,7 @@ def test_disk_full_while_recording_keeps_node_alive(tmp_path, monkeypatch, capfd
 
         def full(*_):
             raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
-        rec.recording.writer._file.write = full
+        rec.recording.writer._file.stream.write = full
         pub_node = rclpy.create_node('disk_full_publisher', context=ctx)
         pub = pub_node.create_publisher(Odometry, '/odom', 100)
         executor.add_node(rec)
@@ -198,16 +198,9 @@ def test_disk_full_while_recording_keeps_node_alive(tmp_path, monkeypatch, capfd
         rclpy.try_shutdown(context=ctx)
 
 
-def _publish(argv):
-    """Test publisher (see the module docstring); payloads are offset + index."""
+def _publisher_options(argv):
+    """The test publisher's command line (see the module docstring)."""
     import argparse
-
-    import rclpy
-    from geometry_msgs.msg import PoseStamped, Twist
-    from nav_msgs.msg import Odometry, Path
-    from rclpy.duration import Duration
-    from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
-    from sensor_msgs.msg import JointState
     parser = argparse.ArgumentParser()
     parser.add_argument('count', type=int)
     parser.add_argument('rate', type=float)
@@ -216,7 +209,18 @@ def _publish(argv):
     parser.add_argument('--offset', type=int, default=0)
     parser.add_argument('--twist', action='store_true')
     parser.add_argument('--no-wait', action='store_true')
-    args = parser.parse_args(argv)
+    return parser.parse_args(argv)
+
+
+def _publish(argv):
+    """Test publisher (see the module docstring); payloads are offset + index."""
+    import rclpy
+    from geometry_msgs.msg import PoseStamped, Twist
+    from nav_msgs.msg import Odometry, Path
+    from rclpy.duration import Duration
+    from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+    from sensor_msgs.msg import JointState
+    args = _publisher_options(argv)
     topics = args.topics or list(TOPIC_TYPES)
 
     def make(topic, i):

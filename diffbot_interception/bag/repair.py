@@ -27,7 +27,7 @@ from dataclasses import dataclass, field
 from mcap.records import Channel, Message, Schema
 from mcap.writer import MCAP0_MAGIC
 
-from .directfile import seal_bytes
+from .mcapfile import seal_bytes
 from .metadata import build_metadata, file_stats, write_metadata
 from .reader import iter_raw, mcap_files, read_metadata, topic_info
 from .scan import BagError, ScanState, has_summary, is_sealed, scan_records

@@ -29,12 +29,12 @@ the summary and ``metadata.yaml``.
 """
 import os
 
-from mcap.writer import LIBRARY_IDENTIFIER, CompressionType, Writer
+from mcap.writer import CompressionType
 from rclpy.serialization import serialize_message
 
 from . import msgdefs
-from .directfile import DirectFile, seal_bytes
-from .metadata import build_metadata, file_stats, metadata_yaml, offered_profiles, write_metadata
+from .mcapfile import McapFile
+from .metadata import build_metadata, metadata_yaml, offered_profiles, write_metadata
 from .qos import default_qos_yaml
 
 #: Default uncompressed chunk size [bytes]: ~85 Odometry messages, so a SIGKILL loses
@@ -45,9 +45,6 @@ COMPRESSIONS = {'zstd': CompressionType.ZSTD, 'lz4': CompressionType.LZ4,
 BAG_FILE_NAME = 'bag_0.mcap'
 #: Name of the i-th file of a split bag.
 SPLIT_FILE_NAME = 'bag_{}.mcap'
-LIBRARY = f'diffbot_interception rosbag2-mcap writer; {LIBRARY_IDENTIFIER}'
-#: Bytes of a message record besides its data (opcode, length, channel, sequence, times).
-MESSAGE_OVERHEAD = 31
 
 
 class BagWriter:
@@ -103,27 +100,12 @@ class BagWriter:
 
     def _open(self, file_name):
         """Start the MCAP file ``file_name`` and register every known topic in it."""
-        compression, chunk_size, fsync = self._options
         self.file_name = file_name
         self.mcap_path = os.path.join(self.path, file_name)
-        self._file = DirectFile(self.mcap_path, fsync)
-        self._mcap = Writer(self._file, chunk_size=chunk_size, compression=compression)
-        self._mcap.start(profile='ros2', library=LIBRARY)
-        self._schemas, self._channels, self._pending = {}, {}, 0
-        self._files.append(file_stats(file_name))
+        self._file = McapFile(self.mcap_path, *self._options)
+        self._files.append(self._file.stats)
         for info in self._topics.values():
-            self._register(info)
-
-    def _register(self, info):
-        """Add the schema (once per type) and the channel of a topic to the open file."""
-        type_str = info['type']
-        if type_str not in self._schemas:
-            self._schemas[type_str] = self._mcap.register_schema(
-                name=type_str, encoding='ros2msg', data=info['definition'].encode('utf-8'))
-        self._channels[info['name']] = self._mcap.register_channel(
-            topic=info['name'], message_encoding='cdr', schema_id=self._schemas[type_str],
-            metadata={'offered_qos_profiles': info['offered_qos_profiles'],
-                      'topic_type_hash': info['type_description_hash']})
+            self._file.register(info)
 
     def add_topic(self, name, type_str, qos_profiles_yaml=None, *, type_hash=None,
                   definition=None):
@@ -155,7 +137,7 @@ class BagWriter:
                 'message_count': 0,
                 'definition': msgdefs.full_definition(type_str) if definition is None
                 else definition}
-        self._register(info)
+        self._file.register(info)
         self._topics[name] = info
 
     def write(self, topic, data, log_time_ns, publish_time_ns=None, sequence=None):
@@ -185,20 +167,10 @@ class BagWriter:
         log_time_ns = int(log_time_ns)
         if self._split_due(log_time_ns):
             self._split()
-        before = self._file.tell()
-        self._mcap.add_message(
-            channel_id=self._channels[topic], log_time=log_time_ns, data=bytes(data),
-            publish_time=int(log_time_ns if publish_time_ns is None else publish_time_ns),
-            sequence=info['message_count'] + 1 if sequence is None else int(sequence))
+        self._file.add(topic, bytes(data), log_time_ns,
+                       int(log_time_ns if publish_time_ns is None else publish_time_ns),
+                       info['message_count'] + 1 if sequence is None else int(sequence))
         info['message_count'] += 1
-        current = self._files[-1]
-        current['message_count'] += 1
-        if current['start_ns'] is None:
-            current['start_ns'] = current['end_ns'] = log_time_ns
-        current['start_ns'] = min(current['start_ns'], log_time_ns)
-        current['end_ns'] = max(current['end_ns'], log_time_ns)
-        moved = self._file.tell() != before
-        self._pending = 0 if moved else self._pending + len(data) + MESSAGE_OVERHEAD
 
     def write_msg(self, topic, msg, log_time_ns, publish_time_ns=None, sequence=None):
         """Serialize a message object and :meth:`write` it (adds the topic if new)."""
@@ -209,10 +181,10 @@ class BagWriter:
         self.write(topic, serialize_message(msg), log_time_ns, publish_time_ns, sequence)
 
     def _split_due(self, log_time_ns):
-        current = self._files[-1]
+        current = self._file.stats
         if current['message_count'] == 0:
             return False
-        if self.max_file_size and self.file_size >= self.max_file_size:
+        if self.max_file_size and self._file.size >= self.max_file_size:
             return True
         return bool(self._max_duration_ns) and \
             log_time_ns - current['start_ns'] > self._max_duration_ns
@@ -227,23 +199,14 @@ class BagWriter:
             raise
 
     def _finish_or_seal(self):
-        """Finish the open file; if that fails, cut it back to before and seal it (then raise)."""
-        mark = self._file.tell()
+        """Finish the open file (see :meth:`.mcapfile.McapFile.finish`)."""
+        meta = self.metadata()['rosbag2_bagfile_information']
         try:
-            self._finish_file()
+            self._file.finish(metadata_yaml(meta, fast=True))
         except BaseException:
             self.closed = True
-            self._file.cut(mark)
-            self._seal()
             raise
-
-    def _finish_file(self):
-        """Write the ``rosbag2`` metadata record, the summary and the footer; close the file."""
-        meta = self.metadata()['rosbag2_bagfile_information']
-        self._mcap.add_metadata('rosbag2', {'serialized_metadata': metadata_yaml(meta, fast=True)})
-        self._mcap.finish()
-        self._done_bytes += self._file.tell()
-        self._file.close()
+        self._done_bytes += self._file.written
 
     @property
     def counts(self):
@@ -261,24 +224,18 @@ class BagWriter:
         return [f['path'] for f in self._files]
 
     @property
-    def file_size(self):
-        """Return the open file's size, the open chunk counted uncompressed [bytes]."""
-        return self._file.tell() + self._pending
-
-    @property
     def bytes_written(self):
         """Return the bytes of the bag handed to the OS so far [bytes]."""
-        return self._done_bytes + self._file.tell()
+        return self._done_bytes + self._file.written
 
     @property
     def size(self):
-        """Return the bag's size so far: finished files plus :attr:`file_size` [bytes]."""
-        return self._done_bytes + self.file_size
+        """Return the bag's size so far, the open chunk counted uncompressed [bytes]."""
+        return self._done_bytes + self._file.size
 
     def flush(self):
         """Finish the chunk being filled and hand it to the OS (bounds crash loss in time)."""
-        self._mcap.flush()
-        self._pending = 0
+        self._file.flush()
 
     def metadata(self):
         """Return the ``metadata.yaml`` mapping of what has been written so far."""
@@ -306,14 +263,7 @@ class BagWriter:
         """
         if not self.closed:
             self.closed = True
-            self._seal()
-
-    def _seal(self):
-        try:
-            self._file.write(seal_bytes())
-        except OSError:
-            pass  # cut back to the last record: still repairable
-        self._file.close()
+            self._file.seal()
 
     def __enter__(self):  # noqa: D105
         return self
