@@ -180,9 +180,11 @@ def run_node(factory, argv=None) -> int:
     """The main() of every node: localhost-only defaults, clean SIGINT/SIGTERM, exit codes.
 
     rclpy's own signal handler is replaced so that a node can act before the context
-    goes down (the controller publishes a final zero command).  Exit 0 on a clean stop
-    or when the node reports ``finished`` (then its ``exit_code``, if it has one); 2 on a
-    configuration error.
+    goes down (the controller publishes a final zero command).  The node class may name
+    its executor (``EXECUTOR``, default :func:`make_executor`), take what is still queued
+    after the stop (``drain(executor)``) and finish its work (``on_shutdown()``).  Exit 0
+    on a clean stop or when the node reports ``finished`` (then its ``exit_code``, if it
+    has one); 2 on a configuration error.
     """
     apply_discovery_defaults()
     rclpy.init(args=sys.argv if argv is None else argv,
@@ -200,15 +202,19 @@ def run_node(factory, argv=None) -> int:
         print(f'error: {exc}', file=sys.stderr)
         rclpy.try_shutdown()
         return 2
-    executor = make_executor()
+    executor = getattr(factory, 'EXECUTOR', make_executor)()
     executor.add_node(node)
     try:
         while stop['signal'] is None and not getattr(node, 'finished', False):
             executor.spin_once(timeout_sec=0.05)
+        if hasattr(node, 'drain'):
+            node.drain(executor)
     finally:
         if hasattr(node, 'on_shutdown'):
             node.on_shutdown()
-        node.log_counts()
+        if hasattr(node, 'log_counts'):
+            node.log_counts()
+        executor.shutdown()
         node.destroy_node()
         rclpy.try_shutdown()
     return getattr(node, 'exit_code', 0)

@@ -1,9 +1,11 @@
 """The README's parameter table, generated from the one spec table.
 
-``python -m diffbot_interception.tools.readme_table`` prints it; a test checks that
-the README holds exactly this table and that the nodes declare these parameters.
+``python -m diffbot_interception.tools.readme_table`` prints it, ``... --write`` puts it
+into README.md; a test checks that the README holds exactly this table and that the nodes
+declare these parameters.
 """
 import math
+from pathlib import Path
 
 from ..core.spec import SPECS
 
@@ -30,5 +32,20 @@ def param_table() -> str:
     return '\n'.join(rows)
 
 
+def write_readme(path: Path) -> bool:
+    """Replace the table between the README's markers; True if the file changed."""
+    text = path.read_text()
+    head, _, rest = text.partition(START)
+    _, _, tail = rest.partition(END)
+    new = f'{head}{START}\n{param_table()}\n{END}{tail}'
+    path.write_text(new)
+    return new != text
+
+
 if __name__ == '__main__':
-    print(param_table())
+    import sys
+    if sys.argv[1:] == ['--write']:
+        readme = Path(__file__).resolve().parents[2] / 'README.md'
+        print(f'{readme}: {"updated" if write_readme(readme) else "already current"}')
+    else:
+        print(param_table())
