@@ -48,7 +48,7 @@ EXECUTABLES = {
     'plant_node': 'diffbot_interception.nodes.plant_node:main',
     'recorder_node': 'diffbot_interception.nodes.recorder_node:main',
     'excite_node': 'diffbot_interception.nodes.excite_node:main',
-    'mcap_replay': 'diffbot_interception.tools.replay:main',
+    'mcap_replay': 'diffbot_interception.nodes.replay:main',
 }
 
 setup(

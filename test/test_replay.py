@@ -19,13 +19,13 @@ from rosgraph_msgs.msg import Clock
 
 from diffbot_interception.bag import msgdefs, qos, reader
 from diffbot_interception.bag.writer import BagWriter
-from diffbot_interception.tools import replay
+from diffbot_interception.nodes import replay
 
 PUBLISHER = str(Path(__file__).with_name('test_recorder_graph.py'))
 # graph tests: a few seconds alone; a hang fails the test, not the run
 pytestmark = pytest.mark.timeout(120)
 RECORDER = [sys.executable, '-m', 'diffbot_interception.nodes.recorder_node']
-REPLAY = [sys.executable, '-m', 'diffbot_interception.tools.replay']
+REPLAY = [sys.executable, '-m', 'diffbot_interception.nodes.replay']
 T0 = 1_700_000_000_000_000_000  # [ns]
 
 
