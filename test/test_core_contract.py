@@ -114,6 +114,32 @@ def test_tracking_error_is_finite_and_wrapped(paper_yaml, strategy, trajectory, 
     assert math.hypot(out[0], out[1]) == pytest.approx(math.hypot(dx, dy), rel=1e-9, abs=1e-9)
 
 
+
+@pytest.mark.parametrize('strategy', STRATEGIES)
+@settings(max_examples=40, deadline=None)
+@given(t=st.floats(0.0, 20.0), dx=st.floats(-5, 5), dy=st.floats(-5, 5), th=st.floats(-4.0, 4.0))
+def test_the_aim_is_what_the_error_is_measured_against(paper_yaml, strategy, t, dx, dy, th):
+    """tracking_error_aim's (x_vr, y_vr, theta_d) are the markers' content: theta_e is
+    theta_d - theta; for interception p_vr is p_r + T_h v_r (cos, sin)(theta_r), else p_r."""
+    sp, tp = _strategy_vectors(paper_yaml, strategy, 'circle')
+    x_r, y_r, th_r, v_r = reference_state(tp, t)[:4]
+    x, y = x_r + dx, y_r + dy
+    out = transform.tracking_error_aim(sp, tp, t, x, y, th, x_r, y_r, th_r, v_r)
+    assert out[:4] == tracking_error(sp, tp, t, x, y, th, x_r, y_r, th_r, v_r)
+    x_vr, y_vr, th_d = out[4:]
+    assert out[2] == pytest.approx(transform.wrap_angle(th_d - th), abs=1e-12)
+    T_h = sp[transform.T_H]
+    if strategy == 'interception_tangent':
+        assert (x_vr, y_vr) == pytest.approx((x_r + T_h * v_r * math.cos(th_r),
+                                              y_r + T_h * v_r * math.sin(th_r)), abs=1e-12)
+    elif strategy == 'interception_trajectory':
+        assert (x_vr, y_vr) == pytest.approx(tuple(reference_state(tp, t + T_h)[:2]), abs=1e-12)
+    if strategy.startswith('interception'):
+        assert th_d == pytest.approx(math.atan2(y_vr - y, x_vr - x), abs=1e-12)
+    else:
+        assert (x_vr, y_vr) == (x_r, y_r)
+
+
 @pytest.mark.parametrize('controller, strategy', CASES, ids=CASE_IDS)
 def test_closed_loop_is_finite_under_the_perturbation(paper_yaml, controller, strategy):
     r = simulate(case_config(paper_yaml, controller, strategy, **{'scenario.duration': 4.5}))
@@ -265,6 +291,10 @@ def _draws(rng, cfgs):
         'transform.desired_orientation': lambda: (int(rng.integers(3)),) + tuple(a() for _ in range(7)),
         'transform.tracking_error': lambda: (pick(sps), pick(tps), u(0, 20))
         + tuple(a() for _ in range(7)),
+        'transform.tracking_error_aim': lambda: (pick(sps), pick(tps), u(0, 20))
+        + tuple(a() for _ in range(7)),
+        'transform.strategy_aim': lambda: (pick(sps), pick(tps), u(0, 20))
+        + tuple(a() for _ in range(6)),
         'controllers.sat': lambda: (a(), u(1e-3, 5)),
         'controllers.sliding_surface': lambda: tuple(a() for _ in range(6)),
         'controllers.fosmc': lambda: (pick([a(), -1 / 6]), a(), a(math.pi), a(), a(), pick(cps)),

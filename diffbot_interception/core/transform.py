@@ -74,16 +74,38 @@ def desired_orientation(code, x, y, x_r, y_r, th_r, x_vr, y_vr):
 
 
 @kernel
+def strategy_aim(sp, tp, t, x, y, x_r, y_r, th_r, v_r):
+    """What strategy ``sp`` steers toward: (x_vr [m], y_vr [m], theta_d [rad]).
+
+    (x_vr, y_vr) is the virtual reference of :func:`virtual_reference` for
+    ``interception`` and the reference position (x_r, y_r) otherwise; theta_d is the
+    desired orientation of :func:`desired_orientation`.  Viewers draw both (/markers).
+    """
+    code = int(sp[STRATEGY_CODE])
+    x_vr, y_vr = x_r, y_r
+    if code == INTERCEPTION:
+        x_vr, y_vr = virtual_reference(sp, tp, t, x_r, y_r, th_r, v_r)
+    return x_vr, y_vr, desired_orientation(code, x, y, x_r, y_r, th_r, x_vr, y_vr)
+
+
+@kernel
+def tracking_error_aim(sp, tp, t, x, y, th, x_r, y_r, th_r, v_r):
+    """:func:`tracking_error` and the strategy's aim (:func:`strategy_aim`) of one sample.
+
+    Returns (x_e [m], y_e [m], theta_e [rad], theta_e_pose [rad], x_vr [m], y_vr [m],
+    theta_d [rad]).
+    """
+    x_vr, y_vr, th_d = strategy_aim(sp, tp, t, x, y, x_r, y_r, th_r, v_r)
+    x_e, y_e, th_e = posture_error(x, y, th, x_r, y_r, th_d)
+    return x_e, y_e, th_e, wrap_angle(th_r - th), x_vr, y_vr, th_d
+
+
+@kernel
 def tracking_error(sp, tp, t, x, y, th, x_r, y_r, th_r, v_r):
     """Posture error (x_e, y_e, theta_e) of strategy ``sp`` and the pose variant's theta_e.
 
     Returns (x_e [m], y_e [m], theta_e [rad], theta_e_pose [rad]) where
     theta_e_pose = wrap(theta_r - theta) compares strategies on equal terms.
     """
-    code = int(sp[STRATEGY_CODE])
-    x_vr, y_vr = x_r, y_r
-    if code == INTERCEPTION:
-        x_vr, y_vr = virtual_reference(sp, tp, t, x_r, y_r, th_r, v_r)
-    th_d = desired_orientation(code, x, y, x_r, y_r, th_r, x_vr, y_vr)
-    x_e, y_e, th_e = posture_error(x, y, th, x_r, y_r, th_d)
-    return x_e, y_e, th_e, wrap_angle(th_r - th)
+    x_e, y_e, th_e, th_p, _, _, _ = tracking_error_aim(sp, tp, t, x, y, th, x_r, y_r, th_r, v_r)
+    return x_e, y_e, th_e, th_p
