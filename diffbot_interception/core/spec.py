@@ -16,7 +16,11 @@ NAN = float('nan')
 
 @dataclass(frozen=True)
 class ParamSpec:
-    """One parameter. ``kind`` is one of float, int, bool, str, float_array."""
+    """One parameter. ``kind`` is one of float, int, bool, str, float_array.
+
+    ``runtime``: the nodes accept a change while running (validated by the same range,
+    applied at the next sample); every other parameter is read-only once a node runs.
+    """
 
     name: str
     kind: str
@@ -28,6 +32,8 @@ class ParamSpec:
     choices: tuple[str, ...] | None = None
     allow_nan: bool = False
     length: int | None = None
+    #: may change while the node runs (rclpy's parameter services); else read-only
+    runtime: bool = False
 
     @property
     def section(self) -> str:
@@ -49,8 +55,9 @@ class ParamSpec:
         return text
 
 
-def _f(name, default, unit, desc, lo=None, hi=None, allow_nan=False):
-    return ParamSpec(name, 'float', default, unit, desc, lo, hi, allow_nan=allow_nan)
+def _f(name, default, unit, desc, lo=None, hi=None, allow_nan=False, runtime=False):
+    return ParamSpec(name, 'float', default, unit, desc, lo, hi, allow_nan=allow_nan,
+                     runtime=runtime)
 
 
 def _s(name, default, choices, desc):
@@ -58,7 +65,7 @@ def _s(name, default, choices, desc):
 
 
 def _g(name, default, desc):
-    return ParamSpec(name, 'float_array', list(default), '-', desc, 0.0, 1e6, length=2)
+    return ParamSpec(name, 'float_array', list(default), '-', desc, 0.0, 1e6, length=2, runtime=True)
 
 
 STRATEGIES = ('reference', 'line_of_sight', 'interception')
@@ -93,41 +100,43 @@ SPECS: tuple[ParamSpec, ...] = (
     _f('scenario.dt_plant', 0.001, 's', 'plant integration step', 1e-5, 0.1),
     # error transform, section 3.1
     _s('strategy.name', 'interception', STRATEGIES, 'desired-orientation strategy theta_d1/2/3'),
-    _f('strategy.horizon', 0.3, 's', 'interception horizon T_h', 0.0, 100.0),
+    _f('strategy.horizon', 0.3, 's', 'interception horizon T_h', 0.0, 100.0, runtime=True),
     _s('strategy.prediction', 'tangent', ('tangent', 'trajectory'),
        'virtual reference: along the current velocity, or the exact future p_r(t+T_h)'),
     # controllers
     _s('controller.name', 'fosmc', CONTROLLERS, 'kinematic control law'),
-    _f('fosmc.phi', 0.5, '-', 'boundary layer thickness (Table 2)', 1e-6, 1e6),
-    _f('fosmc.lambda1', 1.0, '-', 'sliding surface weight (Table 2)', 1e-6, 1e6),
-    _f('fosmc.lambda2', 6.0, '-', 'sliding surface weight (Table 2)', 0.0, 1e6),
-    _f('fosmc.lambda3', 1.0, '-', 'sliding surface weight (Table 2)', 1e-6, 1e6),
-    _f('fosmc.singularity_floor', 0.05, '-', 'floor on |lambda2 x_e + lambda3|, as a fraction of lambda3', 1e-9, 1e6),
+    _f('fosmc.phi', 0.5, '-', 'boundary layer thickness (Table 2)', 1e-6, 1e6, runtime=True),
+    _f('fosmc.lambda1', 1.0, '-', 'sliding surface weight (Table 2)', 1e-6, 1e6, runtime=True),
+    _f('fosmc.lambda2', 6.0, '-', 'sliding surface weight (Table 2)', 0.0, 1e6, runtime=True),
+    _f('fosmc.lambda3', 1.0, '-', 'sliding surface weight (Table 2)', 1e-6, 1e6, runtime=True),
+    _f('fosmc.singularity_floor', 0.05, '-', 'floor on |lambda2 x_e + lambda3|, as a fraction of lambda3',
+       1e-9, 1e6, runtime=True),
     _s('fosmc.lambda2_schedule', 'constant', ('constant', 'bounded'),
        'bounded applies condition (24): lambda2 = lambda3 min(lambda2/lambda3, 1/(|x_e|+1))'),
     _g('fosmc.gains.reference', (32.5166, 44.9584), 'FOSMC [g1, g2] with theta_d1 (Table 3)'),
     _g('fosmc.gains.line_of_sight', (0.9444, 82.9444), 'FOSMC [g1, g2] with theta_d2 (Table 3)'),
     _g('fosmc.gains.interception', (13.1741, 32.7398), 'FOSMC [g1, g2] with theta_d3 (Table 3)'),
-    _f('hptc.gamma1', 0.01, '-', 'prescribed-time gain gamma1 (Table 4)', 0.0, 1e6),
-    _f('hptc.gamma2', 0.01, '-', 'prescribed-time gain gamma2 (Table 4)', 0.0, 1e6),
+    _f('hptc.gamma1', 0.01, '-', 'prescribed-time gain gamma1 (Table 4)', 0.0, 1e6, runtime=True),
+    _f('hptc.gamma2', 0.01, '-', 'prescribed-time gain gamma2 (Table 4)', 0.0, 1e6, runtime=True),
     _f('hptc.t_p', 0.001, 's', 'prescribed time t_p (Table 4)', 0.0, 1e5),
     _f('hptc.eps_x', 0.01, 'm', 'floor on |x_e| in (25)-(26)', 1e-9, 1e3),
     _f('hptc.eps_t', 1e-3, 's', 'floor on t_p - t in (25)-(26)', 1e-9, 1e3),
-    _f('hptc.phi', 0.2, '-', 'boundary layer of the FOSMC phase (Table 2 phi_e)', 1e-6, 1e6),
+    _f('hptc.phi', 0.2, '-', 'boundary layer of the FOSMC phase (Table 2 phi_e)', 1e-6, 1e6, runtime=True),
     _g('hptc.gains', (43.514, 92.6234), 'FOSMC-phase [g1, g2] (Table 4)'),
-    _f('kanayama.k_x', 5.0, '1/s', 'Kanayama (1990) K_x', 0.0, 1e6),
-    _f('kanayama.k_y', 10.0, '1/m^2', 'Kanayama (1990) K_y', 0.0, 1e6),
-    _f('kanayama.k_theta', 4.0, '1/m', 'Kanayama (1990) K_theta', 0.0, 1e6),
+    _f('kanayama.k_x', 5.0, '1/s', 'Kanayama (1990) K_x', 0.0, 1e6, runtime=True),
+    _f('kanayama.k_y', 10.0, '1/m^2', 'Kanayama (1990) K_y', 0.0, 1e6, runtime=True),
+    _f('kanayama.k_theta', 4.0, '1/m', 'Kanayama (1990) K_theta', 0.0, 1e6, runtime=True),
     # command limits (NaN = none, as diff_drive_controller)
-    _f('limits.v_max', NAN, 'm/s', 'limit on |v_c|', 0.0, 1e6, True),
-    _f('limits.w_max', NAN, 'rad/s', 'limit on |w_c|', 0.0, 1e6, True),
-    _f('limits.a_max', NAN, 'm/s^2', 'limit on |dv_c/dt|', 0.0, 1e9, True),
-    _f('limits.alpha_max', NAN, 'rad/s^2', 'limit on |dw_c/dt|', 0.0, 1e9, True),
+    _f('limits.v_max', NAN, 'm/s', 'limit on |v_c|', 0.0, 1e6, True, runtime=True),
+    _f('limits.w_max', NAN, 'rad/s', 'limit on |w_c|', 0.0, 1e6, True, runtime=True),
+    _f('limits.a_max', NAN, 'm/s^2', 'limit on |dv_c/dt|', 0.0, 1e9, True, runtime=True),
+    _f('limits.alpha_max', NAN, 'rad/s^2', 'limit on |dw_c/dt|', 0.0, 1e9, True, runtime=True),
     # dynamic controller inside the plant (Figure 2)
-    _f('dynamics.k_v', 50.0, '1/s', 'velocity loop gain on v', 0.0, 1e6),
-    _f('dynamics.k_w', 50.0, '1/s', 'velocity loop gain on w', 0.0, 1e6),
-    _f('dynamics.tau_max', NAN, 'N m', 'wheel torque limit', 0.0, 1e6, True),
-    _f('dynamics.wheel_speed_max', NAN, 'rad/s', 'wheel speed limit (the command is scaled, curvature kept)', 0.0, 1e6, True),
+    _f('dynamics.k_v', 50.0, '1/s', 'velocity loop gain on v', 0.0, 1e6, runtime=True),
+    _f('dynamics.k_w', 50.0, '1/s', 'velocity loop gain on w', 0.0, 1e6, runtime=True),
+    _f('dynamics.tau_max', NAN, 'N m', 'wheel torque limit', 0.0, 1e6, True, runtime=True),
+    _f('dynamics.wheel_speed_max', NAN, 'rad/s', 'wheel speed limit (the command is scaled, curvature kept)',
+       0.0, 1e6, True, runtime=True),
     # perturbation, eq. (30)
     ParamSpec('perturbation.enabled', 'bool', True, '-', 'inject eq. (30) in the window'),
     _f('perturbation.t_start', 3.0, 's', 'window start', 0.0, 1e5),
@@ -155,6 +164,10 @@ SPECS: tuple[ParamSpec, ...] = (
     _f('ros.start_time', 0.0, 's', 'realtime: epoch time of scenario t = 0 (0: when the node starts)', 0.0, 1e11),
     ParamSpec('ros.odom_frame', 'str', 'odom', '-', 'fixed frame id'),
     ParamSpec('ros.base_frame', 'str', 'base_link', '-', 'robot frame id'),
+    _f('ros.viz_rate', 20.0, 'Hz', '/markers (error transform) and /tf odom -> base_link (plant) at most '
+       'this often, by message stamp (0: neither)', 0.0, 1e4),
+    ParamSpec('ros.footprint', 'float_array', [0.3, 0.3], 'm', 'robot footprint [length, width] drawn on '
+              '/markers (width: the track 2 L of Table 1)', 0.0, 100.0, length=2),
 )
 
 SPEC_BY_NAME = {s.name: s for s in SPECS}

@@ -1,5 +1,7 @@
 """The README's parameter table, generated from the one spec table.
 
+Column ``live``: the parameter can change while the nodes run (``runtime`` in the spec).
+
 ``python -m diffbot_interception.tools.readme_table`` prints it; a test checks that
 the README holds exactly this table and that the nodes declare these parameters.
 """
@@ -22,11 +24,12 @@ def _default(spec) -> str:
 
 
 def param_table() -> str:
-    rows = ['| name | type | unit | default | range | meaning |',
-            '| --- | --- | --- | --- | --- | --- |']
+    rows = ['| name | type | unit | default | range | live | meaning |',
+            '| --- | --- | --- | --- | --- | --- | --- |']
     for s in SPECS:
         rng = (s.range_text() if s.kind != 'str' or s.choices else 'any').replace(' | ', ', ')
-        rows.append(f'| `{s.name}` | {s.kind} | {s.unit} | {_default(s)} | {rng} | {s.description} |')
+        live = 'yes' if s.runtime else 'no'
+        rows.append(f'| `{s.name}` | {s.kind} | {s.unit} | {_default(s)} | {rng} | {live} | {s.description} |')
     return '\n'.join(rows)
 
 
