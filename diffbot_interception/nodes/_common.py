@@ -13,15 +13,17 @@ import signal
 import sys
 
 import rclpy
-from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, SetParametersResult
+from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
 from rclpy.exceptions import ParameterException
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
 
-from ..core.params import ConfigError, check_value, config_from_flat
+from ..core.params import ConfigError, config_from_flat
 from ..core.spec import SPEC_BY_NAME, SPECS
 from ..core.timebase import scenario_start_ns, seconds
+from .diagnostics import Diagnostics
+from .live_params import LiveParameters
 
 #: Default domain of a node started on its own (bringup picks one per run).
 DEFAULT_DOMAIN_ID = '42'
@@ -35,9 +37,12 @@ LATCHED_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                          durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
 
-def _descriptor(spec) -> ParameterDescriptor:
+def _descriptor(spec, live: bool) -> ParameterDescriptor:
+    """The spec entry as a descriptor: meaning, unit, range; ``read_only`` unless ``live``."""
+    when = 'changes at run time' if live else 'read-only: read at start'
     desc = ParameterDescriptor(description=f'{spec.description} [{spec.unit}]; allowed '
-                               f'{spec.range_text()}', dynamic_typing=True)
+                               f'{spec.range_text()}; {when}', dynamic_typing=True,
+                               read_only=not live)
     if spec.kind == 'float' and not spec.allow_nan and spec.lo is not None and spec.hi is not None:
         desc.floating_point_range = [FloatingPointRange(from_value=float(spec.lo),
                                                         to_value=float(spec.hi), step=0.0)]
@@ -50,9 +55,16 @@ class ConfiguredNode(Node):
     Subclasses take ``node_name`` and rclpy.node.Node's keyword arguments (``namespace``,
     ``context``, ``parameter_overrides``, ``cli_args``...), as the composable nodes of
     ros2/demos do, so that several can share one process and one executor.
+
+    Runtime parameters (:mod:`.live_params`): the spec's ``runtime`` entries of the
+    sections ``LIVE`` may change while running; ``pack(cfg)`` gives the packed vectors
+    they go into, and the node calls ``self.live.apply(stamp)`` at each sample.
+    Diagnostics (:mod:`.diagnostics`): inputs made with :meth:`subscription` and outputs
+    made with :meth:`publisher` are counted; ``diagnose`` adds the node's own checks.
     """
 
     SECTIONS: tuple[str, ...] = ()
+    LIVE: tuple[str, ...] = ()
 
     def __init__(self, name: str, **kwargs):
         super().__init__(name, **kwargs)
@@ -60,8 +72,9 @@ class ConfiguredNode(Node):
         self._specs = [s for s in SPECS if s.section in sections]
         for spec in self._specs:
             default = list(spec.default) if spec.kind == 'float_array' else spec.default
+            live = spec.runtime and spec.section in self.LIVE
             try:
-                self.declare_parameter(spec.name, default, _descriptor(spec))
+                self.declare_parameter(spec.name, default, _descriptor(spec, live))
             except ParameterException as exc:
                 value = self._parameter_overrides.get(spec.name)
                 raise ConfigError(f'parameter {spec.name!r} = {getattr(value, "value", value)!r} '
@@ -73,7 +86,8 @@ class ConfiguredNode(Node):
             raise ConfigError(f'unknown parameter {unknown[0]!r} for node {name}')
         values = {s.name: self._value(s.name) for s in self._specs}
         self.cfg = config_from_flat(values)
-        self.add_on_set_parameters_callback(self._on_set)
+        self.live = LiveParameters(self, self.pack)
+        self.diagnostics = Diagnostics(self, self._diagnose, self.published)
         ros = self.cfg.ros
         self.t0_ns = scenario_start_ns(ros, self.get_clock().now().nanoseconds)
         # the first log call of a process takes tens of ms: make it now, not mid-run
@@ -83,6 +97,25 @@ class ConfiguredNode(Node):
         """A publisher that counts what it sends (logged at shutdown, read by the soak)."""
         return CountingPublisher(self.create_publisher(msg_type, topic, qos), topic, self.published)
 
+    def subscription(self, msg_type, topic: str, callback, qos):
+        """A subscription whose messages are counted (input rate on /diagnostics)."""
+        return self.create_subscription(msg_type, topic, self.diagnostics.counted(topic, callback),
+                                        qos)
+
+    def pack(self, cfg) -> dict:
+        """``{attribute: packed vector}`` computed from ``cfg`` (runtime parameters go there)."""
+        return {}
+
+    def diagnose(self, d) -> tuple:
+        """The node's own checks and values for /diagnostics (see Diagnostics)."""
+        return [], {}
+
+    def _diagnose(self, d) -> tuple:
+        checks, values = self.diagnose(d)
+        values.update({'parameter changes applied': self.live.applied,
+                       'parameter sets refused': self.live.refused})
+        return checks, values
+
     def log_counts(self) -> None:
         counts = ', '.join(f'{t}={n}' for t, n in sorted(self.published.items()))
         self.get_logger().info(f'published: {counts}')
@@ -90,20 +123,6 @@ class ConfiguredNode(Node):
     def _value(self, name):
         value = self.get_parameter(name).value
         return list(value) if isinstance(value, (list, tuple)) or hasattr(value, 'tolist') else value
-
-    def _on_set(self, params) -> SetParametersResult:
-        for p in params:
-            spec = SPEC_BY_NAME.get(p.name)
-            if spec is None:
-                continue
-            try:
-                check_value(spec, list(p.value) if hasattr(p.value, '__len__') and
-                            not isinstance(p.value, str) else p.value)
-            except ConfigError as exc:
-                return SetParametersResult(successful=False, reason=str(exc))
-            return SetParametersResult(successful=False,
-                                       reason=f'{p.name} is read at start; restart the node to change it')
-        return SetParametersResult(successful=True)
 
     def publish_period(self) -> float:
         """realtime: period [s] of odom and reference, ros.odom_rate or the control period."""

@@ -7,7 +7,8 @@ out of order or not finite give a zero command and a throttled warning; every co
 passes the core's safe-command limits; SIGINT/SIGTERM publish a final zero.
 realtime: a command is computed as each fresh tracking error arrives (the least
 latency), and a watchdog timer at the control period publishes zero while the
-inputs are stale or missing.
+inputs are stale or missing.  The gains, boundary layers, lambdas, singularity floor
+and limits can change at run time (from the next sample on).
 """
 import time
 
@@ -18,40 +19,58 @@ from ..core.controllers import control, limit_command, pack_controller, pack_lim
 from ..core.timebase import seconds
 from ..messages import posture, set_stamp, stamp_ns, twist_of
 from ._common import DATA_QOS, ConfiguredNode, WARN_PERIOD, StampPairs, all_finite, run_node
+from .diagnostics import ERROR, WARN
+
+#: the controller's events counted for /diagnostics
+REJECTED, STALE, GUARDS, SATURATED, NONFINITE = EVENTS = (
+    'rejected inputs', 'stale-input zero commands', 'guard activations', 'saturated commands',
+    'non-finite commands')
+SATURATION_TOL = 1e-9  # relative change of the command that counts as a limit acting
+
 
 class ControllerNode(ConfiguredNode):
     SECTIONS = ('scenario', 'strategy', 'controller', 'fosmc', 'hptc', 'kanayama', 'limits')
+    LIVE = ('fosmc', 'hptc', 'kanayama', 'limits')
 
     def __init__(self, node_name: str = 'controller', **kwargs):
         super().__init__(node_name, **kwargs)
         self.cp, self.lp = pack_controller(self.cfg), pack_limits(self.cfg.limits)
         self.stamped = self.cfg.ros.cmd_vel_stamped
         self.pub = self.publisher(TwistStamped if self.stamped else Twist, 'cmd_vel', DATA_QOS)
-        self.create_subscription(PoseStamped, 'tracking_error', self._on_error, DATA_QOS)
-        self.create_subscription(Odometry, 'reference', self._on_reference, DATA_QOS)
+        self.subscription(PoseStamped, 'tracking_error', self._on_error, DATA_QOS)
+        self.subscription(Odometry, 'reference', self._on_reference, DATA_QOS)
         self.lockstep = self.cfg.ros.mode == 'lockstep'
         self.pairs = StampPairs()  # lockstep: (tracking error, reference) of one stamp
         self.last = {'error': None, 'reference': None}  # (stamp_ns, receive_ns, values)
         self.kind_log = {k: self.get_logger().get_child(k) for k in self.last}  # own budgets
         self.prev = (0.0, 0.0)
         self.last_cmd = (None, 0.0, 0.0)  # lockstep: a re-sent step gets the same command
-        self.guard_activations = self.rejected = 0
         self.dt = self.cfg.scenario.dt_control
         control(0.0, 0.1, 0.1, 0.1, 1.0, 0.0, self.cp)  # load the compiled kernels now, not
         limit_command(0.0, 0.0, 0.0, 0.0, self.dt, self.lp)  # on the first real sample
         if not self.lockstep:
             self.create_timer(self.dt, self._on_timer)
 
+    def pack(self, cfg) -> dict:
+        return {'cp': pack_controller(cfg), 'lp': pack_limits(cfg.limits)}
+
+    def diagnose(self, d) -> tuple:
+        """WARN on rejected or stale inputs, guard activations and saturated commands of
+        the last period; ERROR on a non-finite command of the control law."""
+        checks = [(ERROR if key == NONFINITE else WARN, f'{key}: {d.delta(key)}')
+                  for key in EVENTS if d.delta(key)]
+        return checks, {key: d.total(key) for key in EVENTS}
+
     def _accept(self, kind, t_ns, values) -> bool:
         """Keep a finite, in-order input as the latest of its kind."""
         last = self.last[kind]
         if not all_finite(*values):
-            self.rejected += 1
+            self.diagnostics.count(REJECTED)
             self.kind_log[kind].warn(f'non-finite /{kind} ignored',
                                      throttle_duration_sec=WARN_PERIOD)
             return False
         if last is not None and t_ns < last[0]:
-            self.rejected += 1
+            self.diagnostics.count(REJECTED)
             self.kind_log[kind].warn(f'out-of-order /{kind} ignored (stamp went back)',
                                      throttle_duration_sec=WARN_PERIOD)
             return False
@@ -81,6 +100,7 @@ class ControllerNode(ConfiguredNode):
         if all_finite(*err, *ref):
             self.command(t_ns, err, ref)
         else:
+            self.diagnostics.count(REJECTED)
             self.get_logger().warn('non-finite input: zero command',
                                    throttle_duration_sec=WARN_PERIOD)
             self.publish(t_ns, 0.0, 0.0)
@@ -97,6 +117,7 @@ class ControllerNode(ConfiguredNode):
         """Watchdog: zero while the inputs are stale or missing."""
         if self._fresh():
             return
+        self.diagnostics.count(STALE)
         if self.last['error'] is not None:
             self.get_logger().warn(f'inputs older than {self.cfg.ros.input_timeout} s: zero command',
                                    throttle_duration_sec=WARN_PERIOD)
@@ -106,10 +127,17 @@ class ControllerNode(ConfiguredNode):
     def command(self, stamp, err, ref, t_ns=None) -> None:
         if self.lockstep and stamp == self.last_cmd[0]:
             return self.publish(*self.last_cmd)
-        t = self.scenario_time(stamp if t_ns is None else t_ns)
-        v, w, guarded = control(t, err[0], err[1], err[2], ref[0], ref[1], self.cp)
-        v, w, nonfinite = limit_command(v, w, self.prev[0], self.prev[1], self.dt, self.lp)
-        self.guard_activations += guarded
+        sample_ns = stamp if t_ns is None else t_ns
+        self.live.apply(sample_ns)
+        t = self.scenario_time(sample_ns)
+        v0, w0, guarded = control(t, err[0], err[1], err[2], ref[0], ref[1], self.cp)
+        v, w, nonfinite = limit_command(v0, w0, self.prev[0], self.prev[1], self.dt, self.lp)
+        if guarded:
+            self.diagnostics.count(GUARDS)
+        if nonfinite:
+            self.diagnostics.count(NONFINITE)
+        elif abs(v - v0) + abs(w - w0) > SATURATION_TOL * (1.0 + abs(v0) + abs(w0)):
+            self.diagnostics.count(SATURATED)  # a limit acted (not the rate limit's round-off)
         if nonfinite:
             self.get_logger().warn('control law gave a non-finite command: zero sent',
                                    throttle_duration_sec=WARN_PERIOD)
@@ -131,8 +159,9 @@ class ControllerNode(ConfiguredNode):
         """Final zero command so a real robot stops now, not after its driver's timeout."""
         self.publish(self.get_clock().now().nanoseconds, 0.0, 0.0)
         time.sleep(0.1)  # let the reliable writer deliver it before the node goes
-        self.get_logger().info(f'final zero command sent; guard activations '
-                               f'{self.guard_activations}, rejected inputs {self.rejected}')
+        d = self.diagnostics
+        self.get_logger().info(f'final zero command sent; guard activations {d.total(GUARDS)}, '
+                               f'rejected inputs {d.total(REJECTED)}')
 
 
 def main(argv=None):

@@ -3,35 +3,56 @@
 Publishes geometry_msgs/PoseStamped in ``base_link``: position (x_e, y_e), yaw theta_e
 of the strategy ``strategy.name``.  lockstep: pairs /odom and /reference of the same
 stamp.  realtime: on each /odom, the latest fresh /reference advanced to the odom
-stamp along its own twist (the exact arc of eq. 1).
+stamp along its own twist (the exact arc of eq. 1).  ``/markers``: what the strategy
+aims at (p_vr, theta_d) and the robot's footprint (:mod:`.viz`).  ``strategy.horizon``
+can change at run time.
 """
 from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import Odometry
+from visualization_msgs.msg import MarkerArray
 
 from ..core.trajectories import pack_trajectory, unicycle_arc
-from ..core.transform import pack_strategy, tracking_error
+from ..core.transform import T_H, pack_strategy, tracking_error_aim
 from ..core.timebase import seconds
 from ..messages import pose_twist, quaternion_from_yaw, set_stamp, stamp_ns
 from ._common import DATA_QOS, ConfiguredNode, WARN_PERIOD, StampPairs, all_finite, run_node
+from .diagnostics import WARN
+from .viz import RateGate, marker_array
+
 
 class ErrorTransformNode(ConfiguredNode):
     SECTIONS = ('scenario', 'strategy')
+    LIVE = ('strategy',)
 
     def __init__(self, node_name: str = 'error_transform', **kwargs):
         super().__init__(node_name, **kwargs)
         self.sp, self.tp = pack_strategy(self.cfg.strategy), pack_trajectory(self.cfg.scenario)
         self.pub = self.publisher(PoseStamped, 'tracking_error', DATA_QOS)
-        self.create_subscription(Odometry, 'odom', self._on_odom, DATA_QOS)
-        self.create_subscription(Odometry, 'reference', self._on_reference, DATA_QOS)
+        self.marker_pub = self.publisher(MarkerArray, 'markers', DATA_QOS)
+        self.marker_gate = RateGate(self.cfg.ros.viz_rate)
+        self.subscription(Odometry, 'odom', self._on_odom, DATA_QOS)
+        self.subscription(Odometry, 'reference', self._on_reference, DATA_QOS)
         self.pairs = StampPairs()  # lockstep: (odom, reference) of one stamp
         self.latest_ref = None  # (stamp_ns, receive_ns, pose_twist)
         self.lockstep = self.cfg.ros.mode == 'lockstep'
-        tracking_error(self.sp, self.tp, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 1.0)  # load kernels now
+        tracking_error_aim(self.sp, self.tp, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 1.0)  # load kernels
         unicycle_arc(0.0, 0.0, 0.0, 1.0, 1.0, 0.01)
+
+    def pack(self, cfg) -> dict:
+        return {'sp': pack_strategy(cfg.strategy)}
+
+    def diagnose(self, d) -> tuple:
+        checks = [(WARN, f'{d.delta(k)} {k} dropped') for k in ('non-finite /odom',
+                  'non-finite /reference', 'stale /reference') if d.delta(k)]
+        values = {k: d.total(k) for k in ('non-finite /odom', 'non-finite /reference',
+                                         'stale /reference')}
+        values['T_h [s]'] = self.sp[T_H]
+        return checks, values
 
     def _on_reference(self, msg: Odometry) -> None:
         t_ns, ref = stamp_ns(msg.header.stamp), pose_twist(msg)
         if not all_finite(*ref):
+            self.diagnostics.count('non-finite /reference')
             self.get_logger().warn('non-finite /reference dropped',
                                    throttle_duration_sec=WARN_PERIOD)
             return
@@ -43,6 +64,7 @@ class ErrorTransformNode(ConfiguredNode):
     def _on_odom(self, msg: Odometry) -> None:
         t_ns, odom = stamp_ns(msg.header.stamp), pose_twist(msg)
         if not all_finite(*odom[:3]):
+            self.diagnostics.count('non-finite /odom')
             self.get_logger().warn('non-finite /odom dropped', throttle_duration_sec=WARN_PERIOD)
             return
         if self.lockstep:
@@ -52,6 +74,7 @@ class ErrorTransformNode(ConfiguredNode):
             return
         r_ns, recv_ns, (x_r, y_r, th_r, v_r, w_r) = self.latest_ref
         if seconds(self.get_clock().now().nanoseconds - recv_ns) > self.cfg.ros.input_timeout:
+            self.diagnostics.count('stale /reference')
             self.get_logger().warn('/reference is stale: no tracking error published',
                                    throttle_duration_sec=WARN_PERIOD)
             return
@@ -63,15 +86,19 @@ class ErrorTransformNode(ConfiguredNode):
             self.publish(t_ns, *pair)
 
     def publish(self, t_ns, odom, ref) -> None:
+        self.live.apply(t_ns)
         x, y, th = odom[:3]
         x_r, y_r, th_r, v_r, _ = ref
-        x_e, y_e, th_e, _ = tracking_error(self.sp, self.tp, self.scenario_time(t_ns),
-                                           x, y, th, x_r, y_r, th_r, v_r)
+        x_e, y_e, th_e, _, *aim = tracking_error_aim(self.sp, self.tp, self.scenario_time(t_ns),
+                                                     x, y, th, x_r, y_r, th_r, v_r)
         msg = PoseStamped()
         set_stamp(msg.header, t_ns, self.cfg.ros.base_frame)
         msg.pose.position.x, msg.pose.position.y = x_e, y_e
         quaternion_from_yaw(th_e, msg.pose.orientation)
         self.pub.publish(msg)
+        if self.marker_gate.due(t_ns):
+            ros = self.cfg.ros
+            self.marker_pub.publish(marker_array(t_ns, ros.odom_frame, (x, y, th), aim, ros.footprint))
 
 
 def main(argv=None):

@@ -5,7 +5,9 @@ wheel angles, speeds, torques as effort) and ``/perturbation`` (TwistStamped, eq
 out.  Inside: the dynamic controller and the integration of (8)-(9) of the core.
 lockstep: owns /clock; integrates one control period per command stamped with the
 current step.  realtime: integrates to the wall clock on a timer; a command older than
-``ros.cmd_vel_timeout`` brakes to zero, a non-finite one is dropped.
+``ros.cmd_vel_timeout`` brakes to zero, a non-finite one is dropped.  The dynamic
+controller's gains and limits (``dynamics.*``) can change at run time; ``/tf`` carries
+odom -> base_link where tf2_msgs is installed (:mod:`.viz`).
 """
 import time
 
@@ -19,6 +21,8 @@ from ..core.dynamics import pack_dynamics, pack_perturbation, pack_robot, plant_
 from ..core.timebase import NS_PER_S, Timing, seconds
 from ..messages import fill_pose_twist, set_stamp, set_time, stamp_ns, twist_of
 from ._common import DATA_QOS, ConfiguredNode, WARN_PERIOD, all_finite, run_node
+from .diagnostics import WARN
+from .viz import OdomTf
 
 
 PROGRESS_NS = NS_PER_S  # log the scenario time every simulated second
@@ -26,10 +30,14 @@ PROGRESS_NS = NS_PER_S  # log the scenario time every simulated second
 GRAPH_SUBSCRIBERS = {'odom': 1, 'clock': 1, 'reference': 2, 'tracking_error': 1, 'cmd_vel': 1,
                      'wheel_states': 0, 'perturbation': 0}
 START_WAIT, SETTLE = 10.0, 0.3  # [s]
+#: the plant's events counted for /diagnostics
+REJECTED, TIMEOUTS, RESENT = EVENTS = ('non-finite /cmd_vel', 'cmd_vel timeouts (braking)',
+                                       'lockstep steps re-sent')
 
 
 class PlantNode(ConfiguredNode):
     SECTIONS = ('robot', 'plant', 'scenario', 'dynamics', 'perturbation')
+    LIVE = ('dynamics',)
 
     def __init__(self, node_name: str = 'plant', **kwargs):
         super().__init__(node_name, **kwargs)
@@ -48,7 +56,8 @@ class PlantNode(ConfiguredNode):
         self.wheel_pub = self.publisher(JointState, 'wheel_states', DATA_QOS)
         self.pert_pub = self.publisher(TwistStamped, 'perturbation', DATA_QOS)
         cmd_type = TwistStamped if c.ros.cmd_vel_stamped else Twist
-        self.create_subscription(cmd_type, 'cmd_vel', self._on_cmd, DATA_QOS)
+        self.subscription(cmd_type, 'cmd_vel', self._on_cmd, DATA_QOS)
+        self.tf = OdomTf.create(self)
         if self.lockstep:
             self.clock_pub = self.publisher(Clock, 'clock', DATA_QOS)
             self.sent_ns = -1
@@ -58,6 +67,18 @@ class PlantNode(ConfiguredNode):
         else:
             self.create_timer(self.publish_period(), self._on_timer)
             self._publish_state(self.t_ns)
+
+    def pack(self, cfg) -> dict:
+        return {'dp': pack_dynamics(cfg.dynamics)}
+
+    def diagnose(self, d) -> tuple:
+        """WARN while lockstep waits for its subscribers, and on dropped or late commands."""
+        checks = [(WARN, f'{key}: {d.delta(key)}') for key in EVENTS if d.delta(key)]
+        if self.lockstep and not self.started:
+            checks.append((WARN, 'lockstep: waiting for the graph\'s subscribers'))
+        values = {key: d.total(key) for key in EVENTS}
+        values['t [s]'] = seconds(self.t_ns)
+        return checks, values
 
     def _start(self) -> None:
         """lockstep: publish step 0 once the graph (and a recorder) listens on every topic.
@@ -87,12 +108,14 @@ class PlantNode(ConfiguredNode):
             if all_finite(v, w):
                 self.cmd = (v, w, self.get_clock().now().nanoseconds)
             else:
+                self.diagnostics.count(REJECTED)
                 self.get_logger().warn('non-finite /cmd_vel dropped',
                                        throttle_duration_sec=WARN_PERIOD)
             return
         if not self.started or (hasattr(msg, 'header') and stamp_ns(msg.header.stamp) != self.t_ns):
             return  # a command for another step (a re-sent one)
         if not all_finite(v, w):
+            self.diagnostics.count(REJECTED)
             self.get_logger().warn('non-finite /cmd_vel: this step brakes',
                                    throttle_duration_sec=WARN_PERIOD)
             v = w = 0.0
@@ -104,6 +127,7 @@ class PlantNode(ConfiguredNode):
     def _integrate(self, v, w, n_sub) -> None:
         """Advance one interval; publish the new state first (the graph waits for it)."""
         t0 = self.t_ns
+        self.live.apply(t0 + self.t0_ns)
         js = self._wheel_msg(t0 + self.t0_ns)  # wheel angles and speeds at the interval start
         out = plant_interval(*self.s, v, w, t0, n_sub, self.dtp, self.rp_nom, self.rp_true,
                              self.dp, self.qp)
@@ -117,6 +141,7 @@ class PlantNode(ConfiguredNode):
 
     def _resend(self) -> None:
         if self.started and self.sent_ns == self.t_ns:
+            self.diagnostics.count(RESENT)
             self._publish_state(self.t_ns)
         self.sent_ns = self.t_ns
 
@@ -127,6 +152,7 @@ class PlantNode(ConfiguredNode):
         v, w, recv = self.cmd
         if recv is None or seconds(self.get_clock().now().nanoseconds - recv) > self.cfg.ros.cmd_vel_timeout:
             if recv is not None:
+                self.diagnostics.count(TIMEOUTS)
                 self.get_logger().warn('cmd_vel timed out: braking to zero',
                                        throttle_duration_sec=WARN_PERIOD)
             v = w = 0.0
@@ -145,6 +171,8 @@ class PlantNode(ConfiguredNode):
         odom.child_frame_id = self.cfg.ros.base_frame
         fill_pose_twist(odom, x, y, th, v, w)
         self.odom_pub.publish(odom)
+        if self.tf is not None:
+            self.tf.publish(stamp, x, y, th)
         if self.lockstep:  # after /odom: the graph's critical path starts with /odom
             clock = Clock()
             set_time(clock.clock, stamp)

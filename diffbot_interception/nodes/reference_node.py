@@ -29,7 +29,7 @@ class ReferenceNode(ConfiguredNode):
         self.path_pub.publish(self._path())
         self.dtc_ns, self.sent_ns = ns(self.cfg.scenario.dt_control), -1
         if self.cfg.ros.mode == 'lockstep':
-            self.create_subscription(Clock, 'clock', self._on_clock, DATA_QOS)
+            self.subscription(Clock, 'clock', self._on_clock, DATA_QOS)
         else:
             self.create_timer(self.publish_period(), self._on_timer)
 
