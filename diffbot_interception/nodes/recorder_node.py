@@ -27,6 +27,7 @@ from diffbot_interception.bag import msgdefs
 from diffbot_interception.bag.qos import adapt_request_qos
 from diffbot_interception.bag.recording import Recording
 from diffbot_interception.bag.writer import DEFAULT_CHUNK_SIZE
+from diffbot_interception.nodes import recorder_diagnostics
 
 QUEUE_DEPTH = 1000
 #: Further queued messages taken per callback: rclpy's executor costs ~0.1 ms per
@@ -42,7 +43,7 @@ class RecorderNode(Node):
         self._declare('bag_path', '', 'bag directory to create (bag_0.mcap, metadata.yaml)')
         self._declare('topics', Parameter.Type.STRING_ARRAY,
                       'topics to record; unset or empty: every discovered topic')
-        self._declare('exclude_topics', ['/rosout', '/parameter_events'],
+        self._declare('exclude_topics', ['/rosout'],
                       'topics never recorded when discovering')
         self._declare('compression', 'zstd', "chunk compression: 'zstd', 'lz4' or 'none'")
         self._declare('chunk_size', DEFAULT_CHUNK_SIZE, 'uncompressed chunk size [bytes]',
@@ -62,6 +63,7 @@ class RecorderNode(Node):
         wall = Clock(clock_type=ClockType.STEADY_TIME)  # runs even when sim time stands still
         self.create_timer(param('discovery_period').value, self._discover, clock=wall)
         self.create_timer(param('flush_period').value, self.recording.flush, clock=wall)
+        recorder_diagnostics.attach(self)  # /diagnostics (its own module: one line here)
 
     def _declare(self, name, default, description, num_range=None):
         desc = ParameterDescriptor(description=description)
