@@ -14,6 +14,8 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
+from .status_log import StatusLog
+
 POLL = 0.05  # [s]
 GRACE = 1.2  # [s] per stop phase; a crash ends bringup within 3 s
 
@@ -68,6 +70,7 @@ class Supervisor:
         self.end_node, self.wall_limit, self.startup_gap = end_node, wall_limit, startup_gap
         self.signal = None
         self._last_progress = 0.0
+        self.status_log = StatusLog({p.name: p.log_path for p in procs})
 
     def _on_signal(self, signum, _frame):
         self.signal = signum
@@ -110,15 +113,22 @@ class Supervisor:
             time.sleep(POLL)
 
     def _progress(self, period: float = 3.0) -> None:
-        """Every few seconds, the end node's latest 'progress:' log line."""
+        """Every few seconds, the end node's latest 'progress:' log line and the worst
+        diagnostics status of the nodes since the previous line (:mod:`.status_log`)."""
         now = time.monotonic()
-        if self.end_node is None or now - self._last_progress < period:
+        if now - self._last_progress < period:
             return
         self._last_progress = now
-        node = next(p for p in self.procs if p.name == self.end_node)
-        lines = [ln for ln in node.tail(3).splitlines() if 'progress:' in ln]
-        if lines:
-            print(f'bringup: {lines[-1].split("progress:", 1)[1].strip()}', flush=True)
+        parts = []
+        if self.end_node is not None:
+            node = next(p for p in self.procs if p.name == self.end_node)
+            lines = [ln for ln in node.tail(3).splitlines() if 'progress:' in ln]
+            parts += [lines[-1].split('progress:', 1)[1].strip()] if lines else []
+        status = self.status_log.summary()
+        if status:
+            parts.append(status)
+        if parts:
+            print(f'bringup: {"; ".join(parts)}', flush=True)
 
     def stop_all(self) -> None:
         """SIGINT the nodes, then the recorder; kill what outlives the grace period."""
