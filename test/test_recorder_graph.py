@@ -18,6 +18,9 @@ RECORDER = [sys.executable, '-m', 'diffbot_interception.nodes.recorder_node']
 #: Topics of the test publisher: name -> type.
 TOPIC_TYPES = {'/odom': 'nav_msgs/msg/Odometry', '/cmd_vel': 'geometry_msgs/msg/Twist',
                '/wheel_states': 'sensor_msgs/msg/JointState'}
+#: The graph's own bookkeeping (each process's /parameter_events, the recorder's own
+#: /diagnostics) is recorded by default; tests that count the publisher's data leave it out.
+DATA_ONLY = "exclude_topics:=['/rosout', '/parameter_events', '/diagnostics']"
 
 
 def recorder_args(bag, *params):
@@ -76,7 +79,7 @@ def test_recorded_counts_equal_sent(spawn, tmp_path):
     publisher = spawn('publisher', publisher_args(150, 200, [*TOPIC_TYPES, '/reference_path']),
                       60)
     time.sleep(0.5)  # the latched path is out before the recorder starts
-    recorder = spawn('recorder', recorder_args(bag), 60)
+    recorder = spawn('recorder', recorder_args(bag, DATA_ONLY), 60)
     assert wait_exit(publisher) == 0, publisher.log_path.read_text()
     assert stop(recorder) == 0, recorder.log_path.read_text()
     msgs = independent_messages(bag / 'bag_0.mcap')
@@ -107,7 +110,8 @@ def test_sigkill_then_repair_keeps_complete_chunks(spawn, tmp_path):
 
     from diffbot_interception.bag.repair import repair_bag
     bag = tmp_path / 'bag'
-    recorder = spawn('recorder', recorder_args(bag, 'chunk_size:=4096', 'flush_period:=100.0'),
+    recorder = spawn('recorder', recorder_args(bag, 'chunk_size:=4096', 'flush_period:=100.0',
+                                               DATA_ONLY),
                      61)
     publisher = spawn('publisher', publisher_args(5000, 500, ['/odom']), 61)
     wait_for_log(publisher, 'PUBLISHING')

@@ -1,7 +1,7 @@
 """The recorder's /diagnostics: messages received, written and missed, bytes, write errors.
 
-A separate hook so that the recorder node needs one line, ``attach(self)`` at the end
-of its ``__init__``; it reads what :class:`..bag.recording.Recording` already keeps:
+A separate hook so that the recorder node needs one line at the end of its
+``__init__``, ``self.diagnostics = attach(self)``; it reads what :class:`..bag.recording.Recording` already keeps:
 ``counts`` (received per topic), ``gaps`` (missed by the middleware), ``error`` (the
 first write error), ``writer.counts`` (written to the open bag file) and the bag
 directory's ``*.mcap`` files (bytes on disk).  ERROR once the bag cannot be written,
@@ -63,6 +63,6 @@ class RecorderDiagnostics:
         return checks, values
 
 
-def attach(node) -> RecorderDiagnostics:
+def attach(node) -> Diagnostics:
     """Give a recorder node (with a ``recording``) its 1 Hz /diagnostics status."""
-    return RecorderDiagnostics(node)
+    return RecorderDiagnostics(node).diagnostics

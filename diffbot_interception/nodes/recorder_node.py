@@ -63,7 +63,7 @@ class RecorderNode(Node):
         wall = Clock(clock_type=ClockType.STEADY_TIME)  # runs even when sim time stands still
         self.create_timer(param('discovery_period').value, self._discover, clock=wall)
         self.create_timer(param('flush_period').value, self.recording.flush, clock=wall)
-        recorder_diagnostics.attach(self)  # /diagnostics (its own module: one line here)
+        self.diagnostics = recorder_diagnostics.attach(self)  # /diagnostics, its own module
 
     def _declare(self, name, default, description, num_range=None):
         desc = ParameterDescriptor(description=description)
