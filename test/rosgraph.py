@@ -16,6 +16,9 @@ from pathlib import Path
 import psutil
 
 _DOMAINS = itertools.cycle(range(80, 100))
+#: recorder parameter for tests that count a publisher's data: the graph's own bookkeeping
+#: (each process's /parameter_events, the recorder's own /diagnostics) is recorded by default
+DATA_ONLY = "exclude_topics:=['/rosout', '/parameter_events', '/diagnostics']"
 
 
 def next_domain() -> int:

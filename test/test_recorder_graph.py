@@ -13,15 +13,13 @@ import time
 
 import pytest
 
+from rosgraph import DATA_ONLY
+
 PUBLISHER = os.path.abspath(__file__)
 RECORDER = [sys.executable, '-m', 'diffbot_interception.nodes.recorder_node']
 #: Topics of the test publisher: name -> type.
 TOPIC_TYPES = {'/odom': 'nav_msgs/msg/Odometry', '/cmd_vel': 'geometry_msgs/msg/Twist',
                '/wheel_states': 'sensor_msgs/msg/JointState'}
-#: The graph's own bookkeeping (each process's /parameter_events, the recorder's own
-#: /diagnostics) is recorded by default; tests that count the publisher's data leave it out.
-DATA_ONLY = "exclude_topics:=['/rosout', '/parameter_events', '/diagnostics']"
-
 
 def recorder_args(bag, *params):
     """Recorder command line with ``bag_path`` and extra ``name:=value`` parameters."""

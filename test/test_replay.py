@@ -20,6 +20,7 @@ from rosgraph_msgs.msg import Clock
 from diffbot_interception.bag import msgdefs, qos, reader
 from diffbot_interception.bag.writer import BagWriter
 from diffbot_interception.tools import replay
+from rosgraph import DATA_ONLY
 
 PUBLISHER = str(Path(__file__).with_name('test_recorder_graph.py'))
 RECORDER = [sys.executable, '-m', 'diffbot_interception.nodes.recorder_node']
@@ -95,11 +96,12 @@ def test_reads_rosbag2_style_bag(tmp_path):
 
 def test_round_trip_same_messages_same_order(spawn, tmp_path):
     first, second = tmp_path / 'first', tmp_path / 'second'
-    rec1 = spawn('recorder1', RECORDER + ['--ros-args', '-p', f'bag_path:={first}'], 70)
+    rec1 = spawn('recorder1', RECORDER + ['--ros-args', '-p', f'bag_path:={first}', '-p', DATA_ONLY], 70)
     pub = spawn('publisher', [sys.executable, PUBLISHER, 'publish', '100', '200'], 70)
     finish(pub)
     interrupt(rec1)
-    rec2 = spawn('recorder2', RECORDER + ['--ros-args', '-p', f'bag_path:={second}'], 71)
+    rec2 = spawn('recorder2', RECORDER + ['--ros-args', '-p', f'bag_path:={second}', '-p', DATA_ONLY],
+                 71)
     play = spawn('replay', REPLAY + [str(first), '--wait-for-subscribers', '15'], 71)
     log = finish(play)
     assert 'published 300 messages' in log

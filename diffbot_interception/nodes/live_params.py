@@ -81,6 +81,7 @@ class LiveParameters:
         try:
             self._target().replace(**self._changes(params))
         except ConfigError as exc:
+            self.node.get_logger().warning(f'parameter change refused: {exc}')
             return SetParametersResult(successful=False, reason=str(exc))
         return SetParametersResult(successful=True)
 

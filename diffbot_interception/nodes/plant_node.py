@@ -28,7 +28,7 @@ from .viz import OdomTf
 PROGRESS_NS = NS_PER_S  # log the scenario time every simulated second
 #: lockstep start gate: subscribers the graph's own nodes have on each topic
 GRAPH_SUBSCRIBERS = {'odom': 1, 'clock': 1, 'reference': 2, 'tracking_error': 1, 'cmd_vel': 1,
-                     'wheel_states': 0, 'perturbation': 0}
+                     'wheel_states': 0, 'perturbation': 0, 'markers': 0}
 START_WAIT, SETTLE = 10.0, 0.3  # [s]
 #: the plant's events counted for /diagnostics
 REJECTED, TIMEOUTS, RESENT = EVENTS = ('non-finite /cmd_vel', 'cmd_vel timeouts (braking)',
@@ -88,7 +88,8 @@ class PlantNode(ConfiguredNode):
         if self.started:
             return
         extra = self.cfg.ros.wait_for_subscribers
-        missing = [t for t, n in GRAPH_SUBSCRIBERS.items() if self.count_subscribers(t) < n + extra]
+        gate = dict(GRAPH_SUBSCRIBERS, **({'tf': 0} if self.tf is not None else {}))
+        missing = [t for t, n in gate.items() if self.count_subscribers(t) < n + extra]
         now = time.monotonic()
         self.ready_at = None if missing else (self.ready_at or now)
         waited = now - self.created_at
