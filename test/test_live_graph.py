@@ -1,4 +1,4 @@
-"""See it and change it live: runtime parameters, /diagnostics and /markers of a running graph.
+"""See it and change it live: runtime parameters, /diagnostics and /markers of a lockstep graph.
 
 bringup starts the real graph (separate processes over Fast DDS); the test process sets
 parameters with rclpy's AsyncParameterClient (the SetParameters service that
@@ -7,13 +7,10 @@ lockstep every recorded sample is recomputed with the core's kernels from the re
 inputs: the samples before the logged switch equal the old parameters', those from it
 on the new ones', to round-off, for the controller, the error transform and the plant.
 """
-import math
 import re
-import time
 
 import numpy as np
 import pytest
-import yaml
 from mcap_ros2.reader import read_ros2_messages
 from rclpy.parameter import Parameter
 from rclpy.parameter_client import AsyncParameterClient
@@ -30,42 +27,12 @@ from diffbot_interception.core.trajectories import pack_trajectory
 from diffbot_interception.core.transform import (
     pack_strategy, strategy_aim, tracking_error, wrap_angle)
 from diffbot_interception.messages import pose_twist, posture, stamp_ns, twist_of, yaw_from_quaternion
+from livegraph import NEW_GAINS, call, event_stamp, series, statuses, switch_time
 from rosgraph import Listener, next_domain, start_bringup
 
 NODES = ('controller', 'error_transform', 'plant', 'reference', 'recorder')
 BEST_EFFORT = QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT)
-NEW_GAINS, NEW_PHI, NEW_HORIZON, NEW_K_V = [20.0, 40.0], 0.8, 0.6, 20.0
-
-
-def _series(bag, topic):
-    """``{stamp [ns]: message}`` of a topic (first message per stamp, as recorded)."""
-    out = {}
-    for m in read_ros2_messages(str(bag / 'bag_0.mcap'), topics=[topic]):
-        out.setdefault(stamp_ns(m.ros_msg.header.stamp), m.ros_msg)
-    return out
-
-
-def _switch_time(run_dir, node):
-    """Scenario time [s] and text of the node's one 'parameters applied' log line."""
-    found = re.findall(r'parameters applied from t = ([0-9.]+) s: (.*)',
-                       (run_dir / 'logs' / f'{node}.log').read_text())
-    assert len(found) == 1, found
-    return float(found[0][0]), found[0][1]
-
-
-def _event_stamp(bag, node):
-    """Stamp [ns] of ``node``'s change events (one per parameter, all of one request)."""
-    stamps = [stamp_ns(m.ros_msg.stamp) for m in read_ros2_messages(
-        str(bag / 'bag_0.mcap'), topics=['/parameter_events'])
-        if m.ros_msg.node == node and m.ros_msg.changed_parameters]
-    assert stamps and len(set(stamps)) == 1, stamps
-    return stamps[0]
-
-
-def _call(lis, future, timeout=10.0):
-    lis.spin_for(timeout, until=future.done)
-    assert future.done(), 'no answer from the parameter service'
-    return future.result().results
+NEW_PHI, NEW_HORIZON, NEW_K_V = 0.8, 0.6, 20.0
 
 
 def _set_live(lis, clients):
@@ -80,7 +47,7 @@ def _set_live(lis, clients):
             [Parameter('strategy.horizon', value=NEW_HORIZON)]),
         'k_v': clients['plant'].set_parameters([Parameter('dynamics.k_v', value=NEW_K_V)]),
     }
-    return {name: _call(lis, f) for name, f in futures.items()}
+    return {name: call(lis, f) for name, f in futures.items()}
 
 
 @pytest.fixture(scope='module')
@@ -118,7 +85,7 @@ def test_live_changes_are_accepted_refused_with_reasons_and_logged(lockstep_live
     assert not ro.successful and 'read-only' in ro.reason and 'controller.name' in ro.reason
     assert results['horizon'][0].successful and results['k_v'][0].successful
     # the two parameters of one call apply from one sample: one log line names both
-    _, text = _switch_time(out, 'controller')
+    _, text = switch_time(out, 'controller')
     assert text == 'fosmc.gains.interception = (20.0, 40.0), fosmc.phi = 0.8'
 
 
@@ -140,9 +107,9 @@ def _assert_one_switch(name, steps, k_switch, old, new, actual, tol):
 def test_lockstep_commands_switch_gains_at_the_logged_sample(lockstep_live):
     out, _, _ = lockstep_live
     cfg = load_config(out / 'params.yaml')
-    t_sw, _ = _switch_time(out, 'controller')
+    t_sw, _ = switch_time(out, 'controller')
     k_sw = round(t_sw / cfg.scenario.dt_control)
-    errs, refs, cmds = (_series(out / 'bag', t) for t in ('/tracking_error', '/reference', '/cmd_vel'))
+    errs, refs, cmds = (series(out / 'bag', t) for t in ('/tracking_error', '/reference', '/cmd_vel'))
     stamps = sorted(cmds)[:-1]  # the last stamp also carries the final zero
     dt = cfg.scenario.dt_control
     packs = [(pack_controller(c), pack_limits(c.limits)) for c in (cfg, cfg.replace(**{
@@ -160,7 +127,7 @@ def test_lockstep_commands_switch_gains_at_the_logged_sample(lockstep_live):
     # the set request came when the controller's sim time was t_e (the event's stamp): the
     # switch is the next sample it computes, t_e or t_e+1 (t_e+2 if the error of t_e+1
     # overtook its /clock)
-    k_event = round(_event_stamp(out / 'bag', '/controller') / (dt * 1e9))
+    k_event = round(event_stamp(out / 'bag', '/controller') / (dt * 1e9))
     assert 0 <= k_sw - k_event <= 2, (k_event, k_sw)
     _assert_one_switch('controller', steps, k_sw, np.array(rows[0]), np.array(rows[1]),
                        np.array(actual), 1e-12)
@@ -170,8 +137,8 @@ def test_lockstep_error_transform_and_plant_switch_at_the_logged_sample(lockstep
     out, _, _ = lockstep_live
     cfg = load_config(out / 'params.yaml')
     timing = Timing.of(cfg.scenario)
-    odom, refs, errs = (_series(out / 'bag', t) for t in ('/odom', '/reference', '/tracking_error'))
-    wheels, cmds = _series(out / 'bag', '/wheel_states'), _series(out / 'bag', '/cmd_vel')
+    odom, refs, errs = (series(out / 'bag', t) for t in ('/odom', '/reference', '/tracking_error'))
+    wheels, cmds = series(out / 'bag', '/wheel_states'), series(out / 'bag', '/cmd_vel')
     stamps = sorted(odom)
     steps = np.rint(np.array(stamps) / timing.dtc_ns).astype(int)
     tp = pack_trajectory(cfg.scenario)
@@ -185,9 +152,9 @@ def test_lockstep_error_transform_and_plant_switch_at_the_logged_sample(lockstep
     for i in (0, 1):  # heading through the message's quaternion: compare wrapped
         rows[i] = np.array(rows[i])
         rows[i][:, 2] = actual[:, 2] + [wrap_angle(a - b) for a, b in zip(rows[i][:, 2], actual[:, 2])]
-    t_et, _ = _switch_time(out, 'error_transform')
+    t_et, _ = switch_time(out, 'error_transform')
     k_et = round(t_et / cfg.scenario.dt_control)
-    assert 0 <= k_et - round(_event_stamp(out / 'bag', '/error_transform') / timing.dtc_ns) <= 2
+    assert 0 <= k_et - round(event_stamp(out / 'bag', '/error_transform') / timing.dtc_ns) <= 2
     _assert_one_switch('error_transform', steps, k_et, rows[0], rows[1], actual, 1e-12)
     rp_nom, rp_true = pack_robot(cfg.robot), pack_robot(cfg.robot, cfg.plant.mass_scale, cfg.plant.inertia_scale)
     qp = pack_perturbation(cfg.perturbation)
@@ -200,7 +167,7 @@ def test_lockstep_error_transform_and_plant_switch_at_the_logged_sample(lockstep
             rows[i].append(plant_interval(x, y, th, v, w, phi[0], phi[1], v_c, w_c, s, timing.n_sub,
                                           timing.dtp_ns, rp_nom, rp_true, dp, qp)[:5])
     actual = np.array([pose_twist(odom[s]) for s in stamps[1:]])
-    t_pl, _ = _switch_time(out, 'plant')
+    t_pl, _ = switch_time(out, 'plant')
     _assert_one_switch('plant', steps[:-1], round(t_pl / cfg.scenario.dt_control), np.array(rows[0]),
                        np.array(rows[1]), actual, 1e-9)
 
@@ -208,11 +175,11 @@ def test_lockstep_error_transform_and_plant_switch_at_the_logged_sample(lockstep
 def test_lockstep_graph_equals_the_simulator_until_the_first_change(lockstep_live):
     out, _, _ = lockstep_live
     cfg = load_config(out / 'params.yaml')
-    first = min(_switch_time(out, n)[0] for n in ('controller', 'error_transform', 'plant'))
+    first = min(switch_time(out, n)[0] for n in ('controller', 'error_transform', 'plant'))
     k = round(first / cfg.scenario.dt_control)
     assert k > 400  # the changes came at t >= 0.5 s
     sim = simulate(cfg)
-    odom = _series(out / 'bag', '/odom')
+    odom = series(out / 'bag', '/odom')
     got = np.array([pose_twist(odom[s]) for s in sorted(odom)[:k + 1]])
     diff = np.abs(got - sim.state[0, :k + 1])
     diff[:, 2] = [abs(wrap_angle(a)) for a in got[:, 2] - sim.state[0, :k + 1, 2]]
@@ -229,27 +196,17 @@ def test_parameter_events_of_the_changes_are_in_the_bag(lockstep_live):
                        '/error_transform': ['strategy.horizon'], '/plant': ['dynamics.k_v']}
 
 
-def _statuses(bag):
-    """``[(node, level, message, {key: value})]`` of every recorded /diagnostics status."""
-    out = []
-    for m in read_ros2_messages(str(bag / 'bag_0.mcap'), topics=['/diagnostics']):
-        for s in m.ros_msg.status:
-            out.append((s.name, s.level[0] if isinstance(s.level, bytes) else s.level, s.message,
-                        {kv.key: kv.value for kv in s.values}))
-    return out
-
-
 def test_every_node_reports_diagnostics_once_a_second(lockstep_live):
     out, _, stdout = lockstep_live
-    statuses = _statuses(out / 'bag')
-    assert {s[0] for s in statuses} == set(NODES)
-    assert all(s[1] in (0, 1, 2) and s[2] for s in statuses)
-    ctl = [s for s in statuses if s[0] == 'controller']
+    got = statuses(out / 'bag')
+    assert {s[0] for s in got} == set(NODES)
+    assert all(s[1] in (0, 1, 2) and s[2] for s in got)
+    ctl = [s for s in got if s[0] == 'controller']
     running = [s for s in ctl if float(s[3]['/tracking_error in [Hz]']) > 50.0]
     assert running and all(float(s[3]['/cmd_vel out [Hz]']) > 50.0 for s in running)
     assert ctl[-1][3]['parameter changes applied'] == '1'
     assert ctl[-1][3]['parameter sets refused'] == '2'  # the bad value and the read-only one
-    rec = [s for s in statuses if s[0] == 'recorder']
+    rec = [s for s in got if s[0] == 'recorder']
     assert int(rec[-1][3]['messages written']) > 1000 and int(rec[-1][3]['bytes']) > 10_000
     assert rec[-1][3]['write errors'] == '0'
     assert re.search(r'bringup: .*diagnostics (OK|WARN|ERROR)', stdout), stdout
@@ -258,8 +215,8 @@ def test_every_node_reports_diagnostics_once_a_second(lockstep_live):
 def test_markers_show_the_kernels_aim_at_the_odom_pose(lockstep_live):
     out, _, _ = lockstep_live
     cfg = load_config(out / 'params.yaml')
-    odom, refs = _series(out / 'bag', '/odom'), _series(out / 'bag', '/reference')
-    t_et, _ = _switch_time(out, 'error_transform')
+    odom, refs = series(out / 'bag', '/odom'), series(out / 'bag', '/reference')
+    t_et, _ = switch_time(out, 'error_transform')
     msgs = [m.ros_msg for m in read_ros2_messages(str(out / 'bag' / 'bag_0.mcap'), topics=['/markers'])]
     assert len(msgs) == pytest.approx(cfg.scenario.duration * cfg.ros.viz_rate, abs=2)
     tp = pack_trajectory(cfg.scenario)
@@ -277,75 +234,3 @@ def test_markers_show_the_kernels_aim_at_the_odom_pose(lockstep_live):
         assert abs(wrap_angle(yaw_from_quaternion(box.pose.orientation) - th)) < 1e-12
         assert (box.scale.x, box.scale.y) == tuple(cfg.ros.footprint)
         assert {m.header.frame_id for m in array.markers} == {cfg.ros.odom_frame}
-
-
-# --- realtime -------------------------------------------------------------------------------
-
-@pytest.fixture(scope='module')
-def realtime_live(tmp_path_factory):
-    """A 4 s realtime run (reference strategy, FOSMC at 200 Hz) whose gains change at ~2 s."""
-    out = tmp_path_factory.mktemp('live_rt') / 'run'
-    domain = next_domain()
-    proc = start_bringup(out, '--mode', 'realtime', '--duration', '4', '--strategy', 'reference',
-                         '--set', 'scenario.dt_control=0.005', 'perturbation.enabled=false',
-                         domain=domain)
-    lis = Listener(domain)
-    try:
-        client = AsyncParameterClient(lis.node, 'controller')
-        assert client.wait_for_services(30.0), 'no parameter services'
-        start = yaml.safe_load((out / 'params.yaml').read_text())['/**']['ros__parameters']['ros']['start_time']
-        while time.time() < start + 2.0 and proc.poll() is None:
-            time.sleep(0.05)
-        t_req = time.time()
-        good = _call(lis, client.set_parameters([Parameter('fosmc.gains.reference', value=NEW_GAINS)]))
-        t_resp = time.time()
-        bad = _call(lis, client.set_parameters([Parameter('limits.v_max', value=-1.0)]))
-        ro = _call(lis, client.set_parameters([Parameter('scenario.dt_control', value=0.01)]))
-        stdout, stderr = proc.communicate(timeout=120)
-    finally:
-        if proc.poll() is None:
-            proc.kill()
-        lis.close()
-    assert proc.returncode == 0, stderr + stdout
-    return out, (good, bad, ro), (t_req - start, t_resp - start), start
-
-
-def test_realtime_gain_change_acts_from_the_next_command(realtime_live):
-    out, (good, bad, ro), (t_req, t_resp), start = realtime_live
-    assert good[0].successful
-    assert not bad[0].successful and "'limits.v_max'" in bad[0].reason and 'NaN' in bad[0].reason
-    assert not ro[0].successful and 'read-only' in ro[0].reason
-    t_sw, text = _switch_time(out, 'controller')
-    assert text == 'fosmc.gains.reference = (20.0, 40.0)'
-    assert t_req - 0.01 <= t_sw <= t_resp + 0.05, (t_req, t_sw, t_resp)
-    cfg = load_config(out / 'params.yaml')
-    cps = [pack_controller(c) for c in (cfg, cfg.replace(**{'fosmc.gains.reference': NEW_GAINS}))]
-    errs = _series(out / 'bag', '/tracking_error')
-    v_r, w_r = cfg.scenario.v_d, cfg.scenario.w_d  # the circle's constant twist, as /reference
-    err_stamps = np.array(sorted(errs))
-    labels = []  # (command stamp [s], 0 old / 1 new) of each command that tells them apart
-    for m in read_ros2_messages(str(out / 'bag' / 'bag_0.mcap'), topics=['/cmd_vel']):
-        c_ns, cmd = stamp_ns(m.ros_msg.header.stamp), np.array(twist_of(m.ros_msg))
-        if not cmd.any():
-            continue  # watchdog or final zero
-        lo, hi = np.searchsorted(err_stamps, [c_ns - 50_000_000, c_ns], side='right')
-        for s in err_stamps[lo:hi][::-1]:  # the triggering error is among the latest ones
-            expect = [np.array(control(s * 1e-9 - start, *posture(errs[s]), v_r, w_r, cp)[:2])
-                      for cp in cps]
-            ok = [np.abs(cmd - e).max() <= 1e-9 * (1 + np.abs(e).max()) for e in expect]
-            if ok[0] != ok[1]:
-                labels.append((c_ns * 1e-9 - start, ok.index(True)))
-                break
-    olds = [t for t, lab in labels if lab == 0]
-    news = [t for t, lab in labels if lab == 1]
-    assert len(olds) > 100 and len(news) > 100, (len(olds), len(news))
-    assert max(olds) < min(news), 'old and new gains interleave'
-    assert t_req - 0.01 <= min(news) and max(olds) <= t_resp + 0.05
-
-
-def test_realtime_diagnostics_show_the_input_rates(realtime_live):
-    out, _, _, _ = realtime_live
-    ctl = [s for s in _statuses(out / 'bag') if s[0] == 'controller']
-    rates = [float(s[3]['/tracking_error in [Hz]']) for s in ctl]
-    assert max(rates) == pytest.approx(200.0, rel=0.25), rates  # odom at 1/dt_control
-    assert math.isfinite(sum(rates))
