@@ -9,6 +9,10 @@ from diffbot_interception.testing.graph import (GraphProcess, bringup_cmd, gone,
                                                 wait_until)
 from diffbot_interception.testing.listener import Listener  # noqa: F401
 
+#: recorder parameter for tests that count a publisher's data: the graph's own bookkeeping
+#: (each process's /parameter_events, the recorder's own /diagnostics) is recorded by default
+DATA_ONLY = "exclude_topics:=['/rosout', '/parameter_events', '/diagnostics']"
+
 
 def node_pids(proc: GraphProcess) -> dict:
     """``{node short name: psutil.Process}`` of a bringup's nodes: ``proc.nodes()``, kept under

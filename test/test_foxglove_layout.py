@@ -35,7 +35,7 @@ GRAPH_TOPICS = {
 }
 #: Published by other parts of issue 15 (markers, diagnostics) that are not merged yet: the
 #: graph check lets them be missing and fails once they are published (then empty this set).
-PENDING = {'/markers', '/diagnostics'}
+PENDING: set = set()  # topics the layout shows that the graph does not publish yet
 
 #: Message types the 3D panel renders (foxglove/studio ThreeDeeRender/ros.ts).
 RENDERED_3D = {'nav_msgs/msg/Path', 'visualization_msgs/msg/MarkerArray',

@@ -16,6 +16,8 @@ import time
 
 import pytest
 
+from rosgraph import DATA_ONLY
+
 PUBLISHER = os.path.abspath(__file__)
 # graph tests: a few seconds alone; a hang fails the test, not the run
 pytestmark = pytest.mark.timeout(120)
@@ -23,7 +25,6 @@ RECORDER = [sys.executable, '-m', 'diffbot_interception.nodes.recorder_node']
 #: Topics of the test publisher: name -> type.
 TOPIC_TYPES = {'/odom': 'nav_msgs/msg/Odometry', '/cmd_vel': 'geometry_msgs/msg/Twist',
                '/wheel_states': 'sensor_msgs/msg/JointState'}
-
 
 def recorder_args(bag, *params):
     """Recorder command line with ``bag_path`` and extra ``name:=value`` parameters."""
@@ -81,7 +82,7 @@ def test_recorded_counts_equal_sent(spawn, tmp_path):
     publisher = spawn('publisher', publisher_args(150, 200, [*TOPIC_TYPES, '/reference_path']),
                       60)
     time.sleep(0.5)  # the latched path is out before the recorder starts
-    recorder = spawn('recorder', recorder_args(bag), 60)
+    recorder = spawn('recorder', recorder_args(bag, DATA_ONLY), 60)
     assert wait_exit(publisher) == 0, publisher.log_path.read_text()
     assert stop(recorder) == 0, recorder.log_path.read_text()
     msgs = independent_messages(bag / 'bag_0.mcap')
@@ -113,7 +114,7 @@ def test_sigkill_then_repair_keeps_complete_chunks(spawn, tmp_path):
     from diffbot_interception.bag.repair import repair_bag
     bag = tmp_path / 'bag'
     recorder = spawn('recorder', recorder_args(bag, 'recorder.chunk_size:=4096',
-                                               'recorder.flush_period:=100.0'),
+                                               'recorder.flush_period:=100.0', DATA_ONLY),
                      61)
     publisher = spawn('publisher', publisher_args(5000, 500, ['/odom']), 61)
     wait_for_log(publisher, 'PUBLISHING')

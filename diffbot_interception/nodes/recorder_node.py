@@ -37,6 +37,7 @@ from diffbot_interception.bag.recording import Recording
 from diffbot_interception.core.params import ConfigError, config_from_flat
 from diffbot_interception.core.spec import SPEC_BY_NAME, SPECS
 from diffbot_interception.nodes._common import _descriptor, run_node
+from diffbot_interception.nodes import recorder_diagnostics
 
 QUEUE_DEPTH = 1000
 #: Further queued messages taken per callback: rclpy's executor costs ~0.1 ms per
@@ -73,7 +74,7 @@ class RecorderNode(Node):
                                                       'metadata.yaml)'))
         self.declare_parameter('topics', Parameter.Type.STRING_ARRAY,
                                _plain('topics to record; unset or empty: every discovered topic'))
-        self.declare_parameter('exclude_topics', ['/rosout', '/parameter_events'],
+        self.declare_parameter('exclude_topics', ['/rosout'],
                                _plain('topics never recorded when discovering'))
         self.settings = s = self._declare_settings()
         self._wanted = {t for t in self.get_parameter_or(
@@ -89,6 +90,7 @@ class RecorderNode(Node):
         wall = Clock(clock_type=ClockType.STEADY_TIME)  # runs even when sim time stands still
         self.create_timer(s.discovery_period, self._discover, clock=wall)
         self.create_timer(s.flush_period, self.recording.flush, clock=wall)
+        self.diagnostics = recorder_diagnostics.attach(self)  # /diagnostics, its own module
 
     def _declare_settings(self):
         """Declare ``recorder.*`` from the spec table; returns the checked section.
@@ -101,7 +103,7 @@ class RecorderNode(Node):
         values = {}
         for spec in (s for s in SPECS if s.section == 'recorder'):
             try:
-                self.declare_parameter(spec.name, spec.default, _descriptor(spec))
+                self.declare_parameter(spec.name, spec.default, _descriptor(spec, live=False))
             except ParameterException as exc:
                 value = self._parameter_overrides.get(spec.name)
                 raise ConfigError(f'parameter {spec.name!r} = {getattr(value, "value", value)!r} '
