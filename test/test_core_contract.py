@@ -18,7 +18,7 @@ import pytest
 from hypothesis import given, settings, strategies as st
 
 from diffbot_interception.core import controllers as ctl
-from diffbot_interception.core import dynamics, metrics, simulate as sim, trajectories, transform
+from diffbot_interception.core import driver, dynamics, metrics, simulate as sim, trajectories, transform
 from diffbot_interception.core.controllers import control, pack_controller
 from diffbot_interception.core.params import load_config
 from diffbot_interception.core.simulate import simulate
@@ -234,7 +234,7 @@ def test_default_row_equals_the_config_itself(paper_yaml):
 
 def _all_kernels():
     out = {}
-    for mod in (trajectories, transform, ctl, dynamics, metrics, sim):
+    for mod in (trajectories, transform, ctl, dynamics, driver, metrics, sim):
         for name, obj in vars(mod).items():
             jitted = isinstance(obj, numba.core.dispatcher.Dispatcher)
             if jitted and obj.py_func.__module__ == mod.__name__:
@@ -255,6 +255,8 @@ def _draws(rng, cfgs):
     qp = np.array([1.0, 3.0, 4.0, 4.0, 2.0, -math.pi, 3.0, 1.0, -math.pi, 0.5, 2.0])
     a = lambda k=10.0: u(-k, k)
     pick = lambda seq: seq[rng.integers(len(seq))]
+    pps = [driver.pack_driver(c.plant, c.sensing, 1e-3) for c in _driver_configs(cfgs[0])]
+    dps = [np.array([50.0, 40.0, nan, nan])]
     return {
         'trajectories.unicycle_arc': lambda: (a(), a(), a(), a(), pick([0.0, 1e-13, a()]), u(0, 20)),
         'trajectories._figure_eight': lambda: (tps[2], u(0, 20)),
@@ -282,7 +284,31 @@ def _draws(rng, cfgs):
         'dynamics.wheel_speeds': lambda: (a(), a(), rp()),
         'dynamics.plant_step': lambda: tuple(a() for _ in range(9)) + (u(0, 6), 1e-3, rp(), qp),
         'metrics.itse_term': lambda: (u(0, 10), a(), a(), a(), 1e-3),
+        'dynamics.inverse_dynamics': lambda: (a(), a(), a(), a(), rp()),
+        'driver.hash32': lambda: (int(rng.integers(0, 2**32)),),
+        'driver.gauss': lambda: (int(rng.integers(0, 2**31)), int(rng.integers(0, 10**6)),
+                                 int(rng.integers(3))),
+        'driver.odometry': lambda: (a(), a(), a(3), int(rng.integers(10**5)), pick(pps)),
+        'driver.ideal_sensing': lambda: (pick(pps),),
+        'driver.delayed_command': lambda: (rng.normal(size=(7, 2)), int(rng.integers(-3, 10**4)),
+                                           int(rng.integers(1, 5)), pick(pps)),
+        'driver.lag_step': lambda: (a(), a(), u(0, 1), pick([nan, u(0, 5)]), 1e-3),
+        'driver._sat': lambda: (a(), pick([nan, u(0, 5)])),
+        'driver.lag_plant_step': lambda: tuple(a() for _ in range(9)) + (u(0, 6), 1e-3, rp(), qp,
+                                                                          pick(pps)),
+        'driver.driver_step': lambda: tuple(a() for _ in range(9)) + (u(0, 6), 1e-3, rp(), rp(),
+                                                                       dps[0], qp, pick(pps)),
     }
+
+
+def _driver_configs(cfg):
+    """Plant/sensing variants: the torque model, and velocity_lag with delay, noise, hold."""
+    lag = {'plant.model': 'velocity_lag', 'plant.tau_v': 0.05, 'plant.tau_w': 0.02,
+           'plant.v_max': 2.0, 'plant.a_max': 3.0, 'plant.delay': 0.003}
+    noisy = {'sensing.noise_xy': 0.01, 'sensing.noise_theta': 0.02, 'sensing.seed': 7,
+             'sensing.odom_every': 3, 'sensing.control_delay': 2}
+    return [cfg, cfg.replace(**lag), cfg.replace(**noisy), cfg.replace(**lag, **noisy),
+            cfg.replace(**{'plant.model': 'velocity_lag', 'plant.tau_v': 0.0})]
 
 
 def _same(x, y):
@@ -298,7 +324,8 @@ def test_every_kernel_equals_its_python_function(paper_yaml):
     draws = _draws(rng, cfgs)
     kernels = _all_kernels()
     loops = {'metrics._itse', 'dynamics.plant_interval', 'simulate._rollout', 'simulate._batch',
-             'simulate._reference_table'}
+             'simulate._reference_table', 'simulate._step', 'metrics.accumulate',
+             'driver.drive_interval'}
     assert set(kernels) == set(draws) | loops, 'a kernel without a py_func check'
     for name, draw in draws.items():
         fn = kernels[name]
@@ -316,7 +343,7 @@ def test_every_kernel_equals_its_python_function(paper_yaml):
     t = np.sort(rng.uniform(0, 5, 300))
     err = rng.normal(size=(300, 3))
     _same(kernels['metrics._itse'](t, err, 3.0), kernels['metrics._itse'].py_func(t, err, 3.0))
-    _check_batch_py_func(cfgs[:8])
+    _check_batch_py_func(cfgs[:8] + _driver_configs(cfgs[8]))
 
 
 def _check_batch_py_func(cfgs):
@@ -332,11 +359,9 @@ def _check_batch_py_func(cfgs):
         _same(ref, ref_py)
         outs = []
         for fn in (sim._batch, sim._batch.py_func):
-            arrays = [np.zeros((2, n_steps + 1, k)) for k in (5, 3)] + [np.zeros((2, n_steps + 1))] + \
-                [np.zeros((2, n_steps + 1, 2)) for _ in range(3)] + [np.zeros((2, 6))]
-            fn(vec['S0'], vec['TP'], ref, vec['SP'], vec['CP'], vec['LP'], vec['RPN'], vec['RPT'],
-               vec['DP'], vec['QP'], n_steps, n_sub, dtc, dtp, True, *arrays)
-            outs.append(arrays)
+            args = sim.batch_arguments(vec, tm, True)
+            fn(*args)
+            outs.append(list(args[10]) + [args[11]])
         for a, b in zip(*outs):
             _same(a, b)
 

@@ -65,25 +65,34 @@ def wheel_speeds(v, w, rp):
 
 
 @kernel
+def inverse_dynamics(a_v, a_w, v, w, rp):
+    """Wheel torques (tau_R, tau_L) [N m] giving accelerations (a_v [m/s^2], a_w [rad/s^2]).
+
+    Model (8) solved for the torques at velocity (v [m/s], w [rad/s]):
+    tau_R + tau_L = R [(m + 2 I_w/R^2) a_v - m_c d w^2],
+    tau_R - tau_L = (R/L) [(I + 2 L^2 I_w/R^2) a_w + m_c d w v].
+    """
+    L, R = rp[RL], rp[RR]
+    total = R * ((rp[RM] + 2.0 * rp[RIW] / (R * R)) * a_v - rp[RMC] * rp[RD] * w * w)
+    diff = (R / L) * ((rp[RI] + 2.0 * L * L * rp[RIW] / (R * R)) * a_w + rp[RMC] * rp[RD] * w * v)
+    return 0.5 * (total + diff), 0.5 * (total - diff)
+
+
+@kernel
 def dynamic_controller(v_c, w_c, v, w, rp, dp):
     """Wheel torques (tau_R, tau_L) [N m] by inverse dynamics of (8).
 
     a_v = k_v (v_c - v), a_w = k_w (w_c - w), after scaling (v_c, w_c) so that no wheel
-    speed (v_c +- L w_c)/R exceeds wheel_speed_max;
-    tau_R + tau_L = R [(m + 2 I_w/R^2) a_v - m_c d w^2],
-    tau_R - tau_L = (R/L) [(I + 2 L^2 I_w/R^2) a_w + m_c d w v]; clipped at tau_max.
+    speed (v_c +- L w_c)/R exceeds wheel_speed_max; :func:`inverse_dynamics` with the
+    nominal ``rp``; clipped at tau_max.
     """
-    L, R = rp[RL], rp[RR]
     wmax = dp[WHEEL_SPEED_MAX]
     if wmax == wmax:  # not NaN
         w_r, w_l = wheel_speeds(v_c, w_c, rp)
         peak = max(abs(w_r), abs(w_l))
         if peak > wmax:
             v_c, w_c = v_c * wmax / peak, w_c * wmax / peak
-    a_v, a_w = dp[K_V] * (v_c - v), dp[K_W] * (w_c - w)
-    total = R * ((rp[RM] + 2.0 * rp[RIW] / (R * R)) * a_v - rp[RMC] * rp[RD] * w * w)
-    diff = (R / L) * ((rp[RI] + 2.0 * L * L * rp[RIW] / (R * R)) * a_w + rp[RMC] * rp[RD] * w * v)
-    tau_r, tau_l = 0.5 * (total + diff), 0.5 * (total - diff)
+    tau_r, tau_l = inverse_dynamics(dp[K_V] * (v_c - v), dp[K_W] * (w_c - w), v, w, rp)
     tmax = dp[TAU_MAX]
     if tmax == tmax:  # not NaN
         tau_r = max(-tmax, min(tmax, tau_r))

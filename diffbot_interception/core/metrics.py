@@ -77,8 +77,13 @@ def control_effort(t, cmd) -> dict:
             'v_total_variation': float(tv[0]), 'w_total_variation': float(tv[1])}
 
 
-def run_metrics(t, err, theta_e_pose, cmd, cfg, guard_activations=0, nonfinite=0) -> dict:
-    """One ``metrics.json`` run entry (SI units) computed from the arrays of one run."""
+def run_metrics(t, err, theta_e_pose, cmd, cfg, guard_activations=0, nonfinite=0,
+                energy=None) -> dict:
+    """One ``metrics.json`` run entry (SI units) computed from the arrays of one run.
+
+    ``energy``: the entry of :func:`wheel_energy` or :func:`energy_of_samples`, or None
+    when the run has no torques (written as null).
+    """
     p = cfg.perturbation
     horizon = cfg.scenario.duration
     t_stop = p.t_start if p.enabled else math.inf
@@ -90,7 +95,117 @@ def run_metrics(t, err, theta_e_pose, cmd, cfg, guard_activations=0, nonfinite=0
         'T_c': convergence_time(t, err, cfg.metrics.eps_c, t_stop),
         'T_c_pose': convergence_time(t, pose, cfg.metrics.eps_c, t_stop),
         'peak_error': peak_errors(t, err, p.t_start, p.t_end),
-        'control_effort': control_effort(t, cmd),
+        'control_effort': control_effort(t, cmd), 'energy': energy,
         'guard_activations': int(guard_activations), 'nonfinite_commands': int(nonfinite),
         'samples': int(len(t)), 'duration': float(t[-1] - t[0]) if len(t) else 0.0,
+    }
+
+
+# ---- the same measures accumulated inside the compiled loop (record=False) ----------------
+#: stats[i, slot] of the batch simulator; PEAK + 3 segment + channel: segment 0 before,
+#: 1 during, 2 after the window, channel x_e, y_e, theta_e
+(S_J_OWN, S_J_POSE, S_GUARDS, S_NONFINITE, S_DIVERGED, S_N_VALID, S_LAST_BAD, S_LAST_BAD_POSE,
+ S_LAST_WINDOW, S_PEAK) = range(10)
+(S_V_PEAK, S_W_PEAK, S_V_INT, S_W_INT, S_V_TV, S_W_TV, S_E2_R, S_E2_L, S_E1_R,
+ S_E1_L) = range(S_PEAK + 9, S_PEAK + 19)
+N_STATS = S_E1_L + 1
+#: mp: per-run metric parameters: T_c until t_stop [s], window [t_start, t_end) [s], eps_c
+M_T_STOP, M_T_START, M_T_END, M_EPS = range(4)
+SEGMENTS, CHANNELS = ('before', 'during', 'after'), ('x_e', 'y_e', 'theta_e')
+
+
+def pack_metrics(cfg) -> np.ndarray:
+    """``mp`` of a config: T_c stops where the perturbation window opens (if enabled)."""
+    p = cfg.perturbation
+    return np.array([p.t_start if p.enabled else math.inf, p.t_start, p.t_end, cfg.metrics.eps_c])
+
+
+def init_stats(stats) -> None:
+    """Start values of stats (n, N_STATS): zero sums, no bad/window sample, no peak (-1)."""
+    stats[:, :] = 0.0
+    stats[:, S_LAST_BAD:S_LAST_WINDOW + 1] = -1.0
+    stats[:, S_PEAK:S_PEAK + 9] = -1.0
+
+
+@kernel
+def accumulate(st, k, n_steps, t, dt, x_e, y_e, th_e, th_p, v_c, w_c, v_prev, w_prev, mp):
+    """Add control sample k (time t [s], period dt [s]) to one run's stats row ``st``.
+
+    The same sums as :func:`run_metrics` on the recorded arrays: ITSE over k < n_steps,
+    the last sample outside the eps band before t_stop (for T_c), peaks per segment,
+    peak / integral (k < n_steps) / total variation (k > 0) of the command.
+    """
+    if k < n_steps:
+        st[S_J_OWN] += itse_term(t, x_e, y_e, th_e, dt)
+        st[S_J_POSE] += itse_term(t, x_e, y_e, th_p, dt)
+        st[S_V_INT] += abs(v_c) * dt
+        st[S_W_INT] += abs(w_c) * dt
+    ax, ay, ath, athp = abs(x_e), abs(y_e), abs(th_e), abs(th_p)
+    if t < mp[M_T_STOP]:
+        st[S_LAST_WINDOW] = k
+        if not max(ax, ay, ath) < mp[M_EPS]:
+            st[S_LAST_BAD] = k
+        if not max(ax, ay, athp) < mp[M_EPS]:
+            st[S_LAST_BAD_POSE] = k
+    seg = S_PEAK if t < mp[M_T_START] else (S_PEAK + 3 if t < mp[M_T_END] else S_PEAK + 6)
+    st[seg] = max(st[seg], ax)
+    st[seg + 1] = max(st[seg + 1], ay)
+    st[seg + 2] = max(st[seg + 2], ath)
+    st[S_V_PEAK] = max(st[S_V_PEAK], abs(v_c))
+    st[S_W_PEAK] = max(st[S_W_PEAK], abs(w_c))
+    if k > 0:
+        st[S_V_TV] += abs(v_c - v_prev)
+        st[S_W_TV] += abs(w_c - w_prev)
+
+
+def _t_c(last_bad, last_window, dtc_ns) -> float:
+    if last_window < 0:
+        return math.nan
+    if last_bad < 0:
+        return 0.0
+    if last_bad + 1 > last_window:
+        return math.nan
+    return (int(last_bad + 1) * dtc_ns) * 1e-9
+
+
+def _none_if_negative(x):
+    return None if x < 0 else float(x)
+
+
+def wheel_energy(tau2_r, tau2_l, abs_r, abs_l, model='torque') -> dict:
+    """The ``energy`` entry of metrics.json from the per-wheel integrals (see results.py)."""
+    source = ('motor torques of the dynamic controller' if model == 'torque' else
+              'torques the true robot (8) needs for the lagged velocities (inverse dynamics)')
+    return {'tau2_R': float(tau2_r), 'tau2_L': float(tau2_l), 'abs_power_R': float(abs_r),
+            'abs_power_L': float(abs_l), 'total': float(abs_r + abs_l), 'source': source}
+
+
+def energy_of_samples(t, torque, wheel_speed, model='torque') -> dict:
+    """Energy entry from sampled torques (steps, 2) [N m] and wheel speeds (steps, 2)
+    [rad/s] (left rectangles, as a bag's /wheel_states gives them)."""
+    dt = np.diff(np.asarray(t))[:, None]
+    tau, om = np.asarray(torque)[:-1], np.asarray(wheel_speed)[:-1]
+    e2, e1 = (tau * tau * dt).sum(axis=0), np.abs(tau * om * dt).sum(axis=0)
+    return wheel_energy(e2[0], e2[1], e1[0], e1[1], model)
+
+
+def stats_metrics(st, cfg, dtc_ns) -> dict:
+    """The :func:`run_metrics` entry of one run from its in-loop stats row ``st``."""
+    n = int(st[S_N_VALID])
+    peaks = {seg: {ch: _none_if_negative(st[S_PEAK + 3 * i + j]) for j, ch in enumerate(CHANNELS)}
+             for i, seg in enumerate(SEGMENTS)}
+    return {
+        'strategy': cfg.strategy.name, 'controller': cfg.controller.name,
+        'perturbed': bool(cfg.perturbation.enabled),
+        'J_itse_own': float(st[S_J_OWN]), 'J_itse_pose': float(st[S_J_POSE]),
+        'T_c': _t_c(st[S_LAST_BAD], st[S_LAST_WINDOW], dtc_ns),
+        'T_c_pose': _t_c(st[S_LAST_BAD_POSE], st[S_LAST_WINDOW], dtc_ns),
+        'peak_error': peaks,
+        'control_effort': {'v_peak': float(st[S_V_PEAK]), 'w_peak': float(st[S_W_PEAK]),
+                           'v_integral': float(st[S_V_INT]), 'w_integral': float(st[S_W_INT]),
+                           'v_total_variation': float(st[S_V_TV]),
+                           'w_total_variation': float(st[S_W_TV])},
+        'energy': wheel_energy(st[S_E2_R], st[S_E2_L], st[S_E1_R], st[S_E1_L], cfg.plant.model),
+        'guard_activations': int(st[S_GUARDS]), 'nonfinite_commands': int(st[S_NONFINITE]),
+        'samples': n, 'duration': ((n - 1) * dtc_ns) * 1e-9 if n else 0.0,
     }

@@ -72,6 +72,7 @@ class Config:
     limits: Any
     dynamics: Any
     perturbation: Any
+    sensing: Any
     metrics: Any
     ros: Any
 

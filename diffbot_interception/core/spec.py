@@ -64,6 +64,7 @@ def _g(name, default, desc):
 STRATEGIES = ('reference', 'line_of_sight', 'interception')
 CONTROLLERS = ('fosmc', 'hptc', 'kanayama')
 TRAJECTORIES = ('circle', 'line', 'figure_eight')
+PLANT_MODELS = ('torque', 'velocity_lag')
 
 SPECS: tuple[ParamSpec, ...] = (
     # Table 1 and section 4: d = 0, I_w = 0 (nominal model, used by the dynamic controller)
@@ -77,6 +78,24 @@ SPECS: tuple[ParamSpec, ...] = (
     # true plant = nominal robot scaled (model mismatch)
     _f('plant.mass_scale', 1.0, '-', 'true m and m_c = nominal times this', 0.01, 100.0),
     _f('plant.inertia_scale', 1.0, '-', 'true I and I_w = nominal times this', 0.01, 100.0),
+    # the driver: torque (dynamic controller + (8)) or a first-order velocity loop
+    _s('plant.model', 'torque', PLANT_MODELS,
+       'torque: dynamic controller + model (8); velocity_lag: tau dy/dt = sat(u(t - delay)) - y per channel'),
+    _f('plant.tau_v', 0.05, 's', 'velocity_lag: time constant of v (0: none)', 0.0, 10.0),
+    _f('plant.tau_w', 0.05, 's', 'velocity_lag: time constant of w (0: none)', 0.0, 10.0),
+    _f('plant.delay', 0.0, 's', 'pure delay of the command in the driver (both models), whole dt_plant steps', 0.0, 1.0),
+    _f('plant.v_max', NAN, 'm/s', 'velocity_lag: saturation of v', 0.0, 1e6, True),
+    _f('plant.w_max', NAN, 'rad/s', 'velocity_lag: saturation of w', 0.0, 1e6, True),
+    _f('plant.a_max', NAN, 'm/s^2', 'velocity_lag: limit on |dv/dt|', 0.0, 1e9, True),
+    _f('plant.alpha_max', NAN, 'rad/s^2', 'velocity_lag: limit on |dw/dt|', 0.0, 1e9, True),
+    # sensing and timing of the loop (all off by default)
+    _f('sensing.noise_xy', 0.0, 'm', 'odometry noise: standard deviation on x and on y', 0.0, 10.0),
+    _f('sensing.noise_theta', 0.0, 'rad', 'odometry noise: standard deviation on theta', 0.0, 3.0),
+    ParamSpec('sensing.seed', 'int', 0, '-', 'seed of the odometry noise (per run)', 0, 2**31 - 1),
+    ParamSpec('sensing.odom_every', 'int', 1, '-',
+              'odometry refreshed every this many control steps, held between', 1, 10000),
+    ParamSpec('sensing.control_delay', 'int', 0, '-',
+              'the driver applies the command of this many control steps ago', 0, 1000),
     # reference trajectory, eq. (29) as DESIGN.md section 3 reads it
     _s('scenario.trajectory', 'circle', TRAJECTORIES, 'reference trajectory'),
     _f('scenario.v_d', 4.0, 'm/s', 'reference linear speed (eq. 29)', -50.0, 50.0),

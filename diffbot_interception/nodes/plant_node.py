@@ -1,8 +1,9 @@
-"""plant_node: the torque-level robot of Figure 2 behind a real driver's contract.
+"""plant_node: the robot of Figure 2 behind a real driver's contract.
 
 ``/cmd_vel`` in; ``/odom`` (nav_msgs/Odometry), ``/wheel_states`` (sensor_msgs/JointState:
 wheel angles, speeds, torques as effort) and ``/perturbation`` (TwistStamped, eq. 30)
-out.  Inside: the dynamic controller and the integration of (8)-(9) of the core.
+out.  Inside: the core's driver (``plant.model``: the dynamic controller and (8)-(9),
+or a first-order velocity lag; command delays) and its odometry (noise, hold).
 lockstep: owns /clock; integrates one control period per command stamped with the
 current step.  realtime: integrates to the wall clock on a timer; a command older than
 ``ros.cmd_vel_timeout`` brakes to zero, a non-finite one is dropped.
@@ -15,7 +16,8 @@ from nav_msgs.msg import Odometry
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
-from ..core.dynamics import pack_dynamics, pack_perturbation, pack_robot, plant_interval, wheel_speeds
+from ..core.driver import drive_interval, history_length, ideal_sensing, odometry, pack_driver
+from ..core.dynamics import pack_dynamics, pack_perturbation, pack_robot, wheel_speeds
 from ..core.timebase import NS_PER_S, Timing, seconds
 from ..messages import fill_pose_twist, set_stamp, set_time, stamp_ns, twist_of
 from ._common import DATA_QOS, ConfiguredNode, WARN_PERIOD, all_finite, run_node
@@ -29,7 +31,7 @@ START_WAIT, SETTLE = 10.0, 0.3  # [s]
 
 
 class PlantNode(ConfiguredNode):
-    SECTIONS = ('robot', 'plant', 'scenario', 'dynamics', 'perturbation')
+    SECTIONS = ('robot', 'plant', 'sensing', 'scenario', 'dynamics', 'perturbation')
 
     def __init__(self, node_name: str = 'plant', **kwargs):
         super().__init__(node_name, **kwargs)
@@ -42,8 +44,12 @@ class PlantNode(ConfiguredNode):
         self.dtc, self.dtp, self.end_ns = self.timing.dtc_ns, self.timing.dtp_ns, self.timing.end_ns
         self.t_ns, self.finished, self.lockstep = 0, False, c.ros.mode == 'lockstep'
         self.cmd = (0.0, 0.0, None)  # v, w, receive time [ns]
-        plant_interval(*self.s, 0.0, 0.0, 0, 1, self.dtp, self.rp_nom, self.rp_true,
-                       self.dp, self.qp)  # load the compiled kernel now, not at t = 0
+        self.pp = pack_driver(c.plant, c.sensing, sc.dt_plant)
+        self.hist = np.zeros((history_length(self.pp, self.timing.n_sub), 2))
+        self.hist_k = -1  # last control step written into hist
+        self.meas, self.meas_block = self.s[:5].copy(), -1  # odometry held between refreshes
+        self._drive(0.0, 0.0, 0, 0)  # load the compiled kernels now, not at t = 0
+        odometry(0.0, 0.0, 0.0, 0, self.pp)
         self.odom_pub = self.publisher(Odometry, 'odom', DATA_QOS)
         self.wheel_pub = self.publisher(JointState, 'wheel_states', DATA_QOS)
         self.pert_pub = self.publisher(TwistStamped, 'perturbation', DATA_QOS)
@@ -101,16 +107,28 @@ class PlantNode(ConfiguredNode):
             return
         self._integrate(v, w, self.timing.n_sub)
 
+    def _drive(self, v, w, t0, n_sub):
+        """The driver over n_sub plant steps from t0 [ns] (core.driver.drive_interval)."""
+        return drive_interval(*self.s, v, w, self.hist, t0 // self.dtp, n_sub, self.timing.n_sub,
+                              t0, self.dtp, self.rp_nom, self.rp_true, self.dp, self.qp, self.pp)
+
     def _integrate(self, v, w, n_sub) -> None:
-        """Advance one interval; publish the new state first (the graph waits for it)."""
+        """Advance one interval; publish the new state first (the graph waits for it).
+
+        The command is written into the driver's history for every control step from the
+        last one written to the current one (lockstep: exactly the current one).
+        """
         t0 = self.t_ns
         js = self._wheel_msg(t0 + self.t0_ns)  # wheel angles and speeds at the interval start
-        out = plant_interval(*self.s, v, w, t0, n_sub, self.dtp, self.rp_nom, self.rp_true,
-                             self.dp, self.qp)
+        k = t0 // self.dtc
+        for kk in range(max(self.hist_k + 1, k - len(self.hist) + 1), k + 1):
+            self.hist[kk % len(self.hist)] = v, w
+        self.hist_k = max(self.hist_k, k)
+        out = self._drive(v, w, t0, n_sub)
         self.s[:] = out[:7]
         self.t_ns += n_sub * self.dtp
         self._publish_state(self.t_ns)
-        self._publish_inputs(js, t0 + self.t0_ns, *out[7:])
+        self._publish_inputs(js, t0 + self.t0_ns, *out[7:11])
         if self.t_ns // PROGRESS_NS != t0 // PROGRESS_NS:
             self.get_logger().info(f'progress: t = {seconds(self.t_ns):.1f} of '
                                    f'{seconds(self.end_ns):.1f} s')
@@ -137,9 +155,21 @@ class PlantNode(ConfiguredNode):
             self._publish_state(self.t_ns)
         self.finished = self.t_ns >= self.end_ns
 
+    def _odometry(self, t_ns: int):
+        """What /odom reports at t_ns: the true state, or noisy and held (core.driver)."""
+        if ideal_sensing(self.pp):
+            return self.s[:5]
+        k = t_ns // self.dtc
+        block = k // self.cfg.sensing.odom_every
+        if block != self.meas_block:
+            self.meas[:3] = odometry(*self.s[:3], k, self.pp)
+            self.meas[3:] = self.s[3:5]
+            self.meas_block = block
+        return self.meas
+
     def _publish_state(self, t_ns: int) -> None:
         stamp = t_ns + self.t0_ns
-        x, y, th, v, w = self.s[:5]
+        x, y, th, v, w = self._odometry(t_ns)
         odom = Odometry()
         set_stamp(odom.header, stamp, self.cfg.ros.odom_frame)
         odom.child_frame_id = self.cfg.ros.base_frame
