@@ -15,7 +15,7 @@ import numpy as np
 
 from ..bag.reader import iter_messages
 from ..core.controllers import control, pack_controller
-from ..core.metrics import run_metrics
+from ..core.metrics import energy_of_samples, run_metrics
 from ..core.timebase import ns, scenario_start_ns, seconds
 from ..core.trajectories import pack_trajectory, unicycle_arc
 from ..core.transform import pack_strategy, tracking_error, wrap_angle
@@ -34,7 +34,9 @@ def _row(topic, msg, log_ns):
         return t_ns, posture(msg)
     if topic == '/cmd_vel':
         return t_ns, twist_of(msg)
-    return t_ns, tuple(msg.effort[:2]) if len(msg.effort) >= 2 else (math.nan, math.nan)
+    effort = tuple(msg.effort[:2]) if len(msg.effort) >= 2 else (math.nan, math.nan)
+    speed = tuple(msg.velocity[:2]) if len(msg.velocity) >= 2 else (math.nan, math.nan)
+    return t_ns, effort + speed  # torques [N m], wheel speeds [rad/s]
 
 
 def read_series(bag) -> dict:
@@ -94,7 +96,8 @@ def align(series, cfg) -> dict:
                         f'/reference or /tracking_error): J and T_c cover only what was recorded')
     return dict(warnings=warnings, t=t, pose=pose[:, :3], ref=refs, err=err, theta_e_pose=th_pose,
                 cmd=_hold(cmd_t, cmd, at, 2),
-                torque=_hold(torque_t, torque, at, 2) if len(torque_t) else None)
+                torque=_hold(torque_t, torque[:, :2], at, 2) if len(torque_t) else None,
+                wheel_speed=_hold(torque_t, torque[:, 2:], at, 2) if len(torque_t) else None)
 
 
 def guard_count(a, cfg) -> int:
@@ -109,7 +112,11 @@ def report_bag(bag, cfg, out_dir, source='report', figures=True) -> list[dict]:
     from ..plots import RunSeries, write_figures
     from .results import write_metrics
     a = align(read_series(bag), cfg)
-    run = run_metrics(a['t'], a['err'], a['theta_e_pose'], a['cmd'], cfg, guard_count(a, cfg))
+    energy = None
+    if a['torque'] is not None and np.isfinite(a['torque']).all() and np.isfinite(a['wheel_speed']).all():
+        energy = energy_of_samples(a['t'], a['torque'], a['wheel_speed'], cfg.plant.model)
+    run = run_metrics(a['t'], a['err'], a['theta_e_pose'], a['cmd'], cfg, guard_count(a, cfg),
+                      energy=energy)
     run.update(source=source, bag=str(bag), mode=cfg.ros.mode, warnings=a['warnings'])
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)

@@ -23,6 +23,14 @@ Each ``<run>`` holds the entry of :func:`diffbot_interception.core.metrics.run_m
   ``v_integral`` [m], ``w_integral`` [rad] (integral of |command|),
   ``v_total_variation`` [m/s], ``w_total_variation`` [rad/s] (sum of |delta command|,
   the oscillation measure).
+- ``energy``: per wheel (R, L) ``tau2_R``, ``tau2_L`` [N^2 m^2 s] (integral of tau^2 dt,
+  the copper-loss measure) and ``abs_power_R``, ``abs_power_L`` [J] (integral of
+  |tau omega_wheel| dt, the mechanical work), ``total`` [J] (their sum over both wheels),
+  ``source``: for ``plant.model: torque`` the dynamic controller's motor torques, for
+  ``velocity_lag`` the torques the true robot (8) needs for the lagged velocities (inverse
+  dynamics: what the driver's motors must deliver).  Simulations integrate them at every
+  plant step; bag reports from /wheel_states (effort, velocity) at the odometry samples;
+  null when the bag has no wheel torques.
 - ``guard_activations`` (int): control steps where a singularity floor acted.
 - ``nonfinite_commands`` (int): control steps whose command was not finite (sent as 0).
 - ``samples`` (int), ``duration`` [s]: length of the recorded run.

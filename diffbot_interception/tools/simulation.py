@@ -22,14 +22,15 @@ def gains_used(res, controller: str, i: int = 0) -> dict:
 
 def simulate_combo(cfg, strategy, controller, config_path):
     """Simulate one combination; returns (metrics entry, RunSeries)."""
-    from ..core.metrics import run_metrics
+    from ..core.metrics import run_metrics, wheel_energy
     from ..core.simulate import simulate
     from ..plots import RunSeries, series_from_sim
     cfg = cfg.replace(**{'strategy.name': strategy, 'controller.name': controller})
     res = simulate(cfg)
     n = int(res.n_valid[0])
     entry = run_metrics(res.t[:n], res.err[0, :n], res.theta_e_pose[0, :n], res.cmd[0, :n],
-                        cfg, res.guard_activations[0], res.nonfinite[0])
+                        cfg, res.guard_activations[0], res.nonfinite[0],
+                        wheel_energy(*res.energy[0, :n].sum(axis=0), cfg.plant.model))
     entry.update(source='simulate', label=f'{strategy}+{controller}', config=str(config_path),
                  gains=gains_used(res, controller), diverged=bool(res.diverged[0]),
                  T_h=cfg.strategy.horizon if strategy == 'interception' else None)
