@@ -90,6 +90,22 @@ class Config:
         values.update(flat_overrides)
         return config_from_flat(values)
 
+    def update(self, flat_overrides: Mapping[str, Any]) -> 'Config':
+        """:meth:`replace` for many small copies (studies): the same checks of each value
+        and of the cross-key rules, but only the touched sections are rebuilt."""
+        by_section: dict[str, dict[str, Any]] = {}
+        for key, value in flat_overrides.items():
+            spec = SPEC_BY_NAME.get(key)
+            if spec is None:
+                raise ConfigError(f'unknown parameter {key!r}; known sections: {", ".join(SECTIONS)}')
+            by_section.setdefault(spec.section, {})[_field(spec)] = check_value(spec, value)
+        out = dataclasses.replace(self, **{sec: dataclasses.replace(getattr(self, sec), **fields)
+                                           for sec, fields in by_section.items()})
+        if by_section.keys() & {'scenario', 'perturbation'}:
+            _check_consistency({k: getattr(getattr(out, k.split('.')[0]), _field(SPEC_BY_NAME[k]))
+                                for k in _CONSISTENCY_KEYS})
+        return out
+
 
 def check_value(spec: ParamSpec, value: Any) -> Any:
     """Return ``value`` coerced to the spec's type, or raise ConfigError."""
@@ -129,6 +145,11 @@ def _check_range(spec: ParamSpec, value: float, where: str) -> None:
     if not math.isfinite(value) or (spec.lo is not None and value < spec.lo) or (
             spec.hi is not None and value > spec.hi):
         raise ConfigError(f'{where} = {value!r} is out of range; allowed {spec.range_text()}')
+
+
+_CONSISTENCY_KEYS = ('scenario.dt_control', 'scenario.dt_plant', 'scenario.duration',
+                     'scenario.trajectory', 'scenario.w_d', 'perturbation.t_start',
+                     'perturbation.t_end')
 
 
 def _check_consistency(flat: Mapping[str, Any]) -> None:

@@ -1,4 +1,4 @@
-"""``diffbot``: the offline command line (simulate, tune, reproduce, report, bag-repair).
+"""``diffbot``: the offline command line (simulate, tune, reproduce, study, report, bag-repair).
 
 Each subcommand lives in its own module exposing ``add_parser(subparsers)`` (which
 sets ``func`` on its parser) and is listed in :data:`COMMANDS`.  Bad input exits with
@@ -14,7 +14,7 @@ from ..core.params import ConfigError
 from .errors import UsageError
 
 COMMANDS = tuple(f'diffbot_interception.tools.commands.{name}'
-                 for name in ('simulate', 'tune', 'reproduce', 'report', 'repair'))
+                 for name in ('simulate', 'tune', 'reproduce', 'study', 'report', 'repair'))
 
 
 def build_parser() -> argparse.ArgumentParser:

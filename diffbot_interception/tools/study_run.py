@@ -1,0 +1,131 @@
+"""Running a study: rows, chunks, one chunk through the batch simulator, local or on Dask.
+
+Row r of a study is (grid point g, sample s, combo c) with
+r = (g * samples + s) * n_combos + c; chunks are contiguous ranges of rows of the spec's
+``chunk`` size.  A chunk builds each row's config (combo config + the sample's draws +
+the grid point), packs it, groups rows that share the timing and the trajectory (one
+batch each: dt_control, dt_plant, duration or the reference curve may vary), runs the
+compiled simulator without recording and reads every measure from its in-loop stats.
+Each run's result depends on its own parameters only, so a chunk gives the same numbers
+wherever, in whatever order and with however many threads it runs.
+"""
+from __future__ import annotations
+
+import math
+import time
+from typing import Callable, Iterable
+
+import numpy as np
+
+from ..core.metrics import CHANNELS, SEGMENTS
+from ..core.params import ConfigError
+from ..core.simulate import VECTORS, config_vectors, simulate_vectors
+from ..core.timebase import Timing
+from .errors import UsageError
+
+#: the measures of a row, in samples.csv order
+MEASURES = (('J_itse_own', 'J_itse_pose', 'T_c', 'T_c_pose')
+            + tuple(f'peak_{s}_{c}' for s in SEGMENTS for c in CHANNELS)
+            + ('v_peak', 'w_peak', 'v_integral', 'w_integral', 'v_total_variation',
+               'w_total_variation', 'energy_tau2_R', 'energy_tau2_L', 'energy_abs_R',
+               'energy_abs_L', 'energy_total', 'guard_activations', 'nonfinite_commands',
+               'diverged'))
+
+
+def row_index(spec, r: int) -> tuple:
+    """(grid point, sample, combo) indices of row r."""
+    g, rem = divmod(r, spec.samples * len(spec.combos))
+    s, c = divmod(rem, len(spec.combos))
+    return g, s, c
+
+
+def chunks(spec) -> list:
+    """The study's chunks as (index, first row, end row)."""
+    n = spec.n_rows
+    return [(i, lo, min(lo + spec.chunk, n)) for i, lo in enumerate(range(0, n, spec.chunk))]
+
+
+def row_values(spec, r: int) -> tuple:
+    """(combo, {parameter: value} this row runs with beyond its combo's config)."""
+    g, s, c = row_index(spec, r)
+    return spec.combos[c], {**spec.draws(s), **spec.grid_points[g]}
+
+
+def _flat_measures(m: dict, diverged: bool) -> dict:
+    """A stats_metrics entry as the MEASURES columns (NaN for none)."""
+    out = {k: m[k] for k in ('J_itse_own', 'J_itse_pose', 'T_c', 'T_c_pose')}
+    for seg in SEGMENTS:
+        for ch in CHANNELS:
+            v = m['peak_error'][seg][ch]
+            out[f'peak_{seg}_{ch}'] = math.nan if v is None else v
+    out.update(m['control_effort'])
+    e = m['energy']
+    out.update(energy_tau2_R=e['tau2_R'], energy_tau2_L=e['tau2_L'], energy_abs_R=e['abs_power_R'],
+               energy_abs_L=e['abs_power_L'], energy_total=e['total'],
+               guard_activations=m['guard_activations'], nonfinite_commands=m['nonfinite_commands'],
+               diverged=int(diverged))
+    return out
+
+
+def run_chunk(spec, lo: int, hi: int, threads: int | None = None) -> dict:
+    """Simulate rows lo..hi-1; ``{'lo', 'hi', 'rows': [{column: value}], 'seconds'}``.
+
+    ``threads``: numba threads for this call (a Dask worker thread takes 1).
+    """
+    t0 = time.perf_counter()
+    if threads:
+        import numba
+        numba.set_num_threads(max(1, min(threads, numba.config.NUMBA_NUM_THREADS)))
+    groups: dict = {}
+    cfgs = {}
+    for r in range(lo, hi):
+        combo, values = row_values(spec, r)
+        try:
+            cfg = combo.config.update(values)
+        except ConfigError as exc:
+            raise UsageError(f'row {r} ({combo.key}, {values}): {exc}') from None
+        cfgs[r] = cfg
+        vec = config_vectors(cfg)
+        key = (Timing.of(cfg.scenario), vec['TP'].tobytes())
+        groups.setdefault(key, []).append((r, vec))
+    rows = {}
+    for (timing, _), members in groups.items():
+        batch = {k: np.stack([v[k] for _, v in members]) for k in VECTORS}
+        batch['TP'] = members[0][1]['TP']
+        res = simulate_vectors(batch, timing, record=False)
+        for i, (r, _) in enumerate(members):
+            combo, values = row_values(spec, r)
+            rows[r] = {'row': r, 'sample': row_index(spec, r)[1], 'grid_point': row_index(spec, r)[0],
+                       'combo': combo.key, **values,
+                       **_flat_measures(res.metrics(i, cfgs[r]), bool(res.diverged[i]))}
+    return {'lo': lo, 'hi': hi, 'rows': [rows[r] for r in range(lo, hi)],
+            'seconds': time.perf_counter() - t0}
+
+
+def run_local(spec, todo: Iterable[tuple], on_done: Callable[[int, dict], None]) -> list:
+    """Run chunks in this process, all cores through the batch simulator; returns the
+    indices of chunks that failed (none: an error here is raised)."""
+    for index, lo, hi in todo:
+        on_done(index, run_chunk(spec, lo, hi))
+    return []
+
+
+def run_dask(spec, todo: list, on_done: Callable[[int, dict], None], client) -> list:
+    """Run chunks as Dask tasks (one numba thread each), collecting them as they finish.
+
+    A worker that dies is replaced and its chunks retried by Dask (its allowed
+    failures); a chunk that still fails is returned by index so the caller can name
+    its rows and ``--resume`` can run it again.
+    """
+    from distributed import as_completed
+    spec_future = client.scatter(spec, broadcast=True)
+    futures = {client.submit(run_chunk, spec_future, lo, hi, 1, key=f'study-chunk-{index}-{spec.digest()}',
+                             retries=2, pure=False): index for index, lo, hi in todo}
+    failed = []
+    for future in as_completed(futures):
+        index = futures[future]
+        if future.status == 'finished':
+            on_done(index, future.result())
+        else:
+            failed.append(index)
+    return sorted(failed)
