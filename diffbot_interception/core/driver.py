@@ -183,20 +183,23 @@ def drive_interval(x, y, th, v, w, p_r, p_l, v_c, w_c, hist, g0, count, n_sub, t
     phi_L), the first step's (tau_R, tau_L, dv, dw) and the interval's energy per wheel:
     integral of tau^2 dt (R, L) [N^2 m^2 s] and of |tau omega_wheel| dt (R, L) [J].
     """
+    if count <= 0:
+        return x, y, th, v, w, p_r, p_l, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
     dt = dtp_ns * 1e-9
-    first_r = first_l = dv0 = dw0 = 0.0
-    e2_r = e2_l = e1_r = e1_l = 0.0
     delayed = pp[P_DELAY] != 0.0 or pp[P_CONTROL_DELAY] != 0.0
-    u_v, u_w = v_c, w_c
-    for j in range(count):
-        if delayed:
+    u_v, u_w = delayed_command(hist, g0, n_sub, pp) if delayed else (v_c, w_c)
+    om_r, om_l = wheel_speeds(v, w, rp_true)
+    x, y, th, v, w, p_r, p_l, dv0, dw0, first_r, first_l = driver_step(
+        x, y, th, v, w, p_r, p_l, u_v, u_w, t0_ns * 1e-9, dt, rp_nom, rp_true, dp, qp, pp)
+    e2_r, e2_l = first_r * first_r * dt, first_l * first_l * dt
+    e1_r, e1_l = abs(first_r * om_r) * dt, abs(first_l * om_l) * dt
+    for j in range(1, count):  # the first step apart: inlined, it shares sin/cos(theta)
+        if delayed:            # with the error transform of the same sample
             u_v, u_w = delayed_command(hist, g0 + j, n_sub, pp)
         om_r, om_l = wheel_speeds(v, w, rp_true)
-        x, y, th, v, w, p_r, p_l, dv, dw, tau_r, tau_l = driver_step(
+        x, y, th, v, w, p_r, p_l, _, _, tau_r, tau_l = driver_step(
             x, y, th, v, w, p_r, p_l, u_v, u_w, (t0_ns + j * dtp_ns) * 1e-9, dt,
             rp_nom, rp_true, dp, qp, pp)
-        if j == 0:
-            first_r, first_l, dv0, dw0 = tau_r, tau_l, dv, dw
         e2_r += tau_r * tau_r * dt
         e2_l += tau_l * tau_l * dt
         e1_r += abs(tau_r * om_r) * dt

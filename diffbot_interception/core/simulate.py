@@ -51,7 +51,7 @@ def _reference_table(tp, n_steps, dtc_ns, out):
 
 
 @numba.njit(inline='always', **JIT_OPTIONS) if numba is not None else (lambda f: f)
-def _step(k, n_steps, t, dt_c, x, y, th, v, w, p_r, p_l, v_prev, w_prev, mx, my, mth, ref_k,
+def _step(k, n_steps, t, dt_c, x, y, th, v, w, p_r, p_l, v_prev, w_prev, mx, my, mth, rk,
           hist, n_sub, dtc_ns, dtp_ns, sp, tp, cp, lp, rp_nom, rp_true, dp, qp, pp):
     """Control step k of one run, from odometry (mx, my, mth): error transform, control law,
     command limits and (k < n_steps) the plant interval (:func:`.driver.drive_interval`).
@@ -59,7 +59,7 @@ def _step(k, n_steps, t, dt_c, x, y, th, v, w, p_r, p_l, v_prev, w_prev, mx, my,
     Returns (x_e, y_e, theta_e, theta_e_pose, v_c, w_c, guard, non-finite), then the
     plant state after the interval and that interval's (tau_R, tau_L, dv, dw, energy x 4).
     """
-    x_r, y_r, th_r, v_r, w_r = ref_k[0], ref_k[1], ref_k[2], ref_k[3], ref_k[4]
+    x_r, y_r, th_r, v_r, w_r = rk
     x_e, y_e, th_e, th_p = tracking_error(sp, tp, t, mx, my, mth, x_r, y_r, th_r, v_r)
     v_c, w_c, g = control(t, x_e, y_e, th_e, v_r, w_r, cp)
     v_c, w_c, nf = limit_command(v_c, w_c, v_prev, w_prev, dt_c, lp)
@@ -90,30 +90,31 @@ def _rollout(lo, hi, S, H, tp, ref, V, n_steps, n_sub, dtc_ns, dtp_ns, rec, R, s
     dt_c = dtc_ns * 1e-9
     for k in range(n_steps + 1):
         t = (k * dtc_ns) * 1e-9
-        ref_k = ref[k]
+        rk = (ref[k, 0], ref[k, 1], ref[k, 2], ref[k, 3], ref[k, 4])  # scalars: kept in registers
         for i in range(lo, hi):
             st, s, pp = stats[i], S[i], PP[i]
             if st[S_DIVERGED] != 0.0:
                 continue
             x, y, th, v, w, p_r, p_l, v_prev, w_prev = s[0], s[1], s[2], s[3], s[4], s[5], s[6], s[7], s[8]
-            if ideal_sensing(pp):
+            ideal = ideal_sensing(pp)
+            if ideal:
                 o = _step(k, n_steps, t, dt_c, x, y, th, v, w, p_r, p_l, v_prev, w_prev, x, y, th,
-                          ref_k, H[i], n_sub, dtc_ns, dtp_ns, SP[i], tp, CP[i], LP[i], RPN[i],
+                          rk, H[i], n_sub, dtc_ns, dtp_ns, SP[i], tp, CP[i], LP[i], RPN[i],
                           RPT[i], DP[i], QP[i], pp)
-                s[9], s[10], s[11], s[12], s[13] = x, y, th, v, w
             else:
                 if k % int(pp[P_ODOM_EVERY]) == 0:
                     s[9], s[10], s[11] = odometry(x, y, th, k, pp)
                     s[12], s[13] = v, w
                 o = _step(k, n_steps, t, dt_c, x, y, th, v, w, p_r, p_l, v_prev, w_prev, s[9], s[10],
-                          s[11], ref_k, H[i], n_sub, dtc_ns, dtp_ns, SP[i], tp, CP[i], LP[i], RPN[i],
+                          s[11], rk, H[i], n_sub, dtc_ns, dtp_ns, SP[i], tp, CP[i], LP[i], RPN[i],
                           RPT[i], DP[i], QP[i], pp)
             x_e, y_e, th_e, th_p, v_c, w_c = o[0], o[1], o[2], o[3], o[4], o[5]
             st[S_N_VALID] = k + 1
             accumulate(st, k, n_steps, t, dt_c, x_e, y_e, th_e, th_p, v_c, w_c, v_prev, w_prev, MP[i])
             if rec:
                 for c in range(5):
-                    state[i, k, c], odom[i, k, c] = s[c], s[9 + c]
+                    state[i, k, c] = s[c]
+                    odom[i, k, c] = s[c] if ideal else s[9 + c]
                 err[i, k, 0], err[i, k, 1], err[i, k, 2], thp[i, k] = x_e, y_e, th_e, th_p
                 cmd[i, k, 0], cmd[i, k, 1] = v_c, w_c
             if k < n_steps:
