@@ -211,6 +211,12 @@ def _md_differences(doc) -> list:
         '"the second strategy achieved the lowest convergence time" while its Table 5 gives the '
         'second strategy the longest (3 s); the claims above follow Table 5.',
     ]
+    limits = doc['setup'].get('limits') or {'set': 'none', 'values': {}}
+    if limits['values']:
+        items.insert(0, f'**Limits "{limits["set"]}".** Tuning and evaluation ran with actuator '
+                     'and command limits a robot of Table 1\'s size could have (the paper has '
+                     'none): ' + ', '.join(f'{k} = {v:g}' for k, v in limits['values'].items())
+                     + ' (derivation in tools/limits.py and the README).')
     if doc['setup']['quick']:
         items.insert(0, '**--quick.** This report used a smoke-test budget (tuning over '
                      f'{tun["duration"]:g} s, swarm {tun["pso"]["swarm_size"]}, '

@@ -21,6 +21,7 @@ import numpy as np
 from . import paper_values as paper
 from . import tuning
 from .combos import HPTC, KEYS, LOS, NAMES, PAPER_COMBOS as COMBOS, REF, TVR
+from .limits import LIMIT_SETS
 
 TRANSIENT = 2.0  # [s] end of the transient window of the smoothness claim
 QUICK = {'duration': 2.0, 'swarm': 6, 'max_iterations': 4}
@@ -215,6 +216,8 @@ def setup(base, config_path, args) -> dict:
     q = args.quick
     return {
         'config': str(config_path), 'quick': bool(q),
+        'limits': {'set': getattr(args, 'limits', 'none'),
+                   'values': LIMIT_SETS[getattr(args, 'limits', 'none')]},
         'seeds': list(range(args.seed, args.seed + args.seeds)),
         'tuning': {'cost': 'own', 'perturbation': False,
                    'duration': QUICK['duration'] if q else sc.duration,

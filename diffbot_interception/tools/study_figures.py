@@ -78,9 +78,10 @@ def scatter_plots(spec, rows, out: Path) -> list:
 
 
 def heatmaps(spec, rows, out: Path) -> list:
-    """Mean J_ITSE (equal terms) over the first two grid axes, one panel per combo."""
+    """Mean J_ITSE (equal terms) over the first two grid axes (the others at their first
+    value), one panel per combo; product designs only."""
     axes = list(spec.grid)
-    if len(axes) < 2:
+    if len(axes) < 2 or spec.design != 'product':
         return []
     a, b = axes[:2]
     va, vb = spec.grid[a], spec.grid[b]

@@ -51,6 +51,12 @@ def row_values(spec, r: int) -> tuple:
     return spec.combos[c], {**spec.draws(s), **spec.grid_points[g]}
 
 
+def _config_value(cfg, name: str):
+    """The value of dotted parameter ``name`` in ``cfg``."""
+    section, field = name.split('.', 1)
+    return getattr(getattr(cfg, section), field.replace('.', '_'))
+
+
 def _flat_measures(m: dict, diverged: bool) -> dict:
     """A stats_metrics entry as the MEASURES columns (NaN for none)."""
     out = {k: m[k] for k in ('J_itse_own', 'J_itse_pose', 'T_c', 'T_c_pose')}
@@ -95,8 +101,9 @@ def run_chunk(spec, lo: int, hi: int, threads: int | None = None) -> dict:
         res = simulate_vectors(batch, timing, record=False)
         for i, (r, _) in enumerate(members):
             combo, values = row_values(spec, r)
+            axes = {name: _config_value(cfgs[r], name) for name in spec.grid}  # one_at_a_time
             rows[r] = {'row': r, 'sample': row_index(spec, r)[1], 'grid_point': row_index(spec, r)[0],
-                       'combo': combo.key, **values,
+                       'combo': combo.key, **axes, **values,
                        **_flat_measures(res.metrics(i, cfgs[r]), bool(res.diverged[i]))}
     return {'lo': lo, 'hi': hi, 'rows': [rows[r] for r in range(lo, hi)],
             'seconds': time.perf_counter() - t0}

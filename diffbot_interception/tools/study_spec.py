@@ -14,6 +14,8 @@ A spec is a YAML mapping::
       plant.model: {choice: [torque, velocity_lag]}
       dynamics.k_v: {grid: [35, 50, 100]}       # grid points multiply the samples
     set: {scenario.duration: 8}           # fixed overrides
+    design: product                       # grid points: the product of the grid axes, or
+                                          # one_at_a_time (each axis alone, the others at base)
     chunk: 250                            # runs per chunk (resume granularity; optional)
 
 Every error is a :class:`~diffbot_interception.tools.errors.UsageError` of one line
@@ -39,7 +41,8 @@ from .combos import combo_key
 from .errors import UsageError
 
 DISTRIBUTIONS = ('uniform', 'normal', 'choice', 'grid')
-TOP_KEYS = ('base', 'combos', 'samples', 'seed', 'vary', 'set', 'chunk')
+TOP_KEYS = ('base', 'combos', 'samples', 'seed', 'vary', 'set', 'design', 'chunk')
+DESIGNS = ('product', 'one_at_a_time')
 DEFAULT_CHUNK = 250
 #: the derived per-sample noise seed (unless the spec sets or varies sensing.seed)
 NOISE_SEED = 'sensing.seed'
@@ -76,10 +79,17 @@ class StudySpec:
     fixed: dict       # {name: value}
     chunk: int
     doc: dict         # the spec as read, for study.json and the resume check
+    design: str = 'product'
 
     @property
     def grid_points(self) -> list:
-        """Every grid point as ``{name: value}``, in the spec's order (one empty point)."""
+        """Every grid point as ``{name: value}``, in the spec's order (one empty point).
+
+        ``product``: every combination of the axes; ``one_at_a_time``: each value of each
+        axis alone (the other axes keep the combo's config value).
+        """
+        if self.design == 'one_at_a_time' and self.grid:
+            return [{name: v} for name, values in self.grid.items() for v in values]
         names = list(self.grid)
         return [dict(zip(names, values)) for values in itertools.product(*self.grid.values())]
 
@@ -232,7 +242,10 @@ def load_spec(path) -> StudySpec:
     built = tuple(_combo(i, c, base, path.parent, fixed) for i, c in enumerate(combos))
     if len({c.key for c in built}) != len(built):
         _fail('combos', 'a combination is listed twice')
-    spec = StudySpec(path, built, samples, seed, random, grid, fixed, chunk, doc)
+    design = doc.get('design', 'product')
+    if design not in DESIGNS:
+        _fail('design', f'{design!r}; allowed: {", ".join(DESIGNS)}')
+    spec = StudySpec(path, built, samples, seed, random, grid, fixed, chunk, doc, design)
     _check_one_sample(spec)
     return spec
 

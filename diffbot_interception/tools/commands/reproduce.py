@@ -15,6 +15,7 @@ from ...core.params import default_config_path, load_config
 from .. import reproduction as rp
 from ..combos import KEYS
 from ..errors import UsageError
+from ..limits import LIMIT_SETS
 from ..reproduce_report import render_markdown, summary_text
 from ..results import format_table, to_json_value, write_metrics
 from ..reproduction import QUICK
@@ -53,6 +54,11 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
                    help=f'smoke-test budget: tune over {QUICK["duration"]:g} s with '
                    f'{QUICK["swarm"]} particles for {QUICK["max_iterations"]} iterations '
                    '(evaluation unchanged); numbers are then NOT a reproduction')
+    p.add_argument('--limits', choices=tuple(LIMIT_SETS), default='none',
+                   help='actuator and command limits for tuning and evaluation: none (the '
+                   "paper's ideal plant) or realistic (a robot of Table 1's size: traction-"
+                   'limited torque, wheel-speed, speed and acceleration limits; see '
+                   'tools/limits.py and the README) (default: %(default)s)')
     p.add_argument('--no-figures', dest='figures', action='store_false',
                    help='skip the PNG figures')
     p.set_defaults(func=run)
@@ -64,7 +70,7 @@ def run(args) -> int:
     if args.seeds < 1:
         raise UsageError(f'--seeds must be at least 1, got {args.seeds}')
     config_path = args.config or default_config_path()
-    base = load_config(config_path)
+    base = load_config(config_path, LIMIT_SETS[args.limits])
     stamp = datetime.now(timezone.utc)
     out = Path(args.out) if args.out else Path('runs') / f'{stamp:%Y%m%dT%H%M%SZ}_reproduce'
     t0 = time.perf_counter()
