@@ -325,6 +325,7 @@ def test_every_kernel_equals_its_python_function(paper_yaml):
     kernels = _all_kernels()
     loops = {'metrics._itse', 'dynamics.plant_interval', 'simulate._rollout', 'simulate._batch',
              'simulate._reference_table', 'simulate._step', 'metrics.accumulate',
+             'simulate._batch_serial',
              'driver.drive_interval'}
     assert set(kernels) == set(draws) | loops, 'a kernel without a py_func check'
     for name, draw in draws.items():
@@ -358,12 +359,13 @@ def _check_batch_py_func(cfgs):
         sim._reference_table.py_func(vec['TP'], n_steps, dtc, ref_py)
         _same(ref, ref_py)
         outs = []
-        for fn in (sim._batch, sim._batch.py_func):
+        for fn in (sim._batch, sim._batch.py_func, sim._batch_serial):
             args = sim.batch_arguments(vec, tm, True)
             fn(*args)
             outs.append(list(args[10]) + [args[11]])
-        for a, b in zip(*outs):
-            _same(a, b)
+        for other in outs[1:]:
+            for a, b in zip(outs[0], other):
+                _same(a, b)
 
 
 _PLAIN_PYTHON = r'''

@@ -138,15 +138,17 @@ if numba is not None:
     _rollout = numba.njit(_nrt=False, **JIT_OPTIONS)(_rollout)
     _prange = numba.prange
     _jit_par = numba.njit(cache=True, parallel=True)
+    _jit_serial = numba.njit(cache=True, nogil=True)
 else:  # pragma: no cover
     _prange = range
 
     def _jit_par(fn):
         return fn
 
+    _jit_serial = _jit_par
 
-@_jit_par
-def _batch(S, H, TP, REF, V, n_steps, n_sub, dtc_ns, dtp_ns, rec, R, stats, n_chunks=1):
+
+def _batch_py(S, H, TP, REF, V, n_steps, n_sub, dtc_ns, dtp_ns, rec, R, stats, n_chunks=1):
     """All runs, split into n_chunks contiguous chunks of rows, one per thread (prange).
 
     S (n, _NS) holds the initial state in its first 7 columns, H (n, HL, 2) zeros, stats
@@ -157,6 +159,12 @@ def _batch(S, H, TP, REF, V, n_steps, n_sub, dtc_ns, dtp_ns, rec, R, stats, n_ch
     for c in _prange(m):
         _rollout(c * n // m, (c + 1) * n // m, S, H, TP, REF, V, n_steps, n_sub, dtc_ns, dtp_ns,
                  rec, R, stats)
+
+
+#: numba's thread pool over chunks of rows; and the same loop on the calling thread only,
+#: without the GIL, for callers that run several batches at once (study chunks)
+_batch = _jit_par(_batch_py)
+_batch_serial = _jit_serial(_batch_py)
 
 
 @dataclass(frozen=True)
@@ -265,12 +273,18 @@ def batch_arguments(vec, timing, record) -> tuple:
     return S, H, vec['TP'], ref, V, n_steps, n_sub, dtc, dtp, bool(record), R, stats
 
 
-def simulate_vectors(vec, timing, record=True, names=(), X=None) -> SimResult:
+def simulate_vectors(vec, timing, record=True, names=(), X=None, threads=None) -> SimResult:
     """Run the closed loop for each row of the packed vectors ``vec`` ({name: (n, k)} for
-    :data:`VECTORS`, one ``TP`` (k,)) under one :class:`~.timebase.Timing`."""
+    :data:`VECTORS`, one ``TP`` (k,)) under one :class:`~.timebase.Timing`.
+
+    ``threads=1`` runs on the calling thread and releases the GIL (so that several
+    threads can simulate at once); otherwise numba's pool splits the rows.
+    """
     args = batch_arguments(vec, timing, record)
-    threads = numba.get_num_threads() if numba is not None else 1
-    _batch(*args, threads)
+    if threads == 1:
+        _batch_serial(*args, 1)
+    else:
+        _batch(*args, numba.get_num_threads() if numba is not None else 1)
     ref, R, stats, dtc, m = args[3], args[10], args[11], timing.dtc_ns, args[10][0].shape[1]
     t = np.arange(m) * dtc * 1e-9  # = timing.step_time(k), vectorised
     # a row with a non-finite parameter is no controller at all: it costs +inf

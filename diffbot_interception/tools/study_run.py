@@ -12,6 +12,7 @@ wherever, in whatever order and with however many threads it runs.
 from __future__ import annotations
 
 import math
+import os
 import time
 from typing import Callable, Iterable
 
@@ -76,12 +77,10 @@ def _flat_measures(m: dict, diverged: bool) -> dict:
 def run_chunk(spec, lo: int, hi: int, threads: int | None = None) -> dict:
     """Simulate rows lo..hi-1; ``{'lo', 'hi', 'rows': [{column: value}], 'seconds'}``.
 
-    ``threads``: numba threads for this call (a Dask worker thread takes 1).
+    ``threads=1``: simulate on this thread without the GIL (several chunks at once);
+    None: numba's thread pool.
     """
     t0 = time.perf_counter()
-    if threads:
-        import numba
-        numba.set_num_threads(max(1, min(threads, numba.config.NUMBA_NUM_THREADS)))
     groups: dict = {}
     cfgs = {}
     for r in range(lo, hi):
@@ -98,7 +97,7 @@ def run_chunk(spec, lo: int, hi: int, threads: int | None = None) -> dict:
     for (timing, _), members in groups.items():
         batch = {k: np.stack([v[k] for _, v in members]) for k in VECTORS}
         batch['TP'] = members[0][1]['TP']
-        res = simulate_vectors(batch, timing, record=False)
+        res = simulate_vectors(batch, timing, record=False, threads=threads)
         for i, (r, _) in enumerate(members):
             combo, values = row_values(spec, r)
             axes = {name: _config_value(cfgs[r], name) for name in spec.grid}  # one_at_a_time
@@ -109,12 +108,31 @@ def run_chunk(spec, lo: int, hi: int, threads: int | None = None) -> dict:
             'seconds': time.perf_counter() - t0}
 
 
-def run_local(spec, todo: Iterable[tuple], on_done: Callable[[int, dict], None]) -> list:
-    """Run chunks in this process, all cores through the batch simulator; returns the
-    indices of chunks that failed (none: an error here is raised)."""
-    for index, lo, hi in todo:
-        on_done(index, run_chunk(spec, lo, hi))
-    return []
+def run_local(spec, todo: Iterable[tuple], on_done: Callable[[int, dict], None],
+              threads: int | None = None) -> list:
+    """Run chunks in this process on ``threads`` threads (default: one per core), each
+    chunk on one thread without the GIL, so that one chunk's Python set-up overlaps the
+    others' simulation; ``on_done`` is called on this thread as chunks finish.  Returns
+    the indices of chunks that failed (none: an error here is raised)."""
+    from concurrent.futures import FIRST_COMPLETED, ThreadPoolExecutor, wait
+    todo = list(todo)
+    n = max(1, min(threads or os.cpu_count() or 1, len(todo) or 1))
+    with ThreadPoolExecutor(n) as pool:
+        pending, queue = set(), iter(todo)
+        futures = {}
+        while True:
+            while len(pending) < 2 * n:  # a few ahead, not the whole study in memory
+                item = next(queue, None)
+                if item is None:
+                    break
+                fut = pool.submit(run_chunk, spec, item[1], item[2], 1)
+                futures[fut] = item[0]
+                pending.add(fut)
+            if not pending:
+                return []
+            done, pending = wait(pending, return_when=FIRST_COMPLETED)
+            for fut in done:
+                on_done(futures.pop(fut), fut.result())
 
 
 def run_dask(spec, todo: list, on_done: Callable[[int, dict], None], client) -> list:
