@@ -323,23 +323,25 @@ def test_every_kernel_equals_its_python_function(paper_yaml):
     rng = np.random.default_rng(20240601)
     draws = _draws(rng, cfgs)
     kernels = _all_kernels()
-    loops = {'metrics._itse', 'dynamics.plant_interval', 'simulate._rollout', 'simulate._batch',
+    loops = {'metrics._itse', 'simulate._rollout', 'simulate._batch',
              'simulate._reference_table', 'simulate._step', 'metrics.accumulate',
-             'simulate._batch_serial',
-             'driver.drive_interval'}
+             'simulate._batch_serial', 'driver.drive_interval'}
     assert set(kernels) == set(draws) | loops, 'a kernel without a py_func check'
     for name, draw in draws.items():
         fn = kernels[name]
         for _ in range(200):
             args = draw()
             _same(fn(*args), fn.py_func(*args))
-    # the loops: plant_interval runs n_sub plant steps, _itse sums, _batch runs the rollout
-    for _ in range(20):
+    # the loops: drive_interval runs plant steps, _itse sums, _batch runs the rollout
+    pps = [driver.pack_driver(c.plant, c.sensing, 2.5e-4) for c in _driver_configs(cfgs[0])]
+    for i in range(20):
         s0 = tuple(rng.uniform(-2, 2, 7))
         rp = np.array([0.15, 0.03, 4.5, 3.0, 0.05, 0.01, 4.0])
-        args = (1.3, -0.4, 3_000_000_000, 4, 250_000, rp, 1.2 * rp, np.array([50., 50., np.nan, np.nan]),
-                np.array([1.0, 3.0, 4.0, 4.0, 2.0, -math.pi, 3.0, 1.0, -math.pi, 0.0, 0.0]))
-        fn = kernels['dynamics.plant_interval']
+        args = (1.3, -0.4, rng.normal(size=(9, 2)), 12_000 + i, 4, 4, 3_000_000_000, 250_000, rp,
+                1.2 * rp, np.array([50., 50., np.nan, np.nan]),
+                np.array([1.0, 3.0, 4.0, 4.0, 2.0, -math.pi, 3.0, 1.0, -math.pi, 0.0, 0.0]),
+                pps[i % len(pps)])
+        fn = kernels['driver.drive_interval']
         _same(fn(*s0, *args), fn.py_func(*s0, *args))
     t = np.sort(rng.uniform(0, 5, 300))
     err = rng.normal(size=(300, 3))

@@ -14,7 +14,7 @@ from hypothesis import assume, given, settings, strategies as st
 
 from diffbot_interception.core import controllers as ctl
 from diffbot_interception.core.dynamics import (
-    dynamic_controller, perturbation, plant_interval, plant_step, robot_acceleration)
+    dynamic_controller, perturbation, plant_step, robot_acceleration)
 from diffbot_interception.core.metrics import convergence_time, itse
 from diffbot_interception.core.params import load_config
 from diffbot_interception.core.simulate import simulate
@@ -286,12 +286,15 @@ def test_perturbation_is_equation_30_inside_the_window(paper_yaml):
         assert dtau == 0.0
 
 
-def test_plant_interval_repeats_controller_and_plant_per_substep():
+def test_drive_interval_repeats_controller_and_plant_per_substep():
+    from diffbot_interception.core.driver import drive_interval
     rp = np.array([0.15, 0.03, 4.5, 3.0, 0.1, 0.01, 4.0])
     dp, qp = np.array([50.0, 40.0, math.nan, math.nan]), np.zeros(11)
+    pp = np.zeros(13)
+    pp[11] = 1.0  # torque model, no delay, odometry every step
     s0 = np.array([1.0, 2.0, 0.5, 0.3, -0.2, 0.0, 0.0])
     ref = s0.copy()
-    out = plant_interval(*s0, 1.0, 0.5, 0, 5, 200_000, rp, rp, dp, qp)
+    out = drive_interval(*s0, 1.0, 0.5, np.zeros((2, 2)), 0, 5, 5, 0, 200_000, rp, rp, dp, qp, pp)
     s, first = np.array(out[:7]), out[7:]
     for j in range(5):
         tau = dynamic_controller(1.0, 0.5, ref[3], ref[4], rp, dp)

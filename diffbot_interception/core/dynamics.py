@@ -124,25 +124,3 @@ def plant_step(x, y, th, v, w, phi_r, phi_l, tau_r, tau_l, t, dt, rp, qp):
     rate_r, rate_l = wheel_speeds(v, w, rp)
     return (x + v_a * math.cos(th) * dt, y + v_a * math.sin(th) * dt, wrap_angle(th + w_a * dt),
             v + acc_v * dt, w + acc_w * dt, phi_r + rate_r * dt, phi_l + rate_l * dt, dv_p, dw_p)
-
-
-@kernel
-def plant_interval(x, y, th, v, w, p_r, p_l, v_c, w_c, t0_ns, n_sub, dtp_ns, rp_nom, rp_true, dp, qp):
-    """One control period of the plant: n_sub steps of dynamic controller and plant.
-
-    The dynamic controller (nominal ``rp_nom``) computes torques each plant step; the
-    plant integrates (8)-(9) with the true ``rp_true``.  Takes and returns the plant state
-    (x, y, theta, v, w, phi_R, phi_L), followed by the first step's (tau_R, tau_L, dv, dw).
-    The first step is written apart so that, inlined into the batch loop, it shares
-    sin/cos(theta) with the error transform of the same sample.
-    """
-    tau_r, tau_l = dynamic_controller(v_c, w_c, v, w, rp_nom, dp)
-    x, y, th, v, w, p_r, p_l, dv, dw = plant_step(x, y, th, v, w, p_r, p_l, tau_r, tau_l,
-                                                  t0_ns * 1e-9, dtp_ns * 1e-9, rp_true, qp)
-    first_r, first_l = tau_r, tau_l
-    for j in range(1, n_sub):
-        tau_r, tau_l = dynamic_controller(v_c, w_c, v, w, rp_nom, dp)
-        x, y, th, v, w, p_r, p_l, _, _ = plant_step(x, y, th, v, w, p_r, p_l, tau_r, tau_l,
-                                                    (t0_ns + j * dtp_ns) * 1e-9, dtp_ns * 1e-9,
-                                                    rp_true, qp)
-    return x, y, th, v, w, p_r, p_l, first_r, first_l, dv, dw
