@@ -208,6 +208,8 @@ def random_flat(draw):
     flat['scenario.duration'] = max(flat['scenario.duration'], flat['scenario.dt_control'])
     lo, hi = sorted((flat['perturbation.t_start'], flat['perturbation.t_end']))
     flat['perturbation.t_start'], flat['perturbation.t_end'] = lo, hi
+    if flat['scenario.trajectory'] == 'figure_eight' and flat['scenario.w_d'] == 0.0:
+        flat['scenario.w_d'] = 1.0  # the loader's cross-key rule: w_d is its frequency
     return flat
 
 

@@ -151,6 +151,8 @@ def run_dask(spec, todo: list, on_done: Callable[[int, dict], None], client) -> 
         index = futures[future]
         if future.status == 'finished':
             on_done(index, future.result())
-        else:
+        elif isinstance(future.exception(), UsageError):
+            raise future.exception()  # a row the spec makes invalid: the same exit 2 as locally
+        else:  # e.g. KilledWorker after Dask's allowed failures
             failed.append(index)
     return sorted(failed)

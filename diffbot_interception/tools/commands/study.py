@@ -79,9 +79,25 @@ def _client(args):
     return client, f'dask scheduler {args.scheduler}, {n} workers', client.close
 
 
-def _missing_rows(spec, failed, all_chunks) -> str:
-    spans = [f'{lo}-{hi - 1}' for i, lo, hi in all_chunks if i in failed]
-    return ', '.join(spans)
+def _missing(spec, failed, all_chunks) -> str:
+    """The samples the failed chunks hold, per grid point: 'grid point 0: samples 3-9'."""
+    from ..study_run import row_index
+    by_point: dict = {}
+    for i, lo, hi in all_chunks:
+        if i in failed:
+            for r in range(lo, hi):
+                g, s, _ = row_index(spec, r)
+                by_point.setdefault(g, set()).add(s)
+    parts = []
+    for g, samples in sorted(by_point.items()):
+        ordered = sorted(samples)
+        spans, start = [], ordered[0]
+        for a, b in zip(ordered, ordered[1:] + [None]):
+            if b != a + 1:
+                spans.append(f'{start}-{a}' if a != start else f'{a}')
+                start = b
+        parts.append(f'grid point {g} ({spec.grid_points[g] or "all"}): samples {", ".join(spans)}')
+    return '; '.join(parts)
 
 
 def run(args) -> int:
@@ -113,9 +129,9 @@ def run(args) -> int:
         close()
     wall = time.perf_counter() - t0
     if failed:
-        print(f'diffbot study: incomplete: rows {_missing_rows(spec, set(failed), every)} '
-              f'failed ({len(failed)} chunks; row = (grid point x samples + sample) x combos + '
-              f'combo); rerun with --resume --out {out}', file=sys.stderr)
+        print(f'diffbot study: incomplete: {len(failed)} chunks failed, lacking '
+              f'{_missing(spec, set(failed), every)}; rerun with --resume --out {out}',
+              file=sys.stderr)
         return 1
     rows = store.assemble(len(every))
     timing = {'wall_seconds': wall, 'runs_this_call': sum(hi - lo for _, lo, hi in todo),
