@@ -32,13 +32,15 @@ def _save(fig, path: Path) -> str:
 
 
 def box_plots(spec, rows, out: Path) -> list:
-    """One figure per measure: a box per combo, one panel per grid point."""
+    """One figure per measure: a box per combo, one panel per grid point (4 a row)."""
     groups, names = group_rows(rows), []
     points = spec.grid_points
+    cols = min(4, len(points))
+    rows_ = math.ceil(len(points) / cols)
     for metric, label, log in BOX_METRICS:
-        fig = Figure(figsize=(max(5.0, 3.2 * len(points)), 4.0))
+        fig = Figure(figsize=(max(5.0, 3.4 * cols), 3.6 * rows_))
         for g, point in enumerate(points):
-            ax = fig.add_subplot(1, len(points), g + 1)
+            ax = fig.add_subplot(rows_, cols, g + 1)
             data, labels = [], []
             for combo in spec.combos:
                 vals = _finite(r[metric] for r in groups.get((g, combo.key), {}).values()
@@ -50,7 +52,7 @@ def box_plots(spec, rows, out: Path) -> list:
             if log and any(v > 0 for d in data for v in d if math.isfinite(v)):
                 ax.set_yscale('log')
             ax.set_title(', '.join(f'{k}={v}' for k, v in point.items()) or 'all samples', fontsize=8)
-            ax.set_ylabel(label if g == 0 else '')
+            ax.set_ylabel(label if g % cols == 0 else '')
         names.append(_save(fig, out / f'box_{metric}.png'))
     return names
 
