@@ -325,7 +325,7 @@ def test_every_kernel_equals_its_python_function(paper_yaml):
     kernels = _all_kernels()
     loops = {'metrics._itse', 'simulate._rollout', 'simulate._batch',
              'simulate._reference_table', 'simulate._step', 'metrics.accumulate',
-             'simulate._batch_serial', 'driver.drive_interval'}
+             'simulate._batch_serial', 'simulate._record', 'driver.drive_interval'}
     assert set(kernels) == set(draws) | loops, 'a kernel without a py_func check'
     for name, draw in draws.items():
         fn = kernels[name]

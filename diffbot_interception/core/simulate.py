@@ -20,24 +20,21 @@ from dataclasses import dataclass
 import numpy as np
 
 from ._jit import JIT_OPTIONS, numba
-from .controllers import control, limit_command, pack_controller, pack_limits
+from .controllers import control, limit_command
 from .driver import (P_CONTROL_DELAY, P_DELAY, P_ODOM_EVERY, drive_interval, history_length,
-                     ideal_sensing, odometry, pack_driver)
-from .dynamics import pack_dynamics, pack_perturbation, pack_robot
+                     ideal_sensing, odometry)
 from .metrics import (N_STATS, S_DIVERGED, S_E1_L, S_E1_R, S_E2_L, S_E2_R, S_GUARDS, S_J_OWN,
-                      S_J_POSE, S_N_VALID, S_NONFINITE, accumulate, init_stats, pack_metrics,
-                      stats_metrics)
+                      S_J_POSE, S_N_VALID, S_NONFINITE, accumulate, init_stats, stats_metrics)
+from .packing import VECTOR_OF, VECTORS, batch_vectors, config_vectors  # noqa: F401 (re-export)
 from .timebase import Timing
-from .trajectories import pack_trajectory, reference_state
-from .transform import pack_strategy, tracking_error
+from .trajectories import reference_state
+from .transform import tracking_error
 from .tunables import tunable
 
 DIVERGED = 1e6  # |error| [m, rad] beyond which a run is stopped and costs +inf
 #: the per-run statistics of the rollout, stats[i, ...] (all slots: core.metrics.S_*)
 J_OWN, J_POSE, GUARDS, NONFINITE, DIVERGED_FLAG, N_VALID = (S_J_OWN, S_J_POSE, S_GUARDS,
                                                             S_NONFINITE, S_DIVERGED, S_N_VALID)
-#: the packed vectors of a batch, each (n, k): one row per run
-VECTORS = ('S0', 'SP', 'CP', 'LP', 'RPN', 'RPT', 'DP', 'QP', 'PP', 'MP')
 #: S[i]: true plant state (7), previous command (2), held odometry (x, y, theta, v, w)
 _NS = 14
 
@@ -73,6 +70,21 @@ def _step(k, n_steps, t, dt_c, x, y, th, v, w, p_r, p_l, v_prev, w_prev, mx, my,
     return (x_e, y_e, th_e, th_p, v_c, w_c, g, nf) + out
 
 
+@numba.njit(inline='always', **JIT_OPTIONS) if numba is not None else (lambda f: f)
+def _record(R, i, k, n_steps, s, ideal, o):
+    """Write run i's sample k (state before the step, odometry, the :func:`_step` output
+    ``o``) into the record arrays ``R``."""
+    state, odom, err, thp, cmd, torque, pert, energy = R
+    for c in range(5):
+        state[i, k, c] = s[c]
+        odom[i, k, c] = s[c] if ideal else s[9 + c]
+    err[i, k, 0], err[i, k, 1], err[i, k, 2], thp[i, k] = o[0], o[1], o[2], o[3]
+    cmd[i, k, 0], cmd[i, k, 1] = o[4], o[5]
+    if k < n_steps:
+        torque[i, k, 0], torque[i, k, 1], pert[i, k, 0], pert[i, k, 1] = o[15], o[16], o[17], o[18]
+        energy[i, k, 0], energy[i, k, 1], energy[i, k, 2], energy[i, k, 3] = o[19], o[20], o[21], o[22]
+
+
 def _rollout(lo, hi, S, H, tp, ref, V, n_steps, n_sub, dtc_ns, dtp_ns, rec, R, stats):
     """Simulate runs lo..hi-1, accumulating stats[i] (slots core.metrics.S_*).
 
@@ -86,7 +98,6 @@ def _rollout(lo, hi, S, H, tp, ref, V, n_steps, n_sub, dtc_ns, dtp_ns, rec, R, s
     No refcounting (``_nrt=False``): the loop only reads and writes caller arrays.
     """
     SP, CP, LP, RPN, RPT, DP, QP, PP, MP = V
-    state, odom, err, thp, cmd, torque, pert, energy = R
     dt_c = dtc_ns * 1e-9
     for k in range(n_steps + 1):
         t = (k * dtc_ns) * 1e-9
@@ -108,15 +119,8 @@ def _rollout(lo, hi, S, H, tp, ref, V, n_steps, n_sub, dtc_ns, dtp_ns, rec, R, s
                 o = _step(k, n_steps, t, dt_c, x, y, th, v, w, p_r, p_l, v_prev, w_prev, s[9], s[10],
                           s[11], rk, H[i], n_sub, dtc_ns, dtp_ns, SP[i], tp, CP[i], LP[i], RPN[i],
                           RPT[i], DP[i], QP[i], pp)
-            x_e, y_e, th_e, th_p, v_c, w_c = o[0], o[1], o[2], o[3], o[4], o[5]
             st[S_N_VALID] = k + 1
-            accumulate(st, k, n_steps, t, dt_c, x_e, y_e, th_e, th_p, v_c, w_c, v_prev, w_prev, MP[i])
-            if rec:
-                for c in range(5):
-                    state[i, k, c] = s[c]
-                    odom[i, k, c] = s[c] if ideal else s[9 + c]
-                err[i, k, 0], err[i, k, 1], err[i, k, 2], thp[i, k] = x_e, y_e, th_e, th_p
-                cmd[i, k, 0], cmd[i, k, 1] = v_c, w_c
+            accumulate(st, k, n_steps, t, dt_c, o[0], o[1], o[2], o[3], o[4], o[5], v_prev, w_prev, MP[i])
             if k < n_steps:
                 st[S_GUARDS] += o[6]
                 st[S_NONFINITE] += o[7]
@@ -124,12 +128,11 @@ def _rollout(lo, hi, S, H, tp, ref, V, n_steps, n_sub, dtc_ns, dtp_ns, rec, R, s
                 st[S_E2_L] += o[20]
                 st[S_E1_R] += o[21]
                 st[S_E1_L] += o[22]
-                if rec:
-                    torque[i, k, 0], torque[i, k, 1], pert[i, k, 0], pert[i, k, 1] = o[15], o[16], o[17], o[18]
-                    energy[i, k, 0], energy[i, k, 1], energy[i, k, 2], energy[i, k, 3] = o[19], o[20], o[21], o[22]
+            if rec:
+                _record(R, i, k, n_steps, s, ideal, o)
             s[0], s[1], s[2], s[3], s[4], s[5], s[6], s[7], s[8] = (
-                o[8], o[9], o[10], o[11], o[12], o[13], o[14], v_c, w_c)
-            if not (abs(x_e) < DIVERGED and abs(y_e) < DIVERGED and math.isfinite(o[10])):
+                o[8], o[9], o[10], o[11], o[12], o[13], o[14], o[4], o[5])
+            if not (abs(o[0]) < DIVERGED and abs(o[1]) < DIVERGED and math.isfinite(o[10])):
                 st[S_DIVERGED] = 1.0
 
 
@@ -208,50 +211,6 @@ class SimResult:
     def metrics(self, i: int, cfg) -> dict:
         """Run ``i``'s metrics.json entry from the in-loop stats (``cfg``: its labels)."""
         return stats_metrics(self.stats[i], cfg, self.dtc_ns)
-
-
-#: the batch vector holding each registry vector name
-VECTOR_OF = {'cp': 'CP', 'sp': 'SP', 'dp': 'DP'}
-
-
-def config_vectors(cfg) -> dict:
-    """Every packed vector of one config, ``{name: (k,)}`` (see :data:`VECTORS`), and TP."""
-    sc = cfg.scenario
-    return dict(S0=np.array([sc.x0, sc.y0, sc.theta0, 0.0, 0.0, 0.0, 0.0]),
-                TP=pack_trajectory(sc), SP=pack_strategy(cfg.strategy), CP=pack_controller(cfg),
-                LP=pack_limits(cfg.limits), RPN=pack_robot(cfg.robot),
-                RPT=pack_robot(cfg.robot, cfg.plant.mass_scale, cfg.plant.inertia_scale),
-                DP=pack_dynamics(cfg.dynamics), QP=pack_perturbation(cfg.perturbation),
-                PP=pack_driver(cfg.plant, cfg.sensing, sc.dt_plant), MP=pack_metrics(cfg))
-
-
-def batch_vectors(cfg, names=(), X=None) -> dict:
-    """Packed vectors, one row per run; column j of X (n, len(names)) sets tunable names[j].
-
-    Raises ValueError for an unknown name or a finite value outside the range of the
-    config key it stands for under ``cfg``'s strategy and controller.
-    """
-    one = config_vectors(cfg)
-    X = np.zeros((1, 0)) if X is None else np.atleast_2d(np.asarray(X, dtype=np.float64))
-    n = X.shape[0]
-    out = {'TP': one['TP']}
-    out.update({k: np.tile(one[k], (n, 1)) for k in VECTORS})
-    for j, name in enumerate(names):
-        t = tunable(name)
-        _check_column(t, X[:, j], cfg.strategy.name, cfg.controller.name)
-        out[VECTOR_OF[t.vector]][:, t.slot] = X[:, j]
-    return out
-
-
-def _check_column(t, column, strategy, controller) -> None:
-    """Finite values of a tunable must lie in its spec range (non-finite rows cost +inf)."""
-    spec = t.spec(strategy, controller) if controller in t.keys else None
-    finite = column[np.isfinite(column)]
-    if spec is None or not finite.size:
-        return
-    if finite.min() < spec.lo or finite.max() > spec.hi:
-        raise ValueError(f'tunable parameter {t.name!r} out of range: allowed '
-                         f'[{spec.lo:g}, {spec.hi:g}] (as {spec.name}), got {finite.min():g}..{finite.max():g}')
 
 
 def batch_arguments(vec, timing, record) -> tuple:

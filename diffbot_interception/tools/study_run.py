@@ -20,7 +20,8 @@ import numpy as np
 
 from ..core.metrics import CHANNELS, SEGMENTS
 from ..core.params import ConfigError
-from ..core.simulate import VECTORS, config_vectors, simulate_vectors
+from ..core.packing import VECTORS, config_vectors
+from ..core.simulate import simulate_vectors
 from ..core.timebase import Timing
 from .errors import UsageError
 
