@@ -146,3 +146,16 @@ def test_seeds_spread_and_bad_seeds(tmp_path):
     bad = diffbot('reproduce', '--seeds', 0, '--out', tmp_path / 'x')
     assert bad.returncode == 2 and 'Traceback' not in bad.stderr
     assert len(bad.stderr.strip().splitlines()) == 1 and '--seeds' in bad.stderr
+
+
+def test_realistic_limits_apply_to_tuning_and_evaluation(tmp_path):
+    from diffbot_interception.tools.limits import LIMIT_SETS
+    proc = diffbot('reproduce', '--quick', '--limits', 'realistic', '--no-figures', '--out', tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    doc = json.loads((tmp_path / 'reproduction.json').read_text())
+    assert doc['setup']['limits'] == {'set': 'realistic', 'values': LIMIT_SETS['realistic']}
+    assert '**Limits "realistic".**' in (tmp_path / 'REPRODUCTION.md').read_text()
+    runs = json.loads((tmp_path / 'metrics.json').read_text())['runs']
+    for run in runs:  # every evaluated command respects the limits
+        assert run['control_effort']['v_peak'] <= LIMIT_SETS['realistic']['limits.v_max'] + 1e-9
+        assert run['control_effort']['w_peak'] <= LIMIT_SETS['realistic']['limits.w_max'] + 1e-9
