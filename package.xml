@@ -29,6 +29,8 @@
   <exec_depend>python3-matplotlib</exec_depend>
   <!-- pip: mcap (the MCAP library, with its zstandard and lz4 compressors) has no rosdep
        key; install it with `pip install -r requirements.txt` (or `pip install mcap`). -->
+  <!-- pip: distributed (dask.distributed, for `diffbot study` on a cluster) has no rosdep
+       key; `pip install "dask[distributed]"` or requirements.txt. -->
 
   <test_depend>python3-pytest</test_depend>
   <test_depend>python3-hypothesis</test_depend>

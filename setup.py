@@ -27,6 +27,8 @@ INSTALL_REQUIRES = [
     'PyYAML>=6.0.4,<7',
     'mcap>=1.6.0,<2',
     'matplotlib>=3.11.2,<4',
+    # diffbot study --scheduler/--workers; `dask scheduler` / `dask worker` for a cluster
+    'dask[distributed]>=2026.8.0,<2027',
 ]
 
 

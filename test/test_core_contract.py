@@ -18,7 +18,8 @@ import pytest
 from hypothesis import given, settings, strategies as st
 
 from diffbot_interception.core import controllers as ctl
-from diffbot_interception.core import dynamics, metrics, simulate as sim, trajectories, transform
+from diffbot_interception.core import (driver, dynamics, metrics, simulate as sim, trajectories,
+                                       transform, velocity_lag)
 from diffbot_interception.core.controllers import control, pack_controller
 from diffbot_interception.core.params import load_config
 from diffbot_interception.core.simulate import simulate
@@ -260,7 +261,7 @@ def test_default_row_equals_the_config_itself(paper_yaml):
 
 def _all_kernels():
     out = {}
-    for mod in (trajectories, transform, ctl, dynamics, metrics, sim):
+    for mod in (trajectories, transform, ctl, dynamics, driver, velocity_lag, metrics, sim):
         for name, obj in vars(mod).items():
             jitted = isinstance(obj, numba.core.dispatcher.Dispatcher)
             if jitted and obj.py_func.__module__ == mod.__name__:
@@ -281,6 +282,8 @@ def _draws(rng, cfgs):
     qp = np.array([1.0, 3.0, 4.0, 4.0, 2.0, -math.pi, 3.0, 1.0, -math.pi, 0.5, 2.0])
     a = lambda k=10.0: u(-k, k)
     pick = lambda seq: seq[rng.integers(len(seq))]
+    pps = [driver.pack_driver(c.plant, c.sensing, 1e-3) for c in _driver_configs(cfgs[0])]
+    dps = [np.array([50.0, 40.0, nan, nan])]
     return {
         'trajectories.unicycle_arc': lambda: (a(), a(), a(), a(), pick([0.0, 1e-13, a()]), u(0, 20)),
         'trajectories._figure_eight': lambda: (tps[2], u(0, 20)),
@@ -312,7 +315,31 @@ def _draws(rng, cfgs):
         'dynamics.wheel_speeds': lambda: (a(), a(), rp()),
         'dynamics.plant_step': lambda: tuple(a() for _ in range(9)) + (u(0, 6), 1e-3, rp(), qp),
         'metrics.itse_term': lambda: (u(0, 10), a(), a(), a(), 1e-3),
+        'dynamics.inverse_dynamics': lambda: (a(), a(), a(), a(), rp()),
+        'driver.hash32': lambda: (int(rng.integers(0, 2**32)),),
+        'driver.gauss': lambda: (int(rng.integers(0, 2**31)), int(rng.integers(0, 10**6)),
+                                 int(rng.integers(3))),
+        'driver.odometry': lambda: (a(), a(), a(3), int(rng.integers(10**5)), pick(pps)),
+        'driver.ideal_sensing': lambda: (pick(pps),),
+        'driver.delayed_command': lambda: (rng.normal(size=(7, 2)), int(rng.integers(-3, 10**4)),
+                                           int(rng.integers(1, 5)), pick(pps)),
+        'velocity_lag.lag_segment': lambda: (a(), a(), pick([0.0, u(0, 1)]), pick([nan, u(0, 5)]), 1e-3),
+        'velocity_lag.saturate': lambda: (a(), pick([nan, u(0, 5)])),
+        'driver.lag_plant_step': lambda: tuple(a() for _ in range(9)) + (u(0, 6), 1e-3, rp(), qp,
+                                                                          pick(pps)),
+        'driver.driver_step': lambda: tuple(a() for _ in range(9)) + (u(0, 6), 1e-3, rp(), rp(),
+                                                                       dps[0], qp, pick(pps)),
     }
+
+
+def _driver_configs(cfg):
+    """Plant/sensing variants: the torque model, and velocity_lag with delay, noise, hold."""
+    lag = {'plant.model': 'velocity_lag', 'plant.tau_v': 0.05, 'plant.tau_w': 0.02,
+           'plant.v_max': 2.0, 'plant.a_max': 3.0, 'plant.delay': 0.003}
+    noisy = {'sensing.noise_xy': 0.01, 'sensing.noise_theta': 0.02, 'sensing.seed': 7,
+             'sensing.odom_every': 3, 'sensing.control_delay': 2}
+    return [cfg, cfg.replace(**lag), cfg.replace(**noisy), cfg.replace(**lag, **noisy),
+            cfg.replace(**{'plant.model': 'velocity_lag', 'plant.tau_v': 0.0})]
 
 
 def _same(x, y):
@@ -327,26 +354,37 @@ def test_every_kernel_equals_its_python_function(paper_yaml):
     rng = np.random.default_rng(20240601)
     draws = _draws(rng, cfgs)
     kernels = _all_kernels()
-    loops = {'metrics._itse', 'dynamics.plant_interval', 'simulate._rollout', 'simulate._batch',
-             'simulate._reference_table'}
+    loops = {'metrics._itse', 'simulate._rollout', 'simulate._batch',
+             'simulate._reference_table', 'simulate._step', 'metrics.accumulate',
+             'simulate._batch_serial', 'simulate._record', 'driver.drive_interval',
+             'velocity_lag._lag_loop'}
     assert set(kernels) == set(draws) | loops, 'a kernel without a py_func check'
     for name, draw in draws.items():
         fn = kernels[name]
         for _ in range(200):
             args = draw()
             _same(fn(*args), fn.py_func(*args))
-    # the loops: plant_interval runs n_sub plant steps, _itse sums, _batch runs the rollout
-    for _ in range(20):
+    # the loops: drive_interval runs plant steps, _itse sums, _batch runs the rollout
+    pps = [driver.pack_driver(c.plant, c.sensing, 2.5e-4) for c in _driver_configs(cfgs[0])]
+    for i in range(20):
         s0 = tuple(rng.uniform(-2, 2, 7))
         rp = np.array([0.15, 0.03, 4.5, 3.0, 0.05, 0.01, 4.0])
-        args = (1.3, -0.4, 3_000_000_000, 4, 250_000, rp, 1.2 * rp, np.array([50., 50., np.nan, np.nan]),
-                np.array([1.0, 3.0, 4.0, 4.0, 2.0, -math.pi, 3.0, 1.0, -math.pi, 0.0, 0.0]))
-        fn = kernels['dynamics.plant_interval']
+        args = (1.3, -0.4, rng.normal(size=(9, 2)), 12_000 + i, 4, 4, 3_000_000_000, 250_000, rp,
+                1.2 * rp, np.array([50., 50., np.nan, np.nan]),
+                np.array([1.0, 3.0, 4.0, 4.0, 2.0, -math.pi, 3.0, 1.0, -math.pi, 0.0, 0.0]),
+                pps[i % len(pps)])
+        fn = kernels['driver.drive_interval']
         _same(fn(*s0, *args), fn.py_func(*s0, *args))
     t = np.sort(rng.uniform(0, 5, 300))
     err = rng.normal(size=(300, 3))
     _same(kernels['metrics._itse'](t, err, 3.0), kernels['metrics._itse'].py_func(t, err, 3.0))
-    _check_batch_py_func(cfgs[:8])
+    lag = kernels['velocity_lag._lag_loop']
+    u_cmd = np.repeat(rng.uniform(-1, 1, 30), 10)
+    outs = [np.zeros(300), np.zeros(300)]
+    for fn, out in zip((lag, lag.py_func), outs):
+        fn(t, u_cmd, 0.05, 0.03, 0.6, 4.0, 0.1, out)
+    _same(*outs)
+    _check_batch_py_func(cfgs[:8] + _driver_configs(cfgs[8]))
 
 
 def _check_batch_py_func(cfgs):
@@ -361,14 +399,13 @@ def _check_batch_py_func(cfgs):
         sim._reference_table.py_func(vec['TP'], n_steps, dtc, ref_py)
         _same(ref, ref_py)
         outs = []
-        for fn in (sim._batch, sim._batch.py_func):
-            arrays = [np.zeros((2, n_steps + 1, k)) for k in (5, 3)] + [np.zeros((2, n_steps + 1))] + \
-                [np.zeros((2, n_steps + 1, 2)) for _ in range(3)] + [np.zeros((2, 6))]
-            fn(vec['S0'], vec['TP'], ref, vec['SP'], vec['CP'], vec['LP'], vec['RPN'], vec['RPT'],
-               vec['DP'], vec['QP'], n_steps, n_sub, dtc, dtp, True, *arrays)
-            outs.append(arrays)
-        for a, b in zip(*outs):
-            _same(a, b)
+        for fn in (sim._batch, sim._batch.py_func, sim._batch_serial):
+            args = sim.batch_arguments(vec, tm, True)
+            fn(*args)
+            outs.append(list(args[10]) + [args[11]])
+        for other in outs[1:]:
+            for a, b in zip(outs[0], other):
+                _same(a, b)
 
 
 _PLAIN_PYTHON = r'''

@@ -18,8 +18,8 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 
 from diffbot_interception.core.controllers import control, limit_command, pack_controller, pack_limits
-from diffbot_interception.core.dynamics import (
-    pack_dynamics, pack_perturbation, pack_robot, plant_interval)
+from diffbot_interception.core.driver import drive_interval, history_length, pack_driver
+from diffbot_interception.core.dynamics import pack_dynamics, pack_perturbation, pack_robot
 from diffbot_interception.core.params import load_config
 from diffbot_interception.core.simulate import simulate
 from diffbot_interception.core.timebase import Timing
@@ -158,14 +158,17 @@ def test_lockstep_error_transform_and_plant_switch_at_the_logged_sample(lockstep
     _assert_one_switch('error_transform', steps, k_et, rows[0], rows[1], actual, 1e-12)
     rp_nom, rp_true = pack_robot(cfg.robot), pack_robot(cfg.robot, cfg.plant.mass_scale, cfg.plant.inertia_scale)
     qp = pack_perturbation(cfg.perturbation)
+    pp = pack_driver(cfg.plant, cfg.sensing, cfg.scenario.dt_plant)
+    hist = np.zeros((history_length(pp, timing.n_sub), 2))  # no delay here: unused
     dps = [pack_dynamics(c.dynamics) for c in (cfg, cfg.replace(**{'dynamics.k_v': NEW_K_V}))]
     rows = {0: [], 1: []}
     for s in stamps[:-1]:
         x, y, th, v, w = pose_twist(odom[s])
         (v_c, w_c), phi = twist_of(cmds[s]), wheels[s].position
         for i, dp in enumerate(dps):
-            rows[i].append(plant_interval(x, y, th, v, w, phi[0], phi[1], v_c, w_c, s, timing.n_sub,
-                                          timing.dtp_ns, rp_nom, rp_true, dp, qp)[:5])
+            rows[i].append(drive_interval(x, y, th, v, w, phi[0], phi[1], v_c, w_c, hist,
+                                          s // timing.dtp_ns, timing.n_sub, timing.n_sub, s,
+                                          timing.dtp_ns, rp_nom, rp_true, dp, qp, pp)[:5])
     actual = np.array([pose_twist(odom[s]) for s in stamps[1:]])
     t_pl, _ = switch_time(out, 'plant')
     _assert_one_switch('plant', steps[:-1], round(t_pl / cfg.scenario.dt_control), np.array(rows[0]),

@@ -31,7 +31,7 @@ SHARE_FILES = ('package.xml', 'config/paper_circle.yaml', 'config/foxglove/diffb
 #: rosdep keys (ros/rosdistro rosdep/python.yaml) of the non-ROS Python modules we import;
 #: None: no key exists, the package says so in an XML comment and pip installs it.
 ROSDEP_KEYS = {'numpy': 'python3-numpy', 'numba': 'python3-numba', 'yaml': 'python3-yaml',
-               'matplotlib': 'python3-matplotlib', 'mcap': None}
+               'matplotlib': 'python3-matplotlib', 'mcap': None, 'distributed': None}
 TEST_ROSDEP_KEYS = {'pytest': 'python3-pytest', 'hypothesis': 'python3-hypothesis',
                     'psutil': 'python3-psutil', 'mcap_ros2': 'mcap-ros2-support'}
 UNREACHABLE = ('NewConnectionError', 'Failed to establish a new connection', 'Network is unreachable',

@@ -65,25 +65,34 @@ def wheel_speeds(v, w, rp):
 
 
 @kernel
+def inverse_dynamics(a_v, a_w, v, w, rp):
+    """Wheel torques (tau_R, tau_L) [N m] giving accelerations (a_v [m/s^2], a_w [rad/s^2]).
+
+    Model (8) solved for the torques at velocity (v [m/s], w [rad/s]):
+    tau_R + tau_L = R [(m + 2 I_w/R^2) a_v - m_c d w^2],
+    tau_R - tau_L = (R/L) [(I + 2 L^2 I_w/R^2) a_w + m_c d w v].
+    """
+    L, R = rp[RL], rp[RR]
+    total = R * ((rp[RM] + 2.0 * rp[RIW] / (R * R)) * a_v - rp[RMC] * rp[RD] * w * w)
+    diff = (R / L) * ((rp[RI] + 2.0 * L * L * rp[RIW] / (R * R)) * a_w + rp[RMC] * rp[RD] * w * v)
+    return 0.5 * (total + diff), 0.5 * (total - diff)
+
+
+@kernel
 def dynamic_controller(v_c, w_c, v, w, rp, dp):
     """Wheel torques (tau_R, tau_L) [N m] by inverse dynamics of (8).
 
     a_v = k_v (v_c - v), a_w = k_w (w_c - w), after scaling (v_c, w_c) so that no wheel
-    speed (v_c +- L w_c)/R exceeds wheel_speed_max;
-    tau_R + tau_L = R [(m + 2 I_w/R^2) a_v - m_c d w^2],
-    tau_R - tau_L = (R/L) [(I + 2 L^2 I_w/R^2) a_w + m_c d w v]; clipped at tau_max.
+    speed (v_c +- L w_c)/R exceeds wheel_speed_max; :func:`inverse_dynamics` with the
+    nominal ``rp``; clipped at tau_max.
     """
-    L, R = rp[RL], rp[RR]
     wmax = dp[WHEEL_SPEED_MAX]
     if wmax == wmax:  # not NaN
         w_r, w_l = wheel_speeds(v_c, w_c, rp)
         peak = max(abs(w_r), abs(w_l))
         if peak > wmax:
             v_c, w_c = v_c * wmax / peak, w_c * wmax / peak
-    a_v, a_w = dp[K_V] * (v_c - v), dp[K_W] * (w_c - w)
-    total = R * ((rp[RM] + 2.0 * rp[RIW] / (R * R)) * a_v - rp[RMC] * rp[RD] * w * w)
-    diff = (R / L) * ((rp[RI] + 2.0 * L * L * rp[RIW] / (R * R)) * a_w + rp[RMC] * rp[RD] * w * v)
-    tau_r, tau_l = 0.5 * (total + diff), 0.5 * (total - diff)
+    tau_r, tau_l = inverse_dynamics(dp[K_V] * (v_c - v), dp[K_W] * (w_c - w), v, w, rp)
     tmax = dp[TAU_MAX]
     if tmax == tmax:  # not NaN
         tau_r = max(-tmax, min(tmax, tau_r))
@@ -115,25 +124,3 @@ def plant_step(x, y, th, v, w, phi_r, phi_l, tau_r, tau_l, t, dt, rp, qp):
     rate_r, rate_l = wheel_speeds(v, w, rp)
     return (x + v_a * math.cos(th) * dt, y + v_a * math.sin(th) * dt, wrap_angle(th + w_a * dt),
             v + acc_v * dt, w + acc_w * dt, phi_r + rate_r * dt, phi_l + rate_l * dt, dv_p, dw_p)
-
-
-@kernel
-def plant_interval(x, y, th, v, w, p_r, p_l, v_c, w_c, t0_ns, n_sub, dtp_ns, rp_nom, rp_true, dp, qp):
-    """One control period of the plant: n_sub steps of dynamic controller and plant.
-
-    The dynamic controller (nominal ``rp_nom``) computes torques each plant step; the
-    plant integrates (8)-(9) with the true ``rp_true``.  Takes and returns the plant state
-    (x, y, theta, v, w, phi_R, phi_L), followed by the first step's (tau_R, tau_L, dv, dw).
-    The first step is written apart so that, inlined into the batch loop, it shares
-    sin/cos(theta) with the error transform of the same sample.
-    """
-    tau_r, tau_l = dynamic_controller(v_c, w_c, v, w, rp_nom, dp)
-    x, y, th, v, w, p_r, p_l, dv, dw = plant_step(x, y, th, v, w, p_r, p_l, tau_r, tau_l,
-                                                  t0_ns * 1e-9, dtp_ns * 1e-9, rp_true, qp)
-    first_r, first_l = tau_r, tau_l
-    for j in range(1, n_sub):
-        tau_r, tau_l = dynamic_controller(v_c, w_c, v, w, rp_nom, dp)
-        x, y, th, v, w, p_r, p_l, _, _ = plant_step(x, y, th, v, w, p_r, p_l, tau_r, tau_l,
-                                                    (t0_ns + j * dtp_ns) * 1e-9, dtp_ns * 1e-9,
-                                                    rp_true, qp)
-    return x, y, th, v, w, p_r, p_l, first_r, first_l, dv, dw

@@ -35,9 +35,19 @@ def _describe(proc: psutil.Process) -> str:
         return f'pid {proc.pid}'
 
 
+def _own_helper(proc: psutil.Process) -> bool:
+    """multiprocessing's resource tracker of this very process (Dask's LocalCluster starts
+    it): one per interpreter, it lives as long as the test process and ends with it."""
+    try:
+        return proc.ppid() == os.getpid() and any(
+            'multiprocessing.resource_tracker' in part for part in proc.cmdline())
+    except psutil.Error:
+        return False
+
+
 def leftovers(settle: float = SETTLE) -> list[psutil.Process]:
     """Processes of this session still alive ``settle`` [s] after they were first seen."""
-    found = tagged(os.environ[SESSION_VAR], SESSION_VAR)
+    found = [p for p in tagged(os.environ[SESSION_VAR], SESSION_VAR) if not _own_helper(p)]
     if not found:
         return []
     _, alive = psutil.wait_procs(found, timeout=settle)
