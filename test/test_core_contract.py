@@ -17,8 +17,8 @@ import numpy as np
 import pytest
 from hypothesis import given, settings, strategies as st
 
-from diffbot_interception.core import controllers as ctl
-from diffbot_interception.core import dynamics, metrics, simulate as sim, trajectories, transform
+from diffbot_interception.core import angles, controllers as ctl
+from diffbot_interception.core import dynamics, metrics, path, simulate as sim, trajectories, transform
 from diffbot_interception.core.controllers import control, pack_controller
 from diffbot_interception.core.params import load_config
 from diffbot_interception.core.simulate import simulate
@@ -58,8 +58,19 @@ def case_cp(paper_yaml, controller, strategy):
 
 @functools.lru_cache(maxsize=None)
 def _packed_strategy(paper_yaml, strategy, trajectory):
-    cfg = load_config(paper_yaml, {**STRATEGIES[strategy], 'scenario.trajectory': trajectory})
-    return pack_strategy(cfg.strategy), pack_trajectory(cfg.scenario)
+    over = {'scenario.trajectory': trajectory}
+    if trajectory == 'path':  # a lemniscate at 1 m/s, laid out at the robot's start
+        over.update({'scenario.v_d': 1.0, 'scenario.anchor': 'robot'})
+    cfg = load_config(paper_yaml, {**STRATEGIES[strategy], **over})
+    return pack_strategy(cfg.strategy), _trajectory_vector(cfg)
+
+
+def _trajectory_vector(cfg):
+    """tp of ``cfg``; a path trajectory follows a lemniscate (no file needed)."""
+    from diffbot_interception.core.path import lemniscate
+    from diffbot_interception.core.reference import build_reference, offline_anchor
+    points = lemniscate(2.0, 200) if cfg.scenario.trajectory == 'path' else None
+    return build_reference(cfg, points, offline_anchor(cfg)).tp
 
 
 def _strategy_vectors(paper_yaml, strategy, trajectory):
@@ -99,7 +110,7 @@ def test_control_law_output_is_finite(paper_yaml, controller, strategy, x_e, y_e
 
 
 @pytest.mark.parametrize('strategy', STRATEGIES)
-@pytest.mark.parametrize('trajectory', ['circle', 'line', 'figure_eight'])
+@pytest.mark.parametrize('trajectory', ['circle', 'line', 'figure_eight', 'path'])
 @FINITE
 @given(t=st.floats(0.0, 50.0), dx=st.one_of(st.just(0.0), big), dy=st.one_of(st.just(0.0), big),
        th=st.floats(-10.0, 10.0), horizon=st.floats(0.0, 100.0))
@@ -234,7 +245,7 @@ def test_default_row_equals_the_config_itself(paper_yaml):
 
 def _all_kernels():
     out = {}
-    for mod in (trajectories, transform, ctl, dynamics, metrics, sim):
+    for mod in (angles, path, trajectories, transform, ctl, dynamics, metrics, sim):
         for name, obj in vars(mod).items():
             jitted = isinstance(obj, numba.core.dispatcher.Dispatcher)
             if jitted and obj.py_func.__module__ == mod.__name__:
@@ -246,7 +257,10 @@ def _draws(rng, cfgs):
     """Random argument tuples for every scalar kernel (200 draws each)."""
     u = rng.uniform
     cps = [pack_controller(c) for c in cfgs]
-    tps = [pack_trajectory(c.scenario) for c in cfgs]
+    tps = [_trajectory_vector(c) for c in cfgs]
+    paths = [tp for tp in tps if tp[trajectories.KIND] == trajectories.PATH]
+    pv = paths[0][trajectories.PATH_START:]
+    t_end = path.path_end_time(pv, 0)
     sps = [pack_strategy(c.strategy) for c in cfgs]
     nan = math.nan
     lps = [np.full(4, nan), np.array([1.0, 2.0, 3.0, 4.0])]
@@ -258,11 +272,16 @@ def _draws(rng, cfgs):
     return {
         'trajectories.unicycle_arc': lambda: (a(), a(), a(), a(), pick([0.0, 1e-13, a()]), u(0, 20)),
         'trajectories._figure_eight': lambda: (tps[2], u(0, 20)),
-        'trajectories.reference_state': lambda: (pick(tps), u(0, 20)),
-        'transform.wrap_angle': lambda: (a(1e3),),
+        'trajectories._unanchored': lambda: (pick(tps), u(-1, 20)),
+        'trajectories.reference_state': lambda: (pick(tps), u(-1, 20)),
+        'path.path_state': lambda: (pv, pick([u(-1, t_end + 1), t_end, 0.0, 0.001 * rng.integers(0, 1000)])),
+        'path.path_state_at': lambda: (paths[0], trajectories.PATH_START, u(-1, t_end + 1)),
+        'path.path_end_time': lambda: (paths[0], trajectories.PATH_START),
+        'angles.wrap_angle': lambda: (a(1e3),),
         'transform.posture_error': lambda: tuple(a() for _ in range(6)),
         'transform.virtual_reference': lambda: (pick(sps), pick(tps), u(0, 20), a(), a(), a(), a()),
-        'transform.desired_orientation': lambda: (int(rng.integers(3)),) + tuple(a() for _ in range(7)),
+        'transform.desired_orientation': lambda: (int(rng.integers(3)),) + tuple(a() for _ in range(7))
+        + (pick([0.0, 0.01, u(0, 20)]),),
         'transform.tracking_error': lambda: (pick(sps), pick(tps), u(0, 20))
         + tuple(a() for _ in range(7)),
         'controllers.sat': lambda: (a(), u(1e-3, 5)),
@@ -292,8 +311,10 @@ def _same(x, y):
 
 
 def test_every_kernel_equals_its_python_function(paper_yaml):
-    cfgs = [case_config(paper_yaml, c, s, **{'scenario.trajectory': tr})
-            for (c, s), tr in zip(CASES, ['circle', 'line', 'figure_eight'] * 6)]
+    kinds = [{'scenario.trajectory': tr} for tr in ('circle', 'line', 'figure_eight')] + [
+        {'scenario.trajectory': 'path', 'scenario.v_d': 1.0, 'scenario.anchor': 'robot'},
+        {'scenario.trajectory': 'circle', 'scenario.anchor': 'robot'}]
+    cfgs = [case_config(paper_yaml, c, s, **kind) for (c, s), kind in zip(CASES, kinds * 4)]
     rng = np.random.default_rng(20240601)
     draws = _draws(rng, cfgs)
     kernels = _all_kernels()
@@ -322,7 +343,10 @@ def test_every_kernel_equals_its_python_function(paper_yaml):
 def _check_batch_py_func(cfgs):
     for cfg in cfgs:
         cfg = cfg.replace(**{'scenario.duration': 0.05})
-        vec = sim.batch_vectors(cfg, ('g1',), [[5.0], [9.0]])
+        path_cfg = cfg.scenario.trajectory == 'path'  # no path.file: a lemniscate's tp
+        vec = sim.batch_vectors(cfg.replace(**{'scenario.trajectory': 'line'}) if path_cfg else cfg,
+                                ('g1',), [[5.0], [9.0]])
+        vec['TP'] = _trajectory_vector(cfg)
         tm = Timing.of(cfg.scenario)
         n_steps, n_sub, dtc, dtp = tm.n_steps, tm.n_sub, tm.dtc_ns, tm.dtp_ns
         ref = np.zeros((n_steps + 1, 5))

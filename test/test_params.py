@@ -208,6 +208,10 @@ def random_flat(draw):
     flat['scenario.duration'] = max(flat['scenario.duration'], flat['scenario.dt_control'])
     lo, hi = sorted((flat['perturbation.t_start'], flat['perturbation.t_end']))
     flat['perturbation.t_start'], flat['perturbation.t_end'] = lo, hi
+    if flat['scenario.trajectory'] == 'path' and flat['scenario.v_d'] == 0.0:
+        flat['scenario.v_d'] = 1.0  # a path's cruise speed must not be 0 (see below)
+    # a relative path.file is resolved against the file's directory on loading (see below)
+    flat['path.file'] = draw(st.sampled_from(['', '/abs/waypoints.csv']))
     return flat
 
 
@@ -232,3 +236,31 @@ def test_default_config_from_the_source_tree_or_an_install_prefix(tmp_path, monk
     monkeypatch.setenv('AMENT_PREFIX_PATH', f'/nonexistent:{tmp_path}')
     assert default_config_path('only_installed.yaml') == share / 'only_installed.yaml'
     assert default_config_path('missing.yaml') == repo / 'config' / 'missing.yaml'
+
+
+def test_a_path_needs_a_nonzero_speed(tmp_path):
+    """build_timed_path refuses v_d = 0: the loader says so up front, naming the key."""
+    path = params_file(tmp_path, 'scenario: {trajectory: path, v_d: 0.0}\n')
+    with pytest.raises(ConfigError, match=r"'scenario.v_d' must not be 0 for the path"):
+        load_config(path)
+    assert load_config(path, {'scenario.v_d': -0.5}).scenario.v_d == -0.5  # backwards is fine
+
+
+def test_relative_path_file_is_beside_the_config_file(tmp_path, monkeypatch):
+    sub = tmp_path / 'cfg'
+    sub.mkdir()
+    path = write(sub, '/**:\n  ros__parameters:\n    path: {file: route.csv}\n')
+    assert load_config(path).path.file == str(sub / 'route.csv')
+    monkeypatch.chdir(tmp_path)  # from overrides (--set): in the working directory
+    assert load_config(path, {'path.file': 'other.csv'}).path.file == str(tmp_path / 'other.csv')
+    assert load_config(path, {'path.file': ''}).path.file == ''
+
+
+def test_parse_overrides_reads_values_as_yaml():
+    from diffbot_interception.core.params import parse_overrides
+    assert parse_overrides(['scenario.v_d=1.0', 'perturbation.enabled=false', 'path.file=',
+                            'fosmc.gains.reference=[1, 2]', 'path.topic=plan', 'ros.start_time=1e9']) == {
+        'scenario.v_d': 1.0, 'perturbation.enabled': False, 'path.file': '',
+        'fosmc.gains.reference': [1, 2], 'path.topic': 'plan', 'ros.start_time': 1e9}
+    with pytest.raises(ConfigError, match="KEY=VALUE, got 'scenario.v_d'"):
+        parse_overrides(['scenario.v_d'])

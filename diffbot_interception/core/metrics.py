@@ -77,11 +77,36 @@ def control_effort(t, cmd) -> dict:
             'v_total_variation': float(tv[0]), 'w_total_variation': float(tv[1])}
 
 
-def run_metrics(t, err, theta_e_pose, cmd, cfg, guard_activations=0, nonfinite=0) -> dict:
-    """One ``metrics.json`` run entry (SI units) computed from the arrays of one run."""
+def path_error_stats(t, distance) -> dict:
+    """Peak, mean and RMS over the run and the final value of ``distance`` (steps,) [m], the
+    distance from the robot to the reference's path (:func:`.path.path_error`)."""
+    d = np.asarray(distance, dtype=np.float64)
+    if d.size == 0:
+        return {'max': None, 'mean': None, 'rms': None, 'final': None}
+    return {'max': float(d.max()), 'mean': float(d.mean()), 'rms': float(np.sqrt(np.mean(d * d))),
+            'final': float(d[-1])}
+
+
+def final_stop_time(t, v_r, tol: float = 1e-9) -> float:
+    """Time [s] from which the reference speed |v_r| (steps,) [m/s] only falls until the
+    end of ``t`` (steps,) [s]: where a path's final slowing to rest begins (t[0] if always)."""
+    speed = np.abs(np.asarray(v_r, dtype=np.float64))
+    rising = np.flatnonzero(np.diff(speed) > tol)
+    return float(t[0] if rising.size == 0 else t[rising[-1] + 1])
+
+
+def run_metrics(t, err, theta_e_pose, cmd, cfg, guard_activations=0, nonfinite=0,
+                path_distance=None, stop_time=math.inf) -> dict:
+    """One ``metrics.json`` run entry (SI units) computed from the arrays of one run.
+
+    ``path_distance`` (steps,) [m], the robot's distance to the path, adds ``path_error``;
+    ``stop_time`` [s] is when the reference begins its final stop (a path's,
+    :func:`final_stop_time`): T_c counts until then at the latest, since theta_TVR and
+    theta_TR aim at a point that comes to rest on the robot and turn singular there.
+    """
     p = cfg.perturbation
     horizon = cfg.scenario.duration
-    t_stop = p.t_start if p.enabled else math.inf
+    t_stop = min(p.t_start if p.enabled else math.inf, stop_time)
     pose = np.column_stack([err[:, 0], err[:, 1], theta_e_pose])
     return {
         'strategy': cfg.strategy.name, 'controller': cfg.controller.name,
@@ -93,4 +118,5 @@ def run_metrics(t, err, theta_e_pose, cmd, cfg, guard_activations=0, nonfinite=0
         'control_effort': control_effort(t, cmd),
         'guard_activations': int(guard_activations), 'nonfinite_commands': int(nonfinite),
         'samples': int(len(t)), 'duration': float(t[-1] - t[0]) if len(t) else 0.0,
+        **({} if path_distance is None else {'path_error': path_error_stats(t, path_distance)}),
     }

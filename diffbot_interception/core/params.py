@@ -64,6 +64,7 @@ class Config:
     robot: Any
     plant: Any
     scenario: Any
+    path: Any
     strategy: Any
     controller: Any
     fosmc: Any
@@ -141,6 +142,10 @@ def _check_consistency(flat: Mapping[str, Any]) -> None:
     if flat['scenario.trajectory'] == 'figure_eight' and flat['scenario.w_d'] == 0.0:
         raise ConfigError("parameter 'scenario.w_d' must not be 0 for the figure_eight "
                           "trajectory (it is its frequency); allowed: [-50, 0) or (0, 50]")
+    if flat['scenario.trajectory'] == 'path' and flat['scenario.v_d'] == 0.0:
+        raise ConfigError("parameter 'scenario.v_d' must not be 0 for the path trajectory (it is "
+                          "the cruise speed; negative drives the path backwards); allowed: "
+                          "[-50, 0) or (0, 50]")
     if flat['perturbation.t_end'] < flat['perturbation.t_start']:
         raise ConfigError("parameter 'perturbation.t_end' must not be before 'perturbation.t_start'")
 
@@ -194,7 +199,8 @@ def load_config(path: str | Path | None = None, overrides: Mapping[str, Any] | N
     """Read a ROS params YAML file (``/**: ros__parameters:``) into a :class:`Config`.
 
     ``overrides`` are ``{dotted name: value}`` applied over the file (see
-    :meth:`Config.replace`).  Raises :class:`ConfigError`.
+    :meth:`Config.replace`).  A relative ``path.file`` is made absolute: from the file,
+    beside the file; from ``overrides``, in the working directory.  Raises :class:`ConfigError`.
     """
     flat: dict[str, Any] = {}
     if path is not None:
@@ -208,8 +214,36 @@ def load_config(path: str | Path | None = None, overrides: Mapping[str, Any] | N
         except yaml.YAMLError as exc:
             raise ConfigError(f'{path}: not valid YAML: {str(exc).splitlines()[0]}') from None
         flat = _ros_parameters(doc, str(path))
-    flat.update(overrides or {})
+        _resolve_path_file(flat, path.parent)
+    given = dict(overrides or {})
+    _resolve_path_file(given, Path.cwd())
+    flat.update(given)
     return config_from_flat(flat)
+
+
+def _resolve_path_file(flat: dict, base: Path) -> None:
+    """A relative ``path.file`` in a config file names a file beside that config file."""
+    value = flat.get('path.file')
+    if isinstance(value, str) and value and not Path(value).expanduser().is_absolute():
+        flat['path.file'] = str((base / value).resolve())
+
+
+def parse_overrides(items) -> dict[str, Any]:
+    """``['KEY=VALUE', ...]`` (``--set`` of bringup and ``diffbot simulate``) as
+    ``{dotted name: value}``, each VALUE read as YAML (``2.0``, ``true``, ``[1, 2]``, text).
+
+    Raises ConfigError for an item without ``=``; names and values are checked by the loader.
+    """
+    out: dict[str, Any] = {}
+    for item in items or ():
+        key, sep, value = item.partition('=')
+        if not sep or not key:
+            raise ConfigError(f'--set expects KEY=VALUE, got {item!r}')
+        try:
+            out[key] = yaml.load(value, Loader=_RosYamlLoader) if value else ''
+        except yaml.YAMLError:
+            out[key] = value
+    return out
 
 
 def dump_config(cfg: Config, path: str | Path, node: str = '/**') -> None:

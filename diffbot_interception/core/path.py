@@ -25,7 +25,7 @@ from ._jit import kernel
 from .curve import PathCurve
 from .path_timing import sample_profile, speed_profile
 from .spline import curvature, curvature_rate, tangent_heading
-from .transform import wrap_angle
+from .angles import wrap_angle
 from .waypoints import (  # noqa: F401  (re-exported: the path API is this module)
     PathError, clean_waypoints, lemniscate, read_waypoints, rounded_rectangle, thin_waypoints)
 
@@ -212,25 +212,26 @@ def pack_path(timed: TimedPath) -> np.ndarray:
 
 
 @kernel
-def path_state(pv, t):
+def path_state_at(pv, off, t):
     """Reference (x_r [m], y_r [m], theta_r [rad], v_r [m/s], w_r [rad/s], dv_r, dw_r) at t [s].
 
-    Linear interpolation between the samples of packed path ``pv`` (theta along the shorter
-    arc, wrapped after); before t0 the first sample; from the last sample on the held final
-    pose with zero twist.  A compiled kernel, inlined into numba callers, plain Python too.
+    Linear interpolation between the samples of the packed path that starts at index ``off``
+    of ``pv`` (theta along the shorter arc, wrapped after); before t0 the first sample; from
+    the last sample on the held final pose with zero twist.  ``off`` lets a packed path sit
+    behind another vector's header (:mod:`.trajectories`) without a slice.
     """
-    dt, m, t0 = pv[0], int(pv[1]), pv[2]
+    dt, m, t0 = pv[off], int(pv[off + 1]), pv[off + 2]
     f = (t - t0) / dt
     if not f > 0.0:
         f = 0.0
     if f >= m - 1 - _SNAP:
-        b = HEADER + COLUMNS * (m - 1)
+        b = off + HEADER + COLUMNS * (m - 1)
         return pv[b], pv[b + 1], pv[b + 2], 0.0, 0.0, 0.0, 0.0
     k = int(f)
     frac = f - k
     if frac > 1.0 - _SNAP:
         k, frac = k + 1, 0.0
-    a = HEADER + COLUMNS * k
+    a = off + HEADER + COLUMNS * k
     if frac < _SNAP:
         return pv[a], pv[a + 1], pv[a + 2], pv[a + 3], pv[a + 4], pv[a + 5], pv[a + 6]
     b = a + COLUMNS
@@ -238,6 +239,22 @@ def path_state(pv, t):
     return (pv[a] + frac * (pv[b] - pv[a]), pv[a + 1] + frac * (pv[b + 1] - pv[a + 1]), th,
             pv[a + 3] + frac * (pv[b + 3] - pv[a + 3]), pv[a + 4] + frac * (pv[b + 4] - pv[a + 4]),
             pv[a + 5] + frac * (pv[b + 5] - pv[a + 5]), pv[a + 6] + frac * (pv[b + 6] - pv[a + 6]))
+
+
+@kernel
+def path_state(pv, t):
+    """Reference (x_r [m], y_r [m], theta_r [rad], v_r [m/s], w_r [rad/s], dv_r, dw_r) at t [s].
+
+    :func:`path_state_at` of the packed path ``pv`` (:func:`pack_path`) from its first element.
+    A compiled kernel, inlined into numba callers, plain Python too.
+    """
+    return path_state_at(pv, 0, t)
+
+
+@kernel
+def path_end_time(pv, off):
+    """Time [s] of the last sample of the packed path at ``pv[off:]``: the reference holds from then."""
+    return pv[off + 2] + (int(pv[off + 1]) - 1) * pv[off]
 
 
 def path_error(path_xy, robot_xy, chunk: int = 1_000_000) -> np.ndarray:

@@ -22,7 +22,8 @@ from .controllers import control, limit_command, pack_controller, pack_limits
 from .dynamics import pack_dynamics, pack_perturbation, pack_robot, plant_interval
 from .metrics import itse_term
 from .timebase import Timing
-from .trajectories import pack_trajectory, reference_state
+from .reference import build_reference, offline_anchor
+from .trajectories import reference_state
 from .transform import pack_strategy, tracking_error
 from .tunables import tunable
 
@@ -157,10 +158,11 @@ VECTOR_OF = {'cp': 'CP', 'sp': 'SP', 'dp': 'DP'}
 
 
 def config_vectors(cfg) -> dict:
-    """Every packed vector of one config, ``{name: (k,)}`` (see :data:`VECTORS`), and TP."""
+    """Every packed vector of one config, ``{name: (k,)}`` (see :data:`VECTORS`), and TP
+    (:func:`.reference.build_reference`: a path from ``path.file``, anchored as configured)."""
     sc = cfg.scenario
     return dict(S0=np.array([sc.x0, sc.y0, sc.theta0, 0.0, 0.0, 0.0, 0.0]),
-                TP=pack_trajectory(sc), SP=pack_strategy(cfg.strategy), CP=pack_controller(cfg),
+                TP=build_reference(cfg, anchor_pose=offline_anchor(cfg)).tp, SP=pack_strategy(cfg.strategy), CP=pack_controller(cfg),
                 LP=pack_limits(cfg.limits), RPN=pack_robot(cfg.robot),
                 RPT=pack_robot(cfg.robot, cfg.plant.mass_scale, cfg.plant.inertia_scale),
                 DP=pack_dynamics(cfg.dynamics), QP=pack_perturbation(cfg.perturbation))

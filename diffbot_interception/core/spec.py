@@ -63,7 +63,8 @@ def _g(name, default, desc):
 
 STRATEGIES = ('reference', 'line_of_sight', 'interception')
 CONTROLLERS = ('fosmc', 'hptc', 'kanayama')
-TRAJECTORIES = ('circle', 'line', 'figure_eight')
+TRAJECTORIES = ('circle', 'line', 'figure_eight', 'path')
+ANCHORS = ('world', 'robot')
 
 SPECS: tuple[ParamSpec, ...] = (
     # Table 1 and section 4: d = 0, I_w = 0 (nominal model, used by the dynamic controller)
@@ -78,8 +79,13 @@ SPECS: tuple[ParamSpec, ...] = (
     _f('plant.mass_scale', 1.0, '-', 'true m and m_c = nominal times this', 0.01, 100.0),
     _f('plant.inertia_scale', 1.0, '-', 'true I and I_w = nominal times this', 0.01, 100.0),
     # reference trajectory, eq. (29) as DESIGN.md section 3 reads it
-    _s('scenario.trajectory', 'circle', TRAJECTORIES, 'reference trajectory'),
-    _f('scenario.v_d', 4.0, 'm/s', 'reference linear speed (eq. 29)', -50.0, 50.0),
+    _s('scenario.trajectory', 'circle', TRAJECTORIES,
+       'reference trajectory (path: a nav_msgs/Path on path.topic, or path.file)'),
+    _s('scenario.anchor', 'world', ANCHORS,
+       'robot: the reference (curve or path.file) starts at the robot\'s pose, turned with its '
+       'heading (lockstep: scenario.x0/y0/theta0; realtime: the /odom pose at t = 0)'),
+    _f('scenario.v_d', 4.0, 'm/s', 'reference linear speed (eq. 29); path: cruise speed (not 0; '
+       'negative drives it backwards)', -50.0, 50.0),
     _f('scenario.w_d', 1.0, 'rad/s', 'reference angular speed (eq. 29); figure-eight: base frequency', -50.0, 50.0),
     _f('scenario.ref_x0', 4.0, 'm', 'reference initial x', -1e4, 1e4),
     _f('scenario.ref_y0', 0.0, 'm', 'reference initial y', -1e4, 1e4),
@@ -91,11 +97,22 @@ SPECS: tuple[ParamSpec, ...] = (
     _f('scenario.duration', 10.0, 's', 'simulated time T (also the ITSE horizon)', 1e-3, 1e5),
     _f('scenario.dt_control', 0.001, 's', 'control period (multiple of dt_plant)', 1e-4, 1.0),
     _f('scenario.dt_plant', 0.001, 's', 'plant integration step', 1e-5, 0.1),
+    # a path as the reference (issue 11): core.path times it
+    ParamSpec('path.topic', 'str', 'plan', '-', 'nav_msgs/Path topic (latched or not), when path.file is empty'),
+    ParamSpec('path.file', 'str', '', '-', 'waypoints file (CSV x,y[,yaw] with a header, or YAML); '
+              'empty: the path comes on path.topic'),
+    _f('path.max_lateral_accel', 1.0, 'm/s^2', 'speed cap on curves: v <= sqrt(a_lat / curvature)', 1e-6, 1e3),
+    _f('path.max_accel', 0.5, 'm/s^2', 'ramp up from rest and down to the end at this acceleration', 1e-6, 1e3),
+    _f('path.max_yaw_rate', 2.0, 'rad/s', 'speed cap on tight turns and hairpins: v <= w_max / curvature', 1e-6, 1e3, True),
+    _f('path.goal_tolerance', 0.05, 'm', 'the run ends once the robot is this close to the held end', 1e-6, 1e3),
     # error transform, section 3.1
     _s('strategy.name', 'interception', STRATEGIES, 'desired-orientation strategy theta_d1/2/3'),
     _f('strategy.horizon', 0.3, 's', 'interception horizon T_h', 0.0, 100.0),
+    _f('strategy.aim_radius', 0.01, 'm', 'theta_TR and theta_TVR blend into theta_r when their aim '
+       'point is closer than this (it reaches the robot where a path starts and ends)', 0.0, 1e3),
     _s('strategy.prediction', 'tangent', ('tangent', 'trajectory'),
-       'virtual reference: along the current velocity, or the exact future p_r(t+T_h)'),
+       'virtual reference: along the current velocity, or the exact future p_r(t+T_h) of the '
+       'reference source (its /reference_plan; tangent without one)'),
     # controllers
     _s('controller.name', 'fosmc', CONTROLLERS, 'kinematic control law'),
     _f('fosmc.phi', 0.5, '-', 'boundary layer thickness (Table 2)', 1e-6, 1e6),

@@ -10,35 +10,25 @@ import math
 import numpy as np
 
 from ._jit import kernel
+from .angles import wrap_angle  # noqa: F401  (re-exported: eqs. 19-20 belong to this block)
 from .spec import STRATEGIES
 from .trajectories import reference_state
 
 REFERENCE, LINE_OF_SIGHT, INTERCEPTION = 0, 1, 2
 TANGENT, TRAJECTORY = 0, 1
-#: layout of the packed strategy vector sp: strategy code, horizon T_h [s], prediction code
-STRATEGY_CODE, T_H, PREDICTION = range(3)
+#: layout of the packed strategy vector sp: strategy code, horizon T_h [s], prediction code,
+#: aim radius [m]
+STRATEGY_CODE, T_H, PREDICTION, AIM_RADIUS = range(4)
 
 
 def pack_strategy(strategy) -> np.ndarray:
-    """``sp[STRATEGY_CODE, T_H, PREDICTION]``; T_h is ``strategy.horizon``."""
-    sp = np.zeros(3)
+    """``sp[STRATEGY_CODE, T_H, PREDICTION, AIM_RADIUS]``; T_h is ``strategy.horizon``."""
+    sp = np.zeros(4)
     sp[STRATEGY_CODE] = STRATEGIES.index(strategy.name)
     sp[T_H] = strategy.horizon
     sp[PREDICTION] = TANGENT if strategy.prediction == 'tangent' else TRAJECTORY
+    sp[AIM_RADIUS] = strategy.aim_radius
     return sp
-
-
-@kernel
-def wrap_angle(a):
-    """Angle a [rad] wrapped to [-pi, pi), eqs. (19)-(20)."""
-    if -math.pi <= a < math.pi:
-        return a
-    w = a - 2.0 * math.pi * math.floor((a + math.pi) / (2.0 * math.pi))
-    if w < -math.pi:  # a just below pi: a + pi rounded up to 2 pi
-        w += 2.0 * math.pi
-    elif w >= math.pi:
-        w -= 2.0 * math.pi
-    return w
 
 
 @kernel
@@ -64,13 +54,23 @@ def virtual_reference(sp, tp, t, x_r, y_r, th_r, v_r):
 
 
 @kernel
-def desired_orientation(code, x, y, x_r, y_r, th_r, x_vr, y_vr):
-    """theta_d [rad]: theta_d1 = theta_r, theta_d2 = theta_TR, theta_d3 = theta_TVR."""
-    if code == LINE_OF_SIGHT:
-        return math.atan2(y_r - y, x_r - x)
-    if code == INTERCEPTION:
-        return math.atan2(y_vr - y, x_vr - x)
-    return th_r
+def desired_orientation(code, x, y, x_r, y_r, th_r, x_vr, y_vr, aim_radius):
+    """theta_d [rad]: theta_d1 = theta_r, theta_d2 = theta_TR, theta_d3 = theta_TVR.
+
+    theta_TR and theta_TVR aim from the robot at a point (the reference, the virtual
+    reference), undefined where that point reaches the robot: a path's reference at rest
+    at its start and its held end.  Closer than ``aim_radius`` [m] (d < aim_radius) the
+    aim blends into theta_r: theta_d = theta_r + (d / aim_radius) wrap(theta_aim - theta_r),
+    continuous in d; at d >= aim_radius (always, in the paper's scenario) it is the aim.
+    """
+    if code == REFERENCE:
+        return th_r
+    px, py = (x_r, y_r) if code == LINE_OF_SIGHT else (x_vr, y_vr)
+    aim = math.atan2(py - y, px - x)
+    d = math.hypot(px - x, py - y)
+    if d >= aim_radius:
+        return aim
+    return th_r + (d / aim_radius) * wrap_angle(aim - th_r)
 
 
 @kernel
@@ -84,6 +84,6 @@ def tracking_error(sp, tp, t, x, y, th, x_r, y_r, th_r, v_r):
     x_vr, y_vr = x_r, y_r
     if code == INTERCEPTION:
         x_vr, y_vr = virtual_reference(sp, tp, t, x_r, y_r, th_r, v_r)
-    th_d = desired_orientation(code, x, y, x_r, y_r, th_r, x_vr, y_vr)
+    th_d = desired_orientation(code, x, y, x_r, y_r, th_r, x_vr, y_vr, sp[AIM_RADIUS])
     x_e, y_e, th_e = posture_error(x, y, th, x_r, y_r, th_d)
     return x_e, y_e, th_e, wrap_angle(th_r - th)
