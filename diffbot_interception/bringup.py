@@ -17,7 +17,8 @@ import time
 from datetime import datetime, timezone
 from pathlib import Path
 
-from .core.params import ConfigError, default_config_path, dump_config, load_config
+from .core.params import ConfigError, default_config_path, dump_config, load_config, parse_overrides
+from .core.path import PathError
 from .core.spec import CONTROLLERS, STRATEGIES
 from .supervisor import NodeProcess, Supervisor
 
@@ -61,13 +62,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 def resolve_config(args):
     """The run's Config: file, then --set, then the explicit flags. Raises ConfigError."""
-    import yaml
-    overrides = {}
-    for item in args.set:
-        key, sep, value = item.partition('=')
-        if not sep:
-            raise ConfigError(f'--set expects KEY=VALUE, got {item!r}')
-        overrides[key] = yaml.safe_load(value)
+    overrides = parse_overrides(args.set)
     for flag, key in (('mode', 'ros.mode'), ('strategy', 'strategy.name'),
                       ('controller', 'controller.name'), ('duration', 'scenario.duration')):
         if getattr(args, flag) is not None:
@@ -78,6 +73,20 @@ def resolve_config(args):
     if cfg.ros.mode == 'realtime':
         cfg = cfg.replace(**{'ros.start_time': time.time() + args.startup_delay})
     return cfg
+
+
+def check_reference(cfg) -> None:
+    """A path.file is read and timed before any node starts (PathError: exit 2, one line);
+    what was done to it is printed, as where a path from a planner is awaited."""
+    from .core.reference import build_reference, offline_anchor
+    if cfg.scenario.trajectory != 'path':
+        return
+    if not cfg.path.file:
+        print(f'bringup: the reference waits for a nav_msgs/Path on {cfg.path.topic!r} '
+              f'(frame {cfg.ros.odom_frame!r})', flush=True)
+        return
+    for warning in build_reference(cfg, anchor_pose=offline_anchor(cfg)).warnings:
+        print(f'bringup: warning: path {cfg.path.file}: {warning}', flush=True)
 
 
 def node_processes(cfg, args, run_dir: Path, params: Path) -> list[NodeProcess]:
@@ -98,7 +107,8 @@ def main(argv=None) -> int:
     args = build_parser().parse_args(argv)
     try:
         cfg = resolve_config(args)
-    except ConfigError as exc:
+        check_reference(cfg)
+    except (ConfigError, PathError) as exc:
         print(f'bringup: error: {exc}', file=sys.stderr)
         return 2
     stamp = datetime.now(timezone.utc).strftime('%Y%m%dT%H%M%SZ')

@@ -60,3 +60,43 @@ def twist_of(msg) -> tuple:
     """(v [m/s], w [rad/s]) of a geometry_msgs/Twist or TwistStamped."""
     twist = msg.twist if hasattr(msg, 'header') else msg
     return twist.linear.x, twist.angular.z
+
+
+#: label of the /reference_plan message layout: [epoch_sec, epoch_nanosec, tp...]
+PLAN_LABEL = 'diffbot_interception/reference_plan:v1 [epoch_sec, epoch_nanosec, tp...]'
+
+
+def fill_plan(msg, tp, epoch_ns: int) -> None:
+    """Write a packed trajectory ``tp`` (core.trajectories) and the stamp [ns] of its t = 0
+    into a std_msgs/Float64MultiArray: what the reference node follows, for the nodes that
+    need its future (trajectory prediction, HPTC's time, the plant's goal check)."""
+    from std_msgs.msg import MultiArrayDimension
+    sec, nsec = divmod(int(epoch_ns), NS_PER_S)
+    data = [float(sec), float(nsec)] + [float(v) for v in tp]
+    msg.layout.dim = [MultiArrayDimension(label=PLAN_LABEL, size=len(data), stride=len(data))]
+    msg.layout.data_offset = 0
+    msg.data = data
+
+
+def plan_of(msg):
+    """(tp (k,) float64 ndarray, epoch [ns]) of a /reference_plan message; None if its
+    layout is not ours (another publisher's Float64MultiArray)."""
+    import numpy as np
+    dims = msg.layout.dim
+    if len(dims) != 1 or dims[0].label != PLAN_LABEL or len(msg.data) < 3:
+        return None
+    data = np.asarray(msg.data, dtype=np.float64)
+    if not np.isfinite(data).all():
+        return None
+    return data[2:].copy(), int(data[0]) * NS_PER_S + int(data[1])
+
+
+def path_points(msg):
+    """The poses of a nav_msgs/Path as waypoints (n, 2) [m] (x, y; headings are not used:
+    the reference's heading is the tangent of the curve through them)."""
+    import numpy as np
+    poses = msg.poses
+    out = np.empty((len(poses), 2))
+    for i, p in enumerate(poses):
+        out[i, 0], out[i, 1] = p.pose.position.x, p.pose.position.y
+    return out

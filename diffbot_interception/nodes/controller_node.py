@@ -8,16 +8,21 @@ passes the core's safe-command limits; SIGINT/SIGTERM publish a final zero.
 realtime: a command is computed as each fresh tracking error arrives (the least
 latency), and a watchdog timer at the control period publishes zero while the
 inputs are stale or missing.
+HPTC's time t is the reference's own: since the stamp of t = 0 of the latched
+``/reference_plan`` (see reference_node), or, for a /reference stream without a plan,
+since its first message.
 """
 import time
 
 from geometry_msgs.msg import PoseStamped, Twist, TwistStamped
 from nav_msgs.msg import Odometry
+from std_msgs.msg import Float64MultiArray
 
 from ..core.controllers import control, limit_command, pack_controller, pack_limits
 from ..core.timebase import seconds
-from ..messages import posture, set_stamp, stamp_ns, twist_of
-from ._common import DATA_QOS, ConfiguredNode, WARN_PERIOD, StampPairs, all_finite, run_node
+from ..messages import plan_of, posture, set_stamp, stamp_ns, twist_of
+from ._common import (DATA_QOS, LATCHED_QOS, ConfiguredNode, WARN_PERIOD, StampPairs, all_finite,
+                      run_node)
 
 class ControllerNode(ConfiguredNode):
     SECTIONS = ('scenario', 'strategy', 'controller', 'fosmc', 'hptc', 'kanayama', 'limits')
@@ -29,6 +34,8 @@ class ControllerNode(ConfiguredNode):
         self.pub = self.publisher(TwistStamped if self.stamped else Twist, 'cmd_vel', DATA_QOS)
         self.create_subscription(PoseStamped, 'tracking_error', self._on_error, DATA_QOS)
         self.create_subscription(Odometry, 'reference', self._on_reference, DATA_QOS)
+        self.create_subscription(Float64MultiArray, 'reference_plan', self._on_plan, LATCHED_QOS)
+        self.epoch_ns = None  # the reference's t = 0 [ns]
         self.lockstep = self.cfg.ros.mode == 'lockstep'
         self.pairs = StampPairs()  # lockstep: (tracking error, reference) of one stamp
         self.last = {'error': None, 'reference': None}  # (stamp_ns, receive_ns, values)
@@ -66,9 +73,16 @@ class ControllerNode(ConfiguredNode):
         elif self._accept('error', t_ns, values) and self._fresh():
             self.command(self.get_clock().now().nanoseconds, values, self.last['reference'][2], t_ns)
 
+    def _on_plan(self, msg: Float64MultiArray) -> None:
+        plan = plan_of(msg)
+        if plan is not None:
+            self.epoch_ns = plan[1]
+
     def _on_reference(self, msg: Odometry) -> None:
         values = twist_of(msg.twist.twist)
         t_ns = stamp_ns(msg.header.stamp)
+        if self.epoch_ns is None:  # no plan (yet): the stream's first stamp is its t = 0
+            self.epoch_ns = t_ns
         if self.lockstep:
             self._paired(t_ns, self.pairs.offer(1, t_ns, values))
         else:
@@ -106,7 +120,7 @@ class ControllerNode(ConfiguredNode):
     def command(self, stamp, err, ref, t_ns=None) -> None:
         if self.lockstep and stamp == self.last_cmd[0]:
             return self.publish(*self.last_cmd)
-        t = self.scenario_time(stamp if t_ns is None else t_ns)
+        t = seconds((stamp if t_ns is None else t_ns) - (self.epoch_ns or 0))
         v, w, guarded = control(t, err[0], err[1], err[2], ref[0], ref[1], self.cp)
         v, w, nonfinite = limit_command(v, w, self.prev[0], self.prev[1], self.dt, self.lp)
         self.guard_activations += guarded

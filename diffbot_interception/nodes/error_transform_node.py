@@ -4,30 +4,78 @@ Publishes geometry_msgs/PoseStamped in ``base_link``: position (x_e, y_e), yaw t
 of the strategy ``strategy.name``.  lockstep: pairs /odom and /reference of the same
 stamp.  realtime: on each /odom, the latest fresh /reference advanced to the odom
 stamp along its own twist (the exact arc of eq. 1).
+``strategy.prediction: trajectory`` takes the future p_r(t + T_h) from the reference source's
+latched ``/reference_plan`` (the trajectory the reference node follows, whatever it is: curve,
+path, anchored), never from this node's own parameters.  A /reference stream without a plan
+(another node's) has no known future: the prediction is then along the tangent, with one
+warning.  lockstep waits up to PLAN_WAIT for the plan before it falls back.
 """
+import time
+
+import numpy as np
 from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import Odometry
+from std_msgs.msg import Float64MultiArray
 
-from ..core.trajectories import pack_trajectory, unicycle_arc
-from ..core.transform import pack_strategy, tracking_error
 from ..core.timebase import seconds
-from ..messages import pose_twist, quaternion_from_yaw, set_stamp, stamp_ns
-from ._common import DATA_QOS, ConfiguredNode, WARN_PERIOD, StampPairs, all_finite, run_node
+from ..core.trajectories import PATH_START, unicycle_arc
+from ..core.transform import INTERCEPTION, PREDICTION, STRATEGY_CODE, TANGENT, TRAJECTORY
+from ..core.transform import pack_strategy, tracking_error
+from ..messages import plan_of, pose_twist, quaternion_from_yaw, set_stamp, stamp_ns
+from ._common import (DATA_QOS, LATCHED_QOS, ConfiguredNode, WARN_PERIOD, StampPairs, all_finite,
+                      run_node)
+
+PLAN_WAIT = 2.0  #: [s] (steady clock) lockstep: how long trajectory prediction waits for a plan
+
 
 class ErrorTransformNode(ConfiguredNode):
     SECTIONS = ('scenario', 'strategy')
 
     def __init__(self, node_name: str = 'error_transform', **kwargs):
         super().__init__(node_name, **kwargs)
-        self.sp, self.tp = pack_strategy(self.cfg.strategy), pack_trajectory(self.cfg.scenario)
+        self.sp = pack_strategy(self.cfg.strategy)
+        self.needs_plan = (self.sp[STRATEGY_CODE] == INTERCEPTION and
+                           self.sp[PREDICTION] == TRAJECTORY)
+        self.tp, self.epoch_ns = np.zeros(PATH_START), self.t0_ns  # no plan yet
+        self.has_plan = False
         self.pub = self.publisher(PoseStamped, 'tracking_error', DATA_QOS)
         self.create_subscription(Odometry, 'odom', self._on_odom, DATA_QOS)
         self.create_subscription(Odometry, 'reference', self._on_reference, DATA_QOS)
+        self.create_subscription(Float64MultiArray, 'reference_plan', self._on_plan, LATCHED_QOS)
         self.pairs = StampPairs()  # lockstep: (odom, reference) of one stamp
+        self.held = []  # lockstep: pairs waiting for the plan
         self.latest_ref = None  # (stamp_ns, receive_ns, pose_twist)
         self.lockstep = self.cfg.ros.mode == 'lockstep'
+        self.started = time.monotonic()
         tracking_error(self.sp, self.tp, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 1.0)  # load kernels now
         unicycle_arc(0.0, 0.0, 0.0, 1.0, 1.0, 0.01)
+
+    def _on_plan(self, msg: Float64MultiArray) -> None:
+        plan = plan_of(msg)
+        if plan is None:
+            self.get_logger().warn('/reference_plan not in our layout: ignored',
+                                   throttle_duration_sec=WARN_PERIOD)
+            return
+        self.tp, self.epoch_ns = plan
+        if self.needs_plan and not self.has_plan:
+            self.sp[PREDICTION] = TRAJECTORY  # a fallback to the tangent ends here
+            self.get_logger().info('strategy.prediction trajectory: the future of /reference_plan')
+        self.has_plan = True
+        held, self.held = self.held, []
+        for t_ns, pair in held:
+            self.publish(t_ns, *pair)
+
+    def _no_plan(self) -> bool:
+        """True while trajectory prediction should still wait for a plan (lockstep)."""
+        if not self.needs_plan or self.has_plan or self.sp[PREDICTION] == TANGENT:
+            return False
+        if self.lockstep and time.monotonic() - self.started < PLAN_WAIT:
+            return True
+        self.sp[PREDICTION] = TANGENT
+        self.get_logger().warn('strategy.prediction trajectory, but the /reference source '
+                               'publishes no /reference_plan (its future is unknown): predicting '
+                               'along the tangent until one comes')
+        return False
 
     def _on_reference(self, msg: Odometry) -> None:
         t_ns, ref = stamp_ns(msg.header.stamp), pose_twist(msg)
@@ -56,16 +104,24 @@ class ErrorTransformNode(ConfiguredNode):
                                    throttle_duration_sec=WARN_PERIOD)
             return
         x_r, y_r, th_r = unicycle_arc(x_r, y_r, th_r, v_r, w_r, seconds(t_ns - r_ns))
+        self._no_plan()
         self.publish(t_ns, odom, (x_r, y_r, th_r, v_r, w_r))
 
     def _paired(self, t_ns, pair) -> None:
-        if pair is not None:
-            self.publish(t_ns, *pair)
+        if pair is None:
+            return
+        if self._no_plan():
+            self.held.append((t_ns, pair))
+            return
+        held, self.held = self.held, []
+        for t_held, pair_held in held:  # waited in vain: as they are, tangent prediction
+            self.publish(t_held, *pair_held)
+        self.publish(t_ns, *pair)
 
     def publish(self, t_ns, odom, ref) -> None:
         x, y, th = odom[:3]
         x_r, y_r, th_r, v_r, _ = ref
-        x_e, y_e, th_e, _ = tracking_error(self.sp, self.tp, self.scenario_time(t_ns),
+        x_e, y_e, th_e, _ = tracking_error(self.sp, self.tp, seconds(t_ns - self.epoch_ns),
                                            x, y, th, x_r, y_r, th_r, v_r)
         msg = PoseStamped()
         set_stamp(msg.header, t_ns, self.cfg.ros.base_frame)

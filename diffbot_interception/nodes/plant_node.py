@@ -6,6 +6,9 @@ out.  Inside: the dynamic controller and the integration of (8)-(9) of the core.
 lockstep: owns /clock; integrates one control period per command stamped with the
 current step.  realtime: integrates to the wall clock on a timer; a command older than
 ``ros.cmd_vel_timeout`` brakes to zero, a non-finite one is dropped.
+The run ends at ``scenario.duration``, or earlier once the reference of the latched
+``/reference_plan`` holds a path's end and the robot is within ``path.goal_tolerance`` of it
+(lockstep: at the step whose command finds it there, as the offline simulator ends it).
 """
 import time
 
@@ -14,11 +17,13 @@ from geometry_msgs.msg import Twist, TwistStamped
 from nav_msgs.msg import Odometry
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray
 
 from ..core.dynamics import pack_dynamics, pack_perturbation, pack_robot, plant_interval, wheel_speeds
 from ..core.timebase import NS_PER_S, Timing, seconds
-from ..messages import fill_pose_twist, set_stamp, set_time, stamp_ns, twist_of
-from ._common import DATA_QOS, ConfiguredNode, WARN_PERIOD, all_finite, run_node
+from ..core.trajectories import goal_reached, reference_end
+from ..messages import fill_pose_twist, plan_of, set_stamp, set_time, stamp_ns, twist_of
+from ._common import DATA_QOS, LATCHED_QOS, ConfiguredNode, WARN_PERIOD, all_finite, run_node
 
 
 PROGRESS_NS = NS_PER_S  # log the scenario time every simulated second
@@ -29,7 +34,7 @@ START_WAIT, SETTLE = 10.0, 0.3  # [s]
 
 
 class PlantNode(ConfiguredNode):
-    SECTIONS = ('robot', 'plant', 'scenario', 'dynamics', 'perturbation')
+    SECTIONS = ('robot', 'plant', 'scenario', 'path', 'dynamics', 'perturbation')
 
     def __init__(self, node_name: str = 'plant', **kwargs):
         super().__init__(node_name, **kwargs)
@@ -49,6 +54,8 @@ class PlantNode(ConfiguredNode):
         self.pert_pub = self.publisher(TwistStamped, 'perturbation', DATA_QOS)
         cmd_type = TwistStamped if c.ros.cmd_vel_stamped else Twist
         self.create_subscription(cmd_type, 'cmd_vel', self._on_cmd, DATA_QOS)
+        self.goal = None  # (end of core.trajectories.reference_end, epoch [ns]) of a path
+        self.create_subscription(Float64MultiArray, 'reference_plan', self._on_plan, LATCHED_QOS)
         if self.lockstep:
             self.clock_pub = self.publisher(Clock, 'clock', DATA_QOS)
             self.sent_ns = -1
@@ -96,10 +103,27 @@ class PlantNode(ConfiguredNode):
             self.get_logger().warn('non-finite /cmd_vel: this step brakes',
                                    throttle_duration_sec=WARN_PERIOD)
             v = w = 0.0
-        if self.t_ns >= self.end_ns:
+        if self.t_ns >= self.end_ns or self._at_goal():
             self.finished = True
             return
         self._integrate(v, w, self.timing.n_sub)
+
+    def _on_plan(self, msg) -> None:
+        plan = plan_of(msg)
+        if plan is not None:
+            end = reference_end(plan[0])
+            self.goal = None if end is None else (end, plan[1])
+
+    def _at_goal(self) -> bool:
+        """The reference holds a path's end and the robot is within path.goal_tolerance."""
+        if self.goal is None:
+            return False
+        end, epoch = self.goal
+        t = seconds(self.t_ns + self.t0_ns - epoch)
+        if not goal_reached(end, t, self.s[0], self.s[1], self.cfg.path.goal_tolerance):
+            return False
+        self.get_logger().info(f'goal reached at t = {seconds(self.t_ns):.3f} s: the run ends')
+        return True
 
     def _integrate(self, v, w, n_sub) -> None:
         """Advance one interval; publish the new state first (the graph waits for it)."""
@@ -135,7 +159,7 @@ class PlantNode(ConfiguredNode):
             self._integrate(v, w, n_sub)
         else:
             self._publish_state(self.t_ns)
-        self.finished = self.t_ns >= self.end_ns
+        self.finished = self.t_ns >= self.end_ns or self._at_goal()
 
     def _publish_state(self, t_ns: int) -> None:
         stamp = t_ns + self.t0_ns

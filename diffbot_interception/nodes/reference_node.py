@@ -1,54 +1,144 @@
-"""reference_node: the reference robot, eq. (29) and the other trajectories.
+"""reference_node: the reference the robot follows (a built-in curve or a path), on /reference.
 
-Publishes ``/reference`` (nav_msgs/Odometry: pose and twist of the reference robot in
-``odom``) and a latched ``/reference_path`` (nav_msgs/Path) for visualisers.
-lockstep: on each /clock tick t_k the reference of t_k and, ahead of need, of t_k+1
-(the reference does not depend on the robot, so the plant's next step never waits for
-it); realtime: a wall timer at ``ros.odom_rate`` (default: the control rate).
+Publishes ``/reference`` (nav_msgs/Odometry: pose and twist of the reference in ``odom``), a
+latched ``/reference_path`` (nav_msgs/Path: the reference's path, each pose stamped with when
+the reference passes it) and a latched ``/reference_plan`` (std_msgs/Float64MultiArray: the
+packed trajectory it follows and the stamp of its t = 0, see messages.fill_plan), which the
+error transform (``strategy.prediction: trajectory``), the controller (HPTC's time) and the
+plant (the goal check) evaluate with the same core function.
+Sources (core.reference): eq. (29) and the other curves; ``scenario.trajectory: path`` from
+``path.file`` or a nav_msgs/Path on ``path.topic`` (latched or not; frame_id must be
+``ros.odom_frame``; a new one replans from the point nearest the robot's /odom without a jump
+in speed; a bad one is refused with a warning and the current reference goes on).
+``scenario.anchor: robot``: the scenario's initial pose in lockstep, the /odom pose at t = 0
+in realtime (the reference starts then).  lockstep: on each /clock tick t_k the reference of
+t_k and, ahead of need, of t_k+1; until there is a reference (a path to wait for) the tick is
+kept and answered once it comes.  realtime: a wall timer at ``ros.odom_rate``.
 """
-from nav_msgs.msg import Odometry, Path
 from geometry_msgs.msg import PoseStamped
+from nav_msgs.msg import Odometry, Path
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
+from std_msgs.msg import Float64MultiArray
 
-from ..core.timebase import ns
-from ..core.trajectories import pack_trajectory, reference_state
-from ..messages import fill_pose_twist, quaternion_from_yaw, set_stamp, stamp_ns
-from ._common import DATA_QOS, LATCHED_QOS, ConfiguredNode, run_node
+from ..core.params import ConfigError
+from ..core.path import PathError
+from ..core.reference import build_reference, offline_anchor, replan_reference
+from ..core.timebase import ns, seconds
+from ..core.trajectories import reference_state
+from ..messages import (fill_plan, fill_pose_twist, path_points, pose_twist, quaternion_from_yaw,
+                        set_stamp, stamp_ns)
+from ._common import DATA_QOS, LATCHED_QOS, ConfiguredNode, all_finite, run_node
 
-PATH_POINTS = 400
+PATH_POINTS = 2000  #: poses of /reference_path at most
+#: a planner's path latched (transient local) or not: one subscription matches each
+PATH_QOS = (LATCHED_QOS, QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
+                                    durability=DurabilityPolicy.VOLATILE))
 
 
 class ReferenceNode(ConfiguredNode):
-    SECTIONS = ('scenario',)
+    SECTIONS = ('scenario', 'path')
 
     def __init__(self, node_name: str = 'reference', **kwargs):
         super().__init__(node_name, **kwargs)
-        self.tp = pack_trajectory(self.cfg.scenario)
+        cfg, sc = self.cfg, self.cfg.scenario
+        self.lockstep = cfg.ros.mode == 'lockstep'
+        self.ref, self.epoch_ns, self.odom, self.last_path = None, self.t0_ns, None, None
+        self.dtc_ns, self.sent_ns, self.pending_ns = ns(sc.dt_control), -1, None
         self.pub = self.publisher(Odometry, 'reference', DATA_QOS)
         self.path_pub = self.publisher(Path, 'reference_path', LATCHED_QOS)
-        self.path_pub.publish(self._path())
-        self.dtc_ns, self.sent_ns = ns(self.cfg.scenario.dt_control), -1
-        if self.cfg.ros.mode == 'lockstep':
+        self.plan_pub = self.publisher(Float64MultiArray, 'reference_plan', LATCHED_QOS)
+        self.from_topic = sc.trajectory == 'path' and not cfg.path.file
+        if self.from_topic:
+            for qos in PATH_QOS:
+                self.create_subscription(Path, cfg.path.topic, self._on_path, qos)
+            if sc.anchor == 'robot':
+                self.get_logger().warn(f'scenario.anchor robot: a path on {cfg.path.topic} is in '
+                                       f'{cfg.ros.odom_frame} already and is followed as it is')
+        if self.from_topic or (sc.anchor == 'robot' and not self.lockstep):
+            self.create_subscription(Odometry, 'odom', self._on_odom, DATA_QOS)
+        if not self.from_topic:  # realtime anchored at the robot: built once /odom is in
+            try:
+                ref = build_reference(cfg, anchor_pose=offline_anchor(cfg) if self.lockstep else None)
+            except PathError as exc:
+                raise ConfigError(f'path.file: {exc}') from None
+            if self.lockstep or sc.anchor == 'world':
+                self._follow(ref)
+        if self.lockstep:
             self.create_subscription(Clock, 'clock', self._on_clock, DATA_QOS)
         else:
             self.create_timer(self.publish_period(), self._on_timer)
 
+    def _follow(self, ref) -> None:
+        """Follow ``ref`` from now on: latch its plan and path, log what was done to it."""
+        self.ref = ref
+        msg = Float64MultiArray()
+        fill_plan(msg, ref.tp, self.epoch_ns)
+        self.plan_pub.publish(msg)
+        self.path_pub.publish(self._path())
+        for warning in ref.warnings:
+            self.get_logger().warn(f'path: {warning}')
+        if ref.timed is not None:
+            t = ref.timed
+            self.get_logger().info(f'following a path of {t.length:.3g} m from t = {t.t0:.3f} s, '
+                                   f'its end held from t = {t.t_end:.3f} s')
+
     def _path(self) -> Path:
         path = Path()
-        set_stamp(path.header, 0, self.cfg.ros.odom_frame)
-        duration = self.cfg.scenario.duration
-        for i in range(PATH_POINTS + 1):
-            t = duration * i / PATH_POINTS
-            x, y, th = reference_state(self.tp, t)[:3]
+        set_stamp(path.header, self.epoch_ns, self.cfg.ros.odom_frame)
+        if self.ref.timed is None:
+            t_from, t_to, n = 0.0, self.cfg.scenario.duration, 400
+        else:
+            t_from, t_to = self.ref.timed.t0, self.ref.timed.t_end
+            n = max(1, min(PATH_POINTS, self.ref.timed.t.shape[0] - 1))
+        for i in range(n + 1):
+            t = t_from + (t_to - t_from) * i / n
+            x, y, th = reference_state(self.ref.tp, t)[:3]
             pose = PoseStamped()
-            set_stamp(pose.header, ns(t), self.cfg.ros.odom_frame)
+            set_stamp(pose.header, self.epoch_ns + ns(t), self.cfg.ros.odom_frame)
             pose.pose.position.x, pose.pose.position.y = x, y
             quaternion_from_yaw(th, pose.pose.orientation)
             path.poses.append(pose)
         return path
 
+    def _on_odom(self, msg: Odometry) -> None:
+        pose = pose_twist(msg)[:3]
+        if all_finite(*pose):
+            self.odom = (stamp_ns(msg.header.stamp), pose)
+
+    def _on_path(self, msg: Path) -> None:
+        frame, odom_frame = msg.header.frame_id, self.cfg.ros.odom_frame
+        ends = [(p.pose.position.x, p.pose.position.y) for p in msg.poses[:1] + msg.poses[-1:]]
+        key = (stamp_ns(msg.header.stamp), frame, len(msg.poses), tuple(ends))
+        if key == self.last_path:
+            return  # the same message on the other subscription
+        self.last_path = key
+        if frame != odom_frame:
+            self.get_logger().warn(f'path refused: its frame_id {frame!r} is not ros.odom_frame '
+                                   f'{odom_frame!r} (no tf2 here: publish it in {odom_frame!r})')
+            return
+        if self.lockstep:
+            t_now = seconds(max(self.sent_ns, self.pending_ns or 0))
+        else:
+            t_now = max(0.0, seconds(self.get_clock().now().nanoseconds - self.epoch_ns))
+        robot_xy = None if self.odom is None else self.odom[1][:2]
+        try:
+            ref = replan_reference(self.cfg, self.ref, path_points(msg), t_now, robot_xy)
+        except PathError as exc:
+            self.get_logger().warn(f'path of {len(msg.poses)} poses refused: {exc}')
+            return
+        self._follow(ref)
+        if self.pending_ns is not None:  # lockstep: the tick that waited for a reference
+            self._on_clock_ns(self.pending_ns)
+
     def _on_clock(self, msg: Clock) -> None:
-        t_ns = stamp_ns(msg.clock)
+        self._on_clock_ns(stamp_ns(msg.clock))
+
+    def _on_clock_ns(self, t_ns: int) -> None:
+        if self.ref is None:
+            self.pending_ns = t_ns
+            return
+        self.pending_ns = None
         if t_ns == self.sent_ns:  # the step published ahead: now publish the next one
             self.publish(t_ns + self.dtc_ns)
             self.sent_ns += self.dtc_ns
@@ -61,12 +151,20 @@ class ReferenceNode(ConfiguredNode):
 
     def _on_timer(self) -> None:
         now = self.get_clock().now().nanoseconds
-        if self.scenario_time(now) >= 0.0:
+        if now < self.t0_ns:
+            return
+        if self.ref is None and self.odom is not None and not self.from_topic:
+            self.epoch_ns = max(self.t0_ns, self.odom[0])  # anchor: the reference starts now
+            self.get_logger().info('anchored at the robot: (%.3f, %.3f, %.3f)' % self.odom[1])
+            self._follow(build_reference(self.cfg, anchor_pose=self.odom[1]))
+        if self.ref is not None:
             self.publish(now)
 
     def publish(self, t_ns: int) -> None:
-        t = self.scenario_time(t_ns)
-        x, y, th, v, w, _, _ = reference_state(self.tp, t)
+        x, y, th, v, w, _, _ = reference_state(self.ref.tp, seconds(t_ns - self.epoch_ns))
+        if not all_finite(x, y, th, v, w):
+            self.get_logger().error('non-finite reference not published', throttle_duration_sec=2.0)
+            return
         msg = Odometry()
         set_stamp(msg.header, t_ns, self.cfg.ros.odom_frame)
         msg.child_frame_id = 'reference'
