@@ -48,6 +48,9 @@ class RunSeries:
         Velocity command (v_c [m/s], w_c [rad/s]).
     torque : ndarray, shape (steps, 2), optional
         Wheel torques (tau_R, tau_L) [N m]; NaN where unknown.
+    path : ndarray, shape (k, 2), optional
+        The reference's path in the plane (x [m], y [m]) when it follows one (a planner's
+        or a file's), drawn under the runs in Figure 6; NaN rows break the line (replans).
     """
 
     label: str
@@ -57,6 +60,7 @@ class RunSeries:
     err: np.ndarray
     cmd: np.ndarray
     torque: Optional[np.ndarray] = None
+    path: Optional[np.ndarray] = None
 
     def __post_init__(self):
         t = np.asarray(self.t, dtype=np.float64)
@@ -73,6 +77,12 @@ class RunSeries:
                 raise ValueError(f'RunSeries {self.label!r}: {name} must have shape '
                                  f'({t.size}, {cols}), got {arr.shape}')
             object.__setattr__(self, name, arr)
+        if self.path is not None:
+            path = np.asarray(self.path, dtype=np.float64)
+            if path.ndim != 2 or path.shape[1] != 2:
+                raise ValueError(f'RunSeries {self.label!r}: path must have shape (k, 2), '
+                                 f'got {path.shape}')
+            object.__setattr__(self, 'path', path)
 
 
 def series_from_sim(result, i: int, label: str) -> RunSeries:
@@ -109,6 +119,13 @@ def _suptitle(fig, what: str, title: str, note: str = '') -> None:
 def _draw_xy(ax, runs, window, span):
     """XY paths of the samples in time ``span``; the reference dashed on top."""
     order = _zorders([r.pose[:, :2] for r in runs])
+    paths = []
+    for r in runs:
+        if r.path is not None and not any(p.shape == r.path.shape and np.array_equal(
+                p, r.path, equal_nan=True) for p in paths):
+            ax.plot(r.path[:, 0], r.path[:, 1], color='0.55', lw=3.0, alpha=0.5, zorder=1,
+                    label='path' if not paths else None)
+            paths.append(r.path)
     drawn = []
     for r in runs:
         m = _inside(r.t, span)

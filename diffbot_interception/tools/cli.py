@@ -11,6 +11,7 @@ import importlib
 import sys
 
 from ..core.params import ConfigError
+from ..core.path import PathError
 from .errors import UsageError
 
 COMMANDS = tuple(f'diffbot_interception.tools.commands.{name}'
@@ -32,7 +33,7 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
     try:
         return int(args.func(args) or 0)
-    except (ConfigError, UsageError, FileNotFoundError) as exc:
+    except (ConfigError, PathError, UsageError, FileNotFoundError) as exc:
         print(f'diffbot {args.command}: error: {exc}', file=sys.stderr)
         return 2
     except KeyboardInterrupt:

@@ -229,7 +229,9 @@ def setup(base, config_path, args) -> dict:
                   'lambda': [base.fosmc.lambda1, base.fosmc.lambda2, base.fosmc.lambda3],
                   'lambda2_schedule': base.fosmc.lambda2_schedule, 'eps_x': base.hptc.eps_x,
                   'eps_t': base.hptc.eps_t, 'hptc_phi': base.hptc.phi, 'fosmc_phi': base.fosmc.phi,
-                  'ref_pose0': [sc.ref_x0, sc.ref_y0, sc.ref_theta0], 'trajectory': sc.trajectory},
+                  'ref_pose0': [sc.ref_x0, sc.ref_y0, sc.ref_theta0], 'trajectory': sc.trajectory,
+                  'path_file': base.path.file if sc.trajectory == 'path' else None,
+                  'anchor': sc.anchor},
     }
 
 

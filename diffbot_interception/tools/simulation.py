@@ -4,6 +4,8 @@ Shared by ``diffbot simulate``, ``tune`` (the tuned run's report) and ``reproduc
 """
 from __future__ import annotations
 
+import math
+
 from .combos import PAPER_COMBOS, combo_label
 
 
@@ -14,6 +16,11 @@ def combinations(cfg, strategy=None, controller=None) -> list[tuple[str, str]]:
     return [(strategy or cfg.strategy.name, controller or cfg.controller.name)]
 
 
+def path_overrides(path_file) -> dict:
+    """The overrides of a ``--path FILE`` option: follow that file's waypoints (none if None)."""
+    return {} if path_file is None else {'scenario.trajectory': 'path', 'path.file': str(path_file)}
+
+
 def gains_used(res, controller: str, i: int = 0) -> dict:
     """``{name: value}`` of the control law's constants exactly as run ``i`` used them."""
     from ..core.tunables import gain_names
@@ -21,20 +28,43 @@ def gains_used(res, controller: str, i: int = 0) -> dict:
 
 
 def simulate_combo(cfg, strategy, controller, config_path):
-    """Simulate one combination; returns (metrics entry, RunSeries)."""
-    from ..core.metrics import run_metrics
+    """Simulate one combination; returns (metrics entry, RunSeries).
+
+    A path's run ends where the ROS graph's plant ends it: at the first step with the
+    reference holding its end and the robot within ``path.goal_tolerance`` of it.
+    """
+    from ..core.metrics import final_stop_time, run_metrics
+    from ..core.path import path_error
+    from ..core.reference import build_reference, offline_anchor, reference_polyline
     from ..core.simulate import simulate
+    from ..core.trajectories import goal_step, reference_end
     from ..plots import RunSeries, series_from_sim
     cfg = cfg.replace(**{'strategy.name': strategy, 'controller.name': controller})
     res = simulate(cfg)
+    ref = build_reference(cfg, anchor_pose=offline_anchor(cfg))
     n = int(res.n_valid[0])
+    end = reference_end(ref.tp)
+    goal = goal_step(end, res.t[:n], res.state[0, :n, :2], cfg.path.goal_tolerance)
+    n = n if goal is None else goal + 1
+    polyline = reference_polyline(ref, res.t)
+    distance = path_error(polyline, res.state[0, :n, :2])
     entry = run_metrics(res.t[:n], res.err[0, :n], res.theta_e_pose[0, :n], res.cmd[0, :n],
-                        cfg, res.guard_activations[0], res.nonfinite[0])
+                        cfg, res.guard_activations[0], res.nonfinite[0], path_distance=distance,
+                        stop_time=math.inf if end is None else final_stop_time(res.t[:n], res.ref[:n, 3]))
     entry.update(source='simulate', label=f'{strategy}+{controller}', config=str(config_path),
                  gains=gains_used(res, controller), diverged=bool(res.diverged[0]),
                  T_h=cfg.strategy.horizon if strategy == 'interception' else None)
+    if end is not None:
+        entry['goal'] = goal_entry(end, res.t[n - 1], res.state[0, n - 1, :2], goal is not None)
     series = series_from_sim(res, 0, combo_label(strategy, controller))
-    if n < res.t.size:
-        series = RunSeries(series.label, series.t[:n], series.pose[:n], series.ref[:n],
-                           series.err[:n], series.cmd[:n], series.torque[:n])
+    series = RunSeries(series.label, series.t[:n], series.pose[:n], series.ref[:n],
+                       series.err[:n], series.cmd[:n], series.torque[:n],
+                       path=polyline if ref.timed is not None else None)
     return entry, series
+
+
+def goal_entry(end, t_last, xy_last, reached: bool) -> dict:
+    """metrics.json ``goal`` of a path run: reached, when [s], end distance [m]."""
+    return {'reached': bool(reached), 't': float(t_last) if reached else None,
+            'distance': math.hypot(xy_last[0] - end[1], xy_last[1] - end[2]),
+            'path_end_time': float(end[0])}

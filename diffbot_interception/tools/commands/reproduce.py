@@ -18,6 +18,7 @@ from ..errors import UsageError
 from ..reproduce_report import render_markdown, summary_text
 from ..results import format_table, to_json_value, write_metrics
 from ..reproduction import QUICK
+from ..simulation import path_overrides
 
 DESCRIPTION = """\
 Reproduce the paper's comparison with one command (section 4, Tables 3-5, Figures 6-9).
@@ -43,6 +44,9 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
                               formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument('--config', type=Path, default=None, metavar='FILE',
                    help='scenario params YAML (default: config/paper_circle.yaml, the paper\'s)')
+    p.add_argument('--path', default=None, metavar='FILE',
+                   help='the comparison on the waypoints of FILE (CSV or YAML) instead of the '
+                   "config's trajectory: sets scenario.trajectory=path and path.file=FILE")
     p.add_argument('--seed', type=int, default=0, help='first PSO seed (default: %(default)s)')
     p.add_argument('--seeds', type=int, default=1, metavar='K',
                    help='tune with seeds seed .. seed+K-1 and report mean and spread; tables, '
@@ -64,7 +68,7 @@ def run(args) -> int:
     if args.seeds < 1:
         raise UsageError(f'--seeds must be at least 1, got {args.seeds}')
     config_path = args.config or default_config_path()
-    base = load_config(config_path)
+    base = load_config(config_path, path_overrides(args.path))
     stamp = datetime.now(timezone.utc)
     out = Path(args.out) if args.out else Path('runs') / f'{stamp:%Y%m%dT%H%M%SZ}_reproduce'
     t0 = time.perf_counter()

@@ -13,7 +13,7 @@ from datetime import datetime, timezone
 from pathlib import Path
 
 from ...core.spec import CONTROLLERS, STRATEGIES
-from ..simulation import combinations, simulate_combo
+from ..simulation import combinations, path_overrides, simulate_combo
 
 DESCRIPTION = """\
 Simulate the closed loop of the paper's Figure 2 offline (compiled batch simulator),
@@ -28,7 +28,8 @@ With one or both, a single combination runs; a missing one is taken from the con
 EPILOG = """\
 examples:
   diffbot simulate --config config/paper_circle.yaml
-  diffbot simulate --config config/paper_circle.yaml --strategy interception --no-perturb
+  diffbot simulate --strategy interception --no-perturb --out /tmp/sim
+  diffbot simulate --strategy interception --no-perturb --path waypoints.csv --set scenario.v_d=1.0
   diffbot simulate --config my.yaml --controller kanayama --duration 5 --out /tmp/kan"""
 
 
@@ -37,9 +38,15 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     p = subparsers.add_parser('simulate', description=DESCRIPTION, epilog=EPILOG,
                               help='offline simulation: metrics table, metrics.json, figures',
                               formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument('--config', required=True, metavar='FILE',
-                   help='ROS params YAML file (/**: ros__parameters:), '
-                   'e.g. config/paper_circle.yaml')
+    p.add_argument('--config', default=None, metavar='FILE',
+                   help='ROS params YAML file (/**: ros__parameters:) (default: the paper '
+                   'scenario, config/paper_circle.yaml)')
+    p.add_argument('--path', default=None, metavar='FILE',
+                   help='follow the waypoints of FILE (CSV x,y[,yaw] with a header, or YAML): '
+                   'sets scenario.trajectory=path and path.file=FILE')
+    p.add_argument('--set', nargs='+', default=[], metavar='KEY=VALUE',
+                   help='override parameters (names as in the README table), e.g. '
+                   '--set scenario.v_d=1.0 perturbation.enabled=false')
     p.add_argument('--strategy', choices=STRATEGIES, default=None,
                    help='desired-orientation strategy (choices: %(choices)s; default: the paper '
                    'combinations, or the config\'s strategy.name if --controller is given)')
@@ -70,7 +77,10 @@ def _needs_compile() -> bool:
 
 
 def _overrides(args) -> dict:
-    out = {}
+    """--set, then --path, then the explicit flags (the last one wins), as bringup does."""
+    from ...core.params import parse_overrides
+    out = parse_overrides(args.set)
+    out.update(path_overrides(args.path))
     if args.duration is not None:
         out['scenario.duration'] = args.duration
     if args.perturb is not None:
@@ -102,9 +112,13 @@ def _simulate_all(cfg, combos, config_path):
 
 def run(args) -> int:
     """Entry of ``diffbot simulate``; returns the exit code."""
-    from ...core.params import load_config
+    from ...core.params import default_config_path, load_config
+    from ...core.reference import build_reference, offline_anchor
     from ..results import format_table, write_metrics
+    args.config = args.config or default_config_path()
     cfg = load_config(args.config, _overrides(args))
+    for warning in build_reference(cfg, anchor_pose=offline_anchor(cfg)).warnings:
+        print(f'warning: path: {warning}', flush=True)
     combos = combinations(cfg, args.strategy, args.controller)
     stamp = datetime.now(timezone.utc)
     out = args.out if args.out is not None else Path('runs') / f'{stamp:%Y%m%dT%H%M%SZ}_simulate'

@@ -14,6 +14,7 @@ from pathlib import Path
 
 from ...core.spec import CONTROLLERS, STRATEGIES
 from .. import tuning
+from ..simulation import path_overrides
 
 DESCRIPTION = """\
 Tune the gains of one strategy/controller combination by particle swarm optimisation
@@ -60,6 +61,9 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
                               formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument('--config', required=True, metavar='FILE',
                    help='ROS params YAML file (/**: ros__parameters:), e.g. config/paper_circle.yaml')
+    p.add_argument('--path', default=None, metavar='FILE',
+                   help='tune on the waypoints of FILE (CSV or YAML): sets scenario.trajectory=path '
+                   'and path.file=FILE (the written params keep them)')
     p.add_argument('--strategy', choices=STRATEGIES, default=None,
                    help="desired-orientation strategy (choices: %(choices)s; default: the config's)")
     p.add_argument('--controller', choices=CONTROLLERS, default=None,
@@ -120,7 +124,7 @@ def _report(outcome, cfg, config_path) -> tuple[str, dict]:
 def run(args) -> int:
     """Entry of ``diffbot tune``; returns the exit code."""
     from ...core.params import load_config
-    base = load_config(args.config)
+    base = load_config(args.config, path_overrides(args.path))
     strategy = args.strategy or base.strategy.name
     controller = args.controller or base.controller.name
     bounds = tuning.parse_bounds(args.bounds, strategy, controller)
