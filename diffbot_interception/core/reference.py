@@ -138,3 +138,26 @@ def reference_polyline(ref: Reference, t) -> np.ndarray:
         c, s = math.cos(th), math.sin(th)
         return np.column_stack((ax + c * xy[:, 0] - s * xy[:, 1], ay + s * xy[:, 0] + c * xy[:, 1]))
     return np.array([reference_state(ref.tp, float(tk))[:2] for tk in np.asarray(t)])
+
+
+def path_samples(ref: Reference, duration: float, max_points: int = 20000,
+                 curve_points: int = 400) -> tuple:
+    """The reference's path as poses for a nav_msgs/Path: (t (k,) [s], xy (k, 2) [m], theta (k,)
+    [rad]), t when the reference passes each pose.
+
+    A path: :func:`reference_polyline` (the polyline the path error is measured to), every
+    j-th point if longer than ``max_points``; a built-in curve: ``curve_points`` + 1 poses
+    evenly spread in time over [0, ``duration``].
+    """
+    if ref.timed is None:
+        t = np.linspace(0.0, duration, curve_points + 1)
+        xy = reference_polyline(ref, t)
+    else:
+        xy = reference_polyline(ref, None)
+        step = -(-xy.shape[0] // max_points)
+        if step > 1:
+            xy = np.concatenate((xy[:-1:step], xy[-1:]))
+        s = np.concatenate(([0.0], np.cumsum(np.hypot(*np.diff(xy, axis=0).T))))
+        t = np.interp(s * (ref.timed.s[-1] / s[-1] if s[-1] > 0 else 1.0), ref.timed.s, ref.timed.t)
+    theta = np.array([reference_state(ref.tp, float(tk))[2] for tk in t])
+    return t, xy, theta

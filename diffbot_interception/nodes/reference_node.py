@@ -17,23 +17,22 @@ kept and answered once it comes.  realtime: a wall timer at ``ros.odom_rate``.
 """
 from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import Odometry, Path
+from rclpy.clock import Clock, ClockType
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
-from rosgraph_msgs.msg import Clock
+from rosgraph_msgs.msg import Clock as ClockMsg
 from std_msgs.msg import Float64MultiArray
 
 from ..core.params import ConfigError
 from ..core.path import PathError
-from ..core.reference import build_reference, offline_anchor, replan_reference
+from ..core.reference import build_reference, offline_anchor, path_samples, replan_reference
 from ..core.timebase import ns, seconds
 from ..core.trajectories import reference_state
 from ..messages import (fill_plan, fill_pose_twist, path_points, pose_twist, quaternion_from_yaw,
                         set_stamp, stamp_ns)
 from ._common import DATA_QOS, LATCHED_QOS, ConfiguredNode, all_finite, run_node
 
-PATH_POINTS = 2000  #: poses of /reference_path at most
-#: a planner's path latched (transient local) or not: one subscription matches each
-PATH_QOS = (LATCHED_QOS, QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
-                                    durability=DurabilityPolicy.VOLATILE))
+DISCOVERY_PERIOD = 0.5  #: [s] (steady clock) how often path.topic's publishers are looked at
+PATH_DURABILITY = (DurabilityPolicy.TRANSIENT_LOCAL, DurabilityPolicy.VOLATILE)
 
 
 class ReferenceNode(ConfiguredNode):
@@ -49,9 +48,11 @@ class ReferenceNode(ConfiguredNode):
         self.path_pub = self.publisher(Path, 'reference_path', LATCHED_QOS)
         self.plan_pub = self.publisher(Float64MultiArray, 'reference_plan', LATCHED_QOS)
         self.from_topic = sc.trajectory == 'path' and not cfg.path.file
+        self.path_subs = {}  # durability: subscription, as the planner's publishers offer
         if self.from_topic:
-            for qos in PATH_QOS:
-                self.create_subscription(Path, cfg.path.topic, self._on_path, qos)
+            self._match_planners()
+            self.create_timer(DISCOVERY_PERIOD, self._match_planners,
+                              clock=Clock(clock_type=ClockType.STEADY_TIME))
             if sc.anchor == 'robot':
                 self.get_logger().warn(f'scenario.anchor robot: a path on {cfg.path.topic} is in '
                                        f'{cfg.ros.odom_frame} already and is followed as it is')
@@ -65,7 +66,7 @@ class ReferenceNode(ConfiguredNode):
             if self.lockstep or sc.anchor == 'world':
                 self._follow(ref)
         if self.lockstep:
-            self.create_subscription(Clock, 'clock', self._on_clock, DATA_QOS)
+            self.create_subscription(ClockMsg, 'clock', self._on_clock, DATA_QOS)
         else:
             self.create_timer(self.publish_period(), self._on_timer)
 
@@ -84,22 +85,27 @@ class ReferenceNode(ConfiguredNode):
                                    f'its end held from t = {t.t_end:.3f} s')
 
     def _path(self) -> Path:
-        path = Path()
-        set_stamp(path.header, self.epoch_ns, self.cfg.ros.odom_frame)
-        if self.ref.timed is None:
-            t_from, t_to, n = 0.0, self.cfg.scenario.duration, 400
-        else:
-            t_from, t_to = self.ref.timed.t0, self.ref.timed.t_end
-            n = max(1, min(PATH_POINTS, self.ref.timed.t.shape[0] - 1))
-        for i in range(n + 1):
-            t = t_from + (t_to - t_from) * i / n
-            x, y, th = reference_state(self.ref.tp, t)[:3]
+        path, frame = Path(), self.cfg.ros.odom_frame
+        set_stamp(path.header, self.epoch_ns, frame)
+        for t, (x, y), th in zip(*path_samples(self.ref, self.cfg.scenario.duration)):
             pose = PoseStamped()
-            set_stamp(pose.header, self.epoch_ns + ns(t), self.cfg.ros.odom_frame)
-            pose.pose.position.x, pose.pose.position.y = x, y
-            quaternion_from_yaw(th, pose.pose.orientation)
+            set_stamp(pose.header, self.epoch_ns + ns(t), frame)
+            pose.pose.position.x, pose.pose.position.y = float(x), float(y)
+            quaternion_from_yaw(float(th), pose.pose.orientation)
             path.poses.append(pose)
         return path
+
+    def _match_planners(self) -> None:
+        """Subscribe to path.topic with the durability each publisher offers: a latched path
+        (transient local, as a late joiner needs) and a volatile one (Nav2's planner) are both
+        heard, and no publisher sees a request it cannot serve."""
+        for info in self.get_publishers_info_by_topic(self.cfg.path.topic):
+            durability = info.qos_profile.durability
+            if durability in self.path_subs or durability not in PATH_DURABILITY:
+                continue
+            qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE, durability=durability)
+            self.path_subs[durability] = self.create_subscription(
+                Path, self.cfg.path.topic, self._on_path, qos)
 
     def _on_odom(self, msg: Odometry) -> None:
         pose = pose_twist(msg)[:3]
@@ -108,8 +114,8 @@ class ReferenceNode(ConfiguredNode):
 
     def _on_path(self, msg: Path) -> None:
         frame, odom_frame = msg.header.frame_id, self.cfg.ros.odom_frame
-        ends = [(p.pose.position.x, p.pose.position.y) for p in msg.poses[:1] + msg.poses[-1:]]
-        key = (stamp_ns(msg.header.stamp), frame, len(msg.poses), tuple(ends))
+        points = path_points(msg)
+        key = (stamp_ns(msg.header.stamp), frame, hash(points.tobytes()))
         if key == self.last_path:
             return  # the same message on the other subscription
         self.last_path = key
@@ -123,7 +129,7 @@ class ReferenceNode(ConfiguredNode):
             t_now = max(0.0, seconds(self.get_clock().now().nanoseconds - self.epoch_ns))
         robot_xy = None if self.odom is None else self.odom[1][:2]
         try:
-            ref = replan_reference(self.cfg, self.ref, path_points(msg), t_now, robot_xy)
+            ref = replan_reference(self.cfg, self.ref, points, t_now, robot_xy)
         except PathError as exc:
             self.get_logger().warn(f'path of {len(msg.poses)} poses refused: {exc}')
             return
@@ -131,7 +137,7 @@ class ReferenceNode(ConfiguredNode):
         if self.pending_ns is not None:  # lockstep: the tick that waited for a reference
             self._on_clock_ns(self.pending_ns)
 
-    def _on_clock(self, msg: Clock) -> None:
+    def _on_clock(self, msg: ClockMsg) -> None:
         self._on_clock_ns(stamp_ns(msg.clock))
 
     def _on_clock_ns(self, t_ns: int) -> None:

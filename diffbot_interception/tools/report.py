@@ -4,7 +4,10 @@ Needs ``/odom`` and ``/reference`` (nav_msgs/Odometry); uses our ``/tracking_err
 ``/cmd_vel`` and ``/wheel_states`` when present.  The sample times are the odom
 stamps; the reference is advanced to each odom stamp along its own twist, as the
 error-transform node does; commands are held between their samples.  Errors missing
-from the bag are computed with the core's error transform for the config's strategy.
+from the bag are computed with the core's error transform for the config's strategy
+(the future from the recorded /reference_plan, else along the tangent).  The path error
+is the distance to the recorded /reference_path in force at each sample (to the
+reference's own positions without one); a path's ``goal`` comes from the plan.
 """
 from __future__ import annotations
 
@@ -15,13 +18,17 @@ import numpy as np
 
 from ..bag.reader import iter_messages
 from ..core.controllers import control, pack_controller
-from ..core.metrics import run_metrics
+from ..core.metrics import final_stop_time, run_metrics
+from ..core.path import path_error
 from ..core.timebase import ns, scenario_start_ns, seconds
-from ..core.trajectories import pack_trajectory, unicycle_arc
-from ..core.transform import pack_strategy, tracking_error, wrap_angle
-from ..messages import pose_twist, posture, stamp_ns, twist_of
+from ..core.trajectories import PATH_START, goal_step, reference_end, unicycle_arc
+from ..core.transform import PREDICTION, TANGENT, pack_strategy, tracking_error, wrap_angle
+from ..messages import path_points, plan_of, pose_twist, posture, stamp_ns, twist_of
+from .simulation import goal_entry
 
 TOPICS = ('/odom', '/reference', '/tracking_error', '/cmd_vel', '/wheel_states')
+#: latched: the reference's path (figures, path error) and plan (future, end of a path)
+PLAN_TOPICS = ('/reference_path', '/reference_plan')
 
 
 def _row(topic, msg, log_ns):
@@ -38,12 +45,24 @@ def _row(topic, msg, log_ns):
 
 
 def read_series(bag) -> dict:
-    """``{topic: (stamps (n,) int64, values (n, k))}``, one sample per stamp (first kept)."""
+    """``{topic: (stamps (n,) int64, values (n, k))}``, one sample per stamp (first kept);
+    ``paths``: [(valid from [ns], xy (k, 2))] of /reference_path, ``plans``: [(tp, epoch [ns])]
+    of /reference_plan, in the order they came."""
     rows = {t: {} for t in TOPICS}
-    for topic, msg, log_ns, _ in iter_messages(bag, TOPICS):
+    paths, plans = [], []
+    for topic, msg, log_ns, _ in iter_messages(bag, TOPICS + PLAN_TOPICS):
+        if topic == '/reference_path':
+            if msg.poses:
+                paths.append((stamp_ns(msg.poses[0].header.stamp), path_points(msg)))
+            continue
+        if topic == '/reference_plan':
+            plan = plan_of(msg)
+            if plan is not None:
+                plans.append(plan)
+            continue
         t_ns, values = _row(topic, msg, log_ns)
         rows[topic].setdefault(t_ns, values)
-    out = {}
+    out = {'paths': paths, 'plans': plans}
     for topic, by_stamp in rows.items():
         stamps = np.array(sorted(by_stamp), dtype=np.int64)
         out[topic] = (stamps, np.array([by_stamp[s] for s in stamps], dtype=float))
@@ -78,12 +97,14 @@ def align(series, cfg) -> dict:
     refs = np.array([unicycle_arc(*ref[i, :3], ref[i, 3], ref[i, 4], seconds(a - ref_t[i]))
                      + (ref[i, 3], ref[i, 4]) for i, a in zip(idx, at)])
     t = seconds(at - t0)
+    plan = series['plans'][-1] if series['plans'] else None
     if len(err_t):
         err = _hold(err_t, err, at, 3)
-    else:
-        sp, tp = pack_strategy(cfg.strategy), pack_trajectory(cfg.scenario)
-        err = np.array([tracking_error(sp, tp, tk, *p[:3], *r[:4])[:3]
-                        for tk, p, r in zip(t, pose, refs)])
+    else:  # the future from the recorded plan, as the node would have had it
+        sp, (tp, epoch) = pack_strategy(cfg.strategy), plan or (np.zeros(PATH_START), t0)
+        sp[PREDICTION] = sp[PREDICTION] if plan is not None else TANGENT
+        err = np.array([tracking_error(sp, tp, seconds(a - epoch), *p[:3], *r[:4])[:3]
+                        for a, p, r in zip(at, pose, refs)])
     th_pose = np.array([wrap_angle(r[2] - p[2]) for p, r in zip(pose, refs)])
     cmd_t, cmd = series['/cmd_vel']
     torque_t, torque = series['/wheel_states']
@@ -92,7 +113,8 @@ def align(series, cfg) -> dict:
     if late > 2 * cfg.scenario.dt_control:
         warnings.append(f'the bag starts {late:.3f} s after scenario t = 0 (first /odom, '
                         f'/reference or /tracking_error): J and T_c cover only what was recorded')
-    return dict(warnings=warnings, t=t, pose=pose[:, :3], ref=refs, err=err, theta_e_pose=th_pose,
+    return dict(warnings=warnings, t=t, at=at, plan=plan, paths=series['paths'],
+                pose=pose[:, :3], ref=refs, err=err, theta_e_pose=th_pose,
                 cmd=_hold(cmd_t, cmd, at, 2),
                 torque=_hold(torque_t, torque, at, 2) if len(torque_t) else None)
 
@@ -104,19 +126,46 @@ def guard_count(a, cfg) -> int:
                    zip(a['t'][:-1], a['err'][:-1], a['ref'][:-1])))
 
 
+def path_distance(a) -> tuple:
+    """(distance (steps,) [m] from each robot sample to the reference's path in force then,
+    the path (k, 2) as drawn: the recorded /reference_paths, NaN rows between replans).
+    Without a /reference_path (another node's /reference): the reference's own positions."""
+    pose, at = a['pose'][:, :2], a['at']
+    if not a['paths']:
+        return path_error(a['ref'][:, :2], pose), a['ref'][:, :2]
+    starts = np.array([p[0] for p in a['paths']], dtype=np.int64)
+    which = np.clip(np.searchsorted(starts, at, side='right') - 1, 0, None)
+    distance = np.empty(len(at))
+    for i, (_, xy) in enumerate(a['paths']):
+        sel = which == i
+        if sel.any():
+            distance[sel] = path_error(xy, pose[sel])
+    gap = np.full((1, 2), np.nan)
+    return distance, np.concatenate([np.concatenate((xy, gap)) for _, xy in a['paths']])[:-1]
+
+
 def report_bag(bag, cfg, out_dir, source='report', figures=True) -> list[dict]:
     """Write ``metrics.json`` and the figures for one bag; return the run entries."""
     from ..plots import RunSeries, write_figures
     from .results import write_metrics
     a = align(read_series(bag), cfg)
-    run = run_metrics(a['t'], a['err'], a['theta_e_pose'], a['cmd'], cfg, guard_count(a, cfg))
+    distance, polyline = path_distance(a)
+    end = reference_end(a['plan'][0]) if a['plan'] is not None else None
+    run = run_metrics(a['t'], a['err'], a['theta_e_pose'], a['cmd'], cfg, guard_count(a, cfg),
+                      path_distance=distance, stop_time=math.inf if end is None else
+                      final_stop_time(a['t'], a['ref'][:, 3]))
     run.update(source=source, bag=str(bag), mode=cfg.ros.mode, warnings=a['warnings'])
+    if end is not None:
+        t_plan = seconds(a['at'] - a['plan'][1])
+        reached = goal_step(end, t_plan, a['pose'][:, :2], cfg.path.goal_tolerance) is not None
+        run['goal'] = goal_entry(end, a['t'][-1], a['pose'][-1, :2], reached)
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     write_metrics(out_dir / 'metrics.json', [run])
     if figures:
         label = f'{cfg.strategy.name} + {cfg.controller.name}'
-        series = RunSeries(label, a['t'], a['pose'], a['ref'][:, :3], a['err'], a['cmd'], a['torque'])
+        series = RunSeries(label, a['t'], a['pose'], a['ref'][:, :3], a['err'], a['cmd'], a['torque'],
+                           path=polyline if end is not None else None)
         p = cfg.perturbation
         write_figures([series], out_dir / 'figures',
                       (p.t_start, p.t_end) if p.enabled else None, title=f'{label} ({source})')

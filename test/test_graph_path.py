@@ -1,0 +1,189 @@
+"""Issue 11 end to end: a planner's nav_msgs/Path followed by the lockstep graph, as processes.
+
+A stand-in planner (standin_planner.py, a process of its own) latches shapes on ``plan`` the
+way Nav2's planner server does, starting at the robot's pose like a plan would; bringup runs
+the paper's graph (interception + FOSMC, simulated plant) with ``scenario.trajectory=path``.
+The bags are read back with mcap_ros2; distances to the shapes are measured here, to the
+shapes' own dense samples, not with the package's path_error.
+"""
+import contextlib
+import json
+import math
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from mcap_ros2.reader import read_ros2_messages
+
+from diffbot_interception.core.params import load_config
+from diffbot_interception.core.path import lemniscate, rounded_rectangle
+from diffbot_interception.core.reference import build_reference
+from diffbot_interception.core.simulate import simulate
+from diffbot_interception.core.trajectories import goal_step, reference_end
+from rosgraph import graph_env, next_domain, run_bringup
+
+PLANNER = Path(__file__).with_name('standin_planner.py')
+ROBOT = (6.0, 2.0, math.pi)  # config/paper_circle.yaml: scenario.x0, y0, theta0
+PATH_SET = ('--set', 'scenario.trajectory=path', 'scenario.v_d=1.0', 'perturbation.enabled=false')
+
+
+def at_robot(points, pose=ROBOT):
+    """``points`` (n, 2) moved rigidly so that they start at the robot, along its heading."""
+    p = np.asarray(points, dtype=float)
+    d = p[1] - p[0]
+    a = pose[2] - math.atan2(d[1], d[0])
+    c, s = math.cos(a), math.sin(a)
+    q = p - p[0]
+    return np.column_stack((pose[0] + c * q[:, 0] - s * q[:, 1], pose[1] + s * q[:, 0] + c * q[:, 1]))
+
+
+def distance_to(shape, xy):
+    """Distance [m] from each row of ``xy`` to the nearest of the dense points ``shape``."""
+    return np.array([np.min(np.hypot(*(shape - p).T)) for p in xy])
+
+
+def read_topic(bag, topic):
+    """[(stamp [s], message)] of one topic, first message of each stamp."""
+    seen, out = set(), []
+    for m in read_ros2_messages(str(bag / 'bag_0.mcap'), topics=[topic]):
+        h = m.ros_msg.header.stamp
+        t = h.sec * 10**9 + h.nanosec
+        if t not in seen:
+            seen.add(t)
+            out.append((t * 1e-9, m.ros_msg))
+    return sorted(out, key=lambda r: r[0])
+
+
+def odom_of(bag):
+    rows = read_topic(bag, '/odom')
+    yaw = lambda q: math.atan2(2 * (q.w * q.z + q.x * q.y), 1 - 2 * (q.y * q.y + q.z * q.z))
+    return np.array([t for t, _ in rows]), np.array([
+        (m.pose.pose.position.x, m.pose.pose.position.y, yaw(m.pose.pose.orientation),
+         m.twist.twist.linear.x, m.twist.twist.angular.z) for _, m in rows])
+
+
+@contextlib.contextmanager
+def planner(tmp, domain, entries):
+    """The stand-in planner publishing ``entries`` (see standin_planner.py), killed after."""
+    schedule = tmp / 'schedule.json'
+    schedule.write_text(json.dumps(entries))
+    with open(tmp / 'planner.log', 'w') as log:
+        proc = subprocess.Popen([sys.executable, str(PLANNER), str(schedule)], env=graph_env(domain),
+                                stdout=log, stderr=subprocess.STDOUT)
+    try:
+        yield proc
+    finally:
+        proc.kill()
+        proc.wait(timeout=10)
+
+
+@pytest.fixture(scope='module')
+def rectangle_run(tmp_path_factory):
+    """The rounded rectangle (2 m x 1 m, quarter arcs of 0.3 m) latched before the graph starts."""
+    tmp = tmp_path_factory.mktemp('rect')
+    pts = at_robot(rounded_rectangle(2.0, 1.0, 0.3, 400))
+    domain = next_domain()
+    with planner(tmp, domain, [{'at': None, 'points': pts.tolist()}]):
+        proc = run_bringup(tmp / 'run', *PATH_SET, '--duration', '30', domain=domain, timeout=300)
+    return tmp / 'run', proc, pts
+
+
+def test_planner_path_is_tracked_and_the_run_ends_at_its_end(rectangle_run):
+    out, proc, pts = rectangle_run
+    assert proc.returncode == 0, proc.stderr + proc.stdout
+    t, odom = odom_of(out / 'bag')
+    assert t[-1] < 20.0, 'the run did not end at the goal'  # the path takes ~10 s, duration 30
+    shape = at_robot(rounded_rectangle(2.0, 1.0, 0.3, 40_000))  # the true shape, 0.15 mm apart
+    d = distance_to(shape, odom[::10, :2])
+    late = t[::10] >= 2.0
+    assert d[late].max() < 0.05, f'{d[late].max():.3f} m from the path after 2 s'
+    assert math.hypot(*(odom[-1, :2] - pts[-1])) < 0.10
+    run = json.loads((out / 'metrics.json').read_text())['runs'][0]
+    assert run['goal']['reached'] and run['path_error']['max'] < 0.05
+    assert 'waits for a nav_msgs/Path' in proc.stdout
+
+
+def test_lockstep_on_a_path_equals_the_simulator(rectangle_run, tmp_path):
+    """The same points from a file offline: every state of every step to 1e-9, and the same
+    last step (the plant ends the run where the simulator's goal check does)."""
+    out, proc, pts = rectangle_run
+    assert proc.returncode == 0, proc.stderr + proc.stdout
+    csv = tmp_path / 'points.csv'
+    np.savetxt(csv, pts, delimiter=',', header='x,y', comments='', fmt='%.17g')
+    cfg = load_config(out / 'params.yaml', {'path.file': str(csv)})
+    sim = simulate(cfg)
+    end = reference_end(build_reference(cfg).tp)
+    last = goal_step(end, sim.t, sim.state[0, :, :2], cfg.path.goal_tolerance)
+    t, odom = odom_of(out / 'bag')
+    steps = np.rint(t / cfg.scenario.dt_control).astype(int)
+    assert list(steps) == list(range(last + 1)), 'steps missing, or another end'
+    state = sim.state[0, :last + 1]
+    diff = np.abs(odom - state)
+    diff[:, 2] = np.abs((odom[:, 2] - state[:, 2] + np.pi) % (2 * np.pi) - np.pi)
+    assert diff.max() < 1e-9, f'max deviation {diff.max():.3g} at step {diff.max(1).argmax()}'
+
+
+LEMNISCATE = 1.0  #: half width [m]: tips of curvature 3 1/m, crawled at path.max_yaw_rate
+SHIFT = np.array([0.02, -0.02])  #: the replan at 3 s: the same figure, 2.8 cm aside
+
+
+@pytest.fixture(scope='module')
+def replan_run(tmp_path_factory):
+    """Bad paths first (all refused but one usable after cleaning), then the lemniscate with
+    NaN rows and repeated points; at 3 s a replan 2.8 cm aside, at 5 s 100,000 poses."""
+    tmp = tmp_path_factory.mktemp('lem')
+    lem = at_robot(lemniscate(LEMNISCATE, 400))
+    dirty = lem.tolist()
+    dirty[50] = [None, dirty[50][1]]  # NaN rows (JSON null)
+    dirty[120] = [dirty[120][0], None]
+    dirty[200:200] = [dirty[200]] * 3  # repeated points
+    big = at_robot(lemniscate(LEMNISCATE, 100_000)) + SHIFT
+    first = {'at': None, 'wait_subscriber': True}  # in order, each heard: the start waits
+    schedule = [{**first, 'frame': 'map', 'points': lem.tolist()},
+                {**first, 'points': []},
+                {**first, 'points': [lem[0].tolist()] * 3},
+                {**first, 'points': dirty, 'latched': False},
+                {'at': 3.0, 'points': (lem + SHIFT).tolist()},
+                {'at': 5.0, 'points': big.tolist(), 'pause': 2.0}]
+    domain = next_domain()
+    with planner(tmp, domain, schedule):
+        proc = run_bringup(tmp / 'run', *PATH_SET, '--duration', '40', domain=domain, timeout=300)
+    return tmp / 'run', proc, lem
+
+
+def test_bad_paths_are_refused_with_a_warning_and_never_a_bad_command(replan_run):
+    out, proc, _ = replan_run
+    assert proc.returncode == 0, proc.stderr + proc.stdout
+    log = (out / 'logs' / 'reference.log').read_text()
+    for expected in ("frame_id 'map' is not ros.odom_frame 'odom'", 'empty path',
+                     'one pose', 'non-finite values', 'repeated waypoints',
+                     'thinned 100000 waypoints'):
+        assert expected in log, expected
+    assert 'Traceback' not in log
+    cmds = [(m.twist.linear.x, m.twist.angular.z) for _, m in read_topic(out / 'bag', '/cmd_vel')]
+    refs = [(m.pose.pose.position.x, m.twist.twist.linear.x) for _, m in
+            read_topic(out / 'bag', '/reference')]
+    assert cmds and np.isfinite(cmds).all() and np.isfinite(refs).all()
+
+
+def test_replanning_takes_over_without_a_jump_in_speed(replan_run):
+    out, proc, lem = replan_run
+    assert proc.returncode == 0, proc.stderr + proc.stdout
+    cfg = load_config(out / 'params.yaml')
+    rows = read_topic(out / 'bag', '/reference')
+    t = np.array([r[0] for r in rows])
+    v = np.array([m.twist.twist.linear.x for _, m in rows])
+    assert np.all(np.diff(t) > 0)
+    accel = np.abs(np.diff(v)) / np.diff(t)
+    assert accel.max() <= 1.01 * cfg.path.max_accel, f'speed jumps: {accel.max():.3g} m/s^2'
+    assert v[(t > 2.9) & (t < 3.5)].min() > 0.1, 'the reference stopped at the replan'
+    ts, odom = odom_of(out / 'bag')
+    assert ts[-1] < 35.0, 'the run did not end at the goal'
+    dense = at_robot(lemniscate(LEMNISCATE, 40_000))
+    for lo, hi, shape in ((2.0, 3.0, dense), (3.5, 5.0, dense + SHIFT), (6.0, ts[-1], dense + SHIFT)):
+        sel = (ts >= lo) & (ts <= hi)
+        d = distance_to(shape, odom[sel][::10, :2])
+        assert d.max() < 0.05, f'{d.max():.3f} m from the path in force in [{lo}, {hi:.1f}] s'
+    assert math.hypot(*(odom[-1, :2] - (lem[-1] + SHIFT))) < 0.10
