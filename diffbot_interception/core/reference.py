@@ -51,10 +51,14 @@ def offline_anchor(cfg):
 
 def path_points(cfg) -> np.ndarray:
     """The waypoints (n, 2) or (n, 3) of ``path.file``; PathError naming the file or the key."""
+    _require_file(cfg)
+    return read_waypoints(cfg.path.file)
+
+
+def _require_file(cfg) -> None:
     if not cfg.path.file:
         raise PathError("scenario.trajectory 'path' needs 'path.file' here (a path on "
                         f"'path.topic' ({cfg.path.topic}) exists only in a running ROS graph)")
-    return read_waypoints(cfg.path.file)
 
 
 def path_limits(cfg) -> dict:
@@ -112,6 +116,7 @@ def _file_key(cfg):
 
 
 def _file_reference(cfg, anchor_pose) -> Reference:
+    _require_file(cfg)
     file, stamp, limits = _file_key(cfg)
     if stamp is None:  # unreadable: read_waypoints raises, naming the file
         timed = build_timed_path(read_waypoints(file), **dict(limits))
