@@ -131,7 +131,9 @@ def main(argv=None) -> int:
         wall_limit = cfg.ros.start_time - time.time() + cfg.scenario.duration
     elif cfg.ros.mode == 'realtime':
         wall_limit = cfg.ros.start_time - time.time() + cfg.scenario.duration + 30.0
-    sup = Supervisor(procs, env, end_node=end_node, wall_limit=wall_limit)
+    # realtime on a path: the reference node ends the run at the goal (also with a real robot)
+    also_end = ('reference',) if cfg.ros.mode == 'realtime' and cfg.scenario.trajectory == 'path' else ()
+    sup = Supervisor(procs, env, end_node=end_node, wall_limit=wall_limit, also_end=also_end)
     status = sup.run()
     if status.failed:
         print(f'bringup: {status.message}', file=sys.stderr)

@@ -61,11 +61,13 @@ class Status:
 
 
 class Supervisor:
-    """Run ``procs`` until ``end_node`` exits 0, ``wall_limit`` [s] passes, or a signal."""
+    """Run ``procs`` until ``end_node`` (or one of ``also_end``) exits 0, ``wall_limit`` [s]
+    passes, or a signal."""
 
-    def __init__(self, procs, env, end_node=None, wall_limit=None, startup_gap=0.4):
+    def __init__(self, procs, env, end_node=None, wall_limit=None, startup_gap=0.4, also_end=()):
         self.procs, self.env = procs, env
         self.end_node, self.wall_limit, self.startup_gap = end_node, wall_limit, startup_gap
+        self.also_end = tuple(also_end)
         self.signal = None
         self._last_progress = 0.0
 
@@ -98,7 +100,7 @@ class Supervisor:
                 code = p.proc.poll()
                 if code is None:
                     continue
-                if p.name == self.end_node and code == 0:
+                if (p.name == self.end_node or p.name in self.also_end) and code == 0:
                     time.sleep(0.3)  # let the last messages reach the recorder
                     return Status(finished=True, message=f'{p.name} finished the scenario')
                 return Status(failed=True, message=(

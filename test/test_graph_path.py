@@ -9,8 +9,10 @@ shapes' own dense samples, not with the package's path_error.
 import contextlib
 import json
 import math
+import signal
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import numpy as np
@@ -187,3 +189,77 @@ def test_replanning_takes_over_without_a_jump_in_speed(replan_run):
         d = distance_to(shape, odom[sel][::10, :2])
         assert d.max() < 0.05, f'{d.max():.3f} m from the path in force in [{lo}, {hi:.1f}] s'
     assert math.hypot(*(odom[-1, :2] - (lem[-1] + SHIFT))) < 0.10
+
+
+class LagDriver:
+    """A stand-in robot driver in the test process: cmd_vel (TwistStamped) in, odom out at
+    50 Hz; its own dynamics: a first-order lag of 0.1 s toward the command, |v| <= 1 m/s,
+    |w| <= 3 rad/s, braking to zero without a command for 0.5 s (not our plant's model)."""
+
+    TAU, V_MAX, W_MAX, RATE = 0.1, 1.0, 3.0, 50.0
+
+    def __init__(self, listener, pose):
+        from geometry_msgs.msg import TwistStamped
+        from nav_msgs.msg import Odometry
+        self.lis, self.s = listener, [*pose, 0.0, 0.0]
+        self.cmd, self.cmd_at, self.commands = (0.0, 0.0), -1.0, []
+        self.pub = listener.node.create_publisher(Odometry, 'odom', 100)
+        listener.node.create_subscription(TwistStamped, 'cmd_vel', self._on_cmd, 100)
+        listener.node.create_timer(1.0 / self.RATE, self._step)
+        self.Odometry = Odometry
+
+    def _on_cmd(self, msg):
+        self.cmd, self.cmd_at = (msg.twist.linear.x, msg.twist.angular.z), time.monotonic()
+        self.commands.append(self.cmd)
+
+    def _step(self):
+        dt = 1.0 / self.RATE
+        v_c, w_c = self.cmd if time.monotonic() - self.cmd_at < 0.5 else (0.0, 0.0)
+        x, y, th, v, w = self.s
+        v += (max(-self.V_MAX, min(self.V_MAX, v_c)) - v) * dt / self.TAU
+        w += (max(-self.W_MAX, min(self.W_MAX, w_c)) - w) * dt / self.TAU
+        x, y, th = x + v * math.cos(th) * dt, y + v * math.sin(th) * dt, th + w * dt
+        self.s = [x, y, th, v, w]
+        msg = self.Odometry()
+        now = time.time_ns()
+        msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(now, 10**9)
+        msg.header.frame_id, msg.child_frame_id = 'odom', 'base_link'
+        msg.pose.pose.position.x, msg.pose.pose.position.y = x, y
+        msg.pose.pose.orientation.z, msg.pose.pose.orientation.w = math.sin(th / 2), math.cos(th / 2)
+        msg.twist.twist.linear.x, msg.twist.twist.angular.z = v, w
+        self.pub.publish(msg)
+
+
+def test_realtime_path_with_a_real_driver_ends_at_the_goal(tmp_path):
+    """bringup --no-plant, a path.file anchored at the robot, 50 Hz: the reference node ends
+    the run once the driver's odometry is at the held end; the last command is zero."""
+    from rosgraph import Listener, start_bringup
+    csv = tmp_path / 'route.csv'  # in the robot's frame: 1 m ahead, then a quarter turn left
+    a = np.linspace(0.0, math.pi / 2, 20)
+    pts = np.vstack([np.column_stack((np.linspace(0, 1, 10), np.zeros(10))),
+                     np.column_stack((1 + 0.5 * np.sin(a[1:]), 0.5 - 0.5 * np.cos(a[1:])))])
+    np.savetxt(csv, pts, delimiter=',', header='x,y', comments='')
+    start = (0.5, -0.3, 0.4)
+    end = np.array(start[:2]) + [[math.cos(0.4), -math.sin(0.4)], [math.sin(0.4), math.cos(0.4)]] @ pts[-1]
+    domain = next_domain()
+    lis = Listener(domain)
+    driver = LagDriver(lis, start)
+    proc = start_bringup(tmp_path / 'run', '--no-plant', '--no-record', '--startup-delay', '3',
+                         '--controller', 'kanayama', '--strategy', 'reference', '--duration', '60',
+                         '--set', 'scenario.trajectory=path', f'path.file={csv}', 'scenario.v_d=0.5',
+                         'scenario.anchor=robot', 'scenario.dt_control=0.02', domain=domain)
+    try:
+        t0 = time.monotonic()
+        while proc.poll() is None and time.monotonic() - t0 < 60.0:
+            lis.spin_for(0.1)
+        lis.spin_for(0.5)
+    finally:
+        if proc.poll() is None:  # SIGINT: bringup stops its nodes (a kill would orphan them)
+            proc.send_signal(signal.SIGINT)
+        out, err = proc.communicate(timeout=30)
+        lis.close()
+    assert proc.returncode == 0, err + out
+    assert time.monotonic() - t0 < 30.0, 'the run did not end at the goal'
+    assert 'goal reached' in (tmp_path / 'run' / 'logs' / 'reference.log').read_text()
+    assert math.hypot(*(np.array(driver.s[:2]) - end)) < 0.10
+    assert driver.commands and driver.commands[-1] == (0.0, 0.0)  # the controller's final zero

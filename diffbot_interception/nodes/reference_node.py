@@ -11,7 +11,9 @@ Sources (core.reference): eq. (29) and the other curves; ``scenario.trajectory: 
 ``ros.odom_frame``; a new one replans from the point nearest the robot's /odom without a jump
 in speed; a bad one is refused with a warning and the current reference goes on).
 ``scenario.anchor: robot``: the scenario's initial pose in lockstep, the /odom pose at t = 0
-in realtime (the reference starts then).  lockstep: on each /clock tick t_k the reference of
+in realtime (the reference starts then).  realtime, a path: once it holds its end and /odom is
+within ``path.goal_tolerance`` of it the node exits 0, which ends bringup's run (lockstep: the
+plant ends it, at a step the simulator agrees on).  lockstep: on each /clock tick t_k the reference of
 t_k and, ahead of need, of t_k+1; until there is a reference (a path to wait for) the tick is
 kept and answered once it comes.  realtime: a wall timer at ``ros.odom_rate``.
 """
@@ -26,7 +28,7 @@ from ..core.params import ConfigError
 from ..core.path import PathError
 from ..core.reference import build_reference, offline_anchor, path_samples, replan_reference
 from ..core.timebase import ns, seconds
-from ..core.trajectories import reference_state
+from ..core.trajectories import goal_reached, reference_end, reference_state
 from ..messages import (fill_plan, fill_pose_twist, path_points, pose_twist, quaternion_from_yaw,
                         set_stamp, stamp_ns)
 from ._common import DATA_QOS, LATCHED_QOS, ConfiguredNode, all_finite, run_node
@@ -56,7 +58,8 @@ class ReferenceNode(ConfiguredNode):
             if sc.anchor == 'robot':
                 self.get_logger().warn(f'scenario.anchor robot: a path on {cfg.path.topic} is in '
                                        f'{cfg.ros.odom_frame} already and is followed as it is')
-        if self.from_topic or (sc.anchor == 'robot' and not self.lockstep):
+        self.finished = False  # realtime: a path's goal reached (run_node then exits 0)
+        if self.from_topic or (not self.lockstep and (sc.anchor == 'robot' or sc.trajectory == 'path')):
             self.create_subscription(Odometry, 'odom', self._on_odom, DATA_QOS)
         if not self.from_topic:  # realtime anchored at the robot: built once /odom is in
             try:
@@ -165,6 +168,17 @@ class ReferenceNode(ConfiguredNode):
             self._follow(build_reference(self.cfg, anchor_pose=self.odom[1]))
         if self.ref is not None:
             self.publish(now)
+            self.finished = self._at_goal(now)
+
+    def _at_goal(self, now: int) -> bool:
+        """realtime: the reference holds a path's end and the last /odom is within
+        path.goal_tolerance of it: the run is over (with a real robot nobody else ends it)."""
+        end = reference_end(self.ref.tp)
+        if self.odom is None or not goal_reached(end, seconds(now - self.epoch_ns), *self.odom[1][:2],
+                                                  self.cfg.path.goal_tolerance):
+            return False
+        self.get_logger().info('goal reached: robot within path.goal_tolerance of the end')
+        return True
 
     def publish(self, t_ns: int) -> None:
         x, y, th, v, w, _, _ = reference_state(self.ref.tp, seconds(t_ns - self.epoch_ns))
