@@ -100,3 +100,16 @@ def path_points(msg):
     for i, p in enumerate(poses):
         out[i, 0], out[i, 1] = p.pose.position.x, p.pose.position.y
     return out
+
+
+def fill_path(msg, t_ns, xy, theta, frame_id: str, stamp_ns_: int) -> None:
+    """Write poses (x, y) [m] with headings [rad] and stamps [ns] into a nav_msgs/Path whose
+    header is stamped ``stamp_ns_`` in ``frame_id``."""
+    from geometry_msgs.msg import PoseStamped
+    set_stamp(msg.header, stamp_ns_, frame_id)
+    for t, (x, y), th in zip(t_ns, xy, theta):
+        pose = PoseStamped()
+        set_stamp(pose.header, int(t), frame_id)
+        pose.pose.position.x, pose.pose.position.y = float(x), float(y)
+        quaternion_from_yaw(float(th), pose.pose.orientation)
+        msg.poses.append(pose)

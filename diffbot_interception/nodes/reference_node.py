@@ -17,7 +17,6 @@ plant ends it, at a step the simulator agrees on).  lockstep: on each /clock tic
 t_k and, ahead of need, of t_k+1; until there is a reference (a path to wait for) the tick is
 kept and answered once it comes.  realtime: a wall timer at ``ros.odom_rate``.
 """
-from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import Odometry, Path
 from rclpy.clock import Clock, ClockType
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
@@ -29,8 +28,8 @@ from ..core.path import PathError
 from ..core.reference import build_reference, offline_anchor, path_samples, replan_reference
 from ..core.timebase import ns, seconds
 from ..core.trajectories import goal_reached, reference_end, reference_state
-from ..messages import (fill_plan, fill_pose_twist, path_points, pose_twist, quaternion_from_yaw,
-                        set_stamp, stamp_ns)
+from ..messages import (fill_path, fill_plan, fill_pose_twist, path_points, pose_twist, set_stamp,
+                        stamp_ns)
 from ._common import DATA_QOS, LATCHED_QOS, ConfiguredNode, all_finite, run_node
 
 DISCOVERY_PERIOD = 0.5  #: [s] (steady clock) how often path.topic's publishers are looked at
@@ -88,15 +87,11 @@ class ReferenceNode(ConfiguredNode):
                                    f'its end held from t = {t.t_end:.3f} s')
 
     def _path(self) -> Path:
-        path, frame = Path(), self.cfg.ros.odom_frame
-        set_stamp(path.header, self.epoch_ns, frame)
-        for t, (x, y), th in zip(*path_samples(self.ref, self.cfg.scenario.duration)):
-            pose = PoseStamped()
-            set_stamp(pose.header, self.epoch_ns + ns(t), frame)
-            pose.pose.position.x, pose.pose.position.y = float(x), float(y)
-            quaternion_from_yaw(float(th), pose.pose.orientation)
-            path.poses.append(pose)
-        return path
+        t, xy, theta = path_samples(self.ref, self.cfg.scenario.duration)
+        msg = Path()
+        fill_path(msg, [self.epoch_ns + ns(tk) for tk in t], xy, theta, self.cfg.ros.odom_frame,
+                  self.epoch_ns)
+        return msg
 
     def _match_planners(self) -> None:
         """Subscribe to path.topic with the durability each publisher offers: a latched path
