@@ -26,6 +26,13 @@ Each ``<run>`` holds the entry of :func:`diffbot_interception.core.metrics.run_m
 - ``guard_activations`` (int): control steps where a singularity floor acted.
 - ``nonfinite_commands`` (int): control steps whose command was not finite (sent as 0).
 - ``samples`` (int), ``duration`` [s]: length of the recorded run.
+- ``path_error``: ``{"max", "mean", "rms", "final"}`` [m], the distance from the robot to the
+  reference's path (a path's polyline, a built-in curve's trace), beside the error to the
+  moving reference above.
+- ``goal`` (a path run only): ``reached`` (bool: within ``path.goal_tolerance`` of the held
+  end), ``t`` [s] (when; null if not), ``distance`` [m] (last robot position to the path's
+  end), ``path_end_time`` [s] (when the reference reaches it).  A path run ends at the goal
+  and its ``T_c`` counts until the reference's final stop begins.
 
 Tools add per-run keys, e.g. ``diffbot simulate``: ``source`` ("simulate"), ``label``,
 ``config`` (path of the parameter file), ``gains`` (``{name: value}`` of the control
