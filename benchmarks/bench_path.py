@@ -81,9 +81,37 @@ def bench_error() -> list:
                   _best_of(lambda: path_error(poly, robots), repeat=1), 's', ERROR_TARGET)]
 
 
+def bench_message() -> list:
+    """What the reference node does with a planner's 100,000-pose nav_msgs/Path: poses to
+    waypoints, the reference built (core.reference, dt 1 ms), its /reference_plan written and
+    read back, and the /reference_path poses sampled."""
+    from geometry_msgs.msg import PoseStamped
+    from nav_msgs.msg import Path
+    from std_msgs.msg import Float64MultiArray
+    from diffbot_interception.core.params import load_config
+    from diffbot_interception.core.reference import build_reference, path_samples
+    from diffbot_interception.messages import fill_plan, path_points, plan_of
+    a = np.linspace(0.0, 6.0, 100_000)
+    msg = Path()
+    for x, y in zip(10 * np.cos(a), 10 * np.sin(a)):
+        pose = PoseStamped()
+        pose.pose.position.x, pose.pose.position.y = float(x), float(y)
+        msg.poses.append(pose)
+    cfg = load_config(None, {'scenario.trajectory': 'path', 'scenario.v_d': 1.0})
+    points = path_points(msg)
+    ref = build_reference(cfg, points)
+    plan = Float64MultiArray()
+    return [entry('node.path_message_to_points.poses_100000', _best_of(lambda: path_points(msg)), 's'),
+            entry('node.build_reference.poses_100000', _best_of(lambda: build_reference(cfg, points)), 's'),
+            entry('node.reference_plan.doubles', ref.tp.shape[0] + 2, '-'),
+            entry('node.reference_plan.write_read', _best_of(
+                lambda: plan_of(fill_plan(plan, ref.tp, 0) or plan)), 's'),
+            entry('node.reference_path.sample', _best_of(lambda: path_samples(ref, 10.0)), 's')]
+
+
 def run() -> list:
     """All rows ``{"name", "value", "unit", "target", "meets"}``."""
-    return bench_build() + bench_state() + bench_error()
+    return bench_build() + bench_state() + bench_error() + bench_message()
 
 
 if __name__ == '__main__':
