@@ -273,6 +273,7 @@ def _draws(rng, cfgs):
         'trajectories.unicycle_arc': lambda: (a(), a(), a(), a(), pick([0.0, 1e-13, a()]), u(0, 20)),
         'trajectories._figure_eight': lambda: (tps[2], u(0, 20)),
         'trajectories._unanchored': lambda: (pick(tps), u(-1, 20)),
+        'trajectories.rigid_motion': lambda: (a(), a(), a(4), a(), a()),
         'trajectories.reference_state': lambda: (pick(tps), u(-1, 20)),
         'path.path_state': lambda: (pv, pick([u(-1, t_end + 1), t_end, 0.0, 0.001 * rng.integers(0, 1000)])),
         'path.path_state_at': lambda: (paths[0], trajectories.PATH_START, u(-1, t_end + 1)),

@@ -23,7 +23,7 @@ from pathlib import Path
 import numpy as np
 
 from .path import PathError, TimedPath, build_timed_path, read_waypoints, replan
-from .trajectories import anchor_motion, pack_trajectory, reference_state
+from .trajectories import anchor_motion, pack_trajectory, reference_state, rigid_motion
 
 
 @dataclass(frozen=True, eq=False)
@@ -136,12 +136,10 @@ def reference_polyline(ref: Reference, t) -> np.ndarray:
     """The reference's path in the plane (k, 2) [m]: a timed path's dense curve (anchored
     like the reference), else the reference's positions at the times ``t`` (steps,) [s]."""
     if ref.timed is not None:
-        xy = np.asarray(ref.timed.curve, dtype=np.float64)
-        if ref.anchor is None:
-            return xy.copy()
-        ax, ay, th = ref.anchor
-        c, s = math.cos(th), math.sin(th)
-        return np.column_stack((ax + c * xy[:, 0] - s * xy[:, 1], ay + s * xy[:, 0] + c * xy[:, 1]))
+        xy = np.array(ref.timed.curve, dtype=np.float64)
+        if ref.anchor is not None:
+            xy = np.array([rigid_motion(*ref.anchor, x, y) for x, y in xy])
+        return xy
     return np.array([reference_state(ref.tp, float(tk))[:2] for tk in np.asarray(t)])
 
 

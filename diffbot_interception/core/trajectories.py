@@ -121,9 +121,15 @@ def reference_state(tp, t):
     x, y, th, v, w, dv, dw = _unanchored(tp, t)
     if tp[ANCHORED] == 0.0:
         return x, y, th, v, w, dv, dw
-    c, s = math.cos(tp[ANCHOR_THETA]), math.sin(tp[ANCHOR_THETA])
-    return (tp[ANCHOR_X] + c * x - s * y, tp[ANCHOR_Y] + s * x + c * y,
-            wrap_angle(th + tp[ANCHOR_THETA]), v, w, dv, dw)
+    x, y = rigid_motion(tp[ANCHOR_X], tp[ANCHOR_Y], tp[ANCHOR_THETA], x, y)
+    return x, y, wrap_angle(th + tp[ANCHOR_THETA]), v, w, dv, dw
+
+
+@kernel
+def rigid_motion(ax, ay, ath, x, y):
+    """Point (x, y) [m] rotated by ath [rad] about the origin, then moved by (ax, ay) [m]."""
+    c, s = math.cos(ath), math.sin(ath)
+    return ax + c * x - s * y, ay + s * x + c * y
 
 
 def reference_end(tp):
