@@ -210,6 +210,8 @@ def random_flat(draw):
     flat['perturbation.t_start'], flat['perturbation.t_end'] = lo, hi
     if flat['scenario.trajectory'] == 'path' and flat['scenario.v_d'] == 0.0:
         flat['scenario.v_d'] = 1.0  # a path's cruise speed must not be 0 (see below)
+    if flat['scenario.trajectory'] == 'figure_eight' and flat['scenario.w_d'] == 0.0:
+        flat['scenario.w_d'] = 1.0  # nor a figure-eight's frequency
     # a relative path.file is resolved against the file's directory on loading (see below)
     flat['path.file'] = draw(st.sampled_from(['', '/abs/waypoints.csv']))
     return flat
