@@ -11,6 +11,7 @@ import time
 
 import psutil
 
+from rosgraph import DATA_ONLY
 from test_recorder_graph import (independent_messages, publisher_args, recorder_args, stop,
                                  wait_exit, wait_for_log)
 
@@ -33,7 +34,7 @@ def closing_line(recorder, topic):
 
 def test_two_publishers_on_one_topic_give_no_false_gaps(spawn, tmp_path):
     bag = tmp_path / 'bag'
-    recorder = spawn('recorder', recorder_args(bag), 64)
+    recorder = spawn('recorder', recorder_args(bag, DATA_ONLY), 64)
     first = spawn('first', publisher_args(400, 200, ['/odom']), 64)
     wait_for_log(first, 'PUBLISHING')
     time.sleep(1.0)  # the first is at ~200 when the second starts at 1
@@ -50,7 +51,7 @@ def test_best_effort_publisher_joining_a_reliable_one_is_heard(spawn, tmp_path):
     """The recorder subscribed reliable; a best-effort publisher cannot match that, so the
     recorder subscribes again (best effort) and drops what both subscriptions deliver."""
     bag = tmp_path / 'bag'
-    recorder = spawn('recorder', recorder_args(bag), 65)
+    recorder = spawn('recorder', recorder_args(bag, DATA_ONLY), 65)
     reliable = spawn('reliable', publisher_args(600, 200, ['/odom']), 65)
     wait_for_log(reliable, 'PUBLISHING')
     time.sleep(0.5)
@@ -69,7 +70,7 @@ def test_best_effort_publisher_joining_a_reliable_one_is_heard(spawn, tmp_path):
 
 def test_topic_that_appears_late_is_recorded_whole(spawn, tmp_path):
     bag = tmp_path / 'bag'
-    recorder = spawn('recorder', recorder_args(bag), 66)
+    recorder = spawn('recorder', recorder_args(bag, DATA_ONLY), 66)
     time.sleep(2.0)  # the recorder has discovered nothing for a while
     late = spawn('late', publisher_args(300, 200, ['/late_topic']), 66)
     assert wait_exit(late) == 0
@@ -80,7 +81,7 @@ def test_topic_that_appears_late_is_recorded_whole(spawn, tmp_path):
 
 def test_second_type_on_a_topic_is_reported_not_mixed(spawn, tmp_path):
     bag = tmp_path / 'bag'
-    recorder = spawn('recorder', recorder_args(bag), 67)
+    recorder = spawn('recorder', recorder_args(bag, DATA_ONLY), 67)
     odom = spawn('odometry', publisher_args(300, 100, ['/mixed']), 67)
     wait_for_log(odom, 'PUBLISHING')
     twist = spawn('twist', publisher_args(2000, 100, ['/mixed'], '--twist', '--no-wait'), 67)

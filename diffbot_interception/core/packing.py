@@ -12,7 +12,7 @@ from .controllers import pack_controller, pack_limits
 from .driver import pack_driver
 from .dynamics import pack_dynamics, pack_perturbation, pack_robot
 from .metrics import pack_metrics
-from .trajectories import pack_trajectory
+from .reference import build_reference, offline_anchor
 from .transform import pack_strategy
 from .tunables import tunable
 
@@ -24,10 +24,11 @@ VECTOR_OF = {'cp': 'CP', 'sp': 'SP', 'dp': 'DP'}
 
 
 def config_vectors(cfg) -> dict:
-    """Every packed vector of one config, ``{name: (k,)}`` (see :data:`VECTORS`), and TP."""
+    """Every packed vector of one config, ``{name: (k,)}`` (see :data:`VECTORS`), and TP
+    (:func:`.reference.build_reference`: a path from ``path.file``, anchored as configured)."""
     sc = cfg.scenario
     return dict(S0=np.array([sc.x0, sc.y0, sc.theta0, 0.0, 0.0, 0.0, 0.0]),
-                TP=pack_trajectory(sc), SP=pack_strategy(cfg.strategy), CP=pack_controller(cfg),
+                TP=build_reference(cfg, anchor_pose=offline_anchor(cfg)).tp, SP=pack_strategy(cfg.strategy), CP=pack_controller(cfg),
                 LP=pack_limits(cfg.limits), RPN=pack_robot(cfg.robot),
                 RPT=pack_robot(cfg.robot, cfg.plant.mass_scale, cfg.plant.inertia_scale),
                 DP=pack_dynamics(cfg.dynamics), QP=pack_perturbation(cfg.perturbation),

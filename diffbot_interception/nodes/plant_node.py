@@ -9,6 +9,9 @@ current step.  realtime: integrates to the wall clock on a timer; a command olde
 ``ros.cmd_vel_timeout`` brakes to zero, a non-finite one is dropped.  The dynamic
 controller's gains and limits (``dynamics.*``) can change at run time; ``/tf`` carries
 odom -> base_link where tf2_msgs is installed (:mod:`.viz`).
+The run ends at ``scenario.duration``, or earlier once the reference of the latched
+``/reference_plan`` holds a path's end and the robot is within ``path.goal_tolerance`` of it
+(lockstep: at the step whose command finds it there, as the offline simulator ends it).
 """
 import time
 
@@ -17,12 +20,14 @@ from geometry_msgs.msg import Twist, TwistStamped
 from nav_msgs.msg import Odometry
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray
 
 from ..core.driver import drive_interval, history_length, ideal_sensing, odometry, pack_driver
 from ..core.dynamics import pack_dynamics, pack_perturbation, pack_robot, wheel_speeds
 from ..core.timebase import NS_PER_S, Timing, seconds
-from ..messages import fill_pose_twist, set_stamp, set_time, stamp_ns, twist_of
-from ._common import DATA_QOS, ConfiguredNode, WARN_PERIOD, all_finite, run_node
+from ..core.trajectories import goal_reached, reference_end
+from ..messages import fill_pose_twist, plan_of, set_stamp, set_time, stamp_ns, twist_of
+from ._common import DATA_QOS, LATCHED_QOS, ConfiguredNode, WARN_PERIOD, all_finite, run_node
 from .diagnostics import WARN
 from .viz import OdomTf
 
@@ -38,7 +43,7 @@ REJECTED, TIMEOUTS, RESENT = EVENTS = ('non-finite /cmd_vel', 'cmd_vel timeouts 
 
 
 class PlantNode(ConfiguredNode):
-    SECTIONS = ('robot', 'plant', 'sensing', 'scenario', 'dynamics', 'perturbation')
+    SECTIONS = ('robot', 'plant', 'sensing', 'scenario', 'path', 'dynamics', 'perturbation')
     LIVE = ('dynamics',)
 
     def __init__(self, node_name: str = 'plant', **kwargs):
@@ -64,6 +69,8 @@ class PlantNode(ConfiguredNode):
         cmd_type = TwistStamped if c.ros.cmd_vel_stamped else Twist
         self.subscription(cmd_type, 'cmd_vel', self._on_cmd, DATA_QOS)
         self.tf = OdomTf.create(self)
+        self.goal = None  # (end of core.trajectories.reference_end, epoch [ns]) of a path
+        self.create_subscription(Float64MultiArray, 'reference_plan', self._on_plan, LATCHED_QOS)
         if self.lockstep:
             self.clock_pub = self.publisher(Clock, 'clock', DATA_QOS)
             self.sent_ns = -1
@@ -126,7 +133,7 @@ class PlantNode(ConfiguredNode):
             self.get_logger().warn('non-finite /cmd_vel: this step brakes',
                                    throttle_duration_sec=WARN_PERIOD)
             v = w = 0.0
-        if self.t_ns >= self.end_ns:
+        if self.t_ns >= self.end_ns or self._at_goal():
             self.finished = True
             return
         self._integrate(v, w, self.timing.n_sub)
@@ -135,6 +142,23 @@ class PlantNode(ConfiguredNode):
         """The driver over n_sub plant steps from t0 [ns] (core.driver.drive_interval)."""
         return drive_interval(*self.s, v, w, self.hist, t0 // self.dtp, n_sub, self.timing.n_sub,
                               t0, self.dtp, self.rp_nom, self.rp_true, self.dp, self.qp, self.pp)
+
+    def _on_plan(self, msg) -> None:
+        plan = plan_of(msg)
+        if plan is not None:
+            end = reference_end(plan[0])
+            self.goal = None if end is None else (end, plan[1])
+
+    def _at_goal(self) -> bool:
+        """The reference holds a path's end and the robot is within path.goal_tolerance."""
+        if self.goal is None:
+            return False
+        end, epoch = self.goal
+        t = seconds(self.t_ns + self.t0_ns - epoch)
+        if not goal_reached(end, t, self.s[0], self.s[1], self.cfg.path.goal_tolerance):
+            return False
+        self.get_logger().info(f'goal reached at t = {seconds(self.t_ns):.3f} s: the run ends')
+        return True
 
     def _integrate(self, v, w, n_sub) -> None:
         """Advance one interval; publish the new state first (the graph waits for it).
@@ -180,7 +204,7 @@ class PlantNode(ConfiguredNode):
             self._integrate(v, w, n_sub)
         else:
             self._publish_state(self.t_ns)
-        self.finished = self.t_ns >= self.end_ns
+        self.finished = self.t_ns >= self.end_ns or self._at_goal()
 
     def _odometry(self, t_ns: int):
         """What /odom reports at t_ns: the true state, or noisy and held (core.driver)."""
