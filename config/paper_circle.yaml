@@ -2,6 +2,8 @@
 # parameters of Table 1, controller constants of Table 2, and as starting gains the
 # paper's PSO results of Tables 3-4.  Read by the nodes (--ros-args --params-file), by
 # bringup --config and by every diffbot command.  Units: SI (see README parameter table).
+# ros.mode lockstep: the simulation owns time (a file diffbot tune writes from this one
+# keeps it, so bringup --config runs that file as a lockstep simulation too).
 /**:
   ros__parameters:
     robot: {L: 0.15, R: 0.03, m: 4.5, I: 3.0, d: 0.0, I_w: 0.0, m_c: 4.5}
@@ -40,3 +42,4 @@
       w_amp: 3.0
       w_freq: 1.0
       w_phase: -3.141592653589793
+    ros: {mode: lockstep}

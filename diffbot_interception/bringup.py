@@ -1,34 +1,54 @@
 """bringup: start the node graph of Figure 2 as processes, supervise it, report the run.
 
 ROS launch is not available from the package registries, so this script does its
-job: one process per node, all reading the run's params file, in a ROS domain of
-their own with localhost-only discovery unless told otherwise.  A node that exits
-early stops the run (exit 1, naming it and its last log lines); Ctrl-C or SIGTERM
-stops everything cleanly; at the end of the scenario the metrics table is printed.
+job: one process per node, all reading the run's params file, in the user's ROS domain
+(a private one for a lockstep simulation when none is set) with localhost-only
+discovery unless told otherwise, with the namespace and remaps given (:mod:`.rosenv`).
+A node that exits early, or a lockstep step that stops coming, stops the run (exit 1,
+naming the node and its last log lines); Ctrl-C, SIGTERM or SIGHUP stops everything
+cleanly, and no node outlives bringup; at the end the metrics table is printed.
 """
 from __future__ import annotations
 
 import argparse
 import math
 import os
-import random
+import shutil
 import sys
+import tempfile
 import time
+from dataclasses import dataclass
 from datetime import datetime, timezone
 from pathlib import Path
 
-from .core.params import ConfigError, default_config_path, dump_config, load_config
+from .core.params import ConfigError, default_config_path, dump_config, load_config, read_params
 from .core.spec import CONTROLLERS, STRATEGIES
+from .progress import ENV as PROGRESS_ENV, StallWatch
+from .rosenv import (RANGES, ArgumentError, normalise_namespace, parse_remap, resolve_environment,
+                     resolve_topic, ros_arguments)
 from .supervisor import NodeProcess, Supervisor
 
 NODES = ('reference', 'error_transform', 'controller', 'plant')
+#: what a run leaves in its directory; a directory holding any of them holds a run
+RUN_ENTRIES = ('params.yaml', 'logs', 'bag', 'metrics.json', 'figures')
+#: the graph's topics as the nodes name them (recorded under their resolved names)
+GRAPH_TOPICS = ('odom', 'reference', 'reference_path', 'tracking_error', 'cmd_vel',
+                'wheel_states', 'perturbation', 'clock')
+REPORT_TOPICS = ('odom', 'reference', 'tracking_error', 'cmd_vel', 'wheel_states')
+LIMITS = ('limits.v_max', 'limits.w_max', 'limits.a_max', 'limits.alpha_max')
 EPILOG = '''examples:
   bringup                                   the paper scenario, lockstep, recorded
   bringup --strategy reference --controller hptc --duration 5
   bringup --mode realtime --set scenario.dt_control=0.005
-  bringup --no-plant --domain-id 7          with a real robot driver on cmd_vel/odom
+  bringup --no-plant --config config/real_robot.yaml      with a real robot driver (see README)
+  bringup --no-plant --remap cmd_vel:=/diffbot_base_controller/cmd_vel \\
+          --remap odom:=/diffbot_base_controller/odom     a ros2_control driver's names
+  bringup --no-plant --namespace robot2     a second robot in the same ROS domain
 
-exit codes: 0 done, 1 a node failed or the report failed, 2 bad parameters, 130 stopped'''
+ROS domain: --domain-id, else ROS_DOMAIN_ID, else (lockstep simulation only) a private one.
+
+exit codes: 0 done, 1 a node failed, stalled or the report failed, 2 bad parameters or
+options, 130 stopped'''
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -37,19 +57,28 @@ def build_parser() -> argparse.ArgumentParser:
         formatter_class=argparse.RawDescriptionHelpFormatter, epilog=EPILOG)
     p.add_argument('--config', type=Path, default=None,
                    help='ROS params YAML (default: the paper scenario config/paper_circle.yaml)')
-    p.add_argument('--mode', choices=('lockstep', 'realtime'), help='run mode (default: from config)')
+    p.add_argument('--mode', choices=('lockstep', 'realtime'),
+                   help="run mode (default: the config's, else lockstep; realtime with --no-plant)")
     p.add_argument('--strategy', choices=STRATEGIES, help='desired-orientation strategy')
     p.add_argument('--controller', choices=CONTROLLERS, help='kinematic controller')
     p.add_argument('--duration', type=float, help='scenario duration [s]')
     p.add_argument('--no-plant', action='store_true',
                    help='start everything but the plant: a real robot driver serves cmd_vel/odom')
     p.add_argument('--no-record', action='store_true', help='do not start the recorder')
-    p.add_argument('--out', type=Path, help='run directory (default: runs/<UTC time>_<scenario>/)')
+    p.add_argument('--out', type=Path, help='run directory (default: runs/<UTC time>_<scenario>/); '
+                   'one that holds a run is refused unless --overwrite')
+    p.add_argument('--overwrite', action='store_true',
+                   help='replace the run held by --out (its ' + ', '.join(RUN_ENTRIES) + ')')
     p.add_argument('--domain-id', type=int,
-                   help='ROS_DOMAIN_ID (default: a random one of 1-100, printed)')
-    p.add_argument('--discovery-range', default='LOCALHOST', choices=('LOCALHOST', 'SUBNET'),
-                   help='ROS_AUTOMATIC_DISCOVERY_RANGE (default: LOCALHOST); SUBNET lets other '
-                        'machines in (see README)')
+                   help='ROS_DOMAIN_ID (default: the environment\'s; if unset, a lockstep '
+                        'simulation takes a random one of 1-100, printed)')
+    p.add_argument('--discovery-range', default=None, choices=RANGES,
+                   help='ROS_AUTOMATIC_DISCOVERY_RANGE (default: the environment\'s, else '
+                        'LOCALHOST); SUBNET lets other machines in (see README)')
+    p.add_argument('--namespace', default=None, metavar='NS',
+                   help='run every node in namespace NS (ROS: -r __ns:=/NS)')
+    p.add_argument('--remap', action='append', default=[], metavar='FROM:=TO',
+                   help='remap a topic for every node (ROS: -r FROM:=TO); repeatable')
     p.add_argument('--set', nargs='*', default=[], metavar='KEY=VALUE',
                    help='override parameters (names as in the README table), e.g. '
                         '--set scenario.dt_control=0.01 limits.v_max=2.0')
@@ -60,7 +89,11 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def resolve_config(args):
-    """The run's Config: file, then --set, then the explicit flags. Raises ConfigError."""
+    """The run's Config: file, then --set, then the explicit flags. Raises ConfigError.
+
+    Mode: --mode (or --set ros.mode), else realtime with --no-plant, else the file's
+    ``ros.mode``, else lockstep (a simulation owns its time).
+    """
     import yaml
     overrides = {}
     for item in args.set:
@@ -72,67 +105,146 @@ def resolve_config(args):
                       ('controller', 'controller.name'), ('duration', 'scenario.duration')):
         if getattr(args, flag) is not None:
             overrides[key] = getattr(args, flag)
-    cfg = load_config(args.config or default_config_path(), overrides)
-    if args.no_plant and 'ros.mode' not in overrides:
-        cfg = cfg.replace(**{'ros.mode': 'realtime'})
+    path = args.config or default_config_path()
+    cfg = load_config(path, overrides)
+    if 'ros.mode' not in overrides:
+        mode = 'realtime' if args.no_plant else read_params(path).get('ros.mode', 'lockstep')
+        cfg = cfg.replace(**{'ros.mode': mode})
     if cfg.ros.mode == 'realtime':
         cfg = cfg.replace(**{'ros.start_time': time.time() + args.startup_delay})
     return cfg
 
 
-def node_processes(cfg, args, run_dir: Path, params: Path) -> list[NodeProcess]:
+def prepare_run_dir(run_dir: Path, overwrite: bool) -> None:
+    """Refuse a directory that holds a run (ArgumentError), or clear it with ``overwrite``."""
+    held = [e for e in RUN_ENTRIES if (run_dir / e).exists() and
+            (e != 'bag' or (run_dir / e).is_dir())]
+    if held and not overwrite:
+        raise ArgumentError(f'--out {run_dir} holds a run ({", ".join(held)}); choose another '
+                            'directory or pass --overwrite to replace it')
+    for entry in held:
+        path = run_dir / entry
+        shutil.rmtree(path) if path.is_dir() and not path.is_symlink() else path.unlink()
+
+
+def node_processes(cfg, args, run_dir: Path, params: Path, ros_args, topics) -> list[NodeProcess]:
     sim_time = cfg.ros.mode == 'lockstep'
     names = [n for n in NODES if not (args.no_plant and n == 'plant')]
     procs = []
     if not args.no_record:
-        bag = run_dir / 'bag'
+        extra = ['-p', f'bag_path:={run_dir / "bag"}']
+        if ros_args:  # remapped or namespaced: this graph's topics only, not another's
+            extra += ['-p', 'topics:=[' + ','.join(f"'{topics[t]}'" for t in GRAPH_TOPICS) + ']']
         procs.append(NodeProcess('recorder', 'diffbot_interception.nodes.recorder_node',
-                                 ['-p', f'bag_path:={bag}'], params, run_dir, False))
+                                 [*ros_args, *extra], params, run_dir, False))
     for name in names:
-        procs.append(NodeProcess(name, f'diffbot_interception.nodes.{name}_node', [], params,
-                                 run_dir, sim_time and name != 'plant'))
+        procs.append(NodeProcess(name, f'diffbot_interception.nodes.{name}_node', list(ros_args),
+                                 params, run_dir, sim_time and name != 'plant'))
     return procs
+
+
+def _warn_without_limits(cfg) -> None:
+    flat = cfg.flat()
+    unset = [k for k in LIMITS if math.isnan(flat[k])]
+    if unset:
+        print(f'bringup: warning: no command limits: {", ".join(unset)} not set, so the '
+              'controller may command any speed and acceleration to your robot; set them '
+              '(--set limits.v_max=0.5 ...) or start from config/real_robot.yaml',
+              file=sys.stderr, flush=True)
+
+
+@dataclass(frozen=True)
+class Launch:
+    """What :func:`setup` checked: config, run directory, ROS environment, namespace,
+    the nodes' ROS arguments and ``{topic as the nodes name it: resolved name}``."""
+
+    cfg: object
+    run_dir: Path
+    graph: object
+    namespace: str
+    ros_args: list
+    topics: dict
+
+
+def setup(args) -> Launch:
+    """Everything checked before a node starts. Raises ConfigError or ArgumentError (exit 2)."""
+    cfg = resolve_config(args)
+    namespace = normalise_namespace(args.namespace)
+    remaps = [parse_remap(item) for item in args.remap]
+    lockstep_sim = cfg.ros.mode == 'lockstep' and not args.no_plant
+    graph = resolve_environment(os.environ, args.domain_id, args.discovery_range, lockstep_sim)
+    stamp = datetime.now(timezone.utc).strftime('%Y%m%dT%H%M%SZ')
+    name = f'{cfg.scenario.trajectory}_{cfg.strategy.name}_{cfg.controller.name}'
+    run_dir = args.out or Path('runs') / f'{stamp}_{name}'
+    prepare_run_dir(run_dir, args.overwrite)
+    topics = {t: resolve_topic(t, namespace, remaps) for t in GRAPH_TOPICS}
+    return Launch(cfg, run_dir, graph, namespace, ros_arguments(namespace, remaps), topics)
 
 
 def main(argv=None) -> int:
     args = build_parser().parse_args(argv)
     try:
-        cfg = resolve_config(args)
-    except ConfigError as exc:
+        launch = setup(args)
+    except (ConfigError, ArgumentError) as exc:
         print(f'bringup: error: {exc}', file=sys.stderr)
         return 2
-    stamp = datetime.now(timezone.utc).strftime('%Y%m%dT%H%M%SZ')
-    name = f'{cfg.scenario.trajectory}_{cfg.strategy.name}_{cfg.controller.name}'
-    run_dir = args.out or Path('runs') / f'{stamp}_{name}'
+    cfg, run_dir = launch.cfg, launch.run_dir
+    if args.no_plant:
+        _warn_without_limits(cfg)
     (run_dir / 'logs').mkdir(parents=True, exist_ok=True)
     if args.no_record is False:
         cfg = cfg.replace(**{'ros.wait_for_subscribers': max(cfg.ros.wait_for_subscribers, 1)})
     params = run_dir / 'params.yaml'
     dump_config(cfg, params)
-    domain = args.domain_id if args.domain_id is not None else random.randint(1, 100)
-    env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE=args.discovery_range,
-               PYTHONUNBUFFERED='1', RCUTILS_COLORIZED_OUTPUT='0')
-    print(f'bringup: {name}, mode {cfg.ros.mode}, ROS_DOMAIN_ID={domain}, '
-          f'discovery {args.discovery_range}, run directory {run_dir}', flush=True)
-    procs = node_processes(cfg, args, run_dir, params)
+    env = dict(launch.graph.apply(os.environ), PYTHONUNBUFFERED='1', RCUTILS_COLORIZED_OUTPUT='0')
+    name = f'{cfg.scenario.trajectory}_{cfg.strategy.name}_{cfg.controller.name}'
+    print(f'bringup: {name}, mode {cfg.ros.mode}, {launch.graph.describe()}, namespace '
+          f'{launch.namespace}, run directory {run_dir}', flush=True)
+    procs = node_processes(cfg, args, run_dir, params, launch.ros_args, launch.topics)
+    status = supervise(cfg, args, procs, env)
+    _report_stop(status.stop_times)
+    if status.failed:
+        print(f'bringup: {status.message}', file=sys.stderr)
+        return 1
+    code = finish_run(cfg, run_dir, args, launch.topics)
+    if status.interrupted:
+        return 130
+    return code
+
+
+def _report_stop(times) -> None:
+    """How long the stop took, and what had to be killed."""
+    if times.get('killed'):
+        print(f'bringup: killed after the stop budget: {", ".join(times["killed"])}'
+              + (' (the bag may need: diffbot bag-repair)' if 'recorder' in times['killed'] else ''),
+              file=sys.stderr, flush=True)
+    elif 'recorder' in times:
+        print(f'bringup: nodes stopped in {times["nodes"]:.2f} s, recorder finalised the bag in '
+              f'{times["recorder"]:.2f} s', flush=True)
+
+
+def supervise(cfg, args, procs, env):
+    """Run the processes to the end of the scenario; in lockstep with a stall watch."""
     end_node = None if args.no_plant else 'plant'
     wall_limit = None
     if args.no_plant:
         wall_limit = cfg.ros.start_time - time.time() + cfg.scenario.duration
     elif cfg.ros.mode == 'realtime':
         wall_limit = cfg.ros.start_time - time.time() + cfg.scenario.duration + 30.0
-    sup = Supervisor(procs, env, end_node=end_node, wall_limit=wall_limit)
-    status = sup.run()
-    if status.failed:
-        print(f'bringup: {status.message}', file=sys.stderr)
-        return 1
-    code = finish_run(cfg, run_dir, args)
-    if status.interrupted:
-        return 130
-    return code
+    progress_dir, stall = None, None
+    if cfg.ros.mode == 'lockstep' and not args.no_plant:
+        progress_dir = tempfile.mkdtemp(prefix='diffbot-progress-')
+        env = dict(env, **{PROGRESS_ENV: progress_dir})
+        stall = StallWatch(progress_dir, cfg.ros.lockstep_stall_timeout,
+                           start_grace=0.4 * len(procs) + 10.0)
+    try:
+        return Supervisor(procs, env, end_node=end_node, wall_limit=wall_limit, stall=stall).run()
+    finally:
+        if progress_dir is not None:
+            shutil.rmtree(progress_dir, ignore_errors=True)
 
 
-def finish_run(cfg, run_dir: Path, args) -> int:
+def finish_run(cfg, run_dir: Path, args, topics=None) -> int:
     """Report on the bag: metrics.json, figures, the printed table."""
     if args.no_record:
         print(f'bringup: done (no recording); run directory {run_dir}')
@@ -140,7 +252,8 @@ def finish_run(cfg, run_dir: Path, args) -> int:
     from .tools.report import report_bag
     from .tools.results import format_table
     try:
-        runs = report_bag(run_dir / 'bag', cfg, run_dir, source='bringup')
+        names = {f'/{t}': topics[t] for t in REPORT_TOPICS} if topics else None
+        runs = report_bag(run_dir / 'bag', cfg, run_dir, source='bringup', topics=names)
     except Exception as exc:  # noqa: BLE001 - the run itself succeeded; say what failed
         print(f'bringup: the report on {run_dir / "bag"} failed: {exc}', file=sys.stderr)
         return 1

@@ -1,21 +1,32 @@
 """Process supervision for bringup: start node processes, watch them, stop them cleanly.
 
-Stop order: every node but the recorder gets SIGINT (the controller publishes its
-final zero command), then the recorder (so it records that zero and finalises the
-bag); whatever is still alive after the grace period is killed.  No process is left
-behind, whatever ended the run.
+Each node runs in a session of its own, so a terminal's Ctrl-C or hang-up reaches
+bringup alone, which stops the graph in order: every node but the recorder gets
+SIGINT (the controller publishes its final zero command), then the recorder (so it
+records that zero and finalises the bag, with up to RECORDER_GRACE for it); whatever
+is still alive after its phase is killed.  No process is left behind, whatever ended
+the run: should bringup itself die, every node gets SIGTERM from the kernel
+(:mod:`.nodes._lifeline`).  In lockstep a :class:`.progress.StallWatch` ends a run whose
+steps stopped, naming the node.
 """
 from __future__ import annotations
 
+import os
 import signal
 import subprocess
 import sys
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
+from .nodes._lifeline import PARENT_ENV
+
 POLL = 0.05  # [s]
-GRACE = 1.2  # [s] per stop phase; a crash ends bringup within 3 s
+GRACE = 1.2  # [s] for the nodes to stop; a crash ends bringup within 3 s
+#: [s] for the recorder to drain its queue (at most 2 s) and finalise the bag, bounded
+RECORDER_GRACE = 10.0
+STALL_CHECK = 0.5  # [s] between reads of the nodes' progress
+SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
 
 
 @dataclass
@@ -37,9 +48,20 @@ class NodeProcess:
     def start(self, env) -> None:
         cmd = [sys.executable, '-m', self.module, '--ros-args', '--params-file', str(self.params),
                '-p', f'use_sim_time:={"true" if self.use_sim_time else "false"}', *self.extra]
+        env = dict(env, **{PARENT_ENV: str(os.getpid())})
         with open(self.log_path, 'wb') as log:
             self.proc = subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT, env=env,
-                                         stdin=subprocess.DEVNULL)
+                                         stdin=subprocess.DEVNULL, start_new_session=True)
+
+    def state(self) -> str:
+        """The kernel's process state ('stopped', 'running'...), '' if unknown."""
+        try:
+            with open(f'/proc/{self.proc.pid}/stat') as fh:
+                code = fh.read().rsplit(')', 1)[1].split()[0]
+        except (OSError, IndexError, AttributeError):
+            return ''
+        return {'T': 'stopped', 't': 'stopped (traced)', 'R': 'running', 'S': 'sleeping',
+                'D': 'in uninterruptible wait', 'Z': 'exited'}.get(code, code)
 
     def alive(self) -> bool:
         return self.proc is not None and self.proc.poll() is None
@@ -58,14 +80,18 @@ class Status:
     failed: bool = False
     interrupted: bool = False
     message: str = ''
+    #: seconds [s] each stop phase took: {'nodes': ..., 'recorder': ...}
+    stop_times: dict = field(default_factory=dict)
 
 
 class Supervisor:
-    """Run ``procs`` until ``end_node`` exits 0, ``wall_limit`` [s] passes, or a signal."""
+    """Run ``procs`` until ``end_node`` exits 0, ``wall_limit`` [s] passes, a signal, or
+    (with a ``stall`` watch) a lockstep stall."""
 
-    def __init__(self, procs, env, end_node=None, wall_limit=None, startup_gap=0.4):
+    def __init__(self, procs, env, end_node=None, wall_limit=None, startup_gap=0.4, stall=None):
         self.procs, self.env = procs, env
         self.end_node, self.wall_limit, self.startup_gap = end_node, wall_limit, startup_gap
+        self.stall, self._stall_at = stall, 0.0
         self.signal = None
         self._last_progress = 0.0
 
@@ -73,13 +99,14 @@ class Supervisor:
         self.signal = signum
 
     def run(self) -> Status:
-        old = {s: signal.signal(s, self._on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
+        old = {s: signal.signal(s, self._on_signal) for s in SIGNALS}
         try:
             status = self._run()
         finally:
-            self.stop_all()
+            times = self.stop_all()
             for s, h in old.items():
                 signal.signal(s, h)
+        status.stop_times = times
         return status
 
     def _run(self) -> Status:
@@ -105,6 +132,9 @@ class Supervisor:
                     f'node {p.name!r} exited with code {code}; its last log lines '
                     f'({p.log_path}):\n{p.tail()}'))
             self._progress()
+            stalled = self._stalled()
+            if stalled is not None:
+                return stalled
             if self.wall_limit is not None and time.monotonic() - t0 > self.wall_limit:
                 return Status(finished=True, message='scenario time elapsed')
             time.sleep(POLL)
@@ -120,19 +150,47 @@ class Supervisor:
         if lines:
             print(f'bringup: {lines[-1].split("progress:", 1)[1].strip()}', flush=True)
 
-    def stop_all(self) -> None:
-        """SIGINT the nodes, then the recorder; kill what outlives the grace period."""
+    def _stalled(self) -> Status | None:
+        """A failed Status naming the node whose output stopped, once the watch says so."""
+        now = time.monotonic()
+        if self.stall is None or now - self._stall_at < STALL_CHECK:
+            return None
+        self._stall_at = now
+        found = self.stall.check(now)
+        if found is None:
+            return None
+        name, reason = found
+        node = next((p for p in self.procs if p.name == name), None)
+        state = node.state() if node is not None else ''
+        where = f' (process {state})' if state else ''
+        tail = f'; its last log lines ({node.log_path}):\n{node.tail()}' if node else ''
+        return Status(failed=True, message=(
+            f'no lockstep progress for {self.stall.timeout:g} s (ros.lockstep_stall_timeout): '
+            f'node {name!r}{where}: {reason}{tail}'))
+
+    def stop_all(self) -> dict:
+        """SIGINT the nodes, then the recorder; kill what outlives its phase.
+
+        Returns the seconds each phase took, ``{'nodes': s, 'recorder': s}``, and the
+        names of the processes that had to be killed, ``{'killed': [...]}``.
+        """
         first = [p for p in self.procs if p.name != 'recorder']
         last = [p for p in self.procs if p.name == 'recorder']
-        for group in (first, last):
+        times = {}
+        for label, group, grace in (('nodes', first, GRACE), ('recorder', last, RECORDER_GRACE)):
+            start = time.monotonic()
             for p in group:
                 if p.alive():
                     p.proc.send_signal(signal.SIGINT)
-            deadline = time.monotonic() + GRACE
+            deadline = start + grace
             while any(p.alive() for p in group) and time.monotonic() < deadline:
                 time.sleep(POLL)
+            if any(p.proc is not None for p in group):
+                times[label] = time.monotonic() - start
+        times['killed'] = [p.name for p in self.procs if p.alive()]
         for p in self.procs:
             if p.alive():
                 p.proc.kill()
             if p.proc is not None:
                 p.proc.wait()
+        return times

@@ -190,24 +190,30 @@ def _ros_parameters(doc: Any, path: str) -> dict[str, Any]:
     return merged
 
 
+def read_params(path: str | Path) -> dict[str, Any]:
+    """The ``{dotted name: value}`` a ROS params YAML file sets, not yet checked.
+
+    Raises :class:`ConfigError` if the file cannot be read or is not a params file.
+    """
+    path = Path(path)
+    try:
+        text = path.read_text()
+    except OSError as exc:
+        raise ConfigError(f'cannot read config {path}: {exc.strerror}') from None
+    try:
+        doc = yaml.load(text, Loader=_RosYamlLoader)
+    except yaml.YAMLError as exc:
+        raise ConfigError(f'{path}: not valid YAML: {str(exc).splitlines()[0]}') from None
+    return _ros_parameters(doc, str(path))
+
+
 def load_config(path: str | Path | None = None, overrides: Mapping[str, Any] | None = None) -> Config:
     """Read a ROS params YAML file (``/**: ros__parameters:``) into a :class:`Config`.
 
     ``overrides`` are ``{dotted name: value}`` applied over the file (see
     :meth:`Config.replace`).  Raises :class:`ConfigError`.
     """
-    flat: dict[str, Any] = {}
-    if path is not None:
-        path = Path(path)
-        try:
-            text = path.read_text()
-        except OSError as exc:
-            raise ConfigError(f'cannot read config {path}: {exc.strerror}') from None
-        try:
-            doc = yaml.load(text, Loader=_RosYamlLoader)
-        except yaml.YAMLError as exc:
-            raise ConfigError(f'{path}: not valid YAML: {str(exc).splitlines()[0]}') from None
-        flat = _ros_parameters(doc, str(path))
+    flat: dict[str, Any] = {} if path is None else read_params(path)
     flat.update(overrides or {})
     return config_from_flat(flat)
 

@@ -143,12 +143,21 @@ SPECS: tuple[ParamSpec, ...] = (
     # metrics
     _f('metrics.eps_c', 0.05, 'm, rad', 'convergence band for T_c', 1e-9, 1e3),
     # ROS graph (nodes only; ignored offline)
-    _s('ros.mode', 'lockstep', ('lockstep', 'realtime'), 'plant owns /clock, or wall-clock timers'),
+    _s('ros.mode', 'realtime', ('lockstep', 'realtime'),
+       'plant owns /clock, or wall-clock timers (bringup: lockstep when it starts the plant and '
+       'the config says nothing)'),
     ParamSpec('ros.cmd_vel_stamped', 'bool', True, '-', 'cmd_vel as TwistStamped (else Twist)'),
-    _f('ros.input_timeout', 0.2, 's', 'controller: inputs older than this give zero command', 1e-3, 60.0),
+    _f('ros.input_timeout', 0.2, 's', 'controller: inputs older than this (steady clock) give zero '
+       'command; realtime: the longest time step of the acceleration limits', 1e-3, 60.0),
+    _f('ros.stale_zero_duration', 1.0, 's', 'controller: while inputs are stale, zero is sent (at '
+       'most 20 Hz) for this long, then nothing until fresh inputs return', 0.0, 3600.0),
+    _f('ros.stamp_tolerance', 0.5, 's', 'controller, error transform: an input stamped further '
+       'ahead of the node clock than this is refused', 0.0, 3600.0),
     _f('ros.cmd_vel_timeout', 0.5, 's', 'plant: a command older than this brakes to zero', 1e-3, 60.0),
     _f('ros.odom_rate', 0.0, 'Hz', 'realtime: odom and reference publish rate (0: 1/dt_control)', 0.0, 1e4),
     _f('ros.lockstep_resend', 0.5, 's', 'lockstep: republish the current step if no command came', 0.01, 60.0),
+    _f('ros.lockstep_stall_timeout', 10.0, 's', 'bringup, lockstep: no step for this long stops the '
+       'run (exit 1), naming the node whose output stopped', 0.5, 3600.0),
     ParamSpec('ros.wait_for_subscribers', 'int', 0, '-',
               'lockstep: the plant holds step 0 (up to 10 s) until every topic has the graph\'s '
               'subscribers plus this many more (1 for a recorder)', 0, 100),

@@ -21,10 +21,12 @@ from rclpy.signals import SignalHandlerOptions
 
 from ..core.params import ConfigError, check_value, config_from_flat
 from ..core.spec import SPEC_BY_NAME, SPECS
-from ..core.timebase import scenario_start_ns, seconds
+from ..core.timebase import NS_PER_S, scenario_start_ns, seconds
+from ..progress import ProgressWriter
+from ._lifeline import tie_to_supervisor
 
-#: Default domain of a node started on its own (bringup picks one per run).
-DEFAULT_DOMAIN_ID = '42'
+#: rclpy's QoSOverridingOptions declare these (``qos_overrides./odom.subscription.depth``...)
+QOS_OVERRIDES = 'qos_overrides.'
 
 #: one warning of a kind at most this often [s] (rclpy's throttle: one budget per call site)
 WARN_PERIOD = 2.0
@@ -67,8 +69,9 @@ class ConfiguredNode(Node):
                 raise ConfigError(f'parameter {spec.name!r} = {getattr(value, "value", value)!r} '
                                   f'refused ({type(exc).__name__}); allowed {spec.range_text()}') from None
         self.published: dict[str, int] = {}
-        unknown = sorted(k for k in self._parameter_overrides
-                         if k not in SPEC_BY_NAME and k != 'use_sim_time')
+        self.latest_stamps: dict[str, int] = {}  # per topic [ns], for bringup's stall watch
+        unknown = sorted(k for k in self._parameter_overrides if k not in SPEC_BY_NAME and
+                         k != 'use_sim_time' and not k.startswith(QOS_OVERRIDES))
         if unknown:
             raise ConfigError(f'unknown parameter {unknown[0]!r} for node {name}')
         values = {s.name: self._value(s.name) for s in self._specs}
@@ -79,9 +82,20 @@ class ConfiguredNode(Node):
         # the first log call of a process takes tens of ms: make it now, not mid-run
         self.get_logger().info(f'{name}: {ros.mode} mode, parameters read')
 
-    def publisher(self, msg_type, topic: str, qos):
-        """A publisher that counts what it sends (logged at shutdown, read by the soak)."""
-        return CountingPublisher(self.create_publisher(msg_type, topic, qos), topic, self.published)
+    def publisher(self, msg_type, topic: str, qos, **kwargs):
+        """A publisher that counts what it sends (logged at shutdown, read by the soak) and
+        keeps its latest stamp; ``kwargs`` go to ``create_publisher``."""
+        return CountingPublisher(self.create_publisher(msg_type, topic, qos, **kwargs), topic,
+                                 self.published, self.latest_stamps)
+
+    def check_qos_overrides(self) -> None:
+        """Refuse a ``qos_overrides.*`` parameter that no topic of this node declared."""
+        unknown = sorted(k for k in self._parameter_overrides
+                         if k.startswith(QOS_OVERRIDES) and not self.has_parameter(k))
+        if unknown:
+            known = sorted(k for k in self._parameters if k.startswith(QOS_OVERRIDES))
+            raise ConfigError(f'unknown parameter {unknown[0]!r} for node {self.get_name()}; '
+                              f'its QoS overrides: {", ".join(known) or "none"}')
 
     def log_counts(self) -> None:
         counts = ', '.join(f'{t}={n}' for t, n in sorted(self.published.items()))
@@ -138,15 +152,23 @@ class StampPairs:
 
 
 class CountingPublisher:
-    """Wraps an rclpy publisher; ``counts[topic]`` is the number of messages sent."""
+    """Wraps an rclpy publisher; ``counts[topic]`` is the number of messages sent,
+    ``stamps[topic]`` the latest stamp [ns] (the header's, or ``stamp_ns`` for a message
+    without one)."""
 
-    def __init__(self, pub, topic, counts):
+    def __init__(self, pub, topic, counts, stamps=None):
         self.pub, self.topic, self.counts = pub, topic, counts
+        self.stamps = {} if stamps is None else stamps
         counts.setdefault(topic, 0)
 
-    def publish(self, msg) -> None:
+    def publish(self, msg, stamp_ns: int | None = None) -> None:
         self.pub.publish(msg)
         self.counts[self.topic] += 1
+        header = getattr(msg, 'header', None)
+        if header is not None:
+            stamp_ns = header.stamp.sec * NS_PER_S + header.stamp.nanosec
+        if stamp_ns is not None:
+            self.stamps[self.topic] = stamp_ns
 
     def get_subscription_count(self) -> int:
         return self.pub.get_subscription_count()
@@ -170,18 +192,21 @@ def apply_discovery_defaults() -> None:
     """The discovery defaults of every process of the graph (nodes, recorder, replay).
 
     Localhost-only discovery unless ``ROS_AUTOMATIC_DISCOVERY_RANGE`` is set, so that
-    nothing on the network can drive the robot by accident.
+    nothing on the network can drive the robot by accident.  ``ROS_DOMAIN_ID`` is the
+    user's (unset: ROS's default domain 0).
     """
-    os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
-    os.environ.setdefault('ROS_DOMAIN_ID', DEFAULT_DOMAIN_ID)
+    if not os.environ.get('ROS_AUTOMATIC_DISCOVERY_RANGE', '').strip():
+        os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
 
 
 def run_node(factory, argv=None) -> int:
     """The main() of every node: localhost-only defaults, clean SIGINT/SIGTERM, exit codes.
 
     rclpy's own signal handler is replaced so that a node can act before the context
-    goes down (the controller publishes a final zero command).  Exit 0 on a clean stop
-    or when the node reports ``finished``; 2 on a configuration error.
+    goes down (the controller publishes a final zero command).  Started by bringup, the
+    node also stops when bringup dies (:mod:`._lifeline`) and reports its progress
+    (:mod:`..progress`).  Exit 0 on a clean stop or when the node reports ``finished``;
+    2 on a configuration error.
     """
     apply_discovery_defaults()
     rclpy.init(args=sys.argv if argv is None else argv,
@@ -193,17 +218,24 @@ def run_node(factory, argv=None) -> int:
 
     signal.signal(signal.SIGINT, handler)
     signal.signal(signal.SIGTERM, handler)
+    watch = tie_to_supervisor()
     try:
         node = factory()
+        node.check_qos_overrides()
     except ConfigError as exc:
         print(f'error: {exc}', file=sys.stderr)
         rclpy.try_shutdown()
         return 2
+    progress = ProgressWriter.from_env(node.get_name())
     executor = make_executor()
     executor.add_node(node)
     try:
         while stop['signal'] is None and not getattr(node, 'finished', False):
             executor.spin_once(timeout_sec=0.05)
+            if watch is not None and watch.lost():
+                break
+            if progress is not None:
+                progress.maybe_write(node.latest_stamps)
     finally:
         if hasattr(node, 'on_shutdown'):
             node.on_shutdown()

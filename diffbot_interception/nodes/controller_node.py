@@ -2,22 +2,33 @@
 
 Control law ``controller.name``: fosmc (21)-(24), hptc (25)-(26) or kanayama.
 ``cmd_vel`` is geometry_msgs/TwistStamped (ros2_control diff_drive_controller, Jazzy)
-or Twist (``ros.cmd_vel_stamped: false``).  Inputs older than ``ros.input_timeout``,
-out of order or not finite give a zero command and a throttled warning; every command
-passes the core's safe-command limits; SIGINT/SIGTERM publish a final zero.
+or Twist (``ros.cmd_vel_stamped: false``).  Every command passes the core's safe-command
+limits; SIGINT/SIGTERM publish a final zero.
 realtime: a command is computed as each fresh tracking error arrives (the least
-latency), and a watchdog timer at the control period publishes zero while the
-inputs are stale or missing.
+latency); the acceleration limits use the measured time since the previous command
+(at most ``ros.input_timeout``).  Inputs are gated (:class:`._inputs.InputGate`); while
+they are stale (steady clock) a watchdog sends zero at most at 20 Hz for at most
+``ros.stale_zero_duration``, then nothing until fresh inputs return (as twist_mux and
+Nav2 do), so that teleop can take over.
+lockstep: each step's stamp is answered once, with one computation; a re-sent step
+gets the same answer again if TwistStamped (the plant tells steps apart by stamp), or
+if Twist only while the answer may not have reached the plant (a Twist has no stamp:
+a repeat would be taken for the next step's command).
 """
 import time
 
 from geometry_msgs.msg import PoseStamped, Twist, TwistStamped
 from nav_msgs.msg import Odometry
+from rclpy.clock import Clock, ClockType
 
 from ..core.controllers import control, limit_command, pack_controller, pack_limits
-from ..core.timebase import seconds
 from ..messages import posture, set_stamp, stamp_ns, twist_of
 from ._common import DATA_QOS, ConfiguredNode, WARN_PERIOD, StampPairs, all_finite, run_node
+from ._inputs import InputGate, input_qos, qos_overrides
+
+STALE_PERIOD = 0.05  # [s] watchdog period at least: zero at most at 20 Hz
+ANSWERS_KEPT = 16  # lockstep: answered steps remembered for re-sends
+
 
 class ControllerNode(ConfiguredNode):
     SECTIONS = ('scenario', 'strategy', 'controller', 'fosmc', 'hptc', 'kanayama', 'limits')
@@ -25,97 +36,107 @@ class ControllerNode(ConfiguredNode):
     def __init__(self, node_name: str = 'controller', **kwargs):
         super().__init__(node_name, **kwargs)
         self.cp, self.lp = pack_controller(self.cfg), pack_limits(self.cfg.limits)
-        self.stamped = self.cfg.ros.cmd_vel_stamped
-        self.pub = self.publisher(TwistStamped if self.stamped else Twist, 'cmd_vel', DATA_QOS)
-        self.create_subscription(PoseStamped, 'tracking_error', self._on_error, DATA_QOS)
-        self.create_subscription(Odometry, 'reference', self._on_reference, DATA_QOS)
-        self.lockstep = self.cfg.ros.mode == 'lockstep'
+        self.stamped, self.lockstep = self.cfg.ros.cmd_vel_stamped, self.cfg.ros.mode == 'lockstep'
+        qos = input_qos(self.lockstep)
+        self.pub = self.publisher(TwistStamped if self.stamped else Twist, 'cmd_vel', DATA_QOS,
+                                  qos_overriding_options=qos_overrides())
+        self.create_subscription(PoseStamped, 'tracking_error', self._on_error, qos,
+                                 qos_overriding_options=qos_overrides())
+        self.create_subscription(Odometry, 'reference', self._on_reference, qos,
+                                 qos_overriding_options=qos_overrides())
         self.pairs = StampPairs()  # lockstep: (tracking error, reference) of one stamp
-        self.last = {'error': None, 'reference': None}  # (stamp_ns, receive_ns, values)
-        self.kind_log = {k: self.get_logger().get_child(k) for k in self.last}  # own budgets
+        self.answers, self.answered_ns = {}, -1  # lockstep: stamp -> (v, w, delivered)
+        self.readers = 1 + self.cfg.ros.wait_for_subscribers  # the plant (and a recorder)
+        self.gates = {k: InputGate(k, self) for k in ('error', 'reference')}  # realtime
         self.prev = (0.0, 0.0)
-        self.last_cmd = (None, 0.0, 0.0)  # lockstep: a re-sent step gets the same command
-        self.guard_activations = self.rejected = 0
+        self.sent_at = self.stale_since = None  # steady times [s]
+        self.guard_activations = 0
         self.dt = self.cfg.scenario.dt_control
         control(0.0, 0.1, 0.1, 0.1, 1.0, 0.0, self.cp)  # load the compiled kernels now, not
         limit_command(0.0, 0.0, 0.0, 0.0, self.dt, self.lp)  # on the first real sample
         if not self.lockstep:
-            self.create_timer(self.dt, self._on_timer)
-
-    def _accept(self, kind, t_ns, values) -> bool:
-        """Keep a finite, in-order input as the latest of its kind."""
-        last = self.last[kind]
-        if not all_finite(*values):
-            self.rejected += 1
-            self.kind_log[kind].warn(f'non-finite /{kind} ignored',
-                                     throttle_duration_sec=WARN_PERIOD)
-            return False
-        if last is not None and t_ns < last[0]:
-            self.rejected += 1
-            self.kind_log[kind].warn(f'out-of-order /{kind} ignored (stamp went back)',
-                                     throttle_duration_sec=WARN_PERIOD)
-            return False
-        self.last[kind] = (t_ns, self.get_clock().now().nanoseconds, values)
-        return True
+            self.create_timer(max(self.dt, STALE_PERIOD), self._on_timer,
+                              clock=Clock(clock_type=ClockType.STEADY_TIME))
 
     def _on_error(self, msg: PoseStamped) -> None:
-        values = posture(msg)
-        t_ns = stamp_ns(msg.header.stamp)
+        values, t_ns = posture(msg), stamp_ns(msg.header.stamp)
         if self.lockstep:
             self._paired(t_ns, self.pairs.offer(0, t_ns, values))
-        elif self._accept('error', t_ns, values) and self._fresh():
-            self.command(self.get_clock().now().nanoseconds, values, self.last['reference'][2], t_ns)
+        elif self.gates['error'].offer(t_ns, values) and self._fresh():
+            v, w = self.command(self.scenario_time(t_ns), values, self.gates['reference'].values,
+                                self._elapsed())
+            self.publish(self.get_clock().now().nanoseconds, v, w)
 
     def _on_reference(self, msg: Odometry) -> None:
-        values = twist_of(msg.twist.twist)
-        t_ns = stamp_ns(msg.header.stamp)
+        values, t_ns = twist_of(msg.twist.twist), stamp_ns(msg.header.stamp)
         if self.lockstep:
             self._paired(t_ns, self.pairs.offer(1, t_ns, values))
         else:
-            self._accept('reference', t_ns, values)
+            self.gates['reference'].offer(t_ns, values)
 
     def _paired(self, t_ns, pair) -> None:
+        """lockstep: answer the step ``t_ns`` once (see the module docstring)."""
         if pair is None:
             return
+        if t_ns in self.answers:
+            v, w, delivered = self.answers[t_ns]
+            if self.stamped or not delivered:
+                self._answer(t_ns, v, w)
+            return
+        if t_ns < self.answered_ns:
+            return  # a step re-sent after the plant moved on: it has its command
         err, ref = pair
         if all_finite(*err, *ref):
-            self.command(t_ns, err, ref)
+            v, w = self.command(self.scenario_time(t_ns), err, ref, self.dt)
         else:
             self.get_logger().warn('non-finite input: zero command',
                                    throttle_duration_sec=WARN_PERIOD)
-            self.publish(t_ns, 0.0, 0.0)
+            v = w = 0.0
+        self.answered_ns = t_ns
+        self._answer(t_ns, v, w)
+
+    def _answer(self, t_ns, v, w) -> None:
+        self.publish(t_ns, v, w)
+        self.answers[t_ns] = (v, w, self.pub.get_subscription_count() >= self.readers)
+        while len(self.answers) > ANSWERS_KEPT:
+            self.answers.pop(next(iter(self.answers)))
 
     def _fresh(self) -> bool:
-        """Both inputs present and younger than ros.input_timeout (receive time)."""
-        now = self.get_clock().now().nanoseconds
-        if self.last['error'] is None or self.last['reference'] is None:
-            return False
-        age = max(seconds(now - self.last['error'][1]), seconds(now - self.last['reference'][1]))
-        return age <= self.cfg.ros.input_timeout
+        """Both inputs present and younger than ros.input_timeout (steady clock)."""
+        return max(g.age() for g in self.gates.values()) <= self.cfg.ros.input_timeout
+
+    def _elapsed(self) -> float:
+        """realtime: seconds [s] since the previous command, at most ros.input_timeout."""
+        if self.sent_at is None:
+            return self.dt
+        return min(time.monotonic() - self.sent_at, self.cfg.ros.input_timeout)
 
     def _on_timer(self) -> None:
-        """Watchdog: zero while the inputs are stale or missing."""
+        """Watchdog: zero while the inputs are stale, for at most ros.stale_zero_duration."""
         if self._fresh():
             return
-        if self.last['error'] is not None:
-            self.get_logger().warn(f'inputs older than {self.cfg.ros.input_timeout} s: zero command',
+        now, limit = time.monotonic(), self.cfg.ros.stale_zero_duration
+        if self.stale_since is None:
+            self.stale_since = now
+        if now - self.stale_since > limit:
+            return  # silent until fresh inputs return: another source may drive
+        if self.gates['error'].arrived is not None:
+            self.get_logger().warn(f'inputs older than {self.cfg.ros.input_timeout} s: zero '
+                                   f'command (for at most {limit:g} s)',
                                    throttle_duration_sec=WARN_PERIOD)
         self.prev = (0.0, 0.0)
         self.publish(self.get_clock().now().nanoseconds, 0.0, 0.0)
 
-    def command(self, stamp, err, ref, t_ns=None) -> None:
-        if self.lockstep and stamp == self.last_cmd[0]:
-            return self.publish(*self.last_cmd)
-        t = self.scenario_time(stamp if t_ns is None else t_ns)
+    def command(self, t, err, ref, dt):
+        """The limited command (v [m/s], w [rad/s]) at scenario time t [s]; dt [s] since the last."""
         v, w, guarded = control(t, err[0], err[1], err[2], ref[0], ref[1], self.cp)
-        v, w, nonfinite = limit_command(v, w, self.prev[0], self.prev[1], self.dt, self.lp)
+        v, w, nonfinite = limit_command(v, w, self.prev[0], self.prev[1], dt, self.lp)
         self.guard_activations += guarded
         if nonfinite:
             self.get_logger().warn('control law gave a non-finite command: zero sent',
                                    throttle_duration_sec=WARN_PERIOD)
-        self.prev = (v, w)
-        self.last_cmd = (stamp, v, w)
-        self.publish(stamp, v, w)
+        self.prev, self.stale_since = (v, w), None
+        return v, w
 
     def publish(self, t_ns: int, v: float, w: float) -> None:
         if self.stamped:
@@ -125,14 +146,16 @@ class ControllerNode(ConfiguredNode):
         else:
             msg = twist = Twist()
         twist.linear.x, twist.angular.z = float(v), float(w)
-        self.pub.publish(msg)
+        self.pub.publish(msg, stamp_ns=t_ns)
+        self.sent_at = time.monotonic()
 
     def on_shutdown(self) -> None:
         """Final zero command so a real robot stops now, not after its driver's timeout."""
         self.publish(self.get_clock().now().nanoseconds, 0.0, 0.0)
         time.sleep(0.1)  # let the reliable writer deliver it before the node goes
+        rejected = sum(g.rejected for g in self.gates.values())
         self.get_logger().info(f'final zero command sent; guard activations '
-                               f'{self.guard_activations}, rejected inputs {self.rejected}')
+                               f'{self.guard_activations}, rejected inputs {rejected}')
 
 
 def main(argv=None):

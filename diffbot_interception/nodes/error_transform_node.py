@@ -2,9 +2,14 @@
 
 Publishes geometry_msgs/PoseStamped in ``base_link``: position (x_e, y_e), yaw theta_e
 of the strategy ``strategy.name``.  lockstep: pairs /odom and /reference of the same
-stamp.  realtime: on each /odom, the latest fresh /reference advanced to the odom
-stamp along its own twist (the exact arc of eq. 1).
+stamp.  realtime: on each /odom, the latest fresh /reference (younger than
+``ros.input_timeout`` on a steady clock) advanced to the odom stamp along its own twist
+(the exact arc of eq. 1); best-effort subscriptions hear reliable and best-effort
+publishers alike, and an input stamped beyond ``ros.stamp_tolerance`` ahead is dropped
+(:mod:`._inputs`).
 """
+import time
+
 from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import Odometry
 
@@ -13,6 +18,7 @@ from ..core.transform import pack_strategy, tracking_error
 from ..core.timebase import seconds
 from ..messages import pose_twist, quaternion_from_yaw, set_stamp, stamp_ns
 from ._common import DATA_QOS, ConfiguredNode, WARN_PERIOD, StampPairs, all_finite, run_node
+from ._inputs import future_dated, input_qos, qos_overrides
 
 class ErrorTransformNode(ConfiguredNode):
     SECTIONS = ('scenario', 'strategy')
@@ -20,12 +26,15 @@ class ErrorTransformNode(ConfiguredNode):
     def __init__(self, node_name: str = 'error_transform', **kwargs):
         super().__init__(node_name, **kwargs)
         self.sp, self.tp = pack_strategy(self.cfg.strategy), pack_trajectory(self.cfg.scenario)
-        self.pub = self.publisher(PoseStamped, 'tracking_error', DATA_QOS)
-        self.create_subscription(Odometry, 'odom', self._on_odom, DATA_QOS)
-        self.create_subscription(Odometry, 'reference', self._on_reference, DATA_QOS)
-        self.pairs = StampPairs()  # lockstep: (odom, reference) of one stamp
-        self.latest_ref = None  # (stamp_ns, receive_ns, pose_twist)
         self.lockstep = self.cfg.ros.mode == 'lockstep'
+        qos = input_qos(self.lockstep)
+        self.pub = self.publisher(PoseStamped, 'tracking_error', DATA_QOS)
+        self.create_subscription(Odometry, 'odom', self._on_odom, qos,
+                                 qos_overriding_options=qos_overrides())
+        self.create_subscription(Odometry, 'reference', self._on_reference, qos,
+                                 qos_overriding_options=qos_overrides())
+        self.pairs = StampPairs()  # lockstep: (odom, reference) of one stamp
+        self.latest_ref = None  # (stamp_ns, steady arrival [s], pose_twist)
         tracking_error(self.sp, self.tp, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 1.0)  # load kernels now
         unicycle_arc(0.0, 0.0, 0.0, 1.0, 1.0, 0.01)
 
@@ -37,8 +46,11 @@ class ErrorTransformNode(ConfiguredNode):
             return
         if self.lockstep:
             self._paired(t_ns, self.pairs.offer(1, t_ns, ref))
+        elif future_dated(self, t_ns):
+            self.get_logger().warn('future-dated /reference dropped (beyond ros.stamp_tolerance)',
+                                   throttle_duration_sec=WARN_PERIOD)
         elif self.latest_ref is None or t_ns > self.latest_ref[0]:
-            self.latest_ref = (t_ns, self.get_clock().now().nanoseconds, ref)
+            self.latest_ref = (t_ns, time.monotonic(), ref)
 
     def _on_odom(self, msg: Odometry) -> None:
         t_ns, odom = stamp_ns(msg.header.stamp), pose_twist(msg)
@@ -48,10 +60,14 @@ class ErrorTransformNode(ConfiguredNode):
         if self.lockstep:
             self._paired(t_ns, self.pairs.offer(0, t_ns, odom))
             return
+        if future_dated(self, t_ns):
+            self.get_logger().warn('future-dated /odom dropped (beyond ros.stamp_tolerance)',
+                                   throttle_duration_sec=WARN_PERIOD)
+            return
         if self.latest_ref is None:
             return
-        r_ns, recv_ns, (x_r, y_r, th_r, v_r, w_r) = self.latest_ref
-        if seconds(self.get_clock().now().nanoseconds - recv_ns) > self.cfg.ros.input_timeout:
+        r_ns, arrived, (x_r, y_r, th_r, v_r, w_r) = self.latest_ref
+        if time.monotonic() - arrived > self.cfg.ros.input_timeout:
             self.get_logger().warn('/reference is stale: no tracking error published',
                                    throttle_duration_sec=WARN_PERIOD)
             return

@@ -67,7 +67,8 @@ class PlantNode(ConfiguredNode):
         if self.started:
             return
         extra = self.cfg.ros.wait_for_subscribers
-        missing = [t for t, n in GRAPH_SUBSCRIBERS.items() if self.count_subscribers(t) < n + extra]
+        missing = [t for t, n in GRAPH_SUBSCRIBERS.items()  # names as remapped (rclpy counts unmapped)
+                   if self.count_subscribers(self.resolve_topic_name(t)) < n + extra]
         now = time.monotonic()
         self.ready_at = None if missing else (self.ready_at or now)
         waited = now - self.created_at

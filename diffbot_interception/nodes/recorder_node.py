@@ -27,6 +27,7 @@ from diffbot_interception.bag import msgdefs
 from diffbot_interception.bag.qos import adapt_request_qos
 from diffbot_interception.bag.recording import Recording
 from diffbot_interception.bag.writer import DEFAULT_CHUNK_SIZE
+from diffbot_interception.nodes._lifeline import tie_to_supervisor
 
 QUEUE_DEPTH = 1000
 #: Further queued messages taken per callback: rclpy's executor costs ~0.1 ms per
@@ -130,11 +131,12 @@ def main(args=None):
     stop = threading.Event()
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, lambda *_: stop.set())
+    watch = tie_to_supervisor()  # started by bringup: end with it (SIGTERM), however it died
     node = RecorderNode()
     executor = SingleThreadedExecutor()
     executor.add_node(node)
     try:
-        while not stop.is_set() and rclpy.ok():
+        while not stop.is_set() and rclpy.ok() and not (watch and watch.lost()):
             executor.spin_once(timeout_sec=0.1)
         _drain(executor, node)
     finally:

@@ -37,10 +37,16 @@ def _row(topic, msg, log_ns):
     return t_ns, tuple(msg.effort[:2]) if len(msg.effort) >= 2 else (math.nan, math.nan)
 
 
-def read_series(bag) -> dict:
-    """``{topic: (stamps (n,) int64, values (n, k))}``, one sample per stamp (first kept)."""
+def read_series(bag, topics=None) -> dict:
+    """``{topic: (stamps (n,) int64, values (n, k))}``, one sample per stamp (first kept).
+
+    ``topics``: ``{name in TOPICS: name in the bag}`` for a remapped or namespaced graph.
+    """
+    names = {t: (topics or {}).get(t, t) for t in TOPICS}
+    ours = {actual: t for t, actual in names.items()}
     rows = {t: {} for t in TOPICS}
-    for topic, msg, log_ns, _ in iter_messages(bag, TOPICS):
+    for actual, msg, log_ns, _ in iter_messages(bag, list(ours)):
+        topic = ours[actual]
         t_ns, values = _row(topic, msg, log_ns)
         rows[topic].setdefault(t_ns, values)
     out = {}
@@ -104,11 +110,14 @@ def guard_count(a, cfg) -> int:
                    zip(a['t'][:-1], a['err'][:-1], a['ref'][:-1])))
 
 
-def report_bag(bag, cfg, out_dir, source='report', figures=True) -> list[dict]:
-    """Write ``metrics.json`` and the figures for one bag; return the run entries."""
+def report_bag(bag, cfg, out_dir, source='report', figures=True, topics=None) -> list[dict]:
+    """Write ``metrics.json`` and the figures for one bag; return the run entries.
+
+    ``topics`` as for :func:`read_series`.
+    """
     from ..plots import RunSeries, write_figures
     from .results import write_metrics
-    a = align(read_series(bag), cfg)
+    a = align(read_series(bag, topics), cfg)
     run = run_metrics(a['t'], a['err'], a['theta_e_pose'], a['cmd'], cfg, guard_count(a, cfg))
     run.update(source=source, bag=str(bag), mode=cfg.ros.mode, warnings=a['warnings'])
     out_dir = Path(out_dir)
