@@ -44,7 +44,8 @@ def controller(tmp_path):
     """controller_node alone in realtime mode; yields (listener, process, cmds, log path)."""
     domain = next_domain()
     cfg = load_config(None, {'ros.mode': 'realtime', 'scenario.dt_control': 0.01,
-                             'ros.input_timeout': 0.2, 'strategy.name': 'reference'})
+                             'ros.input_timeout': 0.2, 'strategy.name': 'reference',
+                             'ros.stale_zero_duration': 30.0})  # zero through every bad phase
     params = tmp_path / 'params.yaml'
     dump_config(cfg, params)
     log = tmp_path / 'controller.log'
