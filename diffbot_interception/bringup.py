@@ -21,11 +21,12 @@ from dataclasses import dataclass
 from datetime import datetime, timezone
 from pathlib import Path
 
-from .core.params import ConfigError, default_config_path, dump_config, load_config, read_params
+from .core.params import (ConfigError, default_config_path, dump_config, load_config, read_params,
+                          ros_settings)
 from .core.spec import CONTROLLERS, STRATEGIES
 from .progress import ENV as PROGRESS_ENV, StallWatch
-from .rosenv import (RANGES, ArgumentError, normalise_namespace, parse_remap, resolve_environment,
-                     resolve_topic, ros_arguments)
+from .rosenv import (RANGES, ArgumentError, check_qos_override, normalise_namespace, parse_remap,
+                     resolve_environment, resolve_topic, ros_arguments)
 from .supervisor import NodeProcess, Supervisor
 
 NODES = ('reference', 'error_transform', 'controller', 'plant')
@@ -88,12 +89,8 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
-def resolve_config(args):
-    """The run's Config: file, then --set, then the explicit flags. Raises ConfigError.
-
-    Mode: --mode (or --set ros.mode), else realtime with --no-plant, else the file's
-    ``ros.mode``, else lockstep (a simulation owns its time).
-    """
+def set_overrides(args) -> dict:
+    """``{key: value}`` of the --set items (values read as YAML). Raises ConfigError."""
     import yaml
     overrides = {}
     for item in args.set:
@@ -101,6 +98,16 @@ def resolve_config(args):
         if not sep:
             raise ConfigError(f'--set expects KEY=VALUE, got {item!r}')
         overrides[key] = yaml.safe_load(value)
+    return overrides
+
+
+def resolve_config(args):
+    """The run's Config: file, then --set, then the explicit flags. Raises ConfigError.
+
+    Mode: --mode (or --set ros.mode), else realtime with --no-plant, else the file's
+    ``ros.mode``, else lockstep (a simulation owns its time).
+    """
+    overrides = set_overrides(args)
     for flag, key in (('mode', 'ros.mode'), ('strategy', 'strategy.name'),
                       ('controller', 'controller.name'), ('duration', 'scenario.duration')):
         if getattr(args, flag) is not None:
@@ -164,6 +171,7 @@ class Launch:
     namespace: str
     ros_args: list
     topics: dict
+    qos: dict  # qos_overrides.* for the nodes, from the config file and --set
 
 
 def setup(args) -> Launch:
@@ -176,9 +184,12 @@ def setup(args) -> Launch:
     stamp = datetime.now(timezone.utc).strftime('%Y%m%dT%H%M%SZ')
     name = f'{cfg.scenario.trajectory}_{cfg.strategy.name}_{cfg.controller.name}'
     run_dir = args.out or Path('runs') / f'{stamp}_{name}'
-    prepare_run_dir(run_dir, args.overwrite)
     topics = {t: resolve_topic(t, namespace, remaps) for t in GRAPH_TOPICS}
-    return Launch(cfg, run_dir, graph, namespace, ros_arguments(namespace, remaps), topics)
+    qos = ros_settings({**read_params(args.config or default_config_path()), **set_overrides(args)})
+    for key, value in qos.items():
+        check_qos_override(key, value, set(topics.values()))
+    prepare_run_dir(run_dir, args.overwrite)  # last: nothing is deleted for a run that cannot start
+    return Launch(cfg, run_dir, graph, namespace, ros_arguments(namespace, remaps), topics, qos)
 
 
 def main(argv=None) -> int:
@@ -195,7 +206,7 @@ def main(argv=None) -> int:
     if args.no_record is False:
         cfg = cfg.replace(**{'ros.wait_for_subscribers': max(cfg.ros.wait_for_subscribers, 1)})
     params = run_dir / 'params.yaml'
-    dump_config(cfg, params)
+    dump_config(cfg, params, extra=launch.qos)
     env = dict(launch.graph.apply(os.environ), PYTHONUNBUFFERED='1', RCUTILS_COLORIZED_OUTPUT='0')
     name = f'{cfg.scenario.trajectory}_{cfg.strategy.name}_{cfg.controller.name}'
     print(f'bringup: {name}, mode {cfg.ros.mode}, {launch.graph.describe()}, namespace '

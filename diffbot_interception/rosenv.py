@@ -8,11 +8,16 @@
   ``-r __ns:=/NS`` and ``-r FROM:=TO`` for every node, and :func:`resolve_topic` says
   which name a node's topic ends up with (for the recorder and the report).
 
+- QoS overrides (rclpy's ``qos_overrides.<topic>.<entity>.<policy>``) from the config:
+  :func:`check_qos_override` refuses one our nodes would not take or whose topic is not
+  in the graph.
+
 Bad values raise :class:`ArgumentError` with a one-line message naming the option.
 """
 from __future__ import annotations
 
 import random
+import re
 from dataclasses import dataclass
 
 #: the values rcl accepts for ROS_AUTOMATIC_DISCOVERY_RANGE (Jazzy)
@@ -144,3 +149,32 @@ def resolve_topic(name: str, namespace: str, remaps) -> str:
         if expand_topic_name(src, 'node', namespace) == full:
             return expand_topic_name(dst, 'node', namespace)
     return full
+
+
+#: the QoS policies our nodes declare for overriding (rclpy's default policies)
+QOS_POLICIES = {'reliability': ('reliable', 'best_effort', 'system_default'),
+                'history': ('keep_last', 'keep_all', 'system_default'), 'depth': None}
+QOS_NAME = re.compile(r'^qos_overrides\.(?P<topic>/[^.]*)\.(?P<entity>publisher|subscription)'
+                      r'(?:_\w+)?\.(?P<policy>\w+)$')
+
+
+def check_qos_override(name: str, value, topics=None) -> None:
+    """Refuse a malformed ``qos_overrides.<topic>.<publisher|subscription>.<policy>``, a
+    policy or value our nodes do not take, or (given ``topics``) a topic not in the graph."""
+    match = QOS_NAME.match(name)
+    if match is None:
+        raise ArgumentError(f'parameter {name!r}: expected qos_overrides.<absolute topic>.'
+                            '<publisher|subscription>.<policy>')
+    policy, topic = match['policy'], match['topic']
+    if policy not in QOS_POLICIES:
+        raise ArgumentError(f'parameter {name!r}: the nodes take QoS overrides of '
+                            f'{", ".join(QOS_POLICIES)} only')
+    allowed = QOS_POLICIES[policy]
+    if allowed is None:
+        if isinstance(value, bool) or not isinstance(value, int) or value < 0:
+            raise ArgumentError(f'parameter {name!r} = {value!r}: depth must be an integer >= 0')
+    elif value not in allowed:
+        raise ArgumentError(f'parameter {name!r} = {value!r}: allowed {" | ".join(allowed)}')
+    if topics is not None and topic not in topics:
+        raise ArgumentError(f'parameter {name!r}: no topic {topic} in this graph; its topics: '
+                            f'{", ".join(sorted(topics))}')

@@ -178,9 +178,29 @@ def test_best_effort_odometry_is_heard_and_qos_overrides_are_accepted(spawn, tmp
     assert _sub_reliability(lis, '/odom') == ReliabilityPolicy.RELIABLE, over.log_path.read_text()
     over.send_signal(signal.SIGINT)
     assert over.wait(timeout=10) == 0
-    # a misspelt one is refused at start, naming it
-    bad = _start(spawn, tmp_path, 'error_transform_node', {}, domain,
-                 '-p', 'qos_overrides./odm.subscription.reliability:=reliable')
-    assert bad.wait(timeout=30) == 2
-    text = bad.log_path.read_text()
-    assert 'qos_overrides./odm.subscription.reliability' in text and 'Traceback' not in text
+    # a misspelt policy or a bad value is refused at start, naming it
+    for item in ('qos_overrides./odom.subscription.reliabilty:=reliable',
+                 'qos_overrides./odom.subscription.reliability:=sometimes'):
+        bad = _start(spawn, tmp_path, 'error_transform_node', {}, domain, '-p', item)
+        assert bad.wait(timeout=30) == 2
+        text = bad.log_path.read_text()
+        assert item.split(':=')[0] in text and 'Traceback' not in text, text
+
+
+def test_bringup_passes_qos_overrides_to_the_nodes(tmp_path, spawn, feeder):
+    """From --set (or the config file) to every node's params; a topic the graph does not
+    have is refused before any node starts."""
+    lis, out = feeder.lis, tmp_path / 'run'
+    bringup = [sys.executable, '-m', 'diffbot_interception.bringup', '--out', str(out),
+               '--no-plant', '--no-record', '--duration', '30', '--domain-id', str(feeder.domain),
+               '--set']
+    bad = spawn('bad', bringup + ['qos_overrides./odm.subscription.reliability=reliable'],
+                feeder.domain)
+    assert bad.wait(timeout=60) == 2 and not out.exists()
+    assert "no topic /odm in this graph" in bad.log_path.read_text()
+    proc = spawn('bringup', bringup + ['qos_overrides./odom.subscription.reliability=reliable'],
+                 feeder.domain)
+    lis.spin_for(40.0, until=lambda: _sub_reliability(lis, '/odom') is not None)
+    assert _sub_reliability(lis, '/odom') == ReliabilityPolicy.RELIABLE, proc.log_path.read_text()
+    proc.send_signal(signal.SIGINT)
+    assert proc.wait(timeout=30) == 130

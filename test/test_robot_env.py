@@ -18,8 +18,9 @@ from geometry_msgs.msg import TwistStamped
 from mcap_ros2.reader import read_ros2_messages
 
 from diffbot_interception.core.params import load_config
-from diffbot_interception.rosenv import (ArgumentError, normalise_namespace, parse_remap,
-                                         resolve_environment, resolve_topic, ros_arguments)
+from diffbot_interception.rosenv import (ArgumentError, check_qos_override, normalise_namespace,
+                                         parse_remap, resolve_environment, resolve_topic,
+                                         ros_arguments)
 from rosgraph import Listener, graph_env, next_domain, node_pids, start_bringup
 from standin import LagDriver
 
@@ -70,6 +71,20 @@ def test_namespace_and_remaps_become_ros_arguments_and_resolve_as_rcl_does():
     assert resolve_topic('reference', ns, remaps) == '/robot2/reference'
     assert resolve_topic('odom', '/', [parse_remap('/robot2/odom:=/x')]) == '/odom'
     assert ros_arguments('/', []) == []
+
+
+def test_qos_overrides_are_checked_against_what_the_nodes_take():
+    check_qos_override('qos_overrides./odom.subscription.reliability', 'best_effort', {'/odom'})
+    check_qos_override('qos_overrides./robot2/odom.subscription.depth', 5)
+    for name, value, why in (('qos_overrides./odom.subscription.durability', 'volatile', 'only'),
+                             ('qos_overrides.odom.subscription.depth', 5, 'expected'),
+                             ('qos_overrides./odom.subscriber.depth', 5, 'expected'),
+                             ('qos_overrides./odom.subscription.depth', '5', 'integer'),
+                             ('qos_overrides./odom.subscription.history', 'all', 'keep_all')):
+        with pytest.raises(ArgumentError, match=why):
+            check_qos_override(name, value)
+    with pytest.raises(ArgumentError, match='no topic /odm'):
+        check_qos_override('qos_overrides./odm.subscription.depth', 5, {'/odom'})
 
 
 @pytest.mark.parametrize('args, key', [

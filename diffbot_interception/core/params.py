@@ -9,6 +9,7 @@ The files have the layout the nodes read with ``--ros-args --params-file``::
 
 Every key is checked against :data:`.spec.SPECS`: an unknown key, a wrong type or a
 value out of range raises :class:`ConfigError` naming the key and the allowed range.
+ROS's own QoS override parameters (:data:`ROS_SETTINGS`) are left to the nodes.
 """
 from __future__ import annotations
 
@@ -190,6 +191,16 @@ def _ros_parameters(doc: Any, path: str) -> dict[str, Any]:
     return merged
 
 
+#: ROS middleware settings a params file may hold beside ours (rclpy's QoS overrides,
+#: ``qos_overrides./odom.subscription.reliability``): the loader leaves them to the nodes
+ROS_SETTINGS = ('qos_overrides.',)
+
+
+def ros_settings(flat: Mapping[str, Any]) -> dict[str, Any]:
+    """The entries of ``flat`` that are ROS middleware settings (:data:`ROS_SETTINGS`)."""
+    return {k: v for k, v in flat.items() if k.startswith(ROS_SETTINGS)}
+
+
 def read_params(path: str | Path) -> dict[str, Any]:
     """The ``{dotted name: value}`` a ROS params YAML file sets, not yet checked.
 
@@ -215,13 +226,17 @@ def load_config(path: str | Path | None = None, overrides: Mapping[str, Any] | N
     """
     flat: dict[str, Any] = {} if path is None else read_params(path)
     flat.update(overrides or {})
-    return config_from_flat(flat)
+    return config_from_flat({k: v for k, v in flat.items() if not k.startswith(ROS_SETTINGS)})
 
 
-def dump_config(cfg: Config, path: str | Path, node: str = '/**') -> None:
-    """Write ``cfg`` as a ROS params YAML file that :func:`load_config` and nodes read."""
+def dump_config(cfg: Config, path: str | Path, node: str = '/**',
+                extra: Mapping[str, Any] | None = None) -> None:
+    """Write ``cfg`` as a ROS params YAML file that :func:`load_config` and nodes read.
+
+    ``extra``: further ``{dotted name: value}`` for the nodes (see :data:`ROS_SETTINGS`).
+    """
     tree: dict[str, Any] = {}
-    for name, value in cfg.flat().items():
+    for name, value in {**cfg.flat(), **(extra or {})}.items():
         parts = name.split('.')
         cursor = tree
         for part in parts[:-1]:

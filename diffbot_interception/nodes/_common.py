@@ -23,6 +23,7 @@ from ..core.params import ConfigError, check_value, config_from_flat
 from ..core.spec import SPEC_BY_NAME, SPECS
 from ..core.timebase import NS_PER_S, scenario_start_ns, seconds
 from ..progress import ProgressWriter
+from ..rosenv import ArgumentError, check_qos_override
 from ._lifeline import tie_to_supervisor
 
 #: rclpy's QoSOverridingOptions declare these (``qos_overrides./odom.subscription.depth``...)
@@ -74,6 +75,7 @@ class ConfiguredNode(Node):
                          k != 'use_sim_time' and not k.startswith(QOS_OVERRIDES))
         if unknown:
             raise ConfigError(f'unknown parameter {unknown[0]!r} for node {name}')
+        self._check_qos_overrides()
         values = {s.name: self._value(s.name) for s in self._specs}
         self.cfg = config_from_flat(values)
         self.add_on_set_parameters_callback(self._on_set)
@@ -88,14 +90,16 @@ class ConfiguredNode(Node):
         return CountingPublisher(self.create_publisher(msg_type, topic, qos, **kwargs), topic,
                                  self.published, self.latest_stamps)
 
-    def check_qos_overrides(self) -> None:
-        """Refuse a ``qos_overrides.*`` parameter that no topic of this node declared."""
-        unknown = sorted(k for k in self._parameter_overrides
-                         if k.startswith(QOS_OVERRIDES) and not self.has_parameter(k))
-        if unknown:
-            known = sorted(k for k in self._parameters if k.startswith(QOS_OVERRIDES))
-            raise ConfigError(f'unknown parameter {unknown[0]!r} for node {self.get_name()}; '
-                              f'its QoS overrides: {", ".join(known) or "none"}')
+    def _check_qos_overrides(self) -> None:
+        """Refuse a malformed ``qos_overrides.*`` parameter or value before any topic is
+        created (rclpy would raise mid-construction); one for a topic this node does not
+        use is left alone, as ROS does, so that one ``/**`` file serves every node."""
+        for key, param in self._parameter_overrides.items():
+            if key.startswith(QOS_OVERRIDES):
+                try:
+                    check_qos_override(key, getattr(param, 'value', param))
+                except ArgumentError as exc:
+                    raise ConfigError(str(exc)) from None
 
     def log_counts(self) -> None:
         counts = ', '.join(f'{t}={n}' for t, n in sorted(self.published.items()))
@@ -221,7 +225,6 @@ def run_node(factory, argv=None) -> int:
     watch = tie_to_supervisor()
     try:
         node = factory()
-        node.check_qos_overrides()
     except ConfigError as exc:
         print(f'error: {exc}', file=sys.stderr)
         rclpy.try_shutdown()
