@@ -41,9 +41,9 @@ class GraphEnv:
     discovery_source: str
 
     def describe(self) -> str:
-        domain = 'unset (ROS default 0)' if self.domain is None else str(self.domain)
-        return (f'ROS_DOMAIN_ID={domain} ({self.domain_source}), '
-                f'discovery {self.discovery} ({self.discovery_source})')
+        domain = ('ROS_DOMAIN_ID unset (ROS default domain 0)' if self.domain is None
+                  else f'ROS_DOMAIN_ID={self.domain} ({self.domain_source})')
+        return f'{domain}, discovery {self.discovery} ({self.discovery_source})'
 
     def apply(self, environ) -> dict:
         """A copy of ``environ`` with this domain and range set."""

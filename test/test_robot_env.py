@@ -224,8 +224,11 @@ def test_no_orphans_when_bringup_is_killed(tmp_path):
         assert {'recorder', 'reference', 'error_transform', 'controller'} <= set(children)
         assert any(v != 0.0 for _, v, _ in driver.cmds[-20:]), 'the robot was not being driven'
         proc.kill()
-        t_kill = time.time()
-        lis.spin_for(3.0)
+        t_kill, ended = time.time(), {}
+        while time.time() < t_kill + 3.0:
+            lis.spin_for(0.02)
+            ended.update({n: time.time() - t_kill for n, p in children.items()
+                          if n not in ended and not _running(p)})
         alive = [p for p in children.values() if _running(p)]
     finally:
         if proc.poll() is None:
@@ -236,6 +239,9 @@ def test_no_orphans_when_bringup_is_killed(tmp_path):
             if _running(p):
                 p.kill()
     assert not alive, f'still running 3 s after bringup died: {alive}'
+    print('ended after bringup died [s]:', {n: round(t, 2) for n, t in ended.items()})
+    # the recorder may drain for up to 2 s while the driver goes on publishing
+    assert all(t <= 1.0 for n, t in ended.items() if n != 'recorder'), ended
     late = [c for c in driver.cmds if c[0] > t_kill + 1.0]
     assert all(v == 0.0 and w == 0.0 for _, v, w in late), late[:5]
     after = [c for c in driver.cmds if c[0] > t_kill]
