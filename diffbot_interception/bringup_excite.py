@@ -55,13 +55,16 @@ def check(args) -> None:
         raise ConfigError(f'--excite: {str(exc).removeprefix("excitation_profile: ")}') from None
 
 
-def processes(args, run_dir: Path, params: Path) -> list[NodeProcess]:
-    """The recorder (unless --no-record) and the excite node."""
+def processes(args, run_dir: Path, params: Path, ros_args=()) -> list[NodeProcess]:
+    """The recorder (unless --no-record) and the excite node, with bringup's namespace and
+    remaps (``ros_args``) so the excitation reaches a driver under its own topic names."""
     procs = []
     if not args.no_record:
         procs.append(NodeProcess('recorder', 'diffbot_interception.nodes.recorder_node',
-                                 ['-p', f'bag_path:={run_dir / "bag"}'], params, run_dir, False))
-    procs.append(NodeProcess('excite', MODULE, node_args(args), params, run_dir, False))
+                                 [*ros_args, '-p', f'bag_path:={run_dir / "bag"}'], params,
+                                 run_dir, False))
+    procs.append(NodeProcess('excite', MODULE, [*ros_args, *node_args(args)], params, run_dir,
+                             False))
     return procs
 
 

@@ -14,7 +14,20 @@ from diffbot_interception.testing.listener import Listener  # noqa: F401
 DATA_ONLY = "exclude_topics:=['/rosout', '/parameter_events', '/diagnostics']"
 
 
-def node_pids(proc: GraphProcess) -> dict:
-    """``{node short name: psutil.Process}`` of a bringup's nodes: ``proc.nodes()``, kept under
-    its old name for tests written before the harness."""
-    return proc.nodes()
+def node_pids(proc) -> dict:
+    """``{node short name: psutil.Process}`` of a bringup's nodes: ``proc.nodes()`` of a
+    GraphProcess, or its children found with psutil for a plain Popen (tests written before
+    the harness)."""
+    if hasattr(proc, 'nodes'):
+        return proc.nodes()
+    import psutil
+    out = {}
+    for child in psutil.Process(proc.pid).children(recursive=True):
+        try:
+            cmd = child.cmdline()
+        except psutil.Error:
+            continue
+        for part in cmd:
+            if part.startswith('diffbot_interception.nodes.'):
+                out[part.rsplit('.', 1)[1].replace('_node', '')] = child
+    return out

@@ -29,6 +29,7 @@ def make():
     nodes = []
 
     def create(cls, **over):
+        over = {'ros.mode': 'lockstep', **over}  # a node's own default is realtime
         node = cls(context=context, parameter_overrides=[Parameter(k, value=v) for k, v in over.items()])
         nodes.append(node)
         return node

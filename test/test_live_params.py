@@ -33,7 +33,9 @@ def ctx():
 
 
 def _make(ctx, cls, **over):
+    """A node in lockstep mode (a node's own default is realtime: these feed it samples)."""
     context, nodes = ctx
+    over = {'ros.mode': 'lockstep', **over}
     node = cls(context=context, parameter_overrides=[Parameter(k, value=v) for k, v in over.items()])
     nodes.append(node)
     return node

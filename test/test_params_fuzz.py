@@ -3,6 +3,7 @@ every file that loads gives exactly the values it holds (and the defaults elsewh
 import math
 import subprocess
 import sys
+from pathlib import Path
 
 import yaml
 from hypothesis import HealthCheck, event, given, settings
@@ -52,16 +53,20 @@ def _expected(spec, value):
     return value
 
 
-def _check_loaded(cfg, written: dict) -> dict:
+def _check_loaded(cfg, written: dict, base_dir: Path) -> dict:
     """A config that loaded holds each written value (in range) and the defaults elsewhere;
-    returns its flat values."""
+    returns its flat values.  A relative ``path.file`` names a file beside the config file
+    (``base_dir``), as the loader documents."""
     flat, base = cfg.flat(), defaults()
     for name in flat:
         if name not in written:
             assert _same(flat[name], _expected(SPEC_BY_NAME[name], base[name])), name
             continue
         spec = SPEC_BY_NAME[name]
-        assert _same(flat[name], _expected(spec, written[name])), (name, flat[name], written[name])
+        want = _expected(spec, written[name])
+        if name == 'path.file' and want and not Path(want).is_absolute():
+            want = str((base_dir / want).resolve())
+        assert _same(flat[name], want), (name, flat[name], written[name])
         for v in (flat[name] if spec.kind == 'float_array' else [flat[name]]):
             if spec.kind in ('float', 'int', 'float_array') and not (spec.allow_nan and math.isnan(v)):
                 assert (spec.lo is None or v >= spec.lo) and (spec.hi is None or v <= spec.hi), name
@@ -102,7 +107,7 @@ def test_every_rejection_names_a_key(tmp_path_factory, flat):
         event('rejected')
         return
     event('loaded')
-    _check_loaded(cfg, written)
+    _check_loaded(cfg, written, path.parent)
 
 
 # keys the loader checks against each other (dt multiple, duration, window, figure-eight)
@@ -115,7 +120,8 @@ def _valid_value(spec):
     if spec.kind == 'bool':
         return st.booleans()
     if spec.kind == 'str':
-        return st.sampled_from(spec.choices) if spec.choices else st.text(max_size=8)
+        return st.sampled_from(spec.choices) if spec.choices else st.text(
+            st.characters(blacklist_characters='\x00'), max_size=8)  # a NUL is no file name
     if spec.kind == 'int':
         return st.integers(int(spec.lo), int(spec.hi))
     number = st.floats(spec.lo, spec.hi, allow_nan=False, allow_infinity=False)
@@ -143,7 +149,7 @@ def test_valid_files_load_with_exactly_their_values(tmp_path_factory, items):
         node[leaf] = value
     _write(tmp / 'p.yaml', tree)
     cfg = load_config(tmp / 'p.yaml')
-    flat = _check_loaded(cfg, written)
+    flat = _check_loaded(cfg, written, tmp)
     dump_config(cfg, tmp / 'node.yaml')  # what bringup hands the nodes
     again = load_config(tmp / 'node.yaml').flat()
     assert all(_same(again[k], flat[k]) for k in flat), [k for k in flat if not _same(again[k], flat[k])]

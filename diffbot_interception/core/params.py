@@ -9,6 +9,7 @@ The files have the layout the nodes read with ``--ros-args --params-file``::
 
 Every key is checked against :data:`.spec.SPECS`: an unknown key, a wrong type or a
 value out of range raises :class:`ConfigError` naming the key and the allowed range.
+ROS's own QoS override parameters (:data:`ROS_SETTINGS`) are left to the nodes.
 """
 from __future__ import annotations
 
@@ -218,6 +219,33 @@ def _ros_parameters(doc: Any, path: str) -> dict[str, Any]:
     return merged
 
 
+#: ROS middleware settings a params file may hold beside ours (rclpy's QoS overrides,
+#: ``qos_overrides./odom.subscription.reliability``): the loader leaves them to the nodes
+ROS_SETTINGS = ('qos_overrides.',)
+
+
+def ros_settings(flat: Mapping[str, Any]) -> dict[str, Any]:
+    """The entries of ``flat`` that are ROS middleware settings (:data:`ROS_SETTINGS`)."""
+    return {k: v for k, v in flat.items() if k.startswith(ROS_SETTINGS)}
+
+
+def read_params(path: str | Path) -> dict[str, Any]:
+    """The ``{dotted name: value}`` a ROS params YAML file sets, not yet checked.
+
+    Raises :class:`ConfigError` if the file cannot be read or is not a params file.
+    """
+    path = Path(path)
+    try:
+        text = path.read_text()
+    except OSError as exc:
+        raise ConfigError(f'cannot read config {path}: {exc.strerror}') from None
+    try:
+        doc = yaml.load(text, Loader=_RosYamlLoader)
+    except yaml.YAMLError as exc:
+        raise ConfigError(f'{path}: not valid YAML: {str(exc).splitlines()[0]}') from None
+    return _ros_parameters(doc, str(path))
+
+
 def load_config(path: str | Path | None = None, overrides: Mapping[str, Any] | None = None) -> Config:
     """Read a ROS params YAML file (``/**: ros__parameters:``) into a :class:`Config`.
 
@@ -228,27 +256,25 @@ def load_config(path: str | Path | None = None, overrides: Mapping[str, Any] | N
     flat: dict[str, Any] = {}
     if path is not None:
         path = Path(path)
-        try:
-            text = path.read_text()
-        except OSError as exc:
-            raise ConfigError(f'cannot read config {path}: {exc.strerror}') from None
-        try:
-            doc = yaml.load(text, Loader=_RosYamlLoader)
-        except yaml.YAMLError as exc:
-            raise ConfigError(f'{path}: not valid YAML: {str(exc).splitlines()[0]}') from None
-        flat = _ros_parameters(doc, str(path))
+        flat = read_params(path)
         _resolve_path_file(flat, path.parent)
     given = dict(overrides or {})
     _resolve_path_file(given, Path.cwd())
     flat.update(given)
-    return config_from_flat(flat)
+    return config_from_flat({k: v for k, v in flat.items() if not k.startswith(ROS_SETTINGS)})
 
 
 def _resolve_path_file(flat: dict, base: Path) -> None:
     """A relative ``path.file`` in a config file names a file beside that config file."""
     value = flat.get('path.file')
-    if isinstance(value, str) and value and not Path(value).expanduser().is_absolute():
-        flat['path.file'] = str((base / value).resolve())
+    if not (isinstance(value, str) and value):
+        return
+    try:
+        if not Path(value).expanduser().is_absolute():
+            flat['path.file'] = str((base / value).resolve())
+    except (ValueError, OSError) as exc:  # e.g. an embedded NUL byte
+        raise ConfigError(f"parameter 'path.file' = {value!r} is not a usable file path: "
+                          f'{exc}') from None
 
 
 def parse_overrides(items) -> dict[str, Any]:
@@ -269,10 +295,14 @@ def parse_overrides(items) -> dict[str, Any]:
     return out
 
 
-def dump_config(cfg: Config, path: str | Path, node: str = '/**') -> None:
-    """Write ``cfg`` as a ROS params YAML file that :func:`load_config` and nodes read."""
+def dump_config(cfg: Config, path: str | Path, node: str = '/**',
+                extra: Mapping[str, Any] | None = None) -> None:
+    """Write ``cfg`` as a ROS params YAML file that :func:`load_config` and nodes read.
+
+    ``extra``: further ``{dotted name: value}`` for the nodes (see :data:`ROS_SETTINGS`).
+    """
     tree: dict[str, Any] = {}
-    for name, value in cfg.flat().items():
+    for name, value in {**cfg.flat(), **(extra or {})}.items():
         parts = name.split('.')
         cursor = tree
         for part in parts[:-1]:

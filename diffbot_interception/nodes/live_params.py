@@ -58,7 +58,7 @@ class LiveParameters:
         return self.requested - self.accepted
 
     def _count(self, params):
-        self.requested += len(params)
+        self.requested += sum(p.name in SPEC_BY_NAME for p in params)
         return params
 
     def _changes(self, params) -> dict:
@@ -87,7 +87,9 @@ class LiveParameters:
 
     def _stage(self, params) -> None:
         changes = self._changes(params)
-        self.accepted += len(params)
+        # only our parameters: rclpy also calls this when a node declares its own (e.g.
+        # the qos_overrides.* of QoSOverridingOptions), without the pre-set callback
+        self.accepted += sum(p.name in SPEC_BY_NAME for p in params)
         if not changes:
             return
         cfg = self._target().replace(**changes)

@@ -102,7 +102,8 @@ class PlantNode(ConfiguredNode):
             return
         extra = self.cfg.ros.wait_for_subscribers
         gate = dict(GRAPH_SUBSCRIBERS, **({'tf': 0} if self.tf is not None else {}))
-        missing = [t for t, n in gate.items() if self.count_subscribers(t) < n + extra]
+        missing = [t for t, n in gate.items()  # names as remapped (rclpy counts unmapped)
+                   if self.count_subscribers(self.resolve_topic_name(t)) < n + extra]
         now = time.monotonic()
         self.ready_at = None if missing else (self.ready_at or now)
         waited = now - self.created_at

@@ -46,13 +46,20 @@ def _row(topic, msg, log_ns):
     return t_ns, effort + speed  # torques [N m], wheel speeds [rad/s]
 
 
-def read_series(bag) -> dict:
+def read_series(bag, topics=None) -> dict:
     """``{topic: (stamps (n,) int64, values (n, k))}``, one sample per stamp (first kept);
     ``paths``: [(valid from [ns], xy (k, 2))] of /reference_path, ``plans``: [(tp, epoch [ns])]
-    of /reference_plan, in the order they came."""
+    of /reference_plan, in the order they came.
+
+    ``topics``: ``{name in TOPICS or PLAN_TOPICS: name in the bag}`` for a remapped or
+    namespaced graph.
+    """
+    names = {t: (topics or {}).get(t, t) for t in TOPICS + PLAN_TOPICS}
+    ours = {actual: t for t, actual in names.items()}
     rows = {t: {} for t in TOPICS}
     paths, plans = [], []
-    for topic, msg, log_ns, _ in iter_messages(bag, TOPICS + PLAN_TOPICS):
+    for actual, msg, log_ns, _ in iter_messages(bag, list(ours)):
+        topic = ours[actual]
         if topic == '/reference_path':
             if msg.poses:
                 paths.append((stamp_ns(msg.poses[0].header.stamp), path_points(msg)))
@@ -153,11 +160,14 @@ def path_distance(a) -> tuple:
     return distance, np.concatenate([np.concatenate((xy, gap)) for _, xy in a['paths']])[:-1]
 
 
-def report_bag(bag, cfg, out_dir, source='report', figures=True) -> list[dict]:
-    """Write ``metrics.json`` and the figures for one bag; return the run entries."""
+def report_bag(bag, cfg, out_dir, source='report', figures=True, topics=None) -> list[dict]:
+    """Write ``metrics.json`` and the figures for one bag; return the run entries.
+
+    ``topics`` as for :func:`read_series`.
+    """
     from ..plots import RunSeries, write_figures
     from .results import write_metrics
-    a = align(read_series(bag), cfg)
+    a = align(read_series(bag, topics), cfg)
     energy = None
     if a['torque'] is not None and np.isfinite(a['torque']).all() and np.isfinite(a['wheel_speed']).all():
         energy = energy_of_samples(a['t'], a['torque'], a['wheel_speed'], cfg.plant.model)
