@@ -10,6 +10,7 @@ disk) is reported once and the node keeps running and counting
 (:class:`..bag.recording.Recording`), so the graph is never disturbed.
 """
 import functools
+import inspect
 import signal
 import sys
 import threading
@@ -32,6 +33,25 @@ QUEUE_DEPTH = 1000
 #: Further queued messages taken per callback: rclpy's executor costs ~0.1 ms per
 #: callback, so draining the queue directly multiplies the drop-free rate.
 BATCH = 100
+
+
+class _WithInfo:
+    """A ``(data, info)`` subscription callback that also takes the pair as one tuple.
+
+    rclpy's executors call ``callback(data, info)``; the EventsExecutor of the Jazzy
+    wheels (rclpy 7.1) calls ``callback((data, info))``.  The signature says two
+    arguments, so rclpy asks for the message info either way.
+    """
+
+    __signature__ = inspect.Signature([
+        inspect.Parameter('data', inspect.Parameter.POSITIONAL_ONLY),
+        inspect.Parameter('info', inspect.Parameter.POSITIONAL_ONLY)])
+
+    def __init__(self, call):
+        self.call = call
+
+    def __call__(self, *args):
+        self.call(*(args if len(args) == 2 else args[0]))
 
 
 class RecorderNode(Node):
@@ -90,7 +110,7 @@ class RecorderNode(Node):
             return
         qos = adapt_request_qos([o.qos_profile for o in offers], QUEUE_DEPTH)
         self._subs[name] = self.create_subscription(
-            cls, name, functools.partial(self._on_message, name), qos, raw=True)
+            cls, name, _WithInfo(functools.partial(self._on_message, name)), qos, raw=True)
         self.get_logger().info(f'recording {name} [{type_str}]')
 
     def _on_message(self, topic, data, info):

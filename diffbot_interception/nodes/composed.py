@@ -1,0 +1,204 @@
+"""composed: the graph's nodes (and the recorder) in one process, on one executor.
+
+The node classes are the very ones each process of ``bringup --processes`` runs; here
+they share one rclpy context, one DDS participant and one executor (rclpy's
+EventsExecutor where available, see :func:`._common.make_executor`), which saves the
+per-message cost of crossing processes.  The ROS arguments after ``--ros-args``
+(``--params-file``, ``-r`` remaps, ``-r __ns:=...``) apply to every node, as they do
+when bringup passes them to every process.
+
+Usage::
+
+    python -m diffbot_interception.nodes.composed [--nodes reference,error_transform,...]
+        [--record BAG_DIR] [--sim-time] --ros-args --params-file params.yaml [-r ...]
+
+Exit codes, as the processes of the graph: 0 the plant finished the scenario or a
+signal stopped the run; 1 a node failed (an exception in one of its callbacks, or it
+stopped), the log names it; 2 a configuration error, naming the key.  Whatever ended
+the run, the controller publishes its final zero and the recorder finalises the bag.
+"""
+from __future__ import annotations
+
+import argparse
+import importlib
+import signal
+import sys
+import time
+import traceback
+
+import rclpy
+import rclpy.task
+import rclpy.utilities
+from rclpy.parameter import Parameter
+from rclpy.signals import SignalHandlerOptions
+
+from ..core.params import ConfigError
+from ._common import apply_discovery_defaults, make_executor
+
+#: the graph's nodes in start order (listeners before the plant that drives them)
+NODES = ('reference', 'error_transform', 'controller', 'plant')
+SPIN_SLICE = 0.05  # [s] the loop looks at signals, a finished plant and stopped nodes this often
+DRAIN_QUIET, DRAIN_LIMIT = 0.05, 2.0  # [s] the recorder drains until idle this long, at most
+
+
+#: module and class of each node
+CLASSES = {'recorder': ('recorder_node', 'RecorderNode'),
+           'reference': ('reference_node', 'ReferenceNode'),
+           'error_transform': ('error_transform_node', 'ErrorTransformNode'),
+           'controller': ('controller_node', 'ControllerNode'),
+           'plant': ('plant_node', 'PlantNode')}
+
+
+def node_class(name: str):
+    """The Node class of ``name`` ('recorder', 'plant', ...), imported on demand."""
+    module, cls = CLASSES[name]
+    return getattr(importlib.import_module(f'{__package__}.{module}'), cls)
+
+
+def build_nodes(names, sim_time: bool, bag: str | None) -> dict:
+    """``{name: node}``: the recorder first (if ``bag``), then ``names`` in order.
+
+    ``sim_time``: every node but the plant and the recorder runs on /clock (lockstep),
+    as bringup sets ``use_sim_time`` per process.  Raises ConfigError (bad parameters);
+    nodes already built are destroyed first.
+    """
+    nodes = {}
+    try:
+        if bag is not None:
+            nodes['recorder'] = node_class('recorder')(
+                parameter_overrides=[Parameter('bag_path', value=str(bag))])
+        for name in names:
+            use = Parameter('use_sim_time', value=sim_time and name != 'plant')
+            nodes[name] = node_class(name)(name, parameter_overrides=[use])
+    except BaseException:
+        for node in nodes.values():
+            node.destroy_node()
+        raise
+    return nodes
+
+
+def culprit(exc: BaseException, nodes: dict) -> str | None:
+    """Name of the node whose method raised ``exc`` (the innermost one on its traceback)."""
+    by_id = {id(node): name for name, node in nodes.items()}
+    found = None
+    for frame, _ in traceback.walk_tb(exc.__traceback__):
+        owner = frame.f_locals.get('self')
+        if id(owner) in by_id and owner is nodes[by_id[id(owner)]]:
+            found = by_id[id(owner)]
+    return found
+
+
+def stopped(nodes: dict, executor) -> list[str]:
+    """Nodes that no longer run: destroyed, or taken off the executor."""
+    spun = {id(n) for n in executor.get_nodes()}
+    out = []
+    for name, node in nodes.items():
+        try:
+            with node.handle:
+                pass
+        except Exception:  # noqa: BLE001 - rclpy's InvalidHandle: destroyed
+            out.append(name)
+            continue
+        if id(node) not in spun:
+            out.append(name)
+    return out
+
+
+def spin(nodes: dict, executor, stop: dict) -> tuple[int, str]:
+    """Spin until a signal, the plant's end or a failure; returns (exit code, why).
+
+    A callback that raises ends the spin naming its node (traceback to stderr); so does
+    a node that stops (destroyed, or taken off the executor).
+    """
+    plant = nodes.get('plant')
+    never = rclpy.task.Future()  # spin_until_future_complete returns each SPIN_SLICE
+    while stop['signal'] is None:
+        if plant is not None and plant.finished:
+            return 0, 'plant finished the scenario'
+        try:
+            executor.spin_until_future_complete(never, timeout_sec=SPIN_SLICE)
+        except Exception as exc:  # noqa: BLE001 - any node's error ends the run, named
+            traceback.print_exc()
+            name = culprit(exc, nodes)
+            who = f'node {name!r}' if name else 'a node (not identified)'
+            return 1, f'{who} failed: {type(exc).__name__}: {exc}'
+        gone = stopped(nodes, executor)
+        if gone:
+            return 1, f'node {gone[0]!r} stopped'
+    return 0, f'stopped by signal {stop["signal"]}'
+
+
+def _guarded(what: str, call) -> None:
+    """Run one shutdown step; report its error and go on with the others."""
+    try:
+        call()
+    except Exception as exc:  # noqa: BLE001 - the bag must still be finalised
+        print(f'composed: {what} failed during shutdown: {type(exc).__name__}: {exc}',
+              file=sys.stderr, flush=True)
+
+
+def shut_down(nodes: dict, executor) -> None:
+    """Stop as bringup stops processes: the nodes (the controller's final zero) first, then
+    the recorder, which takes what is still queued and finalises the bag."""
+    from .recorder_node import _drain
+    recorder = nodes.get('recorder')
+    others = [(n, node) for n, node in nodes.items() if node is not recorder]
+    for name, node in others:
+        if hasattr(node, 'on_shutdown'):
+            _guarded(f'{name} shutdown', node.on_shutdown)
+    for name, node in others:
+        _guarded(f'{name} counts', node.log_counts)
+        _guarded(f'removing {name}', lambda: executor.remove_node(node))
+        _guarded(f'destroying {name}', node.destroy_node)
+    if recorder is not None:
+        _guarded('recorder drain', lambda: _drain(executor, recorder, DRAIN_QUIET, DRAIN_LIMIT))
+        _guarded('closing the bag', recorder.close)
+        _guarded('destroying recorder', recorder.destroy_node)
+    _guarded('executor shutdown', executor.shutdown)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog='composed', description=__doc__.split('\n\n')[0])
+    p.add_argument('--nodes', default=','.join(NODES),
+                   help=f'comma-separated nodes to run (default: {",".join(NODES)})')
+    p.add_argument('--record', metavar='BAG_DIR', help='also run the recorder into BAG_DIR')
+    p.add_argument('--sim-time', action='store_true',
+                   help='lockstep: every node but the plant and the recorder uses /clock')
+    return p
+
+
+def main(argv=None) -> int:
+    argv = sys.argv if argv is None else argv
+    args = build_parser().parse_args(rclpy.utilities.remove_ros_args(argv)[1:])
+    names = [n for n in args.nodes.split(',') if n]
+    unknown = [n for n in names if n not in NODES]
+    if unknown:
+        print(f'composed: error: unknown node {unknown[0]!r}; allowed {", ".join(NODES)}',
+              file=sys.stderr)
+        return 2
+    apply_discovery_defaults()
+    rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
+    stop = {'signal': None}
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, lambda signum, _frame: stop.__setitem__('signal', signum))
+    try:
+        nodes = build_nodes(names, args.sim_time, args.record)
+    except ConfigError as exc:
+        print(f'error: {exc}', file=sys.stderr)
+        rclpy.try_shutdown()
+        return 2
+    executor = make_executor()
+    for node in nodes.values():
+        executor.add_node(node)
+    t0 = time.monotonic()
+    try:
+        code, why = spin(nodes, executor, stop)
+    finally:
+        shut_down(nodes, executor)
+        rclpy.try_shutdown()
+    print(f'composed: {why} after {time.monotonic() - t0:.2f} s', file=sys.stderr, flush=True)
+    return code
+
+
+if __name__ == '__main__':
+    sys.exit(main())
