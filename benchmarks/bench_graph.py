@@ -58,8 +58,11 @@ DOMAIN = 111
 ROUNDS = 3            # lockstep rate runs per configuration
 RT_RUNS = {0.01: 3, 0.005: 1}         # realtime runs per control period
 LS_DURATION = {0.01: 10.0, 0.001: 1.0}  # simulated s per lockstep rate run: 1000 steps each
-RATE_TARGET = 1000.0  # control steps per wall second
-JITTER_TARGET = 2e-3  # [s], p99 at 100 Hz
+RATE_TARGET = {0.01: 1000.0, 0.001: 3000.0}  # control steps per wall second (issue 14: 1 kHz
+#                                             with the recorder >= 3000, moonshot 5000)
+JITTER_TARGET = 1e-3  # [s], p99 of the cmd_vel period at 100 Hz (issue 14)
+LATENCY_TARGET = 1e-3  # [s], p99 odom -> cmd_vel at 100 Hz (issue 14)
+MODES = ('composed', 'processes')  # bringup --composed (default) / --processes
 J_TOLERANCE = 0.10    # realtime J within 10 % of lockstep J
 RUN_TIMEOUT = 180.0   # [s] per bringup run
 SKIP_STEPS = 5        # lockstep start-up steps left out of the rate
@@ -67,17 +70,17 @@ SKIP_STEPS = 5        # lockstep start-up steps left out of the rate
 
 # ----------------------------------------------------------------------------- running bringup
 
-def bringup(out: Path, args, spin=None, timeout=RUN_TIMEOUT) -> dict:
+def bringup(out: Path, args, spin=None, timeout=RUN_TIMEOUT, **kwargs) -> dict:
     """Run bringup to its end; ``spin(seconds)`` (a Listener) is called while it runs.
 
     The harness (diffbot_interception.testing.graph) tracks every process bringup
     started and ends any still there at the end (SIGINT first, as Ctrl-C would).
-    Returns ``{'rc', 'wall', 'stdout'}``.
+    ``kwargs`` go to the harness's GraphProcess (``env``...).  Returns ``{'rc', 'wall', 'stdout'}``.
     """
     out.parent.mkdir(parents=True, exist_ok=True)
     log_path = out.parent / f'{out.name}.bringup.txt'
     t0 = time.monotonic()
-    with start_bringup(out, *args, domain=DOMAIN, log=log_path, cwd=REPO) as proc:
+    with start_bringup(out, *args, domain=DOMAIN, log=log_path, cwd=REPO, **kwargs) as proc:
         if watch(proc, timeout, tick=spin) == 'timeout':
             raise TimeoutError(f'bringup {" ".join(args)} ran longer than {timeout} s')
     wall = time.monotonic() - t0
@@ -291,10 +294,10 @@ def _ms(p):
     return '/'.join(f'{p[k] * 1e3:.2f}' for k in ('p50', 'p99', 'max'))
 
 
-def lockstep_rate_run(root: Path, dt: float, rec: bool, r: int, say) -> dict:
+def lockstep_rate_run(root: Path, dt: float, rec: bool, r: int, say, mode='composed') -> dict:
     """One lockstep run for the stepping rate; returns stepping_rate() plus the run dir."""
-    name = f'ls_{_hz(dt)}_{"rec" if rec else "norec"}_{r}'
-    args = ['--set', f'scenario.dt_control={dt}', 'scenario.dt_plant=0.001']
+    name = f'ls_{_hz(dt)}_{"rec" if rec else "norec"}_{mode}_{r}'
+    args = [f'--{mode}', '--set', f'scenario.dt_control={dt}', 'scenario.dt_plant=0.001']
     args += [] if rec else ['ros.wait_for_subscribers=1']  # wait for this process's listener
     args += ['--duration', str(LS_DURATION[dt])] + ([] if rec else ['--no-record'])
     if rec:
@@ -320,9 +323,9 @@ def lockstep_rate_run(root: Path, dt: float, rec: bool, r: int, say) -> dict:
     return m
 
 
-def realtime_run(root: Path, dt: float, i: int, say) -> dict:
-    name = f'rt_{_hz(dt)}_{i}'
-    bringup(root / name, ['--mode', 'realtime', '--set', f'scenario.dt_control={dt}',
+def realtime_run(root: Path, dt: float, i: int, say, mode='composed') -> dict:
+    name = f'rt_{_hz(dt)}_{mode}_{i}'
+    bringup(root / name, [f'--{mode}', '--mode', 'realtime', '--set', f'scenario.dt_control={dt}',
                           'scenario.dt_plant=0.001', f'ros.odom_rate={round(1.0 / dt)}'])
     cfg = run_config(root / name)
     timing = realtime_timing(root / name / 'bag', cfg)
@@ -349,33 +352,42 @@ def measure(root: Path, say):
     for r in range(ROUNDS):
         for dt in (0.01, 0.001):
             for rec in (True, False):
-                rates.setdefault((dt, rec), []).append(lockstep_rate_run(root, dt, rec, r, say))
-    ls_dirs = {0.01: rates[(0.01, True)][0]['dir']}  # the full 10 s scenario at 100 Hz
+                for mode in MODES if dt == 0.001 else MODES[:1]:
+                    rates.setdefault((dt, rec, mode), []).append(
+                        lockstep_rate_run(root, dt, rec, r, say, mode))
+    ls_dirs = {0.01: rates[(0.01, True, 'composed')][0]['dir']}  # the full 10 s scenario, 100 Hz
     name = 'ls_200Hz_rec'
     bringup(root / name, ['--set', 'scenario.dt_control=0.005', 'scenario.dt_plant=0.001'])
     ls_dirs[0.005] = root / name
     rt = {dt: [realtime_run(root, dt, i, say) for i in range(n)] for dt, n in RT_RUNS.items()}
+    rt[(0.01, 'processes')] = [realtime_run(root, 0.01, i, say, 'processes')
+                               for i in range(RT_RUNS[0.01])]
     return rates, ls_dirs, rt
 
 
 def rate_entries(rates) -> list[dict]:
     """Lockstep steps per second (median), realtime factor, with/without recorder ratio."""
     out = []
-    for dt in (0.01, 0.001):
-        for rec in (True, False):
-            runs = rates[(dt, rec)]
-            tag = f'{_hz(dt)}.{"record" if rec else "no_record"}'
-            med = statistics.median(m['rate'] for m in runs)
-            src = '/odom log times in the bag' if rec else '/clock received in this process'
-            out.append(entry(f'graph.lockstep.steps_per_s.{tag}', med,
-                             f'control steps/s (median of {len(runs)}; {src})',
-                             f'>= {RATE_TARGET:.0f}', med >= RATE_TARGET))
-            out.append(entry(f'graph.lockstep.realtime_factor.{tag}', med * dt,
-                             'simulated s per wall s'))
-        ratio = statistics.median(m['rate'] for m in rates[(dt, True)]) / \
-            statistics.median(m['rate'] for m in rates[(dt, False)])
-        out.append(entry(f'graph.lockstep.record_over_no_record.{_hz(dt)}', ratio,
-                         'x (rate with the recorder / without)'))
+    med = {k: statistics.median(m['rate'] for m in runs) for k, runs in rates.items()}
+    for (dt, rec, mode), runs in rates.items():
+        tag = f'{_hz(dt)}.{"record" if rec else "no_record"}.{mode}'
+        src = '/odom log times in the bag' if rec else '/clock received in this process'
+        target = RATE_TARGET[dt] if rec or dt == 0.01 else None
+        out.append(entry(f'graph.lockstep.steps_per_s.{tag}', med[(dt, rec, mode)],
+                         f'control steps/s (median of {len(runs)}; {src})',
+                         None if target is None else f'>= {target:.0f}',
+                         None if target is None else med[(dt, rec, mode)] >= target))
+        out.append(entry(f'graph.lockstep.realtime_factor.{tag}', med[(dt, rec, mode)] * dt,
+                         'simulated s per wall s'))
+    for (dt, rec, mode) in rates:
+        if rec and (dt, False, mode) in med:
+            out.append(entry(f'graph.lockstep.record_over_no_record.{_hz(dt)}.{mode}',
+                             med[(dt, True, mode)] / med[(dt, False, mode)],
+                             'x (rate with the recorder / without)'))
+    if (0.001, True, 'processes') in med:
+        out.append(entry('graph.lockstep.composed_over_processes.1kHz.record',
+                         med[(0.001, True, 'composed')] / med[(0.001, True, 'processes')],
+                         'x (A/B in this run, interleaved)'))
     return out
 
 
@@ -389,14 +401,17 @@ REALTIME_LABELS = (('jitter_pub', 'cmd_vel period jitter, write times'),
 def realtime_entries(rt) -> list[dict]:
     """Jitter and latency percentiles [ms], each the median over the realtime runs."""
     out = []
-    for dt, runs in rt.items():
+    for key_dt, runs in rt.items():
+        dt, mode = key_dt if isinstance(key_dt, tuple) else (key_dt, 'composed')
         for key, label in REALTIME_LABELS:
             for p in ('p50', 'p99', 'max'):
                 value = statistics.median(r['timing'][key][p] for r in runs) * 1e3
                 target = meets = None
-                if key in ('jitter_pub', 'jitter_recv') and p == 'p99' and dt == 0.01:
-                    target, meets = f'< {JITTER_TARGET * 1e3:g}', value < JITTER_TARGET * 1e3
-                out.append(entry(f'graph.realtime.{_hz(dt)}.{key}.{p}', value,
+                limit = {'jitter_pub': JITTER_TARGET, 'jitter_recv': JITTER_TARGET,
+                         'latency_pub': LATENCY_TARGET}.get(key)
+                if limit is not None and p == 'p99' and dt == 0.01:
+                    target, meets = f'< {limit * 1e3:g}', value < limit * 1e3
+                out.append(entry(f'graph.realtime.{_hz(dt)}.{mode}.{key}.{p}', value,
                                  f'ms ({label}; median of {len(runs)})', target, meets))
     return out
 

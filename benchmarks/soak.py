@@ -63,12 +63,19 @@ def parse_args(argv=None):
     return args
 
 
+def node_log(run_dir: Path, name: str) -> str:
+    """The log holding node ``name``: its own (--processes) or the composed process's."""
+    for path in (run_dir / 'logs' / f'{name}.log', run_dir / 'logs' / 'composed.log'):
+        try:
+            return path.read_text(errors='replace')
+        except OSError:
+            continue
+    return ''
+
+
 def sim_time(run_dir: Path) -> float:
     """The plant's latest ``progress: t = X`` [s] (0 before the first)."""
-    try:
-        text = (run_dir / 'logs' / 'plant.log').read_text(errors='replace')
-    except OSError:
-        return 0.0
+    text = node_log(run_dir, 'plant')
     found = re.findall(r'progress: t = ([0-9.]+)', text)
     return float(found[-1]) if found else 0.0
 
@@ -90,10 +97,7 @@ def published_counts(run_dir: Path) -> dict:
 
 def recorder_gaps(run_dir: Path) -> dict:
     """{topic: messages the recorder saw missing in the publication sequence numbers}."""
-    try:
-        text = (run_dir / 'logs' / 'recorder.log').read_text(errors='replace')
-    except OSError:
-        return {}
+    text = node_log(run_dir, 'recorder')
     return {m.group(1): int(m.group(2)) for m in
             re.finditer(r'\]: (/\S+): \d+ received, (\d+) missed', text)}
 

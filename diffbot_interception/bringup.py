@@ -18,6 +18,7 @@ from datetime import datetime, timezone
 from pathlib import Path
 
 from .core.params import ConfigError, default_config_path, dump_config, load_config
+from .composition import composed_process
 from .core.spec import CONTROLLERS, STRATEGIES
 from .supervisor import NodeProcess, Supervisor
 
@@ -44,6 +45,14 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument('--no-plant', action='store_true',
                    help='start everything but the plant: a real robot driver serves cmd_vel/odom')
     p.add_argument('--no-record', action='store_true', help='do not start the recorder')
+    p.add_argument('--no-figures', action='store_true', help='write metrics.json, draw no figures')
+    how = p.add_mutually_exclusive_group()
+    how.add_argument('--composed', dest='composed', action='store_true', default=True,
+                     help='every node and the recorder in one process on one executor '
+                          '(default: the fastest; see README)')
+    how.add_argument('--processes', dest='composed', action='store_false',
+                     help='one process per node (isolation: a node that crashes hard takes '
+                          'only itself down)')
     p.add_argument('--out', type=Path, help='run directory (default: runs/<UTC time>_<scenario>/)')
     p.add_argument('--domain-id', type=int,
                    help='ROS_DOMAIN_ID (default: a random one of 1-100, printed)')
@@ -83,6 +92,9 @@ def resolve_config(args):
 def node_processes(cfg, args, run_dir: Path, params: Path) -> list[NodeProcess]:
     sim_time = cfg.ros.mode == 'lockstep'
     names = [n for n in NODES if not (args.no_plant and n == 'plant')]
+    if args.composed:
+        return [composed_process(names, None if args.no_record else run_dir / 'bag', sim_time,
+                                 params, run_dir)]
     procs = []
     if not args.no_record:
         bag = run_dir / 'bag'
@@ -112,10 +124,11 @@ def main(argv=None) -> int:
     domain = args.domain_id if args.domain_id is not None else random.randint(1, 100)
     env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE=args.discovery_range,
                PYTHONUNBUFFERED='1', RCUTILS_COLORIZED_OUTPUT='0')
-    print(f'bringup: {name}, mode {cfg.ros.mode}, ROS_DOMAIN_ID={domain}, '
+    print(f'bringup: {name}, mode {cfg.ros.mode}, {"composed" if args.composed else "processes"}, '
+          f'ROS_DOMAIN_ID={domain}, '
           f'discovery {args.discovery_range}, run directory {run_dir}', flush=True)
     procs = node_processes(cfg, args, run_dir, params)
-    end_node = None if args.no_plant else 'plant'
+    end_node = None if args.no_plant else ('composed' if args.composed else 'plant')
     wall_limit = None
     if args.no_plant:
         wall_limit = cfg.ros.start_time - time.time() + cfg.scenario.duration
@@ -140,7 +153,8 @@ def finish_run(cfg, run_dir: Path, args) -> int:
     from .tools.report import report_bag
     from .tools.results import format_table
     try:
-        runs = report_bag(run_dir / 'bag', cfg, run_dir, source='bringup')
+        runs = report_bag(run_dir / 'bag', cfg, run_dir, source='bringup',
+                          figures=not args.no_figures)
     except Exception as exc:  # noqa: BLE001 - the run itself succeeded; say what failed
         print(f'bringup: the report on {run_dir / "bag"} failed: {exc}', file=sys.stderr)
         return 1

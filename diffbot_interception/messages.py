@@ -27,9 +27,14 @@ def set_stamp(header, t_ns: int, frame_id: str) -> None:
     header.frame_id = frame_id
 
 
+def quaternion_of_yaw(yaw: float) -> tuple:
+    """(x, y, z, w) of the rotation about z by ``yaw`` [rad]."""
+    return 0.0, 0.0, math.sin(0.5 * yaw), math.cos(0.5 * yaw)
+
+
 def quaternion_from_yaw(yaw: float, q) -> None:
     """Write the rotation about z by ``yaw`` [rad] into a geometry_msgs/Quaternion."""
-    q.x, q.y, q.z, q.w = 0.0, 0.0, math.sin(0.5 * yaw), math.cos(0.5 * yaw)
+    q.x, q.y, q.z, q.w = quaternion_of_yaw(yaw)
 
 
 def yaw_from_quaternion(q) -> float:

@@ -11,7 +11,7 @@ import signal
 import subprocess
 import sys
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 POLL = 0.05  # [s]
@@ -29,17 +29,27 @@ class NodeProcess:
     run_dir: Path
     use_sim_time: bool
     proc: subprocess.Popen | None = None
+    args: list = field(default_factory=list)  # the module's own arguments, before --ros-args
 
     @property
     def log_path(self) -> Path:
         return self.run_dir / 'logs' / f'{self.name}.log'
 
     def start(self, env) -> None:
-        cmd = [sys.executable, '-m', self.module, '--ros-args', '--params-file', str(self.params),
+        cmd = [sys.executable, '-m', self.module, *self.args, '--ros-args', '--params-file', str(self.params),
                '-p', f'use_sim_time:={"true" if self.use_sim_time else "false"}', *self.extra]
         with open(self.log_path, 'wb') as log:
             self.proc = subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT, env=env,
                                          stdin=subprocess.DEVNULL)
+
+    @property
+    def records(self) -> bool:
+        """True for the recorder (stopped last, once the others sent their last messages)."""
+        return self.name == 'recorder'
+
+    def exit_message(self, code: int) -> str:
+        return (f'node {self.name!r} exited with code {code}; its last log lines '
+                f'({self.log_path}):\n{self.tail()}')
 
     def alive(self) -> bool:
         return self.proc is not None and self.proc.poll() is None
@@ -99,11 +109,10 @@ class Supervisor:
                 if code is None:
                     continue
                 if p.name == self.end_node and code == 0:
-                    time.sleep(0.3)  # let the last messages reach the recorder
+                    if not p.records:  # a process with the recorder in it has drained
+                        time.sleep(0.3)  # let the last messages reach the recorder
                     return Status(finished=True, message=f'{p.name} finished the scenario')
-                return Status(failed=True, message=(
-                    f'node {p.name!r} exited with code {code}; its last log lines '
-                    f'({p.log_path}):\n{p.tail()}'))
+                return Status(failed=True, message=p.exit_message(code))
             self._progress()
             if self.wall_limit is not None and time.monotonic() - t0 > self.wall_limit:
                 return Status(finished=True, message='scenario time elapsed')
@@ -122,8 +131,8 @@ class Supervisor:
 
     def stop_all(self) -> None:
         """SIGINT the nodes, then the recorder; kill what outlives the grace period."""
-        first = [p for p in self.procs if p.name != 'recorder']
-        last = [p for p in self.procs if p.name == 'recorder']
+        first = [p for p in self.procs if not p.records]
+        last = [p for p in self.procs if p.records]
         for group in (first, last):
             for p in group:
                 if p.alive():

@@ -235,7 +235,7 @@ def test_no_plant_real_driver_closes_the_loop_and_survives_odometry_loss(tmp_pat
     assert converged and max(converged) < 0.2, 'the loop with the stand-in driver did not converge'
     dead = [c for c in driver.cmds if t_pause + 0.35 <= c[0] < t_resume]
     assert dead and all(v == 0.0 and w == 0.0 for _, v, w in dead), 'commands went on without odometry'
-    assert 'zero command' in (out / 'logs' / 'controller.log').read_text()
+    assert 'zero command' in ''.join(p.read_text() for p in (out / 'logs').glob('*.log'))
     back = [abs(x) + abs(y) for t, x, y in driver.errors if t_resume + 1.5 <= t < t0 + 9.0]
     assert back and max(back) < 0.2, 'tracking did not resume after odometry came back'
 
@@ -245,7 +245,7 @@ def test_killed_recorder_stops_the_run_and_its_bag_is_repairable(tmp_path):
     from rosgraph import gone, start_bringup, wait_for_logs, wait_until
     out = tmp_path / 'run'
     mcap = out / 'bag' / 'bag_0.mcap'
-    with start_bringup(out, '--duration', '60') as proc:
+    with start_bringup(out, '--processes', '--duration', '60') as proc:
         wait_for_logs(out, ['plant'])
         # a few chunks are on disk
         wait_until(lambda: mcap.exists() and mcap.stat().st_size > 200_000, 60, 'a bag of 200 kB')
@@ -273,10 +273,9 @@ def test_unwritable_bag_path_keeps_the_control_loop_going(tmp_path):
     proc = run_bringup(out, '--duration', '1.5')
     assert proc.returncode == 1  # the run went on, but there is no bag to report on
     assert 'report' in proc.stderr
-    plant = (out / 'logs' / 'plant.log').read_text()
-    assert 'wheel_states=1500' in plant, plant  # every one of the 1500 steps was integrated
-    rec = (out / 'logs' / 'recorder.log').read_text()
-    assert str(out / 'bag') in rec and 'Traceback' not in rec
+    logs = ''.join(p.read_text() for p in (out / 'logs').glob('*.log'))  # composed: one log
+    assert 'wheel_states=1500' in logs, logs  # every one of the 1500 steps was integrated
+    assert f'cannot write bag {out / "bag"}' in logs and 'Traceback' not in logs
 
 
 def test_singular_scenarios_give_finite_commands_and_count_guards(tmp_path):

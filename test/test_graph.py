@@ -37,10 +37,11 @@ def _odom(bag):
     return stamps, np.array([rows[s] for s in stamps])
 
 
-@pytest.fixture(scope='module')
-def lockstep_run(tmp_path_factory):
+@pytest.fixture(scope='module', params=['--composed', '--processes'])
+def lockstep_run(tmp_path_factory, request):
+    """The same lockstep run composed (one process, the default) and as processes."""
     out = tmp_path_factory.mktemp('lockstep') / 'run'
-    proc = run_bringup(out, '--duration', '2.5', '--strategy', 'reference')
+    proc = run_bringup(out, request.param, '--duration', '2.5', '--strategy', 'reference')
     assert proc.returncode == 0, proc.stderr + proc.stdout
     return out, proc
 
@@ -104,7 +105,7 @@ def test_bad_params_stop_bringup_before_any_node(tmp_path):
 def test_killed_node_stops_the_run(tmp_path):
     """README: a node that exits early stops the run, bringup exits 1 naming it."""
     out = tmp_path / 'run'
-    with start_bringup(out, '--duration', '60') as proc:
+    with start_bringup(out, '--processes', '--duration', '60') as proc:
         wait_for_logs(out, ['plant'])
         time.sleep(2.0)
         children = proc.nodes()
@@ -121,7 +122,7 @@ def test_killed_node_stops_the_run(tmp_path):
 def test_sigint_leaves_no_process(tmp_path):
     """README: Ctrl-C or SIGINT stops everything cleanly, exit code 130."""
     out = tmp_path / 'run'
-    with start_bringup(out, '--duration', '60') as proc:
+    with start_bringup(out, '--processes', '--duration', '60') as proc:
         wait_for_logs(out, ['plant'])
         time.sleep(1.5)
         children = proc.nodes()

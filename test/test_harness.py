@@ -82,7 +82,7 @@ def test_graph_env_and_tag():
 @pytest.mark.timeout(120)
 def test_sigkilled_bringup_leaves_no_node(tmp_path):
     out = tmp_path / 'run'
-    with start_bringup(out, '--duration', '60', '--no-record') as proc:
+    with start_bringup(out, '--processes', '--duration', '60', '--no-record') as proc:
         wait_for_logs(out, ['plant'])
         wait_until(lambda: len(proc.nodes()) == 4, 20, 'four node processes')
         nodes = proc.nodes()

@@ -19,6 +19,7 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
 
+from ..cdr import decoder
 from ..core.params import ConfigError, check_value, config_from_flat
 from ..core.spec import SPEC_BY_NAME, SPECS
 from ..core.timebase import scenario_start_ns, seconds
@@ -82,6 +83,18 @@ class ConfiguredNode(Node):
     def publisher(self, msg_type, topic: str, qos):
         """A publisher that counts what it sends (logged at shutdown, read by the soak)."""
         return CountingPublisher(self.create_publisher(msg_type, topic, qos), topic, self.published)
+
+    def subscription(self, msg_type, topic: str, callback, qos):
+        """A subscription whose callback gets a view decoded from the raw CDR (:mod:`..cdr`).
+
+        The view has the message's attribute paths; it costs a tenth of rclpy's message
+        objects (an Odometry: 4 us instead of 50 us), most of a lockstep step otherwise.
+        """
+        if os.environ.get(DECODE_VAR) == 'rclpy':  # A/B runs: rclpy's message objects
+            return self.create_subscription(msg_type, topic, callback, qos)
+        decode = decoder(msg_type)
+        return self.create_subscription(msg_type, topic, lambda data: callback(decode(data)),
+                                        qos, raw=True)
 
     def log_counts(self) -> None:
         counts = ', '.join(f'{t}={n}' for t, n in sorted(self.published.items()))
@@ -156,14 +169,29 @@ def all_finite(*values) -> bool:
     return all(math.isfinite(v) for v in values)
 
 
+#: environment variable: 'rclpy' makes the nodes' subscriptions deserialize with rclpy (A/B runs)
+DECODE_VAR = 'DIFFBOT_DECODE'
+#: environment variable that picks the executor: 'events' (default) or 'single' (A/B runs)
+EXECUTOR_VAR = 'DIFFBOT_EXECUTOR'
+
+
 def make_executor():
-    """rclpy's EventsExecutor where available (several times faster per callback)."""
+    """rclpy's EventsExecutor where available (several times faster per callback).
+
+    ``DIFFBOT_EXECUTOR=single`` picks rclpy's SingleThreadedExecutor instead (for
+    comparisons; an unknown value is a one-line error).
+    """
+    choice = os.environ.get(EXECUTOR_VAR, 'events')
+    if choice not in ('events', 'single'):
+        raise ConfigError(f'{EXECUTOR_VAR}={choice!r}: allowed events, single')
     try:
-        from rclpy.experimental import EventsExecutor
-        return EventsExecutor()
+        if choice == 'events':
+            from rclpy.experimental import EventsExecutor
+            return EventsExecutor()
     except ImportError:  # pragma: no cover - older rclpy
-        from rclpy.executors import SingleThreadedExecutor
-        return SingleThreadedExecutor()
+        pass
+    from rclpy.executors import SingleThreadedExecutor
+    return SingleThreadedExecutor()
 
 
 def apply_discovery_defaults() -> None:
@@ -195,11 +223,11 @@ def run_node(factory, argv=None) -> int:
     signal.signal(signal.SIGTERM, handler)
     try:
         node = factory()
+        executor = make_executor()
     except ConfigError as exc:
         print(f'error: {exc}', file=sys.stderr)
         rclpy.try_shutdown()
         return 2
-    executor = make_executor()
     executor.add_node(node)
     try:
         while stop['signal'] is None and not getattr(node, 'finished', False):

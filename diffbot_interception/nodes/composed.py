@@ -37,6 +37,8 @@ from ._common import apply_discovery_defaults, make_executor
 
 #: the graph's nodes in start order (listeners before the plant that drives them)
 NODES = ('reference', 'error_transform', 'controller', 'plant')
+#: the runner's last line starts with this (bringup's supervisor quotes it)
+END_MARK = 'composed: end: '
 SPIN_SLICE = 0.05  # [s] the loop looks at signals, a finished plant and stopped nodes this often
 DRAIN_QUIET, DRAIN_LIMIT = 0.05, 2.0  # [s] the recorder drains until idle this long, at most
 
@@ -108,7 +110,7 @@ def spin(nodes: dict, executor, stop: dict) -> tuple[int, str]:
     """Spin until a signal, the plant's end or a failure; returns (exit code, why).
 
     A callback that raises ends the spin naming its node (traceback to stderr); so does
-    a node that stops (destroyed, or taken off the executor).
+    a node that stops (SystemExit in its callback, destroyed, or taken off the executor).
     """
     plant = nodes.get('plant')
     never = rclpy.task.Future()  # spin_until_future_complete returns each SPIN_SLICE
@@ -117,10 +119,12 @@ def spin(nodes: dict, executor, stop: dict) -> tuple[int, str]:
             return 0, 'plant finished the scenario'
         try:
             executor.spin_until_future_complete(never, timeout_sec=SPIN_SLICE)
-        except Exception as exc:  # noqa: BLE001 - any node's error ends the run, named
-            traceback.print_exc()
+        except (Exception, SystemExit) as exc:  # noqa: BLE001 - any node's end ends the run
             name = culprit(exc, nodes)
             who = f'node {name!r}' if name else 'a node (not identified)'
+            if isinstance(exc, SystemExit):
+                return 1, f'{who} stopped (SystemExit({exc.code!r}) in a callback)'
+            traceback.print_exc()
             return 1, f'{who} failed: {type(exc).__name__}: {exc}'
         gone = stopped(nodes, executor)
         if gone:
@@ -182,12 +186,12 @@ def main(argv=None) -> int:
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, lambda signum, _frame: stop.__setitem__('signal', signum))
     try:
+        executor = make_executor()
         nodes = build_nodes(names, args.sim_time, args.record)
     except ConfigError as exc:
         print(f'error: {exc}', file=sys.stderr)
         rclpy.try_shutdown()
         return 2
-    executor = make_executor()
     for node in nodes.values():
         executor.add_node(node)
     t0 = time.monotonic()
@@ -196,7 +200,7 @@ def main(argv=None) -> int:
     finally:
         shut_down(nodes, executor)
         rclpy.try_shutdown()
-    print(f'composed: {why} after {time.monotonic() - t0:.2f} s', file=sys.stderr, flush=True)
+    print(f'{END_MARK}{why} after {time.monotonic() - t0:.2f} s', file=sys.stderr, flush=True)
     return code
 
 

@@ -16,7 +16,8 @@ from nav_msgs.msg import Odometry
 
 from ..core.controllers import control, limit_command, pack_controller, pack_limits
 from ..core.timebase import seconds
-from ..messages import posture, set_stamp, stamp_ns, twist_of
+from .. import cdr
+from ..messages import posture, stamp_ns, twist_of
 from ._common import DATA_QOS, ConfiguredNode, WARN_PERIOD, StampPairs, all_finite, run_node
 
 class ControllerNode(ConfiguredNode):
@@ -27,8 +28,8 @@ class ControllerNode(ConfiguredNode):
         self.cp, self.lp = pack_controller(self.cfg), pack_limits(self.cfg.limits)
         self.stamped = self.cfg.ros.cmd_vel_stamped
         self.pub = self.publisher(TwistStamped if self.stamped else Twist, 'cmd_vel', DATA_QOS)
-        self.create_subscription(PoseStamped, 'tracking_error', self._on_error, DATA_QOS)
-        self.create_subscription(Odometry, 'reference', self._on_reference, DATA_QOS)
+        self.subscription(PoseStamped, 'tracking_error', self._on_error, DATA_QOS)
+        self.subscription(Odometry, 'reference', self._on_reference, DATA_QOS)
         self.lockstep = self.cfg.ros.mode == 'lockstep'
         self.pairs = StampPairs()  # lockstep: (tracking error, reference) of one stamp
         self.last = {'error': None, 'reference': None}  # (stamp_ns, receive_ns, values)
@@ -119,13 +120,9 @@ class ControllerNode(ConfiguredNode):
 
     def publish(self, t_ns: int, v: float, w: float) -> None:
         if self.stamped:
-            msg = TwistStamped()
-            set_stamp(msg.header, t_ns, self.cfg.ros.base_frame)
-            twist = msg.twist
+            self.pub.publish(cdr.twist(v, w, t_ns, self.cfg.ros.base_frame))
         else:
-            msg = twist = Twist()
-        twist.linear.x, twist.angular.z = float(v), float(w)
-        self.pub.publish(msg)
+            self.pub.publish(cdr.twist(v, w))
 
     def on_shutdown(self) -> None:
         """Final zero command so a real robot stops now, not after its driver's timeout."""

@@ -11,7 +11,8 @@ from nav_msgs.msg import Odometry
 from ..core.trajectories import pack_trajectory, unicycle_arc
 from ..core.transform import pack_strategy, tracking_error
 from ..core.timebase import seconds
-from ..messages import pose_twist, quaternion_from_yaw, set_stamp, stamp_ns
+from .. import cdr
+from ..messages import pose_twist, stamp_ns
 from ._common import DATA_QOS, ConfiguredNode, WARN_PERIOD, StampPairs, all_finite, run_node
 
 class ErrorTransformNode(ConfiguredNode):
@@ -21,8 +22,8 @@ class ErrorTransformNode(ConfiguredNode):
         super().__init__(node_name, **kwargs)
         self.sp, self.tp = pack_strategy(self.cfg.strategy), pack_trajectory(self.cfg.scenario)
         self.pub = self.publisher(PoseStamped, 'tracking_error', DATA_QOS)
-        self.create_subscription(Odometry, 'odom', self._on_odom, DATA_QOS)
-        self.create_subscription(Odometry, 'reference', self._on_reference, DATA_QOS)
+        self.subscription(Odometry, 'odom', self._on_odom, DATA_QOS)
+        self.subscription(Odometry, 'reference', self._on_reference, DATA_QOS)
         self.pairs = StampPairs()  # lockstep: (odom, reference) of one stamp
         self.latest_ref = None  # (stamp_ns, receive_ns, pose_twist)
         self.lockstep = self.cfg.ros.mode == 'lockstep'
@@ -67,11 +68,7 @@ class ErrorTransformNode(ConfiguredNode):
         x_r, y_r, th_r, v_r, _ = ref
         x_e, y_e, th_e, _ = tracking_error(self.sp, self.tp, self.scenario_time(t_ns),
                                            x, y, th, x_r, y_r, th_r, v_r)
-        msg = PoseStamped()
-        set_stamp(msg.header, t_ns, self.cfg.ros.base_frame)
-        msg.pose.position.x, msg.pose.position.y = x_e, y_e
-        quaternion_from_yaw(th_e, msg.pose.orientation)
-        self.pub.publish(msg)
+        self.pub.publish(cdr.pose_stamped(t_ns, self.cfg.ros.base_frame, x_e, y_e, th_e))
 
 
 def main(argv=None):

@@ -17,10 +17,12 @@ from sensor_msgs.msg import JointState
 
 from ..core.dynamics import pack_dynamics, pack_perturbation, pack_robot, plant_interval, wheel_speeds
 from ..core.timebase import NS_PER_S, Timing, seconds
-from ..messages import fill_pose_twist, set_stamp, set_time, stamp_ns, twist_of
+from .. import cdr
+from ..messages import stamp_ns, twist_of
 from ._common import DATA_QOS, ConfiguredNode, WARN_PERIOD, all_finite, run_node
 
 
+WHEELS = ('right_wheel_joint', 'left_wheel_joint')  # /wheel_states joint names
 PROGRESS_NS = NS_PER_S  # log the scenario time every simulated second
 #: lockstep start gate: subscribers the graph's own nodes have on each topic
 GRAPH_SUBSCRIBERS = {'odom': 1, 'clock': 1, 'reference': 2, 'tracking_error': 1, 'cmd_vel': 1,
@@ -48,7 +50,7 @@ class PlantNode(ConfiguredNode):
         self.wheel_pub = self.publisher(JointState, 'wheel_states', DATA_QOS)
         self.pert_pub = self.publisher(TwistStamped, 'perturbation', DATA_QOS)
         cmd_type = TwistStamped if c.ros.cmd_vel_stamped else Twist
-        self.create_subscription(cmd_type, 'cmd_vel', self._on_cmd, DATA_QOS)
+        self.subscription(cmd_type, 'cmd_vel', self._on_cmd, DATA_QOS)
         if self.lockstep:
             self.clock_pub = self.publisher(Clock, 'clock', DATA_QOS)
             self.sent_ns = -1
@@ -138,35 +140,24 @@ class PlantNode(ConfiguredNode):
         self.finished = self.t_ns >= self.end_ns
 
     def _publish_state(self, t_ns: int) -> None:
+        """/odom (and /clock in lockstep) as CDR bytes (:mod:`..cdr`: no message objects)."""
         stamp = t_ns + self.t0_ns
         x, y, th, v, w = self.s[:5]
-        odom = Odometry()
-        set_stamp(odom.header, stamp, self.cfg.ros.odom_frame)
-        odom.child_frame_id = self.cfg.ros.base_frame
-        fill_pose_twist(odom, x, y, th, v, w)
-        self.odom_pub.publish(odom)
+        ros = self.cfg.ros
+        self.odom_pub.publish(cdr.odometry(stamp, ros.odom_frame, ros.base_frame, x, y, th, v, w))
         if self.lockstep:  # after /odom: the graph's critical path starts with /odom
-            clock = Clock()
-            set_time(clock.clock, stamp)
-            self.clock_pub.publish(clock)
+            self.clock_pub.publish(cdr.clock(stamp))
 
-    def _wheel_msg(self, stamp) -> JointState:
-        """Wheel angles and speeds now; the torques are filled in once computed."""
-        js = JointState()
-        set_stamp(js.header, stamp, self.cfg.ros.base_frame)
-        js.name = ['right_wheel_joint', 'left_wheel_joint']
-        js.position = [float(self.s[5]), float(self.s[6])]
-        js.velocity = [float(s) for s in wheel_speeds(self.s[3], self.s[4], self.rp_true)]
-        return js
+    def _wheel_msg(self, stamp) -> tuple:
+        """(stamp, wheel angles, wheel speeds) now; the torques are added once computed."""
+        return (stamp, (float(self.s[5]), float(self.s[6])),
+                tuple(float(s) for s in wheel_speeds(self.s[3], self.s[4], self.rp_true)))
 
     def _publish_inputs(self, js, stamp, tau_r, tau_l, dv, dw) -> None:
         """/wheel_states (torques of the interval from ``stamp``) and /perturbation."""
-        js.effort = [float(tau_r), float(tau_l)]
-        self.wheel_pub.publish(js)
-        pert = TwistStamped()
-        set_stamp(pert.header, stamp, self.cfg.ros.base_frame)
-        pert.twist.linear.x, pert.twist.angular.z = float(dv), float(dw)
-        self.pert_pub.publish(pert)
+        frame = self.cfg.ros.base_frame
+        self.wheel_pub.publish(cdr.joint_state(js[0], frame, WHEELS, js[1], js[2], (tau_r, tau_l)))
+        self.pert_pub.publish(cdr.twist(dv, dw, stamp, frame))
 
 
 def main(argv=None):

@@ -12,7 +12,8 @@ from rosgraph_msgs.msg import Clock
 
 from ..core.timebase import ns
 from ..core.trajectories import pack_trajectory, reference_state
-from ..messages import fill_pose_twist, quaternion_from_yaw, set_stamp, stamp_ns
+from .. import cdr
+from ..messages import quaternion_from_yaw, set_stamp, stamp_ns
 from ._common import DATA_QOS, LATCHED_QOS, ConfiguredNode, run_node
 
 PATH_POINTS = 400
@@ -29,7 +30,7 @@ class ReferenceNode(ConfiguredNode):
         self.path_pub.publish(self._path())
         self.dtc_ns, self.sent_ns = ns(self.cfg.scenario.dt_control), -1
         if self.cfg.ros.mode == 'lockstep':
-            self.create_subscription(Clock, 'clock', self._on_clock, DATA_QOS)
+            self.subscription(Clock, 'clock', self._on_clock, DATA_QOS)
         else:
             self.create_timer(self.publish_period(), self._on_timer)
 
@@ -67,11 +68,7 @@ class ReferenceNode(ConfiguredNode):
     def publish(self, t_ns: int) -> None:
         t = self.scenario_time(t_ns)
         x, y, th, v, w, _, _ = reference_state(self.tp, t)
-        msg = Odometry()
-        set_stamp(msg.header, t_ns, self.cfg.ros.odom_frame)
-        msg.child_frame_id = 'reference'
-        fill_pose_twist(msg, x, y, th, v, w)
-        self.pub.publish(msg)
+        self.pub.publish(cdr.odometry(t_ns, self.cfg.ros.odom_frame, 'reference', x, y, th, v, w))
 
 
 def main(argv=None):
