@@ -91,10 +91,23 @@ def _clock(r: _Reader) -> View:
     return View(clock=View(sec=sec, nanosec=nanosec))
 
 
+def _joint_state(r: _Reader) -> View:
+    header = r.header()
+    (n,) = r.unpack('I', 4, 4)
+    names = [r.string() for _ in range(n)]
+    arrays = []
+    for _ in range(3):
+        (k,) = r.unpack('I', 4, 4)
+        arrays.append(list(r.unpack(f'{k}d', 8 * k, 8)) if k else [])
+    return View(header=header, name=names, position=arrays[0], velocity=arrays[1],
+                effort=arrays[2])
+
+
 #: ROS type name -> decoder of a reader positioned after the encapsulation
 DECODERS = {'nav_msgs/msg/Odometry': _odometry, 'geometry_msgs/msg/PoseStamped': _pose_stamped,
             'geometry_msgs/msg/TwistStamped': _twist_stamped,
-            'geometry_msgs/msg/Twist': _twist, 'rosgraph_msgs/msg/Clock': _clock}
+            'geometry_msgs/msg/Twist': _twist, 'rosgraph_msgs/msg/Clock': _clock,
+            'sensor_msgs/msg/JointState': _joint_state}
 
 
 def type_name(msg_type) -> str:
@@ -200,5 +213,6 @@ def joint_state(t_ns: int, frame_id: str, names, position, velocity, effort) -> 
         out.string(name)
     for values in (position, velocity, effort):
         out.pack('I', 4, len(values))
-        out.pack(f'{len(values)}d', 8, *map(float, values))  # aligned even when empty
+        if values:  # an empty sequence has no alignment padding
+            out.pack(f'{len(values)}d', 8, *map(float, values))
     return out.bytes()

@@ -74,15 +74,33 @@ def test_views_equal_rclpy_deserialization(msg_type):
 
 
 def test_every_decoder_is_checked_and_big_endian_is_read():
-    assert {type_name(t) for t in FIELDS} == set(DECODERS)
+    assert {type_name(t) for t in FIELDS} | {'sensor_msgs/msg/JointState'} == set(DECODERS)
     be = b'\x00\x00\x00\x00' + struct.pack('>iI', 5, 9)
     assert stamp_ns(decoder(Clock)(be).clock) == 5_000_000_009
 
 
 def test_an_unsupported_type_is_refused_by_name():
+    from sensor_msgs.msg import Imu
+    with pytest.raises(KeyError, match='Imu'):
+        decoder(Imu)
+
+
+def test_joint_state_view_equals_rclpy():
     from sensor_msgs.msg import JointState
-    with pytest.raises(KeyError, match='JointState'):
-        decoder(JointState)
+    rng = random.Random(5)
+    for _ in range(200):
+        n = rng.randint(0, 4)
+        msg = JointState(name=['w' * rng.randint(0, 7) for _ in range(n)],
+                         position=_floats(rng, n), velocity=_floats(rng, rng.randint(0, 3)),
+                         effort=_floats(rng, n))
+        _header(rng, msg.header)
+        data = serialize_message(msg)
+        ours, theirs = decoder(JointState)(data), deserialize_message(data, JointState)
+        assert stamp_ns(ours.header.stamp) == stamp_ns(theirs.header.stamp)
+        assert ours.name == list(theirs.name) and ours.header.frame_id == theirs.header.frame_id
+        for field in ('position', 'velocity', 'effort'):
+            assert all(_same(a, b) for a, b in zip(getattr(ours, field), getattr(theirs, field)))
+            assert len(getattr(ours, field)) == len(getattr(theirs, field))
 
 
 def _encoded_cases():
@@ -122,9 +140,8 @@ def _encoded_cases():
 
 
 def test_encoders_write_what_rclpy_serializes():
-    """Same length and the same message back (padding bytes are not specified by CDR)."""
+    """rclpy reads our bytes back as the message (padding and the trailing bytes rclpy
+    leaves after the data are not specified by CDR, so bytes are not compared)."""
     for msg, ours in _encoded_cases():
-        theirs = serialize_message(msg)
-        assert len(ours) == len(theirs), type(msg).__name__
         back = deserialize_message(ours, type(msg))
-        assert serialize_message(back) == theirs or back == msg, type(msg).__name__
+        assert back == msg, type(msg).__name__

@@ -8,12 +8,15 @@ from the bag are computed with the core's error transform for the config's strat
 """
 from __future__ import annotations
 
+import functools
 import math
 from pathlib import Path
 
 import numpy as np
 
-from ..bag.reader import iter_messages
+from .. import cdr
+from ..bag import msgdefs
+from ..bag.reader import deserialize, iter_raw
 from ..core.controllers import control, pack_controller
 from ..core.metrics import run_metrics
 from ..core.timebase import ns, scenario_start_ns, seconds
@@ -40,9 +43,13 @@ def _row(topic, msg, log_ns):
 def read_series(bag) -> dict:
     """``{topic: (stamps (n,) int64, values (n, k))}``, one sample per stamp (first kept)."""
     rows = {t: {} for t in TOPICS}
-    for topic, msg, log_ns, _ in iter_messages(bag, TOPICS):
-        t_ns, values = _row(topic, msg, log_ns)
-        rows[topic].setdefault(t_ns, values)
+    views = {}  # cdr views: a tenth of rclpy's deserialization (whole seconds on a long bag)
+    for raw in iter_raw(bag, TOPICS):
+        if raw.type not in views:
+            views[raw.type] = cdr.decoder(msgdefs.message_class(raw.type)) \
+                if raw.type in cdr.DECODERS else functools.partial(deserialize, raw.type)
+        t_ns, values = _row(raw.topic, views[raw.type](raw.data), raw.log_time_ns)
+        rows[raw.topic].setdefault(t_ns, values)
     out = {}
     for topic, by_stamp in rows.items():
         stamps = np.array(sorted(by_stamp), dtype=np.int64)
