@@ -9,12 +9,13 @@ when asked, a cProfile of its main thread.  Each configuration runs ``SHORT`` an
 ``LONG`` simulated seconds and the figures are the differences divided by the
 difference in steps, so start-up, discovery, the start gate and shutdown cancel out.
 
-Categories of the profile (tottime of the functions, per step): the executor's C++
+Categories of the profile (tottime of the functions, per step, summed over the graph's
+processes, bringup's own supervision left out): the executor's C++
 (dispatch, rmw take, CDR -> C, waiting), rosidl message classes (Python constructors
 and field setters, also called by C when a message is converted to Python), publish
 (Python -> C, CDR, the DDS write and in-process delivery), the recorder (node, bag
 writer, mcap), rclpy's Python layer (time source, clocks, logging), our node code
-(nodes, messages, core), other.  cProfile inflates Python calls several-fold, so the
+(nodes, messages, core), time.sleep (the controller's shutdown pause), other.  cProfile inflates Python calls several-fold, so the
 shares are indicative; the steps/s figures come from runs without the profiler.
 Beside them: rclpy's serialize/deserialize of one step's messages, without DDS.
 """
@@ -42,7 +43,7 @@ if _dir:
         _prof.enable()
     def _dump():
         name = next((a for a in sys.argv if 'diffbot_interception' in a), sys.argv[0])
-        name = name.rsplit('.', 1)[-1].removesuffix('_node')
+        name = os.path.basename(name).removesuffix('.py').removesuffix('_node')
         stem = os.path.join(_dir, f'{name}.{os.getpid()}')
         with open(stem + '.json', 'w') as fh:
             json.dump({'name': name, 'cpu': time.process_time()}, fh)
@@ -52,9 +53,10 @@ if _dir:
     atexit.register(_dump)
 '''
 CATEGORIES = (
+    ('idle_sleep', lambda f, n: 'time.sleep' in n),
     ('executor', lambda f, n: 'spin_until_future_complete' in n or 'spin_once' in n),
     ('message_classes', lambda f, n: '_msgs/msg/' in f or 'builtin_interfaces/msg' in f),
-    ('publish', lambda f, n: n.endswith('.publish}') or n == 'publish' and f == '~'),
+    ('publish', lambda f, n: f == '~' and 'publish' in n),
     ('recorder', lambda f, n: 'recorder_node' in f or '/bag/' in f or '/mcap/' in f
      or 'zstd' in n or 'compress' in n),
     ('rclpy_python', lambda f, n: '/rclpy/' in f),
@@ -93,7 +95,8 @@ def one_run(root: Path, tag: str, config, duration: float, prof: bool):
     for path in pdir.glob('*.json'):
         d = json.loads(path.read_text())
         cpu[d['name']] = cpu.get(d['name'], 0.0) + d['cpu']
-    cats = profile_categories(sorted(pdir.glob('*.prof'))) if prof else {}
+    graph = [p for p in sorted(pdir.glob('*.prof')) if not p.name.startswith('bringup.')]
+    cats = profile_categories(graph) if prof else {}  # the graph's processes, not bringup
     stamps, recv, _ = bag_times(root / tag / 'bag', '/odom')
     return cpu, cats, stepping_rate(stamps, recv, 0.001)
 
@@ -135,6 +138,23 @@ def serialization_us() -> dict:
 
 #: (bringup mode, DIFFBOT_EXECUTOR, DIFFBOT_DECODE): raw = the nodes' CDR views (default),
 #: rclpy = rclpy's message objects (as before the views)
+def idle_cpu_percent(root: Path, executor: str, seconds: float = 3.0) -> float:
+    """CPU [%] of one node process (the controller, lockstep, no inputs) idling ``seconds``:
+    does the executor busy-loop with nothing to do?"""
+    import psutil
+    from diffbot_interception.core.params import dump_config, load_config
+    from diffbot_interception.testing.graph import start_node, wait_for_text
+    params, log = root / f'idle_{executor}.yaml', root / f'idle_{executor}.log'
+    dump_config(load_config(None), params)
+    env = dict(os.environ, DIFFBOT_EXECUTOR=executor)
+    with start_node('controller_node', 113, params, log=log, env=env) as proc:
+        wait_for_text(log, 'parameters read', timeout=60)
+        ps = psutil.Process(proc.pid)
+        c0, t0 = sum(ps.cpu_times()[:2]), time.monotonic()
+        time.sleep(seconds)
+        return 100.0 * (sum(ps.cpu_times()[:2]) - c0) / (time.monotonic() - t0)
+
+
 CONFIGS = (('composed', 'events', 'raw'), ('composed', 'events', 'rclpy'),
            ('composed', 'single', 'raw'), ('processes', 'events', 'raw'),
            ('processes', 'events', 'rclpy'), ('processes', 'single', 'raw'))
@@ -185,6 +205,11 @@ def run(say=print) -> list[dict]:
         for cat, us in sorted(r.get('cats', {}).items(), key=lambda kv: -kv[1]):
             out.append(entry(f'{tag}.profile.{cat}', 100.0 * us / total,
                              f'% of profiled time per step ({us:.0f} us under cProfile)'))
+    for executor in ('events', 'single'):
+        pct = idle_cpu_percent(root, executor)
+        say(f'  idle controller process, {executor} executor: {pct:.1f} % CPU')
+        out.append(entry(f'graph.idle_node_cpu_percent.{executor}', pct,
+                         '% CPU of one idle node process (separate-process busy-loop check)'))
     ser = serialization_us()
     out.append(entry('graph.step.serialize_us', ser['serialize'],
                      'us per step: rclpy serialize of the 7 messages, no DDS'))

@@ -107,6 +107,7 @@ def node_processes(cfg, args, run_dir: Path, params: Path) -> list[NodeProcess]:
 
 
 def main(argv=None) -> int:
+    t_begin = time.monotonic()
     args = build_parser().parse_args(argv)
     try:
         cfg = resolve_config(args)
@@ -139,7 +140,10 @@ def main(argv=None) -> int:
     if status.failed:
         print(f'bringup: {status.message}', file=sys.stderr)
         return 1
+    t_graph = time.monotonic()
     code = finish_run(cfg, run_dir, args)
+    print(f'bringup: wall {time.monotonic() - t_begin:.1f} s: graph {t_graph - t_begin:.1f} s '
+          f'(start, scenario, stop), report {time.monotonic() - t_graph:.1f} s', flush=True)
     if status.interrupted:
         return 130
     return code

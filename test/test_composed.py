@@ -2,8 +2,9 @@
 
 Real graphs over Fast DDS.  Faults are injected into the real nodes by a
 ``sitecustomize`` on the graph's PYTHONPATH (every process of the graph loads it),
-which patches one node method to raise, or to exit, at a given call; the graph, the
-supervisor and the composed runner are the shipped ones.  Bags are read back with
+which patches the control law (a core function the controller node calls each step)
+to raise, or to exit, at a given call; the graph, the supervisor and the composed
+runner are the shipped ones.  Bags are read back with
 mcap_ros2.
 """
 import os
@@ -24,22 +25,25 @@ import importlib, os
 spec = os.environ.get('DIFFBOT_TEST_FAULT')
 if spec:
     where, action, after = spec.split(':')
-    module, cls, method = where.rsplit('.', 2)
-    klass = getattr(importlib.import_module(module), cls)
-    original, calls = getattr(klass, method), [0]
-    def patched(self, *args, **kwargs):
+    module, name = where.rsplit('.', 1)
+    owner = importlib.import_module(module)
+    original, calls = getattr(owner, name), [0]
+    def patched(*args, **kwargs):
         calls[0] += 1
         if calls[0] == int(after):
             if action == 'raise':
                 raise RuntimeError('injected fault')
             raise SystemExit(0)
-        return original(self, *args, **kwargs)
-    setattr(klass, method, patched)
+        return original(*args, **kwargs)
+    setattr(owner, name, patched)
 '''
+# a core function, patched before any node module binds it (a node process runs its
+# module as __main__, a class patched in the imported module would not be the one run)
+CONTROL = 'diffbot_interception.core.controllers.control'
 
 
 def fault_env(tmp_path, spec):
-    """Environment whose Python processes patch ``module.Class.method`` (``spec``)."""
+    """Environment whose Python processes patch the function ``module.name`` (``spec``)."""
     site = tmp_path / 'site'
     site.mkdir(exist_ok=True)
     (site / 'sitecustomize.py').write_text(FAULT)
@@ -67,11 +71,10 @@ def published(out) -> dict:
 def test_a_failing_node_ends_the_run_naming_it(tmp_path, mode, action):
     """An exception in one node's callback, or a node that exits, ends the run: exit 1,
     the node named; the bag is still finalised and nothing is left running."""
-    where = 'diffbot_interception.nodes.controller_node.ControllerNode.command'
     out = tmp_path / 'run'
     t0 = time.monotonic()
-    proc = run_bringup(out, mode, '--duration', '30', env=fault_env(tmp_path, f'{where}:{action}:300'),
-                       timeout=90)
+    proc = run_bringup(out, mode, '--duration', '30', timeout=90,
+                       env=fault_env(tmp_path, f'{CONTROL}:{action}:300'))
     assert proc.returncode == 1, proc.stderr + proc.stdout
     assert "'controller'" in proc.stderr, proc.stderr
     if action == 'raise':
