@@ -1,6 +1,7 @@
 """ROS graph benchmark: lockstep stepping rate, realtime jitter and latency, realtime vs lockstep J.
 
-Every figure comes from real ``bringup`` runs (one process per node, Fast DDS, ROS_DOMAIN_ID
+Every figure comes from real ``bringup`` runs (composed, the default, and ``--processes``
+where named; Fast DDS, ROS_DOMAIN_ID
 ``DOMAIN``, localhost discovery) on the paper scenario (config/paper_circle.yaml), dt_plant 1 ms.
 The machine is shared: rates are medians of several runs, configurations interleaved, and
 each ratio is taken between figures of this one invocation.
@@ -13,7 +14,8 @@ each ratio is taken between figures of this one invocation.
    stamps, so a lost sample changes nothing).  The first ``SKIP_STEPS`` steps are start-up
    (the plant re-sends step 0, and often step 1, every ``ros.lockstep_resend`` until the
    whole graph is matched) and, with shutdown, outside the interval.  Median of ``ROUNDS``
-   runs.  Target: >= 1000 control steps/s (10x real time at 100 Hz).
+   runs.  Targets: >= 1000 control steps/s at 100 Hz; >= 3000 at 1 kHz with the recorder
+   (issue 14; moonshot 5000).  1 kHz runs both composed and as processes, interleaved.
 2. Realtime (``--mode realtime``, 100 Hz control, 1 kHz plant, paper scenario), from the
    bag: control-period jitter |period - 1/rate| of /cmd_vel, from its publish times (DDS
    source timestamp = when the controller wrote it) and from its log times (when the
@@ -24,7 +26,8 @@ each ratio is taken between figures of this one invocation.
    its output with the odom stamp); latency = cmd_vel write time - odom write time (and
    cmd_vel receive time - odom write time).  One system clock for all processes.  Samples:
    what was written in [t0 + 0.1 s, t0 + T].  Each percentile is the median over the runs.
-   Target: p99 jitter < 2 ms at 100 Hz.
+   Targets (issue 14): p99 jitter < 1 ms and p99 odom -> cmd_vel latency < 1 ms at 100 Hz,
+   composed (3 runs) and as processes (3 runs).
 3. J_ITSE (own) of realtime vs lockstep on the paper scenario at 100 Hz and 200 Hz control,
    1 kHz plant, recomputed from each bag's complete /tracking_error series (the ITSE sum of
    core.metrics), next to bringup's metrics.json and the offline simulator.  In realtime
