@@ -24,6 +24,7 @@ from pathlib import Path
 from . import bringup_excite as excite
 from .core.params import (ConfigError, default_config_path, dump_config, load_config,
                           parse_overrides, read_params, ros_settings)
+from .composition import composed_process
 from .core.path import PathError
 from .core.spec import CONTROLLERS, STRATEGIES
 from .progress import ENV as PROGRESS_ENV, StallWatch
@@ -71,6 +72,14 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument('--no-plant', action='store_true',
                    help='start everything but the plant: a real robot driver serves cmd_vel/odom')
     p.add_argument('--no-record', action='store_true', help='do not start the recorder')
+    p.add_argument('--no-figures', action='store_true', help='write metrics.json, draw no figures')
+    how = p.add_mutually_exclusive_group()
+    how.add_argument('--composed', dest='composed', action='store_true', default=None,
+                     help='every node and the recorder in one process on one executor (default '
+                          'in simulation: the fastest; see README)')
+    how.add_argument('--processes', dest='composed', action='store_false',
+                     help='one process per node (default with --no-plant: a robot wants the '
+                          'isolation, a node that crashes hard takes only itself down)')
     p.add_argument('--out', type=Path, help='run directory (default: runs/<UTC time>_<scenario>/); '
                    'one that holds a run is refused unless --overwrite')
     p.add_argument('--overwrite', action='store_true',
@@ -152,6 +161,10 @@ def node_processes(cfg, args, run_dir: Path, params: Path, ros_args, topics) -> 
         return excite.processes(args, run_dir, params, ros_args)
     sim_time = cfg.ros.mode == 'lockstep'
     names = [n for n in NODES if not (args.no_plant and n == 'plant')]
+    if args.composed:
+        recorded = [topics[t] for t in GRAPH_TOPICS] if ros_args else None
+        return [composed_process(names, None if args.no_record else run_dir / 'bag', sim_time,
+                                 params, run_dir, extra=ros_args, topics=recorded)]
     procs = []
     if not args.no_record:
         extra = ['-p', f'bag_path:={run_dir / "bag"}']
@@ -212,7 +225,10 @@ def setup(args) -> Launch:
 
 
 def main(argv=None) -> int:
+    t_begin = time.monotonic()
     args = build_parser().parse_args(argv)
+    if args.composed is None:  # simulation: one process; a real robot: one per node
+        args.composed = not args.no_plant
     try:
         launch = setup(args)
     except (ConfigError, ArgumentError, PathError) as exc:
@@ -228,7 +244,8 @@ def main(argv=None) -> int:
     dump_config(cfg, params, extra=launch.qos)
     env = dict(launch.graph.apply(os.environ), PYTHONUNBUFFERED='1', RCUTILS_COLORIZED_OUTPUT='0')
     name = f'{cfg.scenario.trajectory}_{cfg.strategy.name}_{cfg.controller.name}'
-    print(f'bringup: {name}, mode {cfg.ros.mode}, {launch.graph.describe()}, namespace '
+    how = 'composed' if args.composed else 'processes'
+    print(f'bringup: {name}, mode {cfg.ros.mode}, {how}, {launch.graph.describe()}, namespace '
           f'{launch.namespace}, run directory {run_dir}', flush=True)
     procs = node_processes(cfg, args, run_dir, params, launch.ros_args, launch.topics)
     status = supervise(cfg, args, procs, env)
@@ -236,7 +253,10 @@ def main(argv=None) -> int:
     if status.failed:
         print(f'bringup: {status.message}', file=sys.stderr)
         return 1
+    t_graph = time.monotonic()
     code = finish_run(cfg, run_dir, args, launch.topics)
+    print(f'bringup: wall {time.monotonic() - t_begin:.1f} s: graph {t_graph - t_begin:.1f} s '
+          f'(start, scenario, stop), report {time.monotonic() - t_graph:.1f} s', flush=True)
     if status.interrupted:
         return 130
     return code
@@ -255,7 +275,7 @@ def _report_stop(times) -> None:
 
 def supervise(cfg, args, procs, env):
     """Run the processes to the end of the scenario; in lockstep with a stall watch."""
-    end_node = None if args.no_plant else 'plant'
+    end_node = None if args.no_plant else ('composed' if args.composed else 'plant')
     wall_limit = None
     if args.excite:
         end_node, wall_limit = 'excite', excite.wall_limit(args)
@@ -270,7 +290,9 @@ def supervise(cfg, args, procs, env):
         stall = StallWatch(progress_dir, cfg.ros.lockstep_stall_timeout,
                            start_grace=0.4 * len(procs) + 10.0)
     # realtime on a path: the reference node ends the run at the goal (also with a real robot)
-    also_end = ('reference',) if cfg.ros.mode == 'realtime' and cfg.scenario.trajectory == 'path' else ()
+    also_end = ()
+    if cfg.ros.mode == 'realtime' and cfg.scenario.trajectory == 'path':
+        also_end = ('composed',) if args.composed else ('reference',)
     try:
         return Supervisor(procs, env, end_node=end_node, wall_limit=wall_limit, stall=stall,
                           also_end=also_end).run()
@@ -290,7 +312,8 @@ def finish_run(cfg, run_dir: Path, args, topics=None) -> int:
     from .tools.results import format_table
     try:
         names = {f'/{t}': topics[t] for t in REPORT_TOPICS} if topics else None
-        runs = report_bag(run_dir / 'bag', cfg, run_dir, source='bringup', topics=names)
+        runs = report_bag(run_dir / 'bag', cfg, run_dir, source='bringup', topics=names,
+                          figures=not args.no_figures)
     except Exception as exc:  # noqa: BLE001 - the run itself succeeded; say what failed
         print(f'bringup: the report on {run_dir / "bag"} failed: {exc}', file=sys.stderr)
         return 1

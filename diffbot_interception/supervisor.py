@@ -41,14 +41,16 @@ class NodeProcess:
     run_dir: Path
     use_sim_time: bool
     proc: subprocess.Popen | None = None
+    args: list = field(default_factory=list)  # the module's own arguments, before --ros-args
 
     @property
     def log_path(self) -> Path:
         return self.run_dir / 'logs' / f'{self.name}.log'
 
     def start(self, env) -> None:
-        cmd = [sys.executable, '-m', self.module, '--ros-args', '--params-file', str(self.params),
-               '-p', f'use_sim_time:={"true" if self.use_sim_time else "false"}', *self.extra]
+        cmd = [sys.executable, '-m', self.module, *self.args, '--ros-args', '--params-file',
+               str(self.params), '-p', f'use_sim_time:={"true" if self.use_sim_time else "false"}',
+               *self.extra]
         env = dict(env, **{PARENT_ENV: str(os.getpid())})
         with open(self.log_path, 'wb') as log:
             self.proc = subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT, env=env,
@@ -63,6 +65,15 @@ class NodeProcess:
             return ''
         return {'T': 'stopped', 't': 'stopped (traced)', 'R': 'running', 'S': 'sleeping',
                 'D': 'in uninterruptible wait', 'Z': 'exited'}.get(code, code)
+
+    @property
+    def records(self) -> bool:
+        """True for the recorder (stopped last, once the others sent their last messages)."""
+        return self.name == 'recorder'
+
+    def exit_message(self, code: int) -> str:
+        return (f'node {self.name!r} exited with code {code}; its last log lines '
+                f'({self.log_path}):\n{self.tail()}')
 
     def alive(self) -> bool:
         return self.proc is not None and self.proc.poll() is None
@@ -130,11 +141,10 @@ class Supervisor:
                 if code is None:
                     continue
                 if (p.name == self.end_node or p.name in self.also_end) and code == 0:
-                    time.sleep(0.3)  # let the last messages reach the recorder
+                    if not p.records:  # a process with the recorder in it has drained
+                        time.sleep(0.3)  # let the last messages reach the recorder
                     return Status(finished=True, message=f'{p.name} finished the scenario')
-                return Status(failed=True, message=(
-                    f'node {p.name!r} exited with code {code}; its last log lines '
-                    f'({p.log_path}):\n{p.tail()}'))
+                return Status(failed=True, message=p.exit_message(code))
             self._progress()
             stalled = self._stalled()
             if stalled is not None:
@@ -185,8 +195,8 @@ class Supervisor:
         Returns the seconds each phase took, ``{'nodes': s, 'recorder': s}``, and the
         names of the processes that had to be killed, ``{'killed': [...]}``.
         """
-        first = [p for p in self.procs if p.name != 'recorder']
-        last = [p for p in self.procs if p.name == 'recorder']
+        first = [p for p in self.procs if not p.records]
+        last = [p for p in self.procs if p.records]
         times = {}
         for label, group, grace in (('nodes', first, GRACE), ('recorder', last, RECORDER_GRACE)):
             start = time.monotonic()

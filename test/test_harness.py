@@ -84,7 +84,7 @@ def test_sigkilled_bringup_leaves_no_node(tmp_path):
     """The nodes end by themselves once bringup is gone (PR_SET_PDEATHSIG, issue 10); the
     harness's stop leaves none either way."""
     out = tmp_path / 'run'
-    with start_bringup(out, '--duration', '60', '--no-record') as proc:
+    with start_bringup(out, '--processes', '--duration', '60', '--no-record') as proc:
         wait_for_logs(out, ['plant'])
         wait_until(lambda: len(proc.nodes()) == 4, 20, 'four node processes')
         nodes = proc.nodes()

@@ -19,6 +19,7 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
 
+from ..cdr import decoder
 from ..core.params import ConfigError, config_from_flat
 from ..core.spec import SPEC_BY_NAME, SPECS
 from ..core.timebase import NS_PER_S, scenario_start_ns, seconds
@@ -116,10 +117,19 @@ class ConfiguredNode(Node):
                     raise ConfigError(str(exc)) from None
 
     def subscription(self, msg_type, topic: str, callback, qos, **kwargs):
-        """A subscription whose messages are counted (input rate on /diagnostics); ``kwargs``
-        go to ``create_subscription`` (e.g. ``qos_overriding_options``)."""
-        return self.create_subscription(msg_type, topic, self.diagnostics.counted(topic, callback),
-                                        qos, **kwargs)
+        """A subscription whose messages are counted (input rate on /diagnostics) and whose
+        callback gets a view decoded from the raw CDR (:mod:`..cdr`); ``kwargs`` go to
+        ``create_subscription`` (e.g. ``qos_overriding_options``).
+
+        The view has the message's attribute paths; it costs a tenth of rclpy's message
+        objects (an Odometry: 4 us instead of 50 us), most of a lockstep step otherwise.
+        """
+        counted = self.diagnostics.counted(topic, callback)
+        if os.environ.get(DECODE_VAR) == 'rclpy':  # A/B runs: rclpy's message objects
+            return self.create_subscription(msg_type, topic, counted, qos, **kwargs)
+        decode = decoder(msg_type)
+        return self.create_subscription(msg_type, topic, lambda data: counted(decode(data)),
+                                        qos, raw=True, **kwargs)
 
     def pack(self, cfg) -> dict:
         """``{attribute: packed vector}`` computed from ``cfg`` (runtime parameters go there)."""
@@ -202,14 +212,29 @@ def all_finite(*values) -> bool:
     return all(math.isfinite(v) for v in values)
 
 
+#: environment variable: 'rclpy' makes the nodes' subscriptions deserialize with rclpy (A/B runs)
+DECODE_VAR = 'DIFFBOT_DECODE'
+#: environment variable that picks the executor: 'events' (default) or 'single' (A/B runs)
+EXECUTOR_VAR = 'DIFFBOT_EXECUTOR'
+
+
 def make_executor():
-    """rclpy's EventsExecutor where available (several times faster per callback)."""
+    """rclpy's EventsExecutor where available (several times faster per callback).
+
+    ``DIFFBOT_EXECUTOR=single`` picks rclpy's SingleThreadedExecutor instead (for
+    comparisons; an unknown value is a one-line error).
+    """
+    choice = os.environ.get(EXECUTOR_VAR, 'events')
+    if choice not in ('events', 'single'):
+        raise ConfigError(f'{EXECUTOR_VAR}={choice!r}: allowed events, single')
     try:
-        from rclpy.experimental import EventsExecutor
-        return EventsExecutor()
+        if choice == 'events':
+            from rclpy.experimental import EventsExecutor
+            return EventsExecutor()
     except ImportError:  # pragma: no cover - older rclpy
-        from rclpy.executors import SingleThreadedExecutor
-        return SingleThreadedExecutor()
+        pass
+    from rclpy.executors import SingleThreadedExecutor
+    return SingleThreadedExecutor()
 
 
 def apply_discovery_defaults() -> None:
@@ -247,12 +272,12 @@ def run_node(factory, argv=None) -> int:
     watch = tie_to_supervisor()
     try:
         node = factory()
+        executor = getattr(factory, 'EXECUTOR', make_executor)()
     except ConfigError as exc:
         print(f'error: {exc}', file=sys.stderr)
         rclpy.try_shutdown()
         return 2
     progress = ProgressWriter.from_env(node.get_name())
-    executor = getattr(factory, 'EXECUTOR', make_executor)()
     executor.add_node(node)
     try:
         while stop['signal'] is None and not getattr(node, 'finished', False):

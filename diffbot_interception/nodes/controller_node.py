@@ -28,7 +28,8 @@ from std_msgs.msg import Float64MultiArray
 
 from ..core.controllers import control, limit_command, pack_controller, pack_limits
 from ..core.timebase import seconds
-from ..messages import plan_of, posture, set_stamp, stamp_ns, twist_of
+from .. import cdr
+from ..messages import plan_of, posture, stamp_ns, twist_of
 from ._common import (DATA_QOS, LATCHED_QOS, ConfiguredNode, WARN_PERIOD, StampPairs, all_finite,
                       run_node)
 from ._inputs import InputGate, input_qos, qos_overrides
@@ -187,14 +188,8 @@ class ControllerNode(ConfiguredNode):
         return v, w
 
     def publish(self, t_ns: int, v: float, w: float) -> None:
-        if self.stamped:
-            msg = TwistStamped()
-            set_stamp(msg.header, t_ns, self.cfg.ros.base_frame)
-            twist = msg.twist
-        else:
-            msg = twist = Twist()
-        twist.linear.x, twist.angular.z = float(v), float(w)
-        self.pub.publish(msg, stamp_ns=t_ns)
+        data = cdr.twist(v, w, t_ns, self.cfg.ros.base_frame) if self.stamped else cdr.twist(v, w)
+        self.pub.publish(data, stamp_ns=t_ns)
         self.sent_at = time.monotonic()
 
     def on_shutdown(self) -> None:

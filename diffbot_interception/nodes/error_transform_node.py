@@ -27,7 +27,8 @@ from ..core.timebase import seconds
 from ..core.trajectories import PATH_START, unicycle_arc
 from ..core.transform import INTERCEPTION, PREDICTION, STRATEGY_CODE, T_H, TANGENT, TRAJECTORY
 from ..core.transform import pack_strategy, tracking_error_aim
-from ..messages import plan_of, pose_twist, quaternion_from_yaw, set_stamp, stamp_ns
+from .. import cdr
+from ..messages import plan_of, pose_twist, stamp_ns
 from ._common import (DATA_QOS, LATCHED_QOS, ConfiguredNode, WARN_PERIOD, StampPairs, all_finite,
                       run_node)
 from ._inputs import future_dated, input_qos, qos_overrides
@@ -162,11 +163,8 @@ class ErrorTransformNode(ConfiguredNode):
         x_r, y_r, th_r, v_r, _ = ref
         x_e, y_e, th_e, _, *aim = tracking_error_aim(self.sp, self.tp, seconds(t_ns - self.epoch_ns),
                                                      x, y, th, x_r, y_r, th_r, v_r)
-        msg = PoseStamped()
-        set_stamp(msg.header, t_ns, self.cfg.ros.base_frame)
-        msg.pose.position.x, msg.pose.position.y = x_e, y_e
-        quaternion_from_yaw(th_e, msg.pose.orientation)
-        self.pub.publish(msg)
+        self.pub.publish(cdr.pose_stamped(t_ns, self.cfg.ros.base_frame, x_e, y_e, th_e),
+                         stamp_ns=t_ns)
         if self.marker_gate.due(t_ns):
             ros = self.cfg.ros
             self.marker_pub.publish(marker_array(t_ns, ros.odom_frame, (x, y, th), aim, ros.footprint))

@@ -26,12 +26,14 @@ from ..core.driver import drive_interval, history_length, ideal_sensing, odometr
 from ..core.dynamics import pack_dynamics, pack_perturbation, pack_robot, wheel_speeds
 from ..core.timebase import NS_PER_S, Timing, seconds
 from ..core.trajectories import goal_reached, reference_end
-from ..messages import fill_pose_twist, plan_of, set_stamp, set_time, stamp_ns, twist_of
+from .. import cdr
+from ..messages import plan_of, stamp_ns, twist_of
 from ._common import DATA_QOS, LATCHED_QOS, ConfiguredNode, WARN_PERIOD, all_finite, run_node
 from .diagnostics import WARN
 from .viz import OdomTf
 
 
+WHEELS = ('right_wheel_joint', 'left_wheel_joint')  # /wheel_states joint names
 PROGRESS_NS = NS_PER_S  # log the scenario time every simulated second
 #: lockstep start gate: subscribers the graph's own nodes have on each topic
 GRAPH_SUBSCRIBERS = {'odom': 1, 'clock': 1, 'reference': 2, 'tracking_error': 1, 'cmd_vel': 1,
@@ -220,37 +222,28 @@ class PlantNode(ConfiguredNode):
         return self.meas
 
     def _publish_state(self, t_ns: int) -> None:
+        """/odom (and /clock in lockstep) as CDR bytes (:mod:`..cdr`: no message objects)."""
         stamp = t_ns + self.t0_ns
         x, y, th, v, w = self._odometry(t_ns)
-        odom = Odometry()
-        set_stamp(odom.header, stamp, self.cfg.ros.odom_frame)
-        odom.child_frame_id = self.cfg.ros.base_frame
-        fill_pose_twist(odom, x, y, th, v, w)
-        self.odom_pub.publish(odom)
+        ros = self.cfg.ros
+        self.odom_pub.publish(cdr.odometry(stamp, ros.odom_frame, ros.base_frame, x, y, th, v, w),
+                              stamp_ns=stamp)
         if self.tf is not None:
             self.tf.publish(stamp, x, y, th)
         if self.lockstep:  # after /odom: the graph's critical path starts with /odom
-            clock = Clock()
-            set_time(clock.clock, stamp)
-            self.clock_pub.publish(clock)
+            self.clock_pub.publish(cdr.clock(stamp), stamp_ns=stamp)
 
-    def _wheel_msg(self, stamp) -> JointState:
-        """Wheel angles and speeds now; the torques are filled in once computed."""
-        js = JointState()
-        set_stamp(js.header, stamp, self.cfg.ros.base_frame)
-        js.name = ['right_wheel_joint', 'left_wheel_joint']
-        js.position = [float(self.s[5]), float(self.s[6])]
-        js.velocity = [float(s) for s in wheel_speeds(self.s[3], self.s[4], self.rp_true)]
-        return js
+    def _wheel_msg(self, stamp) -> tuple:
+        """(stamp, wheel angles, wheel speeds) now; the torques are added once computed."""
+        return (stamp, (float(self.s[5]), float(self.s[6])),
+                tuple(float(s) for s in wheel_speeds(self.s[3], self.s[4], self.rp_true)))
 
     def _publish_inputs(self, js, stamp, tau_r, tau_l, dv, dw) -> None:
         """/wheel_states (torques of the interval from ``stamp``) and /perturbation."""
-        js.effort = [float(tau_r), float(tau_l)]
-        self.wheel_pub.publish(js)
-        pert = TwistStamped()
-        set_stamp(pert.header, stamp, self.cfg.ros.base_frame)
-        pert.twist.linear.x, pert.twist.angular.z = float(dv), float(dw)
-        self.pert_pub.publish(pert)
+        frame = self.cfg.ros.base_frame
+        self.wheel_pub.publish(cdr.joint_state(js[0], frame, WHEELS, js[1], js[2], (tau_r, tau_l)),
+                               stamp_ns=js[0])
+        self.pert_pub.publish(cdr.twist(dv, dw, stamp, frame), stamp_ns=stamp)
 
 
 def main(argv=None):

@@ -19,6 +19,7 @@ be written (bad path, full disk) or reaches a limit is reported once and the nod
 keeps running and counting (:class:`..bag.recording.Recording`).
 """
 import functools
+import inspect
 import sys
 import time
 from collections import Counter
@@ -59,6 +60,25 @@ class _Topic:
         self.old = None            # the subscription being replaced
         self.since = self.until = 0.0  # [s, monotonic] replaced at / repeats looked for until
         self.publishers = 0        # publishers of the recorded type
+
+
+class _WithInfo:
+    """A ``(data, info)`` subscription callback that also takes the pair as one tuple.
+
+    rclpy's executors call ``callback(data, info)``; the EventsExecutor of the Jazzy
+    wheels (rclpy 7.1) calls ``callback((data, info))``.  The signature says two
+    arguments, so rclpy asks for the message info either way.
+    """
+
+    __signature__ = inspect.Signature([
+        inspect.Parameter('data', inspect.Parameter.POSITIONAL_ONLY),
+        inspect.Parameter('info', inspect.Parameter.POSITIONAL_ONLY)])
+
+    def __init__(self, call):
+        self.call = call
+
+    def __call__(self, *args):
+        self.call(*(args if len(args) == 2 else args[0]))
 
 
 class RecorderNode(Node):
@@ -152,8 +172,8 @@ class RecorderNode(Node):
         self._check_types(name, entry, offers)
 
     def _create(self, name, cls, qos):
-        return self.create_subscription(cls, name, functools.partial(self._on_message, name),
-                                        qos, raw=True)
+        callback = _WithInfo(functools.partial(self._on_message, name))
+        return self.create_subscription(cls, name, callback, qos, raw=True)
 
     def _check_types(self, name, entry, offers):
         for type_str in sorted({o.topic_type for o in offers} - {entry.type}):

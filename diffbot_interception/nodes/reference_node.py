@@ -28,8 +28,8 @@ from ..core.path import PathError
 from ..core.reference import build_reference, offline_anchor, path_samples, replan_reference
 from ..core.timebase import ns, seconds
 from ..core.trajectories import goal_reached, reference_end, reference_state
-from ..messages import (fill_path, fill_plan, fill_pose_twist, path_points, pose_twist, set_stamp,
-                        stamp_ns)
+from .. import cdr
+from ..messages import fill_path, fill_plan, path_points, pose_twist, stamp_ns
 from ._common import DATA_QOS, LATCHED_QOS, ConfiguredNode, all_finite, run_node
 
 DISCOVERY_PERIOD = 0.5  #: [s] (steady clock) how often path.topic's publishers are looked at
@@ -180,11 +180,8 @@ class ReferenceNode(ConfiguredNode):
         if not all_finite(x, y, th, v, w):
             self.get_logger().error('non-finite reference not published', throttle_duration_sec=2.0)
             return
-        msg = Odometry()
-        set_stamp(msg.header, t_ns, self.cfg.ros.odom_frame)
-        msg.child_frame_id = 'reference'
-        fill_pose_twist(msg, x, y, th, v, w)
-        self.pub.publish(msg)
+        self.pub.publish(cdr.odometry(t_ns, self.cfg.ros.odom_frame, 'reference', x, y, th, v, w),
+                         stamp_ns=t_ns)
 
 
 def main(argv=None):

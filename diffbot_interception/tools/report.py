@@ -11,12 +11,15 @@ reference's own positions without one); a path's ``goal`` comes from the plan.
 """
 from __future__ import annotations
 
+import functools
 import math
 from pathlib import Path
 
 import numpy as np
 
-from ..bag.reader import iter_messages
+from .. import cdr
+from ..bag import msgdefs
+from ..bag.reader import deserialize, iter_raw
 from ..core.controllers import control, pack_controller
 from ..core.metrics import energy_of_samples, final_stop_time, run_metrics
 from ..core.path import path_error
@@ -58,8 +61,12 @@ def read_series(bag, topics=None) -> dict:
     ours = {actual: t for t, actual in names.items()}
     rows = {t: {} for t in TOPICS}
     paths, plans = [], []
-    for actual, msg, log_ns, _ in iter_messages(bag, list(ours)):
-        topic = ours[actual]
+    views = {}  # cdr views: a tenth of rclpy's deserialization (whole seconds on a long bag)
+    for raw in iter_raw(bag, list(ours)):
+        if raw.type not in views:
+            views[raw.type] = cdr.decoder(msgdefs.message_class(raw.type)) \
+                if raw.type in cdr.DECODERS else functools.partial(deserialize, raw.type)
+        topic, msg = ours[raw.topic], views[raw.type](raw.data)
         if topic == '/reference_path':
             if msg.poses:
                 paths.append((stamp_ns(msg.poses[0].header.stamp), path_points(msg)))
@@ -69,7 +76,7 @@ def read_series(bag, topics=None) -> dict:
             if plan is not None:
                 plans.append(plan)
             continue
-        t_ns, values = _row(topic, msg, log_ns)
+        t_ns, values = _row(topic, msg, raw.log_time_ns)
         rows[topic].setdefault(t_ns, values)
     out = {'paths': paths, 'plans': plans}
     for topic, by_stamp in rows.items():
