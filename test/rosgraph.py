@@ -4,7 +4,8 @@ Everything lives in ``diffbot_interception.testing`` (shared with the benchmarks
 its ``graph`` module for the domains each test file uses and how processes are stopped.
 """
 from diffbot_interception.testing.graph import (GraphProcess, bringup_cmd, gone, graph_env,  # noqa: F401
-                                                next_domain, node_cmd, run_bringup, start_bringup,
+                                                next_domain, node_cmd, node_log, run_bringup,
+                                                start_bringup,
                                                 start_node, wait_for_logs, wait_for_text,
                                                 wait_until)
 from diffbot_interception.testing.listener import Listener  # noqa: F401

@@ -122,7 +122,8 @@ def test_composed_runner_honours_namespace_and_remaps(tmp_path):
     from diffbot_interception.core.params import dump_config, load_config
     from rosgraph import GraphProcess, next_domain
     params = tmp_path / 'params.yaml'
-    dump_config(load_config(None, {'scenario.duration': 0.3, 'ros.wait_for_subscribers': 1}), params)
+    dump_config(load_config(None, {'scenario.duration': 0.3, 'ros.wait_for_subscribers': 1,
+                                   'ros.mode': 'lockstep'}), params)
     args = [sys.executable, '-m', 'diffbot_interception.nodes.composed', '--record',
             str(tmp_path / 'bag'), '--sim-time', '--ros-args', '--params-file', str(params),
             '-r', '__ns:=/robot1', '-r', 'tracking_error:=posture_error']

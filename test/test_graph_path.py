@@ -24,7 +24,7 @@ from diffbot_interception.core.path import lemniscate, rounded_rectangle
 from diffbot_interception.core.reference import build_reference
 from diffbot_interception.core.simulate import simulate
 from diffbot_interception.core.trajectories import goal_step, reference_end
-from rosgraph import graph_env, next_domain, run_bringup
+from rosgraph import graph_env, next_domain, node_log, run_bringup
 
 PLANNER = Path(__file__).with_name('standin_planner.py')
 ROBOT = (6.0, 2.0, math.pi)  # config/paper_circle.yaml: scenario.x0, y0, theta0
@@ -151,14 +151,18 @@ def replan_run(tmp_path_factory):
                 {'at': 5.0, 'points': big.tolist(), 'pause': 2.0}]
     domain = next_domain()
     with planner(tmp, domain, schedule):
-        proc = run_bringup(tmp / 'run', *PATH_SET, '--duration', '40', domain=domain, timeout=300)
+        # the 100,000-pose path takes the reference node 3 s here, and over 10 s under the load
+        # of a full suite: in the composed process that holds every node, so the stall watch
+        # gets a longer budget than its default
+        proc = run_bringup(tmp / 'run', *PATH_SET, 'ros.lockstep_stall_timeout=60', '--duration',
+                           '40', domain=domain, timeout=300)
     return tmp / 'run', proc, lem
 
 
 def test_bad_paths_are_refused_with_a_warning_and_never_a_bad_command(replan_run):
     out, proc, _ = replan_run
     assert proc.returncode == 0, proc.stderr + proc.stdout
-    log = (out / 'logs' / 'reference.log').read_text()
+    log = node_log(out, 'reference').read_text()
     for expected in ("frame_id 'map' is not ros.odom_frame 'odom'", 'empty path',
                      'one pose', 'non-finite values', 'repeated waypoints',
                      'thinned 100000 waypoints'):
@@ -260,6 +264,6 @@ def test_realtime_path_with_a_real_driver_ends_at_the_goal(tmp_path):
         lis.close()
     assert proc.returncode == 0, err + out
     assert time.monotonic() - t0 < 30.0, 'the run did not end at the goal'
-    assert 'goal reached' in (tmp_path / 'run' / 'logs' / 'reference.log').read_text()
+    assert 'goal reached' in node_log(tmp_path / 'run', 'reference').read_text()
     assert math.hypot(*(np.array(driver.s[:2]) - end)) < 0.10
     assert driver.commands and driver.commands[-1] == (0.0, 0.0)  # the controller's final zero

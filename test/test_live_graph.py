@@ -55,7 +55,7 @@ def lockstep_live(tmp_path_factory):
     """A 3 s lockstep run (interception, FOSMC) changed live at t >= 0.5 s."""
     out = tmp_path_factory.mktemp('live') / 'run'
     domain = next_domain()
-    proc = start_bringup(out, '--duration', '3', domain=domain)
+    proc = start_bringup(out, '--processes', '--duration', '3', domain=domain)  # a log per node
     lis = Listener(domain)
     try:
         clock = []

@@ -28,7 +28,8 @@ def realtime_live(tmp_path_factory):
     """A 4 s realtime run (reference strategy, FOSMC at 200 Hz) whose gains change at ~2 s."""
     out = tmp_path_factory.mktemp('live_rt') / 'run'
     domain = next_domain()
-    proc = start_bringup(out, '--mode', 'realtime', '--duration', '4', '--strategy', 'reference',
+    proc = start_bringup(out, '--processes', '--mode', 'realtime', '--duration', '4', '--strategy',
+                         'reference',
                          '--set', 'scenario.dt_control=0.005', 'perturbation.enabled=false',
                          domain=domain)
     lis = Listener(domain)

@@ -77,7 +77,7 @@ def test_resent_steps_are_harmless_for_both_command_types(tmp_path, stamped):
     the graph still equals the offline simulator (command limits on, so that a command
     computed twice or out of order would also show)."""
     out = tmp_path / 'run'
-    proc = start_bringup(out, '--duration', '1.5', '--strategy', 'reference', '--set',
+    proc = start_bringup(out, '--processes', '--duration', '1.5', '--strategy', 'reference', '--set',
                          f'ros.cmd_vel_stamped={str(stamped).lower()}', 'ros.lockstep_resend=0.01',
                          *LIMITS)
     try:
@@ -107,7 +107,8 @@ def test_resent_steps_are_harmless_for_both_command_types(tmp_path, stamped):
 
 def test_a_stalled_node_ends_the_run_naming_it(tmp_path):
     out = tmp_path / 'run'
-    proc = start_bringup(out, '--duration', '60', '--set', 'ros.lockstep_stall_timeout=2')
+    proc = start_bringup(out, '--processes', '--duration', '60', '--set',
+                         'ros.lockstep_stall_timeout=2')
     children = {}
     try:
         wait_for_logs(out, ['plant'])
@@ -150,7 +151,9 @@ def test_a_run_directory_that_holds_a_run_is_refused(tmp_path):
     assert (out / 'params.yaml').read_text() == params and not (out / 'bag').exists()
     third = run_bringup(out, '--duration', '0.05', '--overwrite', timeout=120)
     assert third.returncode == 0, third.stderr
-    assert (out / 'bag' / 'metadata.yaml').exists() and (out / 'logs' / 'recorder.log').exists()
+    assert (out / 'bag' / 'metadata.yaml').exists()
+    log = out / 'logs' / 'composed.log'  # the default for a simulation: one process
+    assert log.stat().st_mtime_ns > before['composed.log'] and 'bag closed' in log.read_text()
 
 
 def _burners(n):

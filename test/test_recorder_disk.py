@@ -22,7 +22,7 @@ from diffbot_interception.core.metrics import run_metrics
 from diffbot_interception.core.params import load_config
 from diffbot_interception.core.simulate import simulate
 from diffbot_interception.tools.report import report_bag
-from rosgraph import run_bringup
+from rosgraph import node_log, run_bringup
 from test_recorder_graph import recorder_args, stop
 
 
@@ -56,7 +56,7 @@ def test_full_disk_and_free_space_floor_leave_the_lockstep_graph_running(spawn, 
     proc = run_bringup(out, '--no-record', '--duration', '1.5', '--set',
                        'ros.wait_for_subscribers=2', domain=75)  # the plant waits for both
     assert proc.returncode == 0, proc.stderr + proc.stdout
-    assert 'wheel_states=1500' in (out / 'logs' / 'plant.log').read_text()  # every step ran
+    assert 'wheel_states=1500' in node_log(out, 'plant').read_text()  # every step ran
     assert rec_full.poll() is None and rec_floor.poll() is None, 'a recorder died'
     assert stop(rec_full) == 0 and stop(rec_floor) == 0
 
@@ -98,7 +98,7 @@ def test_bringup_splits_the_bag_and_the_report_reads_it_whole(tmp_path):
     assert cfg.recorder.max_bag_size == 100000
     sim = simulate(cfg)
     steps = odom_steps([bag / f for f in files])
-    published = re.search(r'odom=(\d+)', (out / 'logs' / 'plant.log').read_text())
+    published = re.search(r'odom=(\d+)', node_log(out, 'plant').read_text())
     assert len(steps) == int(published.group(1)), 'a message lost or doubled by a split'
     assert consecutive(steps) and len(set(steps)) == len(sim.t)
     offline = run_metrics(sim.t, sim.err[0], sim.theta_e_pose[0], sim.cmd[0], cfg,

@@ -110,6 +110,15 @@ def stopped(nodes: dict, executor) -> list[str]:
     return out
 
 
+def on_signal(stop: dict, signum: int) -> None:
+    """Note the signal and halt the plant: in lockstep the chain of callbacks never idles,
+    and rclpy's EventsExecutor only returns from a spin when it does."""
+    stop['signal'] = signum
+    for node in stop['nodes'].values():
+        if hasattr(node, 'halted'):
+            node.halted = True
+
+
 def spin(nodes: dict, executor, stop: dict, watch=None) -> tuple[int, str]:
     """Spin until a signal, a node's end of the run (the plant's scenario, a realtime
     reference at a path's goal), a failure or the loss of bringup (``watch``); returns
@@ -196,9 +205,9 @@ def main(argv=None) -> int:
         return 2
     apply_discovery_defaults()
     rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
-    stop = {'signal': None}
+    stop = {'signal': None, 'nodes': {}}
     for sig in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(sig, lambda signum, _frame: stop.__setitem__('signal', signum))
+        signal.signal(sig, lambda signum, _frame: on_signal(stop, signum))
     watch = tie_to_supervisor()  # started by bringup: end with it, however it died
     try:
         executor = make_executor()
@@ -210,6 +219,7 @@ def main(argv=None) -> int:
         return 2
     for node in nodes.values():
         executor.add_node(node)
+    stop['nodes'] = nodes
     t0 = time.monotonic()
     try:
         code, why = spin(nodes, executor, stop, watch)

@@ -58,6 +58,8 @@ class PlantNode(ConfiguredNode):
         self.timing = Timing.of(sc)
         self.dtc, self.dtp, self.end_ns = self.timing.dtc_ns, self.timing.dtp_ns, self.timing.end_ns
         self.t_ns, self.finished, self.lockstep = 0, False, c.ros.mode == 'lockstep'
+        #: set (composed runner, on a signal): lockstep steps no more, so the executor idles
+        self.halted = False
         self.cmd = (0.0, 0.0, None)  # v, w, receive time [ns]
         self.pp = pack_driver(c.plant, c.sensing, sc.dt_plant)
         self.hist = np.zeros((history_length(self.pp, self.timing.n_sub), 2))
@@ -129,6 +131,8 @@ class PlantNode(ConfiguredNode):
                 self.get_logger().warn('non-finite /cmd_vel dropped',
                                        throttle_duration_sec=WARN_PERIOD)
             return
+        if self.halted:
+            return
         if not self.started or (hasattr(msg, 'header') and stamp_ns(msg.header.stamp) != self.t_ns):
             return  # a command for another step (a re-sent one)
         if not all_finite(v, w):
@@ -186,7 +190,7 @@ class PlantNode(ConfiguredNode):
                                    f'{seconds(self.end_ns):.1f} s')
 
     def _resend(self) -> None:
-        if self.started and self.sent_ns == self.t_ns:
+        if self.started and not self.halted and self.sent_ns == self.t_ns:
             self.diagnostics.count(RESENT)
             self._publish_state(self.t_ns)
         self.sent_ns = self.t_ns

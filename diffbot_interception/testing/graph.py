@@ -229,6 +229,13 @@ def start_node(module: str, domain: int, params: Path | None = None, *ros_args,
     return GraphProcess(node_cmd(module, params, *ros_args), domain, log=log, **kwargs)
 
 
+def node_log(run_dir: Path, name: str) -> Path:
+    """The log holding node ``name``'s lines: its own process's, or the composed process's
+    (bringup's default for a simulation runs every node in one process)."""
+    own = Path(run_dir) / 'logs' / f'{name}.log'
+    return own if own.exists() else Path(run_dir) / 'logs' / 'composed.log'
+
+
 def wait_until(cond, timeout: float, what: str, period: float = 0.05) -> None:
     """Poll ``cond()`` until true; TimeoutError naming ``what`` after ``timeout`` [s]."""
     deadline = time.monotonic() + timeout
