@@ -156,7 +156,8 @@ class Sampler:
                 rss[name] = p.memory_info().rss
             except psutil.Error:
                 pass
-        plant_alive = 'plant' in nodes and running(nodes['plant'])
+        plant = 'plant' if 'plant' in nodes else 'composed'  # its process, as bringup runs it
+        plant_alive = plant in nodes and running(nodes[plant])
         if rss and plant_alive:
             t_sim = sim_time(self.run_dir)
             self.samples.append((now - self.t0, t_sim, rss))
@@ -256,7 +257,8 @@ def _missing_note(bag: Path, topic: str, miss: int, dt_ns: int) -> str:
 
 
 def check_messages(run_dir: Path, dt_control: float, failures) -> None:
-    """Print, per topic, published (the nodes' log lines) against recorded (the bag)."""
+    """Print, per topic, published (the nodes' log lines) against recorded (the bag);
+    returns the recorded counts."""
     bag = run_dir / 'bag'
     published, recorded = published_counts(run_dir), _recorded(bag, failures)
     gaps = recorder_gaps(run_dir)
@@ -276,6 +278,7 @@ def check_messages(run_dir: Path, dt_control: float, failures) -> None:
             failures.append(f'{topic}: {n_pub} published, {n_rec} recorded'
                             + (f', {n_gap} sequence gaps' if n_gap else ''))
         print(f'  {topic:18} {n_pub:10d} {n_rec:10d} {miss:8d} {n_gap:9d}  {note}')
+    return recorded
 
 
 def print_metrics(run_dir: Path, failures) -> None:
@@ -303,10 +306,11 @@ def main(argv=None) -> int:
           f'ROS_DOMAIN_ID={args.domain_id}; run directory {run_dir}', flush=True)
     run_dir.mkdir(parents=True, exist_ok=True)
     _, sampler, wall, failures = run_soak(args, run_dir, timeout)
-    print(f'\nwall time {wall:.1f} s for {steps:,} control steps '
-          f'({steps / max(wall, 1e-9):.0f} steps/s including start-up and report)')
     check_memory(sampler.samples, args, failures)
-    check_messages(run_dir, args.dt_control, failures)
+    recorded = check_messages(run_dir, args.dt_control, failures)
+    ran = max(recorded.get('/odom', 1) - 1, 0)  # /odom at t = 0 and after every step
+    print(f'\nwall time {wall:.1f} s for {ran:,} control steps run (of {steps:,} asked; '
+          f'{ran / max(wall, 1e-9):.0f} steps/s including start-up and report)')
     print_metrics(run_dir, failures)
     print()
     if failures:

@@ -105,6 +105,21 @@ def test_composed_sigterm_final_zero_and_complete_bag(tmp_path):
     assert sent and recorded == sent
 
 
+def test_a_busy_composed_graph_keeps_beating_for_the_stall_watch(tmp_path):
+    """A lockstep chain in one process never lets the executor idle; its progress must
+    still reach the stall watch, or a long run is ended as stalled (the 60-minute soak was,
+    after 20 s of wall time). Here the watch's budget is 1 s past its 10 s start grace and
+    the run lasts about twice that."""
+    out = tmp_path / 'run'
+    proc = run_bringup(out, '--composed', '--no-record', '--no-figures', '--duration', '400',
+                       '--set', 'scenario.dt_control=0.01', 'ros.lockstep_stall_timeout=1',
+                       timeout=240)
+    assert proc.returncode == 0, proc.stderr + proc.stdout
+    assert 'no lockstep progress' not in proc.stderr
+    wall = re.search(r'graph ([0-9.]+) s', proc.stdout)
+    assert wall and float(wall.group(1)) > 12.0, proc.stdout  # longer than grace + budget
+
+
 def test_killed_composed_process_stops_the_run_naming_its_nodes(tmp_path):
     out = tmp_path / 'run'
     with start_bringup(out, '--duration', '60') as proc:

@@ -29,11 +29,12 @@ import traceback
 import rclpy
 import rclpy.task
 import rclpy.utilities
+from rclpy.clock import Clock, ClockType
 from rclpy.parameter import Parameter
 from rclpy.signals import SignalHandlerOptions
 
 from ..core.params import ConfigError
-from ..progress import ProgressWriter
+from ..progress import PERIOD as PROGRESS_PERIOD, ProgressWriter
 from ._common import apply_discovery_defaults, make_executor
 from ._lifeline import tie_to_supervisor
 
@@ -119,6 +120,23 @@ def on_signal(stop: dict, signum: int) -> None:
             node.halted = True
 
 
+def beat_progress(nodes: dict):
+    """Each node's progress for bringup's stall watch (:mod:`..progress`), written by a
+    steady-clock timer on the executor: the EventsExecutor does not return from a spin
+    while callbacks keep coming (a lockstep chain never idles), but its timers fire."""
+    writers = {name: ProgressWriter.from_env(name) for name, node in nodes.items()
+               if hasattr(node, 'latest_stamps')}
+    writers = {name: w for name, w in writers.items() if w is not None}
+    if not writers:
+        return None
+
+    def write() -> None:
+        for name, writer in writers.items():
+            writer.maybe_write(nodes[name].latest_stamps)
+    host = next(iter(nodes.values()))
+    return host.create_timer(PROGRESS_PERIOD, write, clock=Clock(clock_type=ClockType.STEADY_TIME))
+
+
 def spin(nodes: dict, executor, stop: dict, watch=None) -> tuple[int, str]:
     """Spin until a signal, a node's end of the run (the plant's scenario, a realtime
     reference at a path's goal), a failure or the loss of bringup (``watch``); returns
@@ -128,17 +146,14 @@ def spin(nodes: dict, executor, stop: dict, watch=None) -> tuple[int, str]:
     a node that stops (SystemExit in its callback, destroyed, or taken off the executor).
     Each node's progress goes where bringup's stall watch reads it (:mod:`..progress`).
     """
-    never = rclpy.task.Future()  # spin_until_future_complete returns each SPIN_SLICE
-    progress = {name: ProgressWriter.from_env(name) for name in nodes}
+    never = rclpy.task.Future()  # spin_until_future_complete returns each SPIN_SLICE (if idle)
+    beat_progress(nodes)
     while stop['signal'] is None:
         done = [name for name, node in nodes.items() if getattr(node, 'finished', False)]
         if done:
             return 0, f'{done[0]} finished the scenario'
         if watch is not None and watch.lost():
             return 0, 'bringup is gone'
-        for name, writer in progress.items():
-            if writer is not None and hasattr(nodes[name], 'latest_stamps'):
-                writer.maybe_write(nodes[name].latest_stamps)
         try:
             executor.spin_until_future_complete(never, timeout_sec=SPIN_SLICE)
         except (Exception, SystemExit) as exc:  # noqa: BLE001 - any node's end ends the run
