@@ -268,9 +268,10 @@ def _report_stop(times) -> None:
         print(f'bringup: killed after the stop budget: {", ".join(times["killed"])}'
               + (' (the bag may need: diffbot bag-repair)' if 'recorder' in times['killed'] else ''),
               file=sys.stderr, flush=True)
-    elif 'recorder' in times:
-        print(f'bringup: nodes stopped in {times["nodes"]:.2f} s, recorder finalised the bag in '
-              f'{times["recorder"]:.2f} s', flush=True)
+    elif 'recorder' in times:  # composed: one process, no separate 'nodes' phase
+        nodes = f'nodes stopped in {times["nodes"]:.2f} s, ' if 'nodes' in times else ''
+        print(f'bringup: {nodes}recorder finalised the bag in {times["recorder"]:.2f} s',
+              flush=True)
 
 
 def supervise(cfg, args, procs, env):
