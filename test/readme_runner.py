@@ -88,6 +88,7 @@ class Workspace:
 
     def __init__(self, root: Path):
         self.root, self.count, self.bags = root, 0, {}
+        self.aliases = {}  # {a README name of an output (--out FILE): where it was written}
         (root / 'config').symlink_to(REPO / 'config')
         self.inputs = {'route.csv': lambda p: p.write_text(short.ROUTE_CSV)}
 
@@ -134,6 +135,12 @@ class Workspace:
     def excite_bag(self) -> Path:
         return self._bringup('excite', '--no-plant', '--excite', '--v-max', '0.5',
                              '--w-max', '1.5')
+
+    def identified(self, path: Path) -> None:
+        """``diffbot identify`` of the excitation's bag writes ``path``."""
+        cmd = Command(0, f'(workspace) diffbot identify -> {path.name}', ('diffbot', 'identify'))
+        execute(cmd, 'diffbot', self, short.Plan(['identify', str(self.excite_bag()), '--out',
+                                                  str(path)], [path]))
 
     def tuned(self, path: Path) -> None:
         strategy, controller = path.stem.removeprefix('tuned_').rsplit('_', 1)
@@ -186,15 +193,13 @@ def recorded_topics(bag: Path) -> set:
             for m in read_ros2_messages(str(f))}
 
 
-def run_ours(cmd: Command, exe: str, args, ws: Workspace) -> None:
-    """Run one command of ours in its short form, or --help where it cannot run here."""
-    args = short.substitute(exe, list(args), ws)
-    parsed = parse(exe, args, cmd)
+def plan_for(cmd: Command, exe: str, args: list, parsed, ws: Workspace):
+    """The `short.Plan` of a command of ours, or `short.ParseOnly` with the reason."""
     if any(a in ('-h', '--help') for a in args):
-        plan = short.Plan(args, stdout_has='usage:')
-    elif cmd.argv[:2] == ('ros2', 'run'):
-        plan = short.ParseOnly('ros2 run needs the ros2 CLI of a full ROS 2 install')
-    elif exe == 'bringup':
+        return short.Plan(args, stdout_has='usage:')
+    if cmd.argv[:2] == ('ros2', 'run'):
+        return short.ParseOnly('ros2 run needs the ros2 CLI of a full ROS 2 install')
+    if exe == 'bringup':
         from diffbot_interception.bringup import resolve_config
         from diffbot_interception.core.params import ConfigError
         with contextlib.chdir(ws.root):
@@ -202,13 +207,21 @@ def run_ours(cmd: Command, exe: str, args, ws: Workspace) -> None:
                 cfg = resolve_config(parsed)
             except ConfigError as exc:
                 pytest.fail(f'{cmd.id}: bringup refuses it: {exc}')
-        plan = short.bringup_plan(args, parsed, cfg, ws)
-    elif exe == 'diffbot':
-        plan = short.diffbot_plan(args, parsed, ws)
-    elif exe == 'mcap_replay':
-        plan = short.Plan(args, stdout_has='published')
-    else:
-        plan = short.ParseOnly(f'{exe} is one node of the graph (or drives a robot) alone')
+        return short.bringup_plan(args, parsed, cfg, ws)
+    if exe == 'diffbot':
+        return short.diffbot_plan(args, parsed, ws)
+    if exe == 'mcap_replay':
+        return short.Plan(args, stdout_has='published')
+    return short.ParseOnly(f'{exe} is one node of the graph (or drives a robot) alone')
+
+
+def run_ours(cmd: Command, exe: str, args, ws: Workspace) -> None:
+    """Run one command of ours in its short form, or --help where it cannot run here; what
+    it writes is found by later commands under the name the README gave it (``--out``)."""
+    written = short.option(list(args), '--out') or short.default_out(exe, list(args))
+    args = short.substitute(exe, list(args), ws)
+    parsed = parse(exe, args, cmd)
+    plan = plan_for(cmd, exe, args, parsed, ws)
     if isinstance(plan, short.ParseOnly):
         sub = [args[0]] if exe == 'diffbot' else []
         if parser_of(exe) is not None:
@@ -216,3 +229,5 @@ def run_ours(cmd: Command, exe: str, args, ws: Workspace) -> None:
         return
     execute(cmd, exe, ws, plan)
     ws.produced(plan, parsed if exe == 'bringup' else None)
+    if written and short.option(plan.args, '--out'):
+        ws.aliases[written] = Path(short.option(plan.args, '--out'))

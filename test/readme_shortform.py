@@ -158,9 +158,20 @@ def diffbot_plan(args: list, parsed, ws) -> Plan:
     raise LookupError(f'diffbot {sub}: no short form known; add one to readme_shortform')
 
 
+def default_out(exe: str, args: list) -> str | None:
+    """The file a command writes when it has no ``--out`` (tune, identify), if it says."""
+    if exe != 'diffbot' or not args:
+        return None
+    if args[0] == 'identify':
+        return 'robot.yaml'
+    if args[0] == 'tune' and option(args, '--strategy') and option(args, '--controller'):
+        return f'tuned_{option(args, "--strategy")}_{option(args, "--controller")}.yaml'
+    return None
+
+
 def make_input(word: str, ws) -> None:
     """Write a file the README expects the user to have (``route.csv``), or have
-    ``diffbot tune`` write the ``tuned_<strategy>_<controller>.yaml`` it names."""
+    ``diffbot tune`` or ``identify`` write one their output's default name names."""
     path = ws.root / word
     if not word or path.exists():
         return
@@ -168,6 +179,20 @@ def make_input(word: str, ws) -> None:
         ws.inputs[path.name](path)
     elif re.fullmatch(r'tuned_\w+_(fosmc|hptc|kanayama)\.yaml', path.name):
         ws.tuned(path)
+    elif path.name == 'robot.yaml':
+        ws.identified(path)
+
+
+def aliased(word: str, ws) -> str:
+    """``word`` (or the value of a ``KEY=VALUE``) with a name an earlier command's ``--out``
+    gave replaced by where that output was written (a directory's name also as a prefix)."""
+    key, value = ('', word) if '=' not in word or word.startswith('-') else \
+        (word.partition('=')[0] + '=', word.partition('=')[2])
+    for name, path in ws.aliases.items():
+        name = name.rstrip('/')
+        if value == name or value.startswith(name + '/'):
+            return key + str(path) + value[len(name):]
+    return word
 
 
 def substitute(exe: str, args: list, ws) -> list:
@@ -176,6 +201,7 @@ def substitute(exe: str, args: list, ws) -> list:
     sub = args[0] if exe == 'diffbot' and args else ''
     out = []
     for word in args:
+        word = aliased(word, ws)
         bag = RUN_BAG.match(word)
         if ('<' in word and '>' in word) or (bag and not (ws.root / word).exists()):
             source = ws.excite_bag() if sub == 'identify' else ws.bag()
