@@ -15,8 +15,9 @@ Rules (what counts as a command):
   trailing ``&`` separate commands; leading ``VAR=value`` words are the command's
   environment.
 - **Inline** spans in single backticks (outside fenced blocks; a span may wrap a line)
-  that start with one of our executables (also as ``.venv/bin/X``), with
-  ``ros2 run diffbot_interception`` or with ``make``.  They are often fragments
+  that start with one of our executables (also as ``.venv/bin/X``) or ``make`` and go on
+  with at least one word (a bare name, `` `bringup` ``, is a mention), or with
+  ``ros2 run diffbot_interception``.  They are often fragments
   (``bringup --no-plant``, ``diffbot study SPEC.yaml [--out DIR]``), so they are checked
   for the names they use (subcommand, options, make target), not run.
 

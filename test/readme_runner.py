@@ -87,22 +87,26 @@ class Workspace:
     the commands produce, kept for later commands (a report reads a run's bag)."""
 
     def __init__(self, root: Path):
+        """``root``: an empty directory (pytest's tmp_path)."""
         self.root, self.count, self.bags = root, 0, {}
         self.aliases = {}  # {a README name of an output (--out FILE): where it was written}
         (root / 'config').symlink_to(REPO / 'config')
         self.inputs = {'route.csv': lambda p: p.write_text(short.ROUTE_CSV)}
 
     def fresh(self, name: str) -> Path:
+        """A new path ``out/NN_<name>`` in the workspace (numbered: no two commands share)."""
         self.count += 1
         (self.root / 'out').mkdir(exist_ok=True)
         return self.root / 'out' / f'{self.count:02d}_{name}'
 
     def short_config(self, config) -> Path:
+        """A short copy of ``config`` (a workspace-relative name; default the paper's)."""
         src = Path(config) if config else REPO / 'config' / 'paper_circle.yaml'
         src = src if src.is_absolute() else self.root / src
         return short.short_config(src, self.fresh('config').with_suffix('.yaml'))
 
     def short_spec(self, spec: Path) -> Path:
+        """A short copy of a study spec (2 samples)."""
         src = spec if spec.is_absolute() else self.root / spec
         return short.short_spec(src, self.fresh('spec').with_suffix('.yaml'))
 
@@ -124,15 +128,18 @@ class Workspace:
             self.bags.setdefault('excite' if parsed.excite else 'run', bag)
 
     def _bringup(self, key: str, *args) -> Path:
+        """The bag ``key`` ('run' or 'excite'); bringup ``args`` runs first if none yet."""
         if key not in self.bags:
             cmd = Command(0, f'(workspace) bringup {" ".join(args)}', ('bringup', *args))
             run_ours(cmd, 'bringup', list(args), self)
         return self.bags[key]
 
     def bag(self) -> Path:
+        """A bag of a bringup run (a README command's, else a lockstep paper run's)."""
         return self._bringup('run', '--config', 'config/paper_circle.yaml')
 
     def excite_bag(self) -> Path:
+        """A bag of bringup's excitation of the stand-in driver (the README's, else one)."""
         return self._bringup('excite', '--no-plant', '--excite', '--v-max', '0.5',
                              '--w-max', '1.5')
 
@@ -143,6 +150,7 @@ class Workspace:
                                                   str(path)], [path]))
 
     def tuned(self, path: Path) -> None:
+        """``diffbot tune`` writes ``path``, ``tuned_<strategy>_<controller>.yaml``."""
         strategy, controller = path.stem.removeprefix('tuned_').rsplit('_', 1)
         cmd = Command(0, f'(workspace) diffbot tune -> {path.name}', ('diffbot', 'tune'))
         args = ['tune', '--config', 'config/paper_circle.yaml', '--strategy', strategy,

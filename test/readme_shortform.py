@@ -3,7 +3,7 @@
 A README command runs as written but shorter and inside the test's workspace (a
 temporary directory holding a ``config`` link to the repository's ``config/``, so the
 README's relative paths mean the same): bringup gets ``--duration`` of a fraction of a
-second (lockstep) or a second (realtime, ``--startup-delay 2``), ``--no-figures``, an
+second (lockstep) or a second (realtime, ``--startup-delay 3``), ``--no-figures``, an
 ``--out`` of its own and the test's ``--domain-id``; ``diffbot simulate`` a short
 ``--duration``; ``tune``, ``reproduce`` and ``study`` a copy of their config or spec with a
 short ``scenario.duration`` (and two samples; ``tune`` a swarm of 4 for 2 iterations,
@@ -27,8 +27,8 @@ import yaml
 
 LOCKSTEP_DURATION = 0.3  # [s] scenario time of a lockstep bringup
 REALTIME_DURATION = 1.0  # [s] of a realtime bringup, after STARTUP_DELAY
-STARTUP_DELAY = 2.0  # [s]
-EXCITE_DURATION = 10.0  # [s] the shortest excitation bringup takes
+STARTUP_DELAY = 3.0  # [s] for the realtime nodes to start and discover each other
+EXCITE_DURATION = 12.0  # [s] bringup takes 10, but identify wants commands over 10 s
 OFFLINE_DURATION = 0.5  # [s] scenario time of the offline tools
 RUN_BAG = re.compile(r'^runs/[^/]+/bag(/.*)?$')
 ROUTE_CSV = 'x,y\n0,0\n1,0\n2,0.5\n3,1.5\n'  # the user's waypoints, as route.csv
@@ -200,7 +200,10 @@ def substitute(exe: str, args: list, ws) -> list:
     the user's input files made."""
     sub = args[0] if exe == 'diffbot' and args else ''
     out = []
-    for word in args:
+    for i, word in enumerate(args):
+        if i and args[i - 1] == '--out':  # what the command writes, not what it reads
+            out.append(word)
+            continue
         word = aliased(word, ws)
         bag = RUN_BAG.match(word)
         if ('<' in word and '>' in word) or (bag and not (ws.root / word).exists()):

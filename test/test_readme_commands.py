@@ -42,6 +42,7 @@ MAKE_TARGETS = {
 
 
 def by_class(kind, inline=None):
+    """The README's commands of class ``kind`` (fenced, inline or both) as pytest params."""
     return [pytest.param(c, id=c.id) for c in COMMANDS
             if classify(c.argv)[0] == kind and inline in (None, c.inline)]
 
