@@ -196,9 +196,15 @@ def execute(cmd: Command, exe: str, ws: Workspace, plan: short.Plan) -> str:
 
 def recorded_topics(bag: Path) -> set:
     """Topics with messages in a bag directory, read by mcap_ros2 (an independent decoder)."""
-    from mcap_ros2.reader import read_ros2_messages
-    return {m.channel.topic for f in sorted(bag.glob('*.mcap'))
-            for m in read_ros2_messages(str(f))}
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
+    topics = set()
+    for path in sorted(bag.glob('*.mcap')):
+        with open(path, 'rb') as fh:
+            reader = make_reader(fh, decoder_factories=[DecoderFactory()])
+            topics |= {channel.topic for _, channel, _, msg in reader.iter_decoded_messages()
+                       if msg is not None}
+    return topics
 
 
 def plan_for(cmd: Command, exe: str, args: list, parsed, ws: Workspace):
