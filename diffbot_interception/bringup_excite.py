@@ -11,7 +11,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from .core.excitation import excitation_profile
+from .core.excitation import recorded_profile
 from .core.params import ConfigError
 from .supervisor import NodeProcess
 
@@ -50,7 +50,7 @@ def check(args) -> None:
     if not args.no_plant:
         raise ConfigError('--excite drives a real robot\'s driver: use it with --no-plant')
     try:
-        excitation_profile(duration(args), args.v_max, args.w_max, 1.0 / RATE)
+        recorded_profile(duration(args), args.v_max, args.w_max, 1.0 / RATE)
     except ValueError as exc:
         raise ConfigError(f'--excite: {str(exc).removeprefix("excitation_profile: ")}') from None
 

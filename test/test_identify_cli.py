@@ -229,7 +229,8 @@ def test_identify_recording_is_the_core_fit(tmp_path, record):
     (('--no-plant', '--excite', '--v-max', '-2'),
      '--excite: v_max = -2.0 is out of range; allowed (0, 1000]'),
     (('--no-plant', '--excite', '--duration', '5'),
-     '--excite: duration = 5.0 is out of range; allowed [10, 100000]')])
+     '--excite: duration = 5.0 is out of range; allowed [12, 100000] (identify needs 10 s of '
+     'recorded commands)')])
 def test_bringup_refuses_bad_excitation_before_any_node_starts(tmp_path, args, words):
     proc = subprocess.run([sys.executable, '-m', 'diffbot_interception.bringup', '--out',
                            str(tmp_path / 'run'), *args], capture_output=True, text=True,

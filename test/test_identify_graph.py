@@ -233,7 +233,7 @@ def test_ctrl_c_stops_the_excitation_with_a_zero_and_keeps_the_bag(tmp_path):
     domain = quiet_domain()
     driver = start_standin(tmp_path, domain)
     out = tmp_path / 'run'
-    proc = start_bringup(out, '--no-plant', '--excite', '--duration', '10', domain=domain)
+    proc = start_bringup(out, '--no-plant', '--excite', '--duration', '12', domain=domain)
     try:
         wait_for_logs(out, ['excite'])
         log = out / 'logs' / 'excite.log'

@@ -16,6 +16,9 @@ import math
 import numpy as np
 
 MIN_DURATION = 10.0  # [s] shortest record (and profile) that identifies both channels
+#: [s] shortest profile: its record loses a little at the start (the recorder subscribing)
+#: and the end, and must still span MIN_DURATION for identify
+PROFILE_MIN_DURATION = MIN_DURATION + 2.0
 V_STEP_MIN = 0.1  # [m/s] smallest excursion of the v command that identifies the v loop
 W_STEP_MIN = 0.3  # [rad/s] likewise for omega
 LEAD, TAIL = 0.5, 1.0  # [s] zero command before the first step and at least at the end
@@ -132,3 +135,15 @@ def excitation_profile(duration: float, v_max: float, w_max: float, dt: float):
     v, w = (np.concatenate(p) for p in (v_parts, w_parts))
     v, w = (np.concatenate([a, np.zeros(n - a.size)]) for a in (v, w))
     return dt * np.arange(n), v, w
+
+
+def recorded_profile(duration: float, v_max: float, w_max: float, dt: float):
+    """:func:`excitation_profile` for a run that is recorded for identify: ``duration`` [s]
+    at least PROFILE_MIN_DURATION, since the bag misses a little of each end and must still
+    span MIN_DURATION.  ValueError names the bad argument and its range."""
+    duration = float(duration)
+    if not (math.isfinite(duration) and PROFILE_MIN_DURATION <= duration <= 1e5):
+        raise ValueError(f'excitation_profile: duration = {duration!r} is out of range; allowed '
+                         f'[{PROFILE_MIN_DURATION:g}, 100000] (identify needs '
+                         f'{MIN_DURATION:g} s of recorded commands)')
+    return excitation_profile(duration, v_max, w_max, dt)

@@ -17,7 +17,7 @@ import time
 
 from geometry_msgs.msg import Twist, TwistStamped
 
-from ..core.excitation import excitation_profile
+from ..core.excitation import recorded_profile
 from ..messages import set_stamp
 from ._common import DATA_QOS, ConfiguredNode, run_node
 
@@ -117,7 +117,7 @@ def build_parser() -> argparse.ArgumentParser:
         prog='excite_node', description=__doc__.split('\n\n')[0],
         epilog='ROS arguments follow --ros-args (e.g. -p ros.cmd_vel_stamped:=false, '
                '-r cmd_vel:=/robot/cmd_vel).')
-    p.add_argument('--duration', type=float, default=60.0, help='length [s], >= 10 '
+    p.add_argument('--duration', type=float, default=60.0, help='length [s], >= 12 '
                    '(default: %(default)s)')
     p.add_argument('--v-max', type=float, default=0.3,
                    help='largest |v| commanded [m/s] (default: %(default)s)')
@@ -138,7 +138,7 @@ def profile_of(args):
         raise ValueError(f'rate = {args.rate!r} is out of range; allowed '
                          f'[{RATE_RANGE[0]:g}, {RATE_RANGE[1]:g}] Hz')
     try:
-        return excitation_profile(args.duration, args.v_max, args.w_max, 1.0 / args.rate)
+        return recorded_profile(args.duration, args.v_max, args.w_max, 1.0 / args.rate)
     except ValueError as exc:
         raise ValueError(str(exc).replace('excitation_profile: ', '')) from None
 
