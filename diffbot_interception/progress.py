@@ -19,6 +19,7 @@ from pathlib import Path
 ENV = 'DIFFBOT_PROGRESS_DIR'
 PERIOD = 0.25  # [s] between a node's writes
 SILENT = 2.0   # [s] without a new beat: the node does not respond
+START_GATE = 10.0  # [s] longest the plant waits for subscribers before step 0 (its start gate)
 #: (node, topic) of the lockstep chain after the plant's /odom, in order
 CHAIN = (('reference', 'reference'), ('error_transform', 'tracking_error'),
          ('controller', 'cmd_vel'))
@@ -68,6 +69,7 @@ class StallWatch:
         self.directory, self.timeout = directory, timeout
         self.step, self.moved_at = None, time.monotonic() + start_grace
         self.beats: dict[str, tuple[int, float]] = {}
+        self.plant_seen_at = None  # [s] monotonic time of the plant's first beat
 
     def _beat_age(self, name, info, now) -> float:
         beat = None if info is None else info.get('beat')
@@ -85,6 +87,10 @@ class StallWatch:
         step = ((infos['plant'] or {}).get('stamps') or {}).get('odom')
         if step is not None and step != self.step:
             self.step, self.moved_at = step, now
+        if step is None and infos['plant'] is not None:  # alive, in its start gate (bounded)
+            if self.plant_seen_at is None:
+                self.plant_seen_at = now
+            self.moved_at = max(self.moved_at, self.plant_seen_at + START_GATE + 1.0)
         if now - self.moved_at < self.timeout:
             return None
         for name, age in ages.items():

@@ -28,6 +28,7 @@ from ..core.timebase import NS_PER_S, Timing, seconds
 from ..core.trajectories import goal_reached, reference_end
 from .. import cdr
 from ..messages import plan_of, stamp_ns, twist_of
+from ..progress import START_GATE
 from ._common import DATA_QOS, LATCHED_QOS, ConfiguredNode, WARN_PERIOD, all_finite, run_node
 from .diagnostics import WARN
 from .viz import OdomTf
@@ -38,7 +39,7 @@ PROGRESS_NS = NS_PER_S  # log the scenario time every simulated second
 #: lockstep start gate: subscribers the graph's own nodes have on each topic
 GRAPH_SUBSCRIBERS = {'odom': 1, 'clock': 1, 'reference': 2, 'tracking_error': 1, 'cmd_vel': 1,
                      'wheel_states': 0, 'perturbation': 0, 'markers': 0}
-START_WAIT, SETTLE = 10.0, 0.3  # [s]
+START_WAIT, SETTLE = START_GATE, 0.3  # [s] (the stall watch allows for the gate)
 #: the plant's events counted for /diagnostics
 REJECTED, TIMEOUTS, RESENT = EVENTS = ('non-finite /cmd_vel', 'cmd_vel timeouts (braking)',
                                        'lockstep steps re-sent')
