@@ -18,13 +18,12 @@ from nav_msgs.msg import Odometry
 
 from diffbot_interception.bag.writer import BagWriter
 from diffbot_interception.core.params import ConfigError, load_config
-from diffbot_interception.core.spec import SPEC_BY_NAME
 from diffbot_interception.core.sysid import identify
 from diffbot_interception.messages import fill_pose_twist, set_stamp
 from diffbot_interception.tools.identification import (
     HEADER, LOG, BagContentError, identify_recording, read_recording)
 from diffbot_interception.tools.identified_params import (
-    IDENTIFIED_KEYS, identified_params_file, read_identified)
+    identified_params_file, read_identified, robot_scenario)
 from test_sysid import LIMITED, NOISE, PNG_MAGIC, profile, standin
 
 T0 = 1_765_000_000_000_000_000  # [ns] epoch stamps, as a robot's wall clock gives
@@ -148,20 +147,7 @@ def test_no_bag_is_one_line_and_exit_2(tmp_path):
 
 # --- the params file -------------------------------------------------------------------------
 
-def spec_part(flat):
-    """The keys the spec knows, as a params file load_config reads (the rest is pending)."""
-    tree = {}
-    for key, value in flat.items():
-        if key in SPEC_BY_NAME:
-            *sections, leaf = key.split('.')
-            cursor = tree
-            for part in sections:
-                cursor = cursor.setdefault(part, {})
-            cursor[leaf] = value
-    return {'/**': {'ros__parameters': tree}}
-
-
-def test_cli_prints_the_fit_and_writes_the_params_file(tmp_path, record, paper_yaml):
+def test_cli_prints_the_fit_and_writes_the_params_file(tmp_path, record, repo_root):
     cmd, odom = record
     bag = write_bag(tmp_path / 'bag', cmd, odom, kind='twist')
     proc = cli(bag, '--out', tmp_path / 'out' / 'robot.yaml', '--cmd-timeout', '0.5',
@@ -185,26 +171,57 @@ def test_cli_prints_the_fit_and_writes_the_params_file(tmp_path, record, paper_y
     assert flat['plant.alpha_max'] == pytest.approx(4.0, rel=0.15)
     assert math.isnan(flat['plant.w_max']) and math.isnan(flat['plant.a_max'])
     assert flat['sensing.noise_xy'] == pytest.approx(NOISE['xy'], rel=0.2)
-    assert set(IDENTIFIED_KEYS.values()) <= set(flat)
-    path = tmp_path / 'spec_part.yaml'
-    path.write_text(yaml.safe_dump(spec_part(flat)))
-    cfg = load_config(path)  # everything the spec has loads as it is
+    cfg = load_config(tmp_path / 'out' / 'robot.yaml')  # the whole file loads as it is
+    assert cfg.plant.model == 'velocity_lag' and cfg.plant.tau_v == flat['plant.tau_v']
+    assert cfg.sensing.noise_theta == flat['sensing.noise_theta']
     assert cfg.scenario.dt_control == 0.01 and cfg.ros.cmd_vel_stamped is False
     assert cfg.ros.cmd_vel_timeout == 0.5
     assert cfg.limits.v_max == pytest.approx(0.8 * flat['plant.v_max'])
     assert cfg.limits.alpha_max == pytest.approx(0.8 * flat['plant.alpha_max'])
     assert cfg.limits.w_max == pytest.approx(0.8 * 1.5, rel=0.02)  # not seen: the range driven
-    assert cfg.fosmc.gains_interception == load_config(paper_yaml).fosmc.gains_interception
+    # no --config: the robot profile's gains, a circle it can drive from where it stands
+    profile = load_config(repo_root / 'config' / 'real_robot.yaml')
+    assert cfg.fosmc.gains_interception == profile.fosmc.gains_interception
+    sc = cfg.scenario
+    assert sc.anchor == 'robot' and cfg.ros.mode == 'realtime' and sc.trajectory == 'circle'
+    assert sc.v_d == pytest.approx(0.5 * cfg.limits.v_max)
+    assert abs(sc.w_d) <= 0.5 * cfg.limits.w_max and sc.v_d / sc.w_d >= 0.5
+    assert 'scenario: a circle of radius 0.5 m at 0.16 m/s, starting at the robot, 12 s, ' \
+           'realtime (the default; --config FILE keeps your own)' in out
+    assert 'the reference needs' not in out
+    assert f'next: diffbot tune --config {tmp_path / "out" / "robot.yaml"} --out tuned.yaml' in out
 
 
-def test_identified_params_file_sets_known_keys_through_the_loader(tmp_path, record, paper_yaml):
+def test_a_base_config_keeps_its_scenario_and_is_warned_when_too_fast(tmp_path, record,
+                                                                      paper_yaml):
+    cmd, odom = record
+    bag = write_bag(tmp_path / 'bag', cmd, odom)
+    proc = cli(bag, '--out', tmp_path / 'robot.yaml', '--config', paper_yaml)
+    assert proc.returncode == 0, proc.stderr
+    cfg = load_config(tmp_path / 'robot.yaml')
+    assert cfg.scenario.v_d == 4.0 and cfg.plant.model == 'velocity_lag'
+    assert 'scenario: a circle of radius 4 m at 4 m/s, fixed in the odom frame, 10 s, ' \
+           'lockstep\n' in proc.stdout
+    assert 'diffbot identify: warning: the reference needs 4 m/s, above limits.v_max 0.36 m/s: ' \
+           'the robot cannot track it' in proc.stdout
+
+
+def test_robot_scenario_is_a_circle_within_the_limits():
+    slow = robot_scenario(0.4, 1.0, False)
+    assert slow['scenario.v_d'] == 0.2 and slow['scenario.w_d'] == pytest.approx(0.4)  # r = 0.5
+    tight = robot_scenario(2.0, 1.0, True)  # fast but slow to turn: a wider circle
+    assert tight['scenario.v_d'] == 1.0 and tight['scenario.w_d'] == pytest.approx(0.5)
+    assert tight['ros.cmd_vel_stamped'] is True and slow['ros.cmd_vel_stamped'] is False
+
+
+def test_identified_params_file_sets_every_key_through_the_loader(tmp_path, record, paper_yaml):
     cmd, odom = record
     ident = identify(*cmd, odom['t'], odom['x'], odom['y'], odom['theta'], odom['v'], odom['w'])
     base = load_config(paper_yaml, {'strategy.name': 'reference'})
     out = identified_params_file(ident, base, tmp_path / 'r.yaml', header=['first', 'second'])
     assert out.path.read_text().startswith('# first\n# second\n/**:\n')
     assert out.cfg.strategy.name == 'reference' and out.cfg.scenario.dt_control == 0.01
-    assert set(out.pending) == {k for k in out.values if k not in SPEC_BY_NAME}
+    assert repr(load_config(out.path).flat()) == repr(out.cfg.flat())  # NaN as NaN
     flat = read_identified(out.path)
     for key, value in out.values.items():
         assert flat[key] == value or (math.isnan(flat[key]) and math.isnan(value)), key

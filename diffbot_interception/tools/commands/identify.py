@@ -16,6 +16,12 @@ writes a params YAML: the base config with plant.model velocity_lag and the fitt
 scenario.dt_control at the odometry period, limits.* at the fitted saturations times
 --margin, and ros.cmd_vel_stamped as the bag's /cmd_vel type.
 
+Without --config the base is the robot profile config/real_robot.yaml and the scenario one
+the robot can drive: a circle at half limits.v_max (radius at least 0.5 m, turn rate at
+most half limits.w_max), starting at the robot (scenario.anchor robot), realtime, 12 s.
+With --config its scenario is kept, with a warning if it asks more than the limits.
+Next: `diffbot tune --config robot.yaml` tunes the gains for this plant at this rate.
+
 Times: /cmd_vel uses its header stamps when it is TwistStamped with stamps set, else the
 log time (the recorder's receive time); /odom its header stamps.  Both must be on one
 clock.  Too little excitation (constant commands, no motion) is refused with exit code 2
@@ -25,6 +31,8 @@ EPILOG = """\
 examples:
   bringup --no-plant --excite --v-max 0.3 --w-max 1.0 --duration 60
   diffbot identify runs/<run>/bag --out robot.yaml
+  diffbot tune --config robot.yaml --out tuned.yaml
+  bringup --no-plant --config tuned.yaml
   diffbot identify teleop_bag --cmd-topic /diff_drive_controller/cmd_vel --cmd-timeout 0.5
 
 exit codes: 0 fitted, 2 bad input or too little excitation"""
@@ -43,7 +51,9 @@ def add_parser(sub) -> argparse.ArgumentParser:
                    help="the driver's command timeout [s]: a command older than this counts "
                         'as zero (default: every command holds until the next)')
     p.add_argument('--config', type=Path, default=None, metavar='FILE',
-                   help='base params YAML the output keeps (default: the paper scenario)')
+                   help='base params YAML whose scenario, controller and gains the output '
+                        'keeps (default: config/real_robot.yaml with a circle at half the '
+                        'fitted limits)')
     p.add_argument('--margin', type=float, default=0.9,
                    help='limits.* = margin x the fitted saturation, in (0, 1] (default: '
                         '%(default)s)')
@@ -95,10 +105,10 @@ def run(args) -> int:
     """Entry of ``diffbot identify``; returns the exit code."""
     from ...core.params import default_config_path, load_config
     from ..identification import summary_lines
-    from ..identified_params import identified_params_file
+    from ..identified_params import identified_params_file, limit_warnings, scenario_text
     from ..identify_plot import write_identification_figure
     _check_args(args)
-    base = load_config(args.config or default_config_path())
+    base = load_config(args.config or default_config_path('real_robot.yaml'))
     rec, ident, seconds = _fit(args)
     for note in rec.notes:
         print(f'diffbot identify: note: {note}')
@@ -112,15 +122,16 @@ def run(args) -> int:
     if args.cmd_timeout is not None:
         overrides['ros.cmd_vel_timeout'] = args.cmd_timeout
     out = identified_params_file(ident, base, args.out, margin=args.margin, overrides=overrides,
-                                 header=_header(args, ident))
+                                 scenario=args.config is None, header=_header(args, ident))
     lim = out.cfg.limits
     print(f'\nfigure: {figure}')
     print(f'params: {out.path} (plant.model velocity_lag; scenario.dt_control '
           f'{out.cfg.scenario.dt_control:g} s; limits v {lim.v_max:.3g} m/s, omega '
           f'{lim.w_max:.3g} rad/s, a {lim.a_max:.3g} m/s^2, alpha {lim.alpha_max:.3g} rad/s^2; '
           f'cmd_vel {"TwistStamped" if rec.stamped else "Twist"})')
-    if out.pending:
-        print(f'diffbot identify: note: {", ".join(sorted(out.pending))} are written for the '
-              'velocity_lag plant, which this version does not have yet: its loader refuses '
-              'them')
+    print(f'scenario: {scenario_text(out.cfg)}'
+          + ('' if args.config else ' (the default; --config FILE keeps your own)'))
+    for warning in limit_warnings(out.cfg):
+        print(f'diffbot identify: warning: {warning}')
+    print(f'next: diffbot tune --config {out.path} --out tuned.yaml')
     return 0
