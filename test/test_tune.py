@@ -217,3 +217,40 @@ def test_help_states_no_perturbation_default():
     proc = diffbot('tune', '--help')
     assert proc.returncode == 0
     assert 'WITHOUT the perturbation' in proc.stdout and '--no-perturb' in proc.stdout
+
+
+@pytest.fixture(scope='module')
+def robot_yaml(tmp_path_factory):
+    """An identified robot's params file as ``diffbot identify`` writes it without --config
+    (the fit of test_sysid's stand-in: 50/80 ms lags, 0.4 m/s, 4 rad/s^2, 100 Hz odometry)."""
+    from test_sysid import LIMITED, NOISE, profile, standin
+    from diffbot_interception.core.sysid import identify
+    from diffbot_interception.tools.identified_params import identified_params_file
+    cmd = profile(20.0)
+    odom = standin(*cmd, LIMITED, NOISE, seed=5)
+    ident = identify(*cmd, *(odom[k] for k in ('t', 'x', 'y', 'theta', 'v', 'w')))
+    base = load_config(ROOT / 'config' / 'real_robot.yaml')
+    path = tmp_path_factory.mktemp('robot') / 'robot.yaml'
+    return identified_params_file(ident, base, path, scenario=True).path
+
+
+def test_tune_for_an_identified_robot_at_its_rate_within_its_limits(robot_yaml, tmp_path):
+    out = tmp_path / 'tuned.yaml'
+    proc = diffbot('tune', '--config', robot_yaml, '--out', out)
+    assert proc.returncode == 0, proc.stderr
+    robot, tuned = load_config(robot_yaml), load_config(out)
+    # the plant, sensing, limits, rate and scenario are the robot's; only the gains moved
+    assert changed_keys(robot.flat(), tuned.flat()) == {'fosmc.gains.interception'}
+    assert tuned.plant.model == 'velocity_lag' and tuned.scenario.dt_control == 0.01
+    assert re.search(r'plant velocity_lag \(tau_v 4\d\.\d ms, tau_w [78]\d\.\d ms, delay \d+\.\d '
+                     r'ms\), control at 100 Hz \(dt_control 0.01 s\), limits v 0.36 m/s, omega '
+                     r'1.35 rad/s', proc.stdout), proc.stdout
+    assert f'on the robot: bringup --no-plant --config {out}' in proc.stdout
+    start = [ln.split() for ln in proc.stdout.splitlines() if ln.startswith('start ')][0]
+    assert float(tuned_row(proc.stdout)[3]) <= float(start[3])  # J_own
+    res = simulate(tuned)  # the tuned law as the swarm saw it: within the limits, converged
+    lim = tuned.limits
+    assert np.abs(res.cmd[0, :, 0]).max() <= lim.v_max + 1e-12
+    assert np.abs(res.cmd[0, :, 1]).max() <= lim.w_max + 1e-12
+    assert np.abs(np.diff(res.cmd[0, :, 1])).max() <= lim.alpha_max * 0.01 + 1e-12
+    assert np.abs(res.err[0, res.t > 6.0, :2]).max() < 0.01

@@ -98,6 +98,18 @@ def _row(label, names, values, entry) -> str:
             f'{tc_text:>9}')
 
 
+def _setting(cfg) -> str:
+    """One line on what the swarm simulates: the plant, the control rate and the limits."""
+    pl, lim, dt = cfg.plant, cfg.limits, cfg.scenario.dt_control
+    plant = (f'velocity_lag (tau_v {pl.tau_v * 1e3:.1f} ms, tau_w {pl.tau_w * 1e3:.1f} ms, '
+             f'delay {pl.delay * 1e3:.1f} ms)' if pl.model == 'velocity_lag' else pl.model)
+    bounds = [f'{name} {value:.3g} {unit}' for name, value, unit in (
+        ('v', lim.v_max, 'm/s'), ('omega', lim.w_max, 'rad/s'), ('a', lim.a_max, 'm/s^2'),
+        ('alpha', lim.alpha_max, 'rad/s^2')) if math.isfinite(value)]
+    return (f'plant {plant}, control at {1.0 / dt:.4g} Hz (dt_control {dt:g} s), limits '
+            + (', '.join(bounds) if bounds else 'none'))
+
+
 def _report(outcome, cfg, config_path) -> tuple[str, dict]:
     """The printed comparison of start and tuned values, and the tuned run's entry."""
     from ..simulation import simulate_combo
@@ -109,6 +121,7 @@ def _report(outcome, cfg, config_path) -> tuple[str, dict]:
     lines = [f'tuned {s} + {c}: cost J_ITSE {outcome.variant}, '
              f'{"with" if cfg.perturbation.enabled else "without"} perturbation, '
              f'T = {cfg.scenario.duration:g} s, bounds {outcome.bounds.text()}',
+             _setting(cfg),
              f'PSO: {res.iterations} iterations, {res.evaluations} simulations in '
              f'{outcome.seconds:.1f} s ({outcome.sims_per_second:.0f} sims/s); {res.message}',
              '',
@@ -119,6 +132,14 @@ def _report(outcome, cfg, config_path) -> tuple[str, dict]:
              "start: the config's values (clipped into the bounds), the first particle; "
              'T_c: max(|x_e|, |y_e|, |theta_e|) < eps_c from then on']
     return '\n'.join(lines), tuned
+
+
+def _run_hint(path, cfg) -> str:
+    """How to run the written file: on the robot too when it is a realtime config."""
+    sim = f'simulated: bringup --config {path}'
+    if cfg.ros.mode != 'realtime':
+        return f'run it: bringup --config {path}'
+    return f'on the robot: bringup --no-plant --config {path}; {sim}'
 
 
 def run(args) -> int:
@@ -146,7 +167,7 @@ def run(args) -> int:
               f'{"the perturbed" if args.perturb else "the unperturbed"} scenario: '
               f'J_own = {entry["J_itse_own"]:.6g}, J_pose = {entry["J_itse_pose"]:.6g}.',
               'Tuned values: ' + ', '.join(f'{n} = {v:.6g}' for n, v in outcome.values.items()),
-              'The rest is the input config; run it with: bringup --config <this file>']
+              'The rest is the input config (plant, sensing, limits, scenario); ' + _run_hint('<this file>', final)]
     path = tuning.write_params(final, out, header)
-    print(f'\nwritten: {path}  (run it: bringup --config {path})')
+    print(f'\nwritten: {path}  ({_run_hint(path, final)})')
     return 0
