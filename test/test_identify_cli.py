@@ -189,7 +189,8 @@ def test_cli_prints_the_fit_and_writes_the_params_file(tmp_path, record, repo_ro
     assert 'scenario: a circle of radius 0.5 m at 0.16 m/s, starting at the robot, 12 s, ' \
            'realtime (the default; --config FILE keeps your own)' in out
     assert 'the reference needs' not in out
-    assert f'next: diffbot tune --config {tmp_path / "out" / "robot.yaml"} --out tuned.yaml' in out
+    assert f'next: diffbot tune --config {tmp_path / "out" / "robot.yaml"} --bounds g1=0:20 ' \
+           'g2=0:20 T_h=0.05:1.5 --out tuned.yaml' in out
 
 
 def test_a_base_config_keeps_its_scenario_and_is_warned_when_too_fast(tmp_path, record,

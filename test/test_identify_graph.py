@@ -1,81 +1,34 @@
-"""Record, then identify: ``bringup --no-plant --excite`` against a stand-in driver process.
+"""Record, identify, tune, deploy: ``bringup --no-plant --excite`` against a stand-in driver.
 
 The stand-in (standin_driver.py) is its own robot: a queue delay, a velocity limit on v,
 an acceleration limit on omega and a ZOH first-order lag on a 1 ms grid, 100 Hz odometry
-with noise, over Fast DDS in a ROS domain of its own (one of 40-59 found quiet).  bringup records the excitation;
-the bag is read back with mcap_ros2 (an independent decoder) and fitted by ``diffbot
-identify`` as a subprocess.  Run under ``flock /tmp/diffbot-graph.lock``.
+with noise, over Fast DDS in a ROS domain of its own (one of 40-59 found quiet).  bringup
+records the excitation; the bag is read back with mcap_ros2 (an independent decoder) and
+fitted by ``diffbot identify`` as a subprocess; the acceptance test of issue 13 runs the
+``diffbot tune`` command identify prints and deploys the result on the stand-in with
+``bringup --no-plant --config tuned.yaml``, beside the paper's gains.  Run under
+``flock /tmp/diffbot-graph.lock``.
 """
 import math
-import random
+import shlex
 import signal
 import subprocess
 import sys
 import time
-from pathlib import Path
 
 import numpy as np
 import pytest
-from mcap_ros2.reader import read_ros2_messages
 
 import standin_driver as standin
 from diffbot_interception.bag.reader import iter_messages
 from diffbot_interception.bag.writer import BagWriter
 from diffbot_interception.core.params import load_config
-from diffbot_interception.core.spec import SPEC_BY_NAME
 from diffbot_interception.tools.identified_params import read_identified
+from robotgraph import decoded, diffbot, path_error_after, quiet_domain, start_standin, stop
 from rosgraph import Listener, graph_env, run_bringup
-
-HERE = Path(__file__).resolve().parent
 DURATION, V_MAX, W_MAX, RATE = 20.0, 0.5, 1.5, 50.0  # the excitation [s, m/s, rad/s, Hz]
+DEPLOY, SETTLE = 8.0, 4.0  # the deployed runs' duration, the path error from then on [s]
 PNG_MAGIC = b'\x89PNG\r\n\x1a\n'
-
-
-def busy(lis) -> bool:
-    """Whether anything but the listener itself is on the listener's domain."""
-    return any(name not in ('/rosout', '/parameter_events')
-               for name, _ in lis.node.get_topic_names_and_types())
-
-
-def quiet_domain() -> int:
-    """A ROS domain of 40-59 on which nothing publishes: the stand-in's /odom must be the
-    only one (a graph left running by someone else on the same domain would be recorded)."""
-    for domain in random.sample(range(40, 60), 20):
-        lis = Listener(domain)
-        try:
-            lis.spin_for(1.0, until=lambda: busy(lis))
-            if not busy(lis):
-                return domain
-        finally:
-            lis.close()
-    pytest.fail('every ROS domain of 40-59 has publishers on it')
-
-
-def start_standin(run_dir, domain, *args):
-    log = open(run_dir / 'standin.log', 'w')
-    proc = subprocess.Popen([sys.executable, str(HERE / 'standin_driver.py'), *args],
-                            env=graph_env(domain), stdout=log, stderr=subprocess.STDOUT)
-    return proc, log
-
-
-def stop(proc, log):
-    if proc.poll() is None:
-        proc.send_signal(signal.SIGINT)
-        try:
-            proc.wait(timeout=10)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            proc.wait()
-    log.close()
-
-
-def identify_cli(bag, *args):
-    """(CompletedProcess, wall time [s]) of ``diffbot identify`` as a subprocess."""
-    start = time.perf_counter()
-    proc = subprocess.run([sys.executable, '-m', 'diffbot_interception.tools.cli', 'identify',
-                           str(bag), *map(str, args)], capture_output=True, text=True,
-                          timeout=120)
-    return proc, time.perf_counter() - start
 
 
 @pytest.fixture(scope='module')
@@ -92,12 +45,6 @@ def excited(tmp_path_factory):
         stop(*driver)
     assert proc.returncode == 0, proc.stdout + proc.stderr
     return root / 'run', proc.stdout
-
-
-def decoded(bag, topic):
-    """[(log time [ns], message)] of one topic, decoded by mcap_ros2."""
-    return [(m.log_time_ns, m.ros_msg) for m in read_ros2_messages(str(bag / 'bag_0.mcap'))
-            if m.channel.topic == topic]
 
 
 def test_bringup_excite_records_the_bag_and_says_what_next(excited):
@@ -121,11 +68,19 @@ def test_bringup_excite_records_the_bag_and_says_what_next(excited):
     assert len(odom) >= standin.ODOM_RATE * DURATION
 
 
-def test_identify_fits_the_standin(excited):
+@pytest.fixture(scope='module')
+def identified(excited):
+    """(CompletedProcess, wall time [s], robot.yaml) of ``diffbot identify`` on the bag."""
     run_dir, _ = excited
-    proc, wall = identify_cli(run_dir / 'bag', '--out', run_dir / 'robot.yaml',
-                              '--cmd-timeout', standin.TIMEOUT)
+    proc, wall = diffbot('identify', run_dir / 'bag', '--out', run_dir / 'robot.yaml',
+                         '--cmd-timeout', standin.TIMEOUT)
     print(f'\ndiffbot identify on a {DURATION:g} s bag: {wall:.1f} s wall (subprocess)')
+    return proc, wall, run_dir / 'robot.yaml'
+
+
+def test_identify_fits_the_standin(excited, identified):
+    run_dir, _ = excited
+    proc, _, _ = identified
     assert proc.returncode == 0, proc.stderr
     assert '/cmd_vel: ' in proc.stdout and 'TwistStamped], times from the header stamps' in \
         proc.stdout
@@ -140,13 +95,57 @@ def test_identify_fits_the_standin(excited):
     assert math.isnan(flat['plant.w_max']) and math.isnan(flat['plant.a_max'])
     assert flat['sensing.noise_xy'] == pytest.approx(standin.NOISE['xy'], rel=0.3)
     assert flat['sensing.noise_theta'] == pytest.approx(standin.NOISE['theta'], rel=0.3)
-    known = {k: v for k, v in flat.items() if k in SPEC_BY_NAME}
-    cfg = load_config(None, known)  # what the spec has loads as it is
+    cfg = load_config(run_dir / 'robot.yaml')  # the whole file loads as it is
+    assert cfg.plant.tau_v == flat['plant.tau_v'] and cfg.scenario.anchor == 'robot'
     assert cfg.scenario.dt_control == pytest.approx(1.0 / standin.ODOM_RATE)
     assert cfg.limits.v_max == pytest.approx(0.9 * flat['plant.v_max'])
     assert cfg.limits.alpha_max == pytest.approx(0.9 * flat['plant.alpha_max'])
     assert cfg.ros.cmd_vel_stamped is True and cfg.ros.cmd_vel_timeout == standin.TIMEOUT
     assert (run_dir / 'robot_fit.png').read_bytes().startswith(PNG_MAGIC)
+
+
+def test_tuned_for_the_identified_robot_it_tracks_where_the_papers_gains_do_not(
+        excited, identified, paper_yaml):
+    """Issue 13's acceptance: excite -> identify -> tune -> bringup --no-plant --config
+    tuned.yaml with the stand-in; the path error after SETTLE s, from the bags."""
+    run_dir, _ = excited
+    ident, ident_wall, robot = identified
+    assert ident.returncode == 0, ident.stderr
+    tuned = run_dir / 'tuned.yaml'
+    command = next(ln for ln in ident.stdout.splitlines() if ln.startswith('next: diffbot tune'))
+    args = shlex.split(command[len('next: diffbot '):])  # what identify tells the user to run
+    args[args.index('--out') + 1] = str(tuned)
+    tune, tune_wall = diffbot(*args)
+    print(f'identify {ident_wall:.1f} s + tune {tune_wall:.1f} s = '
+          f'{ident_wall + tune_wall:.1f} s wall (subprocesses)')
+    assert tune.returncode == 0, tune.stderr
+    assert ident_wall + tune_wall < 60.0
+    assert f'on the robot: bringup --no-plant --config {tuned}' in tune.stdout
+    cfg, paper = load_config(tuned), load_config(paper_yaml)
+    assert cfg.plant == load_config(robot).plant and cfg.limits == load_config(robot).limits
+    g1, g2 = paper.fosmc.gains_interception
+    runs = {'tuned': (), 'paper': ('--set', f'fosmc.gains.interception=[{g1},{g2}]',
+                                   f'strategy.horizon={paper.strategy.horizon}')}
+    domain = quiet_domain()
+    driver = start_standin(run_dir, domain, '--seed', '4')
+    try:
+        for name, extra in runs.items():  # one driver: each run starts where the robot stands
+            proc = run_bringup(run_dir / name, '--no-plant', '--config', tuned, '--duration',
+                               DEPLOY, '--startup-delay', '3', '--no-figures', *extra,
+                               domain=domain, timeout=120)
+            assert proc.returncode == 0, proc.stdout + proc.stderr
+            assert 'no command limits' not in proc.stdout + proc.stderr
+    finally:
+        stop(*driver)
+    error = {name: path_error_after(run_dir / name / 'bag', SETTLE) for name in runs}
+    print('path error after %g s [m]: ' % SETTLE + '; '.join(
+        f'{n} max {e.max():.4f} mean {e.mean():.4f}' for n, e in error.items()))
+    assert error['tuned'].max() < 0.05
+    assert error['paper'].max() > 0.1 and error['paper'].mean() > 5 * error['tuned'].mean()
+    cmd = np.array([(m.twist.linear.x, m.twist.angular.z)
+                    for _, m in decoded(run_dir / 'tuned' / 'bag', '/cmd_vel')])
+    assert np.abs(cmd[:, 0]).max() <= cfg.limits.v_max + 1e-9
+    assert np.abs(cmd[:, 1]).max() <= cfg.limits.w_max + 1e-9
 
 
 def rewrite(src, dst, cmd_of):
@@ -169,7 +168,7 @@ def test_twist_commands_on_the_log_time_identify_too(excited):
     """The same recording as a Twist-publishing teleop gives it: no header, receive times."""
     run_dir, _ = excited
     bag = rewrite(run_dir / 'bag', run_dir / 'twist_bag', as_twist)
-    proc, _ = identify_cli(bag, '--out', run_dir / 'twist.yaml')
+    proc, _ = diffbot('identify', bag, '--out', run_dir / 'twist.yaml')
     assert proc.returncode == 0, proc.stderr
     assert "geometry_msgs/msg/Twist], times from the log time (the recorder's receive time)" \
         in proc.stdout
@@ -182,7 +181,7 @@ def test_twist_commands_on_the_log_time_identify_too(excited):
 def test_constant_commands_are_refused_saying_what_to_drive(excited):
     run_dir, _ = excited
     bag = rewrite(run_dir / 'bag', run_dir / 'constant_bag', lambda m: as_twist(m, v=0.2))
-    proc, _ = identify_cli(bag, '--out', run_dir / 'constant.yaml')
+    proc, _ = diffbot('identify', bag, '--out', run_dir / 'constant.yaml')
     assert proc.returncode == 2 and 'Traceback' not in proc.stderr
     assert proc.stderr.count('\n') == 1
     assert 'too little excitation: constant commands only; drive steps in v of at least ' \

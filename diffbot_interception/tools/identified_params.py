@@ -28,6 +28,11 @@ from ..core.sysid import Identification, identification_params
 #: The default scenario identify writes (no --config): a circle at SPEED x limits.v_max whose
 #: turn rate stays within TURN x limits.w_max, of radius at least RADIUS [m], RUN [s] long.
 SPEED, TURN, RADIUS, RUN = 0.5, 0.5, 0.5, 12.0
+#: The bounds identify suggests to ``diffbot tune`` for interception + FOSMC (those of the robot
+#: profile's header): a slow robot's gains are small, and behind a lagging driver the horizon
+#: T_h matters as much as they do.  On the stand-in of the tests the swarm finds the same
+#: optimum from the paper's gains as from the profile's.
+TUNE_BOUNDS = ('g1=0:20', 'g2=0:20', 'T_h=0.05:1.5')
 
 
 @dataclass(frozen=True, eq=False)
@@ -137,6 +142,14 @@ def read_identified(path) -> dict:
     """``{parameter: value}`` of a params file as YAML holds it (no spec check)."""
     doc = yaml.safe_load(Path(path).read_text())
     return flatten(next(iter(doc.values()))['ros__parameters'])
+
+
+def tune_command(path, cfg) -> str:
+    """The ``diffbot tune`` command line identify suggests for the params file ``path``."""
+    bounds = ''
+    if (cfg.strategy.name, cfg.controller.name) == ('interception', 'fosmc'):
+        bounds = ' --bounds ' + ' '.join(TUNE_BOUNDS)
+    return f'diffbot tune --config {path}{bounds} --out tuned.yaml'
 
 
 def scenario_text(cfg) -> str:

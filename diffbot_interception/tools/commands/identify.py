@@ -20,7 +20,8 @@ Without --config the base is the robot profile config/real_robot.yaml and the sc
 the robot can drive: a circle at half limits.v_max (radius at least 0.5 m, turn rate at
 most half limits.w_max), starting at the robot (scenario.anchor robot), realtime, 12 s.
 With --config its scenario is kept, with a warning if it asks more than the limits.
-Next: `diffbot tune --config robot.yaml` tunes the gains for this plant at this rate.
+Next: `diffbot tune --config robot.yaml` tunes the gains for this plant at this rate
+within these limits (identify prints the command, with bounds for interception + FOSMC).
 
 Times: /cmd_vel uses its header stamps when it is TwistStamped with stamps set, else the
 log time (the recorder's receive time); /odom its header stamps.  Both must be on one
@@ -31,7 +32,7 @@ EPILOG = """\
 examples:
   bringup --no-plant --excite --v-max 0.3 --w-max 1.0 --duration 60
   diffbot identify runs/<run>/bag --out robot.yaml
-  diffbot tune --config robot.yaml --out tuned.yaml
+  diffbot tune --config robot.yaml --bounds g1=0:20 g2=0:20 T_h=0.05:1.5 --out tuned.yaml
   bringup --no-plant --config tuned.yaml
   diffbot identify teleop_bag --cmd-topic /diff_drive_controller/cmd_vel --cmd-timeout 0.5
 
@@ -105,7 +106,7 @@ def run(args) -> int:
     """Entry of ``diffbot identify``; returns the exit code."""
     from ...core.params import default_config_path, load_config
     from ..identification import summary_lines
-    from ..identified_params import identified_params_file, limit_warnings, scenario_text
+    from ..identified_params import identified_params_file, limit_warnings, scenario_text, tune_command
     from ..identify_plot import write_identification_figure
     _check_args(args)
     base = load_config(args.config or default_config_path('real_robot.yaml'))
@@ -133,5 +134,5 @@ def run(args) -> int:
           + ('' if args.config else ' (the default; --config FILE keeps your own)'))
     for warning in limit_warnings(out.cfg):
         print(f'diffbot identify: warning: {warning}')
-    print(f'next: diffbot tune --config {out.path} --out tuned.yaml')
+    print(f'next: {tune_command(out.path, out.cfg)}')
     return 0
