@@ -1,5 +1,5 @@
 """Helpers of the robot-workflow graph tests: a quiet domain, the stand-in driver process
-(standin_driver.py), the diffbot CLI as a subprocess, and what a bag holds (read by mcap_ros2,
+(standin.py), the diffbot CLI as a subprocess, and what a bag holds (read by mcap_ros2,
 an independent decoder)."""
 import random
 import signal
@@ -39,9 +39,9 @@ def quiet_domain() -> int:
 
 
 def start_standin(run_dir, domain, *args):
-    """(Popen, log file) of standin_driver.py in ``domain``, its output to run_dir/standin.log."""
+    """(Popen, log file) of standin.py in ``domain``, its output to run_dir/standin.log."""
     log = open(run_dir / 'standin.log', 'w')
-    proc = subprocess.Popen([sys.executable, str(HERE / 'standin_driver.py'), *args],
+    proc = subprocess.Popen([sys.executable, str(HERE / 'standin.py'), *args],
                             env=graph_env(domain), stdout=log, stderr=subprocess.STDOUT)
     return proc, log
 

@@ -1,6 +1,6 @@
 """Record, identify, tune, deploy: ``bringup --no-plant --excite`` against a stand-in driver.
 
-The stand-in (standin_driver.py) is its own robot: a queue delay, a velocity limit on v,
+The stand-in (standin.py) is its own robot: a queue delay, a velocity limit on v,
 an acceleration limit on omega and a ZOH first-order lag on a 1 ms grid, 100 Hz odometry
 with noise, over Fast DDS in a ROS domain of its own (one of 40-59 found quiet).  bringup
 records the excitation; the bag is read back with mcap_ros2 (an independent decoder) and
@@ -19,7 +19,7 @@ import time
 import numpy as np
 import pytest
 
-import standin_driver as standin
+import standin
 from diffbot_interception.bag.reader import iter_messages
 from diffbot_interception.bag.writer import BagWriter
 from diffbot_interception.core.params import load_config
