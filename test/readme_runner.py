@@ -167,7 +167,7 @@ def execute(cmd: Command, exe: str, ws: Workspace, plan: short.Plan) -> str:
     if exe == 'bringup' and '--help' not in args:
         args = short.set_option(args, '--domain-id', domain)
     if plan.driver:
-        stand_in = GraphProcess([sys.executable, str(HERE / 'standin_driver.py'), '--seed', '3'],
+        stand_in = GraphProcess([sys.executable, str(HERE / 'standin.py'), '--seed', '3'],
                                 domain, log=root / f'standin_{domain}.log')
     try:
         with GraphProcess([str(BIN / exe), *map(str, args)], domain, cwd=root, text=True,

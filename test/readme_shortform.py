@@ -15,7 +15,7 @@ command produced: the excitation's for ``identify``, a lockstep run's for the ot
 made by ``diffbot tune``.  What cannot run here is `ParseOnly`, with the reason: a command
 that drives a real robot (``--no-plant`` without ``--excite``), one that waits for a
 planner's path, ``ros2 run`` (no ros2 CLI).  ``bringup --excite`` runs against the
-stand-in driver (test/standin_driver.py: its own velocity loop, not our plant).
+stand-in driver (test/standin.py: its own velocity loop, not our plant).
 """
 from __future__ import annotations
 
