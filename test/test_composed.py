@@ -13,6 +13,7 @@ import signal
 import sys
 import time
 
+import numpy as np
 import pytest
 from mcap_ros2.reader import read_ros2_messages
 
@@ -106,18 +107,36 @@ def test_composed_sigterm_final_zero_and_complete_bag(tmp_path):
 
 
 def test_a_busy_composed_graph_keeps_beating_for_the_stall_watch(tmp_path):
-    """A lockstep chain in one process never lets the executor idle; its progress must
-    still reach the stall watch, or a long run is ended as stalled (the 60-minute soak was,
-    after 20 s of wall time). Here the watch's budget is 1 s past its 10 s start grace and
-    the run lasts about twice that."""
-    out = tmp_path / 'run'
-    proc = run_bringup(out, '--composed', '--no-record', '--no-figures', '--duration', '400',
-                       '--set', 'scenario.dt_control=0.01', 'ros.lockstep_stall_timeout=1',
-                       timeout=240)
-    assert proc.returncode == 0, proc.stderr + proc.stdout
-    assert 'no lockstep progress' not in proc.stderr
-    wall = re.search(r'graph ([0-9.]+) s', proc.stdout)
-    assert wall and float(wall.group(1)) > 12.0, proc.stdout  # longer than grace + budget
+    """A lockstep chain in one process never lets the executor idle; each node's progress
+    must still reach bringup's stall watch while it steps (before the fix the beats stopped
+    for as long as the chain ran: the 60-minute soak was ended as stalled after 20 s)."""
+    import json
+    from diffbot_interception.core.params import dump_config, load_config
+    from diffbot_interception.progress import ENV
+    from rosgraph import GraphProcess, next_domain
+    params, beats = tmp_path / 'params.yaml', tmp_path / 'progress'
+    beats.mkdir()
+    dump_config(load_config(None, {'scenario.duration': 120.0, 'scenario.dt_control': 0.01,
+                                   'ros.mode': 'lockstep'}), params)
+    args = [sys.executable, '-m', 'diffbot_interception.nodes.composed', '--sim-time',
+            '--ros-args', '--params-file', str(params)]
+    seen = []  # (wall s, plant's beat, plant's /odom stamp [ns])
+    with GraphProcess(args, next_domain(), log=tmp_path / 'composed.log',
+                      env=dict(os.environ, **{ENV: str(beats)})) as proc:
+        while proc.poll() is None:
+            try:
+                info = json.loads((beats / 'plant.json').read_text())
+                seen.append((time.monotonic(), info['beat'], info['stamps'].get('odom')))
+            except (OSError, ValueError):
+                pass
+            time.sleep(0.05)
+    assert proc.returncode == 0, (tmp_path / 'composed.log').read_text()
+    stepping = [(t, b) for t, b, odom in seen if odom]
+    assert stepping, 'no progress written while the plant stepped'
+    assert stepping[-1][0] - stepping[0][0] > 2.0, 'the run was too short to judge'
+    changes = [t for (t, b), (_, b0) in zip(stepping[1:], stepping) if b != b0]
+    gaps = np.diff([stepping[0][0], *changes, stepping[-1][0]])
+    assert gaps.max() < 1.0, f'no beat for {gaps.max():.2f} s while the plant stepped'
 
 
 def test_killed_composed_process_stops_the_run_naming_its_nodes(tmp_path):

@@ -198,7 +198,7 @@ def test_excite_node_alone_twist_and_a_zero_on_sigterm(tmp_path):
     lis.node.create_subscription(Twist, 'cmd_vel', got.append, 50)
     log = open(tmp_path / 'excite.log', 'w')
     proc = subprocess.Popen([sys.executable, '-m', 'diffbot_interception.nodes.excite_node',
-                             '--duration', '10', '--v-max', '0.4', '--w-max', '1.2',
+                             '--duration', '12', '--v-max', '0.4', '--w-max', '1.2',
                              '--ros-args', '-p', 'ros.cmd_vel_stamped:=false'],
                             env=graph_env(domain), stdout=log, stderr=subprocess.STDOUT)
     try:
@@ -220,7 +220,7 @@ def test_excite_node_alone_twist_and_a_zero_on_sigterm(tmp_path):
 
 def test_excite_node_without_a_driver_fails_saying_so(tmp_path):
     proc = subprocess.run([sys.executable, '-m', 'diffbot_interception.nodes.excite_node',
-                           '--duration', '10', '--wait-timeout', '1'], capture_output=True,
+                           '--duration', '12', '--wait-timeout', '1'], capture_output=True,
                           text=True, timeout=60, env=graph_env(quiet_domain()))
     assert proc.returncode == 1
     assert 'only 0 of 1 subscriber(s) on /cmd_vel after 1 s: is the driver running' in \
