@@ -53,7 +53,10 @@ def test_full_disk_and_free_space_floor_leave_the_lockstep_graph_running(spawn, 
     rec_floor = spawn('rec_floor', recorder_args(floor / 'bag', uncompressed,
                                                  'recorder.min_free_space:=600000'), 75)
     out = tmp_path / 'run'
-    proc = run_bringup(out, '--no-record', '--duration', '1.5', '--set',
+    # as processes: the composed graph steps at ~2,300/s, faster than a recorder in another
+    # process can keep up with beyond the publishers' 100-message history (lockstep waits
+    # for the controller, not for recorders), so standalone recorders miss steps there
+    proc = run_bringup(out, '--processes', '--no-record', '--duration', '1.5', '--set',
                        'ros.wait_for_subscribers=2', domain=75)  # the plant waits for both
     assert proc.returncode == 0, proc.stderr + proc.stdout
     assert 'wheel_states=1500' in node_log(out, 'plant').read_text()  # every step ran
