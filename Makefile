@@ -20,7 +20,7 @@ run: $(STAMP)
 	$(BIN)/bringup --config config/paper_circle.yaml
 
 test: $(STAMP)
-	$(BIN)/python -m pytest -q test
+	$(BIN)/python -m pytest -q --durations=25 test
 
 bench: $(STAMP)
 	$(BIN)/python benchmarks/run_all.py
