@@ -23,7 +23,6 @@ from __future__ import annotations
 
 import json
 import os
-import sys
 import tempfile
 import time
 from pathlib import Path
@@ -219,6 +218,5 @@ def run(say=print) -> list[dict]:
 
 
 if __name__ == '__main__':
-    sys.path.insert(0, str(Path(__file__).resolve().parent))
-    from run_all import format_table
+    from run_all import format_table  # the one table of every benchmark
     print(format_table(run()))

@@ -126,6 +126,5 @@ def run() -> list:
 
 
 if __name__ == '__main__':
-    sys.path.insert(0, str(REPO / 'benchmarks'))
-    from run_all import format_table
+    from run_all import format_table  # the one table of every benchmark
     print(format_table(run()))
