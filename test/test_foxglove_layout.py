@@ -214,7 +214,10 @@ def _published(node):
 def test_the_graph_publishes_every_layout_topic_with_its_type(tmp_path):
     from sensor_msgs.msg import JointState
     domain = next_domain()
-    with start_bringup(tmp_path / 'run', '--duration', '4', '--no-record', domain=domain), \
+    # realtime, long enough to be seen: a lockstep graph without a recorder runs its 4 s in
+    # under 3 s, and may be gone before a new listener has discovered it
+    with start_bringup(tmp_path / 'run', '--mode', 'realtime', '--duration', '60', '--no-record',
+                       domain=domain), \
             Listener(domain, 'layout_probe') as lis:
         names = []
         lis.node.create_subscription(JointState, 'wheel_states',

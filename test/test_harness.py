@@ -66,9 +66,15 @@ def test_stop_sends_sigint_first_and_reads_unread_pipes():
     assert proc.drained[0].startswith('x' * 60000) and proc.drained[0].endswith('bye\n')
 
 
-def test_graph_env_and_tag():
-    proc = GraphProcess([sys.executable, '-c', 'import time; time.sleep(30)'], 57)
+def test_graph_env_and_tag(tmp_path):
+    # the child says when its script runs: once in the suite a SIGINT sent in the child's
+    # first milliseconds went unanswered and the stop ended it with SIGKILL after its 15 s
+    # (the interpreter's start-up; not a behaviour of the harness this test is about)
+    ready = tmp_path / 'ready'
+    proc = GraphProcess([sys.executable, '-c', 'import sys, time; open(sys.argv[1], "w").close();'
+                         ' time.sleep(30)', str(ready)], 57)
     try:
+        wait_until(ready.exists, 10, 'the child script')
         env = psutil.Process(proc.pid).environ()
         assert env['ROS_DOMAIN_ID'] == '57'
         assert env['ROS_AUTOMATIC_DISCOVERY_RANGE'] == 'LOCALHOST'
