@@ -123,11 +123,14 @@ def test_pip_install_gives_working_executables(pip_venv, tmp_path):
         run = _run([str(pip_venv / 'bin' / exe), '--help'], cwd=tmp_path, env=_clean_env())
         assert run.returncode == 0 and text in run.stdout, run.stderr
     config = pip_venv / 'share' / PKG / 'config' / 'paper_circle.yaml'
-    # numba's cache is keyed by the source files' paths: the fresh install compiles (7 s here)
+    # numba's cache is keyed by the source files' paths, so a fresh install would compile every
+    # kernel again (50 s here): the installed files run as plain Python instead (numba's own
+    # switch; numba is still imported). The compiled kernels are tested from the editable
+    # install, against these same functions, by test_core_contract.
     sim = _run([str(pip_venv / 'bin' / 'diffbot'), 'simulate', '--config', str(config),
                 '--strategy', 'interception', '--controller', 'fosmc', '--duration', '0.2',
-                '--no-figures', '--out', str(tmp_path / 'sim')], cwd=tmp_path, env=_clean_env(),
-               timeout=300)
+                '--no-figures', '--out', str(tmp_path / 'sim')], cwd=tmp_path,
+               env=_clean_env(NUMBA_DISABLE_JIT='1'), timeout=300)
     assert sim.returncode == 0, sim.stderr[-3000:]
     assert (tmp_path / 'sim' / 'metrics.json').exists()
 

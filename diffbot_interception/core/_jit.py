@@ -21,12 +21,6 @@ except ImportError:  # pragma: no cover - numba is a hard dependency in requirem
     numba = None
 
 JIT_OPTIONS = dict(cache=True, nogil=True, error_model='numpy')
-# numba inlines a kernel into its compiled callers at the IR level with 'always'; 'never'
-# leaves the inlining to LLVM, which still does it across the linked kernels. Measured
-# with benchmarks/bench_simulator.py (2026-12-19, one run each, load 0.6-1.0): the cold
-# compile of the batch simulator 52.3 s -> 6.9 s, throughput at n = 300 on one thread
-# 1.50e7 -> 1.47e7 robot-steps/s (-2 %); the same IEEE operations, so the same results.
-KERNEL_INLINE = 'never'
 
 
 def _cache_dir() -> str:
@@ -51,7 +45,7 @@ if numba is not None and not os.environ.get('NUMBA_CACHE_DIR'):
 
 
 def kernel(fn):
-    """Compile ``fn`` with numba (nopython, cached; LLVM inlines it into compiled callers)."""
+    """Compile ``fn`` with numba (nopython, cached, inlined into compiled callers)."""
     if numba is None:
         return fn
-    return numba.njit(inline=KERNEL_INLINE, **JIT_OPTIONS)(fn)
+    return numba.njit(inline='always', **JIT_OPTIONS)(fn)
