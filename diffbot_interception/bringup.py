@@ -1,4 +1,4 @@
-"""bringup: start the node graph of Figure 2 as processes, supervise it, report the run.
+"""bringup: start the graph of Figure 2 (one process or one per node), supervise it, report the run.
 
 ROS launch is not available from the package registries, so this script does its
 job: one process per node, all reading the run's params file, in the user's ROS domain
