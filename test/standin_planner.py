@@ -62,16 +62,21 @@ def main() -> None:
     now = {'t': None}
     node.create_subscription(Clock, 'clock', lambda m: now.update(
         t=m.clock.sec + 1e-9 * m.clock.nanosec), 100)
-    pending = list(schedule)
+    # built before any clock: 100,000 PoseStamped take seconds to build in Python, in which a
+    # lockstep graph at several thousand steps/s would run past the entry's time (and its end)
+    pending = [(entry, path_msg(entry, 0.0)) for entry in schedule]
     deadline = time.monotonic() + 600.0
     while pending and time.monotonic() < deadline:
-        entry = pending[0]
+        entry, msg = pending[0]
         pub = pubs[entry.get('latched', True)]
         due = entry['at'] is None or (now['t'] is not None and now['t'] >= entry['at'])
         if entry.get('wait_subscriber') and not listening(node, entry.get('latched', True)):
             due = False  # not before the reference node listens (else a volatile one is lost)
         if due:
-            pub.publish(path_msg(entry, now['t'] or 0.0))
+            stamp = now['t'] or 0.0
+            msg.header.stamp.sec = int(stamp)
+            msg.header.stamp.nanosec = int(round((stamp - int(stamp)) * 1e9)) % 1_000_000_000
+            pub.publish(msg)
             print(f'published {len(entry["points"])} poses (frame {entry.get("frame", "odom")}) '
                   f'at t = {now["t"]}', flush=True)
             pending.pop(0)

@@ -136,8 +136,11 @@ def test_bringup_and_a_node_alone_honour_the_exported_domain(tmp_path, spawn):
         # a node started alone: realtime by default, in the exported domain
         cmds = []
         lis.node.create_subscription(TwistStamped, 'cmd_vel', lambda m: cmds.append(m), 10)
+        # its stale-input zeros last for ros.stale_zero_duration (1 s by default), then it
+        # is silent: long enough here that this listener's discovery of it may take a while
         node = spawn('controller', [sys.executable, '-m',
-                                    'diffbot_interception.nodes.controller_node'], domain)
+                                    'diffbot_interception.nodes.controller_node', '--ros-args',
+                                    '-p', 'ros.stale_zero_duration:=30.0'], domain)
         lis.spin_for(30.0, until=lambda: len(cmds) >= 3)
         assert cmds, node.log_path.read_text()
         assert 'controller: realtime mode' in node.log_path.read_text()
