@@ -116,7 +116,8 @@ def test_a_busy_composed_graph_keeps_beating_for_the_stall_watch(tmp_path):
     from rosgraph import GraphProcess, next_domain
     params, beats = tmp_path / 'params.yaml', tmp_path / 'progress'
     beats.mkdir()
-    dump_config(load_config(None, {'scenario.duration': 120.0, 'scenario.dt_control': 0.01,
+    # 30,000 steps: a few seconds of stepping even at 5,000 steps/s (12,000 ran in under 2 s)
+    dump_config(load_config(None, {'scenario.duration': 300.0, 'scenario.dt_control': 0.01,
                                    'ros.mode': 'lockstep'}), params)
     args = [sys.executable, '-m', 'diffbot_interception.nodes.composed', '--sim-time',
             '--ros-args', '--params-file', str(params)]
