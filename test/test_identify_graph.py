@@ -234,10 +234,13 @@ def test_ctrl_c_stops_the_excitation_with_a_zero_and_keeps_the_bag(tmp_path):
     out = tmp_path / 'run'
     proc = start_bringup(out, '--no-plant', '--excite', '--duration', '12', domain=domain)
     try:
-        wait_for_logs(out, ['excite'])
-        log = out / 'logs' / 'excite.log'
+        wait_for_logs(out, ['excite', 'recorder'])
+        log, rec = out / 'logs' / 'excite.log', out / 'logs' / 'recorder.log'
         deadline = time.monotonic() + 30
-        while 'excitation started' not in log.read_text() and time.monotonic() < deadline:
+        # the excitation under way and the driver's /odom in the bag (the recorder discovers
+        # the driver's publisher by itself; on a loaded machine that took longer than 1.5 s)
+        while time.monotonic() < deadline and not (
+                'excitation started' in log.read_text() and 'recording /odom' in rec.read_text()):
             time.sleep(0.1)
         time.sleep(1.5)  # into the first v steps
         proc.send_signal(signal.SIGINT)

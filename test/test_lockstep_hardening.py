@@ -77,7 +77,7 @@ def test_resent_steps_are_harmless_for_both_command_types(tmp_path, stamped):
     the graph still equals the offline simulator (command limits on, so that a command
     computed twice or out of order would also show)."""
     out = tmp_path / 'run'
-    proc = start_bringup(out, '--processes', '--duration', '1.5', '--strategy', 'reference', '--set',
+    proc = start_bringup(out, '--processes', '--duration', '3', '--strategy', 'reference', '--set',
                          f'ros.cmd_vel_stamped={str(stamped).lower()}', 'ros.lockstep_resend=0.01',
                          *LIMITS)
     try:
