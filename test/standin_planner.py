@@ -17,6 +17,9 @@ from nav_msgs.msg import Path
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 
+from diffbot_interception.core.timebase import ns
+from diffbot_interception.messages import set_time
+
 LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
 VOLATILE = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
@@ -26,8 +29,7 @@ VOLATILE = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
 def path_msg(entry, stamp_s: float) -> Path:
     msg = Path()
     msg.header.frame_id = entry.get('frame', 'odom')
-    msg.header.stamp.sec = int(stamp_s)
-    msg.header.stamp.nanosec = int(round((stamp_s - int(stamp_s)) * 1e9))
+    set_time(msg.header.stamp, ns(stamp_s))
     pts = entry['points']
     for i, (x, y) in enumerate(pts):
         x, y = (math.nan if x is None else x), (math.nan if y is None else y)
@@ -73,9 +75,7 @@ def main() -> None:
         if entry.get('wait_subscriber') and not listening(node, entry.get('latched', True)):
             due = False  # not before the reference node listens (else a volatile one is lost)
         if due:
-            stamp = now['t'] or 0.0
-            msg.header.stamp.sec = int(stamp)
-            msg.header.stamp.nanosec = int(round((stamp - int(stamp)) * 1e9)) % 1_000_000_000
+            set_time(msg.header.stamp, ns(now['t'] or 0.0))
             pub.publish(msg)
             print(f'published {len(entry["points"])} poses (frame {entry.get("frame", "odom")}) '
                   f'at t = {now["t"]}', flush=True)
