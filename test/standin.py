@@ -174,8 +174,8 @@ def main():
     p = argparse.ArgumentParser()
     p.add_argument('--unstamped', action='store_true', help='subscribe to Twist, not TwistStamped')
     p.add_argument('--seed', type=int, default=0)
-    args = p.parse_args()
-    rclpy.init()
+    args = p.parse_args(rclpy.utilities.remove_ros_args(sys.argv)[1:])
+    rclpy.init(args=sys.argv)  # --ros-args -r cmd_vel:=... as a real driver takes them
     node = StandinDriver(not args.unstamped, args.seed)
     executor = SingleThreadedExecutor()
     executor.add_node(node)
