@@ -52,12 +52,12 @@ from pathlib import Path
 
 import numpy as np
 
-from diffbot_interception.testing.graph import start_bringup, watch
+from diffbot_interception.testing.graph import claim, start_bringup, watch
 from diffbot_interception.testing.listener import Listener
 
 REPO = Path(__file__).resolve().parents[1]
 PAPER_YAML = REPO / 'config' / 'paper_circle.yaml'
-DOMAIN = 111
+DOMAIN = claim()[0]   # a domain id no other process holds (testing.domains)
 ROUNDS = 3            # lockstep rate runs per configuration
 RT_RUNS = {0.01: 3, 0.005: 1}         # realtime runs per control period
 LS_DURATION = {0.01: 10.0, 0.001: 1.0}  # simulated s per lockstep rate run: 1000 steps each

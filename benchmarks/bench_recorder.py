@@ -27,7 +27,9 @@ import time
 RATES = (1000, 2000, 4000, 8000, 12000, 16000, 24000, 32000)
 STEP_S = 2.0
 SIM_S = 10.0
-DOMAIN = 90
+from diffbot_interception.testing.domains import claim  # noqa: E402
+
+DOMAIN = claim()[0]   # a domain id no other process holds
 RATE_TARGET = 1000      # the plant's /odom rate [msg/s]
 SIZE_TARGET = 1.0e6     # [bytes per simulated second] at default compression
 SPLIT_SIZE = 1_000_000  # [bytes] small on purpose: a split about every second of the ramp

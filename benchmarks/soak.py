@@ -31,7 +31,7 @@ import time
 from datetime import datetime, timezone
 from pathlib import Path
 
-from diffbot_interception.testing.graph import running, start_bringup, watch
+from diffbot_interception.testing.graph import claim, running, start_bringup, watch
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -49,7 +49,8 @@ def parse_args(argv=None):
     p.add_argument('--dt-control', type=float, default=0.01, help=DT_HELP)
     p.add_argument('--out', type=Path, default=None,
                    help='run directory (default: runs/<UTC time>_soak)')
-    p.add_argument('--domain-id', type=int, default=112, help='ROS_DOMAIN_ID of the run')
+    p.add_argument('--domain-id', type=int, default=None,
+                   help='ROS_DOMAIN_ID of the run (default: one no other process holds)')
     p.add_argument('--period', type=float, default=5.0, help='RSS sample period [wall s]')
     p.add_argument('--warmup', type=float, default=10.0,
                    help='simulated seconds before the start RSS sample')
@@ -60,6 +61,8 @@ def parse_args(argv=None):
     args = p.parse_args(argv)
     if args.minutes <= 0 or args.dt_control <= 0 or args.period <= 0:
         p.error('--minutes, --dt-control and --period must be positive')
+    if args.domain_id is None:
+        args.domain_id = claim()[0]
     return args
 
 

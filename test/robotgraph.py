@@ -1,7 +1,6 @@
 """Helpers of the robot-workflow graph tests: a quiet domain, the stand-in driver process
 (standin.py), the diffbot CLI as a subprocess, and what a bag holds (read by mcap_ros2,
 an independent decoder)."""
-import random
 import signal
 import subprocess
 import sys
@@ -13,7 +12,7 @@ import pytest
 from mcap_ros2.reader import read_ros2_messages
 
 from diffbot_interception.core.path import path_error
-from rosgraph import Listener, graph_env
+from rosgraph import Listener, claim, graph_env
 
 HERE = Path(__file__).resolve().parent
 
@@ -25,17 +24,27 @@ def busy(lis) -> bool:
 
 
 def quiet_domain() -> int:
-    """A ROS domain of 40-59 on which nothing publishes: the stand-in's /odom must be the
-    only one (a graph left running by someone else on the same domain would be recorded)."""
-    for domain in random.sample(range(40, 60), 20):
+    """A ROS domain on which nothing publishes: the stand-in's /odom must be the only one
+    (a graph left running by someone else on the same domain would be recorded).  The
+    domain is claimed (testing.domains), so no test process of ours shares it; the probe
+    guards against graphs that are not ours, once per process (the tests before have
+    stopped every process they started: the leaks plugin fails them otherwise)."""
+    if _QUIET:
+        return _QUIET[0]
+    for _ in range(20):
+        domain = claim()[0]
         lis = Listener(domain)
         try:
             lis.spin_for(1.0, until=lambda: busy(lis))
             if not busy(lis):
+                _QUIET.append(domain)
                 return domain
         finally:
             lis.close()
-    pytest.fail('every ROS domain of 40-59 has publishers on it')
+    pytest.fail('20 claimed ROS domains all have publishers on them')
+
+
+_QUIET: list[int] = []
 
 
 def start_standin(run_dir, domain, *args):

@@ -3,7 +3,7 @@
 Everything lives in ``diffbot_interception.testing`` (shared with the benchmarks); see
 its ``graph`` module for the domains each test file uses and how processes are stopped.
 """
-from diffbot_interception.testing.graph import (GraphProcess, bringup_cmd, gone, graph_env,  # noqa: F401
+from diffbot_interception.testing.graph import (GraphProcess, bringup_cmd, claim, gone, graph_env,  # noqa: F401
                                                 next_domain, node_cmd, node_log, run_bringup,
                                                 start_bringup,
                                                 start_node, wait_for_logs, wait_for_text,

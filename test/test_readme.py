@@ -6,6 +6,7 @@ import pytest
 
 from diffbot_interception.core.spec import SPECS
 from diffbot_interception.tools.readme_table import END, START, param_table
+from rosgraph import next_domain
 
 REPO = Path(__file__).resolve().parents[1]
 README = (REPO / 'README.md').read_text()
@@ -36,7 +37,7 @@ def declared(tmp_path_factory):
     from diffbot_interception.nodes.recorder_node import RecorderNode
     from diffbot_interception.nodes.reference_node import ReferenceNode
     os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
-    rclpy.init(domain_id=100)
+    rclpy.init(domain_id=next_domain())
     out = {}
     bag = str(tmp_path_factory.mktemp('readme') / 'bag')
     recorder = functools.partial(RecorderNode,

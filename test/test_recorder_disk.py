@@ -22,7 +22,7 @@ from diffbot_interception.core.metrics import run_metrics
 from diffbot_interception.core.params import load_config
 from diffbot_interception.core.simulate import simulate
 from diffbot_interception.tools.report import report_bag
-from rosgraph import node_log, run_bringup
+from rosgraph import node_log, run_bringup, next_domain
 from test_recorder_graph import recorder_args, stop
 
 
@@ -46,18 +46,19 @@ def metadata(bag):
 
 
 def test_full_disk_and_free_space_floor_leave_the_lockstep_graph_running(spawn, tmpfs, tmp_path):
+    domain = next_domain()
     full, floor = tmpfs('1m'), tmpfs('1m')
     uncompressed = 'recorder.compression:=none'  # ~2 MB per simulated second: fills 1 MiB
     rec_full = spawn('rec_full', recorder_args(full / 'bag', uncompressed,
-                                               'recorder.min_free_space:=0'), 75)
+                                               'recorder.min_free_space:=0'), domain)
     rec_floor = spawn('rec_floor', recorder_args(floor / 'bag', uncompressed,
-                                                 'recorder.min_free_space:=600000'), 75)
+                                                 'recorder.min_free_space:=600000'), domain)
     out = tmp_path / 'run'
     # as processes: the composed graph steps at ~2,300/s, faster than a recorder in another
     # process can keep up with beyond the publishers' 100-message history (lockstep waits
     # for the controller, not for recorders), so standalone recorders miss steps there
     proc = run_bringup(out, '--processes', '--no-record', '--duration', '1.5', '--set',
-                       'ros.wait_for_subscribers=2', domain=75)  # the plant waits for both
+                       'ros.wait_for_subscribers=2', domain=domain)  # the plant waits for both
     assert proc.returncode == 0, proc.stderr + proc.stdout
     assert 'wheel_states=1500' in node_log(out, 'plant').read_text()  # every step ran
     assert rec_full.poll() is None and rec_floor.poll() is None, 'a recorder died'
@@ -87,9 +88,10 @@ def test_full_disk_and_free_space_floor_leave_the_lockstep_graph_running(spawn, 
 
 
 def test_bringup_splits_the_bag_and_the_report_reads_it_whole(tmp_path):
+    domain = next_domain()
     out = tmp_path / 'run'
     proc = run_bringup(out, '--duration', '1', '--strategy', 'reference', '--set',
-                       'recorder.max_bag_size=100000', domain=76)
+                       'recorder.max_bag_size=100000', domain=domain)
     assert proc.returncode == 0, proc.stderr + proc.stdout
     bag = out / 'bag'
     info = metadata(bag)

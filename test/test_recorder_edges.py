@@ -3,7 +3,7 @@
 Several publishers on one topic (sequence numbers are per publisher), a best-effort
 publisher joining a reliable one, a topic that appears late, a second type on a
 topic, and the discovery defaults of the standalone recorder. The publishers are the
-script of test_recorder_graph.py. Domain IDs 64-69 belong to this file.
+script of test_recorder_graph.py. Each test claims its own domain.
 """
 import os
 import subprocess
@@ -11,7 +11,7 @@ import time
 
 import psutil
 
-from rosgraph import DATA_ONLY
+from rosgraph import DATA_ONLY, next_domain
 from test_recorder_graph import (independent_messages, publisher_args, recorder_args, stop,
                                  wait_exit, wait_for_log)
 
@@ -33,12 +33,13 @@ def closing_line(recorder, topic):
 
 
 def test_two_publishers_on_one_topic_give_no_false_gaps(spawn, tmp_path):
+    domain = next_domain()
     bag = tmp_path / 'bag'
-    recorder = spawn('recorder', recorder_args(bag, DATA_ONLY), 64)
-    first = spawn('first', publisher_args(400, 200, ['/odom']), 64)
+    recorder = spawn('recorder', recorder_args(bag, DATA_ONLY), domain)
+    first = spawn('first', publisher_args(400, 200, ['/odom']), domain)
     wait_for_log(first, 'PUBLISHING')
     time.sleep(1.0)  # the first is at ~200 when the second starts at 1
-    second = spawn('second', publisher_args(200, 200, ['/odom'], '--offset', '10000'), 64)
+    second = spawn('second', publisher_args(200, 200, ['/odom'], '--offset', '10000'), domain)
     assert wait_exit(first) == 0 and wait_exit(second) == 0
     assert stop(recorder) == 0
     xs = xs_by_topic(bag)['/odom']
@@ -50,13 +51,14 @@ def test_two_publishers_on_one_topic_give_no_false_gaps(spawn, tmp_path):
 def test_best_effort_publisher_joining_a_reliable_one_is_heard(spawn, tmp_path):
     """The recorder subscribed reliable; a best-effort publisher cannot match that, so the
     recorder subscribes again (best effort) and drops what both subscriptions deliver."""
+    domain = next_domain()
     bag = tmp_path / 'bag'
-    recorder = spawn('recorder', recorder_args(bag, DATA_ONLY), 65)
-    reliable = spawn('reliable', publisher_args(600, 200, ['/odom']), 65)
+    recorder = spawn('recorder', recorder_args(bag, DATA_ONLY), domain)
+    reliable = spawn('reliable', publisher_args(600, 200, ['/odom']), domain)
     wait_for_log(reliable, 'PUBLISHING')
     time.sleep(0.5)
     best = spawn('best_effort', publisher_args(200, 200, ['/odom'], '--offset', '10000',
-                                               '--best-effort'), 65)
+                                               '--best-effort'), domain)
     assert wait_exit(reliable) == 0 and wait_exit(best) == 0, best.log_path.read_text()
     assert stop(recorder) == 0
     log = recorder.log_path.read_text()
@@ -69,10 +71,11 @@ def test_best_effort_publisher_joining_a_reliable_one_is_heard(spawn, tmp_path):
 
 
 def test_topic_that_appears_late_is_recorded_whole(spawn, tmp_path):
+    domain = next_domain()
     bag = tmp_path / 'bag'
-    recorder = spawn('recorder', recorder_args(bag, DATA_ONLY), 66)
+    recorder = spawn('recorder', recorder_args(bag, DATA_ONLY), domain)
     time.sleep(2.0)  # the recorder has discovered nothing for a while
-    late = spawn('late', publisher_args(300, 200, ['/late_topic']), 66)
+    late = spawn('late', publisher_args(300, 200, ['/late_topic']), domain)
     assert wait_exit(late) == 0
     assert stop(recorder) == 0
     assert xs_by_topic(bag) == {'/late_topic': list(range(300))}
@@ -80,11 +83,12 @@ def test_topic_that_appears_late_is_recorded_whole(spawn, tmp_path):
 
 
 def test_second_type_on_a_topic_is_reported_not_mixed(spawn, tmp_path):
+    domain = next_domain()
     bag = tmp_path / 'bag'
-    recorder = spawn('recorder', recorder_args(bag, DATA_ONLY), 67)
-    odom = spawn('odometry', publisher_args(300, 100, ['/mixed']), 67)
+    recorder = spawn('recorder', recorder_args(bag, DATA_ONLY), domain)
+    odom = spawn('odometry', publisher_args(300, 100, ['/mixed']), domain)
     wait_for_log(odom, 'PUBLISHING')
-    twist = spawn('twist', publisher_args(2000, 100, ['/mixed'], '--twist', '--no-wait'), 67)
+    twist = spawn('twist', publisher_args(2000, 100, ['/mixed'], '--twist', '--no-wait'), domain)
     warning = '/mixed: a publisher of type geometry_msgs/msg/Twist is on this topic'
     wait_for_log(recorder, warning, timeout=20)  # discovering a new process takes ~1-2 s here
     assert wait_exit(odom) == 0
@@ -135,8 +139,9 @@ def multicast_port(domain):
 
 def test_standalone_recorder_defaults_to_localhost_discovery(tmp_path):
     """Unset range: no multicast discovery socket (localhost only); SUBNET, for contrast, has one."""
+    domain = next_domain()
     args = recorder_args(tmp_path / 'bag')
-    unset = discovery_ports(args, tmp_path, 'unset', 68)
-    assert multicast_port(68) not in unset, unset
-    subnet = discovery_ports(recorder_args(tmp_path / 'bag2'), tmp_path, 'subnet', 68, 'SUBNET')
-    assert multicast_port(68) in subnet, subnet
+    unset = discovery_ports(args, tmp_path, 'unset', domain)
+    assert multicast_port(domain) not in unset, unset
+    subnet = discovery_ports(recorder_args(tmp_path / 'bag2'), tmp_path, 'subnet', domain, 'SUBNET')
+    assert multicast_port(domain) in subnet, subnet

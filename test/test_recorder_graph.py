@@ -5,7 +5,7 @@ publish COUNT RATE [TOPIC ...]`` waits until every topic has a subscriber, publi
 COUNT messages per topic at RATE [Hz], waits for their acknowledgement and exits.
 Options: ``--best-effort`` (QoS), ``--offset K`` (payloads K, K+1, ... to tell two
 publishers apart), ``--twist`` (geometry_msgs/Twist on every topic), ``--no-wait``
-(publish without waiting for a subscriber). Domain IDs 60-63 belong to this file,
+(publish without waiting for a subscriber). Each test claims its own domain (next_domain),
 64-69 to test_recorder_edges.py.
 """
 import os
@@ -16,7 +16,7 @@ import time
 
 import pytest
 
-from rosgraph import DATA_ONLY
+from rosgraph import DATA_ONLY, next_domain
 
 PUBLISHER = os.path.abspath(__file__)
 # graph tests: a few seconds alone; a hang fails the test, not the run
@@ -78,11 +78,12 @@ def independent_messages(mcap_path):
 
 
 def test_recorded_counts_equal_sent(spawn, tmp_path):
+    domain = next_domain()
     bag = tmp_path / 'bag'
     publisher = spawn('publisher', publisher_args(150, 200, [*TOPIC_TYPES, '/reference_path']),
-                      60)
+                      domain)
     time.sleep(0.5)  # the latched path is out before the recorder starts
-    recorder = spawn('recorder', recorder_args(bag, DATA_ONLY), 60)
+    recorder = spawn('recorder', recorder_args(bag, DATA_ONLY), domain)
     assert wait_exit(publisher) == 0, publisher.log_path.read_text()
     assert stop(recorder) == 0, recorder.log_path.read_text()
     msgs = independent_messages(bag / 'bag_0.mcap')
@@ -108,6 +109,7 @@ def test_recorded_counts_equal_sent(spawn, tmp_path):
 
 
 def test_sigkill_then_repair_keeps_complete_chunks(spawn, tmp_path):
+    domain = next_domain()
     from mcap.stream_reader import StreamReader
     from mcap.records import Message
 
@@ -115,8 +117,8 @@ def test_sigkill_then_repair_keeps_complete_chunks(spawn, tmp_path):
     bag = tmp_path / 'bag'
     recorder = spawn('recorder', recorder_args(bag, 'recorder.chunk_size:=4096',
                                                'recorder.flush_period:=100.0', DATA_ONLY),
-                     61)
-    publisher = spawn('publisher', publisher_args(5000, 500, ['/odom']), 61)
+                     domain)
+    publisher = spawn('publisher', publisher_args(5000, 500, ['/odom']), domain)
     wait_for_log(publisher, 'PUBLISHING')
     time.sleep(1.5)
     recorder.kill()
@@ -141,12 +143,13 @@ def test_sigkill_then_repair_keeps_complete_chunks(spawn, tmp_path):
 
 
 def test_unwritable_path_reports_and_keeps_running(spawn, tmp_path):
+    domain = next_domain()
     blocker = tmp_path / 'not_a_dir'
     blocker.write_text('a file where the bag directory should be')
-    recorder = spawn('recorder', recorder_args(blocker / 'bag'), 62)
+    recorder = spawn('recorder', recorder_args(blocker / 'bag'), domain)
     log = wait_for_log(recorder, 'cannot write bag')
     assert str(blocker) in log and 'Not a directory' in log
-    publisher = spawn('publisher', publisher_args(50, 200, ['/odom']), 62)
+    publisher = spawn('publisher', publisher_args(50, 200, ['/odom']), domain)
     assert wait_exit(publisher) == 0
     assert recorder.poll() is None, 'recorder died'
     assert stop(recorder) == 0
@@ -154,7 +157,8 @@ def test_unwritable_path_reports_and_keeps_running(spawn, tmp_path):
 
 
 def test_disk_full_while_recording_keeps_node_alive(tmp_path, monkeypatch, capfd):
-    """In-process graph (domain 63): a write failing with ENOSPC stops only the bag."""
+    """In-process graph (a domain of its own): a write failing with ENOSPC stops only the bag."""
+    domain = next_domain()
     import errno
 
     import rclpy
@@ -166,7 +170,7 @@ def test_disk_full_while_recording_keeps_node_alive(tmp_path, monkeypatch, capfd
     from diffbot_interception.nodes.recorder_node import RecorderNode
     monkeypatch.setenv('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
     ctx = Context()
-    rclpy.init(context=ctx, domain_id=63)
+    rclpy.init(context=ctx, domain_id=domain)
     executor = SingleThreadedExecutor(context=ctx)
     try:
         rec = RecorderNode(context=ctx, parameter_overrides=[

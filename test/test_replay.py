@@ -1,8 +1,8 @@
 """``mcap_replay``: command line, rosbag2-style input, and real round trips.
 
 The graph tests run the recorder, the test publisher of ``test_recorder_graph.py``
-and the replay as separate processes over Fast DDS. Domain IDs 70-74 belong to
-this file.
+and the replay as separate processes over Fast DDS. Each test claims its own domain
+(``next_domain``).
 """
 import signal
 import subprocess
@@ -20,7 +20,7 @@ from rosgraph_msgs.msg import Clock
 from diffbot_interception.bag import msgdefs, qos, reader
 from diffbot_interception.bag.writer import BagWriter
 from diffbot_interception.nodes import replay
-from rosgraph import DATA_ONLY
+from rosgraph import DATA_ONLY, next_domain
 
 PUBLISHER = str(Path(__file__).with_name('test_recorder_graph.py'))
 # graph tests: a few seconds alone; a hang fails the test, not the run
@@ -97,14 +97,15 @@ def test_reads_rosbag2_style_bag(tmp_path):
 
 
 def test_round_trip_same_messages_same_order(spawn, tmp_path):
+    domain = next_domain()
     first, second = tmp_path / 'first', tmp_path / 'second'
-    rec1 = spawn('recorder1', RECORDER + ['--ros-args', '-p', f'bag_path:={first}', '-p', DATA_ONLY], 70)
-    pub = spawn('publisher', [sys.executable, PUBLISHER, 'publish', '100', '200'], 70)
+    rec1 = spawn('recorder1', RECORDER + ['--ros-args', '-p', f'bag_path:={first}', '-p', DATA_ONLY], domain)
+    pub = spawn('publisher', [sys.executable, PUBLISHER, 'publish', '100', '200'], domain)
     finish(pub)
     interrupt(rec1)
     rec2 = spawn('recorder2', RECORDER + ['--ros-args', '-p', f'bag_path:={second}', '-p', DATA_ONLY],
-                 71)
-    play = spawn('replay', REPLAY + [str(first), '--wait-for-subscribers', '15'], 71)
+                 domain)
+    play = spawn('replay', REPLAY + [str(first), '--wait-for-subscribers', '15'], domain)
     log = finish(play)
     assert 'published 300 messages' in log
     interrupt(rec2)
@@ -117,6 +118,7 @@ def test_round_trip_same_messages_same_order(spawn, tmp_path):
 
 
 def test_rate_topics_remap_and_clock(spawn, tmp_path):
+    domain = next_domain()
     source, out = tmp_path / 'source', tmp_path / 'out'
     with BagWriter(source) as writer:
         for i in range(50):
@@ -126,10 +128,10 @@ def test_rate_topics_remap_and_clock(spawn, tmp_path):
             writer.write_msg('/clock', Clock(), T0 + i * 10_000_000)
             writer.write_msg('/other', Odometry(), T0 + i * 10_000_000)
     rec = spawn('recorder', RECORDER + ['--ros-args', '-p', f'bag_path:={out}',
-                                        '-p', 'topics:=[/odom_replayed, /clock]'], 72)
+                                        '-p', 'topics:=[/odom_replayed, /clock]'], domain)
     play = spawn('replay', REPLAY + [str(source), '--rate', '2', '--topics', '/odom', '/clock',
                                      '--remap', '/odom:=/odom_replayed', '--clock',
-                                     '--wait-for-subscribers', '15', '--start-delay', '0.5'], 72)
+                                     '--wait-for-subscribers', '15', '--start-delay', '0.5'], domain)
     assert 'published 50 messages' in finish(play)
     interrupt(rec)
     got = per_topic(out)
@@ -146,6 +148,7 @@ def test_rate_topics_remap_and_clock(spawn, tmp_path):
 
 def test_split_bag_replays_whole_and_in_order(spawn, tmp_path):
     """A bag split into several files plays as one: every message, in log-time order."""
+    domain = next_domain()
     source, out = tmp_path / 'source', tmp_path / 'out'
     with BagWriter(source, compression='none', chunk_size=4096, max_file_size=40_000) as writer:
         for i in range(200):
@@ -154,8 +157,8 @@ def test_split_bag_replays_whole_and_in_order(spawn, tmp_path):
             writer.write_msg('/odom', odom, T0 + i * 5_000_000)
         files = writer.files
     assert len(files) >= 3
-    rec = spawn('recorder', RECORDER + ['--ros-args', '-p', f'bag_path:={out}'], 73)
-    play = spawn('replay', REPLAY + [str(source), '--wait-for-subscribers', '15'], 73)
+    rec = spawn('recorder', RECORDER + ['--ros-args', '-p', f'bag_path:={out}'], domain)
+    play = spawn('replay', REPLAY + [str(source), '--wait-for-subscribers', '15'], domain)
     assert 'published 200 messages' in finish(play)
     interrupt(rec)
     xs = [reader.deserialize('nav_msgs/msg/Odometry', d).pose.pose.position.x
@@ -164,10 +167,11 @@ def test_split_bag_replays_whole_and_in_order(spawn, tmp_path):
 
 
 def test_replay_defaults_to_localhost_discovery(tmp_path):
+    domain = next_domain()
     from test_recorder_edges import discovery_ports, multicast_port
     bag = tmp_path / 'bag'
     with BagWriter(bag) as writer:
         writer.write_msg('/odom', Odometry(), T0)
     args = REPLAY + [str(bag), '--wait-for-subscribers', '30']
-    assert multicast_port(74) not in discovery_ports(args, tmp_path, 'unset', 74)
-    assert multicast_port(74) in discovery_ports(args, tmp_path, 'subnet', 74, 'SUBNET')
+    assert multicast_port(domain) not in discovery_ports(args, tmp_path, 'unset', domain)
+    assert multicast_port(domain) in discovery_ports(args, tmp_path, 'subnet', domain, 'SUBNET')

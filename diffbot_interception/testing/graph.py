@@ -2,9 +2,9 @@
 
 Every graph lives in a ROS_DOMAIN_ID of its own with localhost-only discovery
 (ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST), so graphs never cross-talk with each other or
-with anything else on the network.  The test suite takes its domains from
-``next_domain`` (80-99); files that pick fixed ones say so (the recorder tests 60-69,
-the replay tests 70-74, test_readme 100, the benchmarks 111 and 112).
+with anything else on the network.  Domains come from
+:mod:`.domains`: each process claims its own ids with a lock file, so test processes
+running side by side (pytest-xdist workers, two checkouts) never share one.
 
 A `GraphProcess` (bringup, or one node) is started in a session of its own, so its
 process group holds every process it starts, and with a tag of its own in its
@@ -15,7 +15,6 @@ then SIGKILL): a node whose bringup was killed does not outlive it.
 """
 from __future__ import annotations
 
-import itertools
 import os
 import signal
 import subprocess
@@ -26,14 +25,10 @@ from pathlib import Path
 
 import psutil
 
+from .domains import claim, next_domain  # noqa: F401  (the harness's domains)
+
 TAG_VAR = 'DIFFBOT_GRAPH_TAG'
 NODE_PREFIX = 'diffbot_interception.nodes.'
-_DOMAINS = itertools.cycle(range(80, 100))
-
-
-def next_domain() -> int:
-    """The next ROS_DOMAIN_ID of the test suite's cycle 80-99."""
-    return next(_DOMAINS)
 
 
 def graph_env(domain: int, base: dict | None = None) -> dict:
