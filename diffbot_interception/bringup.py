@@ -21,16 +21,16 @@ from dataclasses import dataclass
 from datetime import datetime, timezone
 from pathlib import Path
 
-from . import bringup_excite as excite
-from .core.params import (ConfigError, default_config_path, dump_config, load_config,
+from diffbot_interception import bringup_excite as excite
+from diffbot_interception.core.params import (ConfigError, default_config_path, dump_config, load_config,
                           parse_overrides, read_params, ros_settings)
-from .composition import composed_process
-from .core.path import PathError
-from .core.spec import CONTROLLERS, STRATEGIES
-from .progress import ENV as PROGRESS_ENV, StallWatch
-from .rosenv import (RANGES, ArgumentError, check_qos_override, normalise_namespace, parse_remap,
+from diffbot_interception.composition import composed_process
+from diffbot_interception.core.path import PathError
+from diffbot_interception.core.spec import CONTROLLERS, STRATEGIES
+from diffbot_interception.progress import ENV as PROGRESS_ENV, StallWatch
+from diffbot_interception.rosenv import (RANGES, ArgumentError, check_qos_override, normalise_namespace, parse_remap,
                      resolve_environment, resolve_topic, ros_arguments)
-from .supervisor import NodeProcess, Supervisor
+from diffbot_interception.supervisor import NodeProcess, Supervisor
 
 NODES = ('reference', 'error_transform', 'controller', 'plant')
 #: what a run leaves in its directory; a directory holding any of them holds a run
@@ -133,7 +133,7 @@ def resolve_config(args):
 def check_reference(cfg) -> None:
     """A path.file is read and timed before any node starts (PathError: exit 2, one line);
     what was done to it is printed, as where a path from a planner is awaited."""
-    from .core.reference import build_reference, offline_anchor
+    from diffbot_interception.core.reference import build_reference, offline_anchor
     if cfg.scenario.trajectory != 'path':
         return
     if not cfg.path.file:
@@ -309,8 +309,8 @@ def finish_run(cfg, run_dir: Path, args, topics=None) -> int:
     if args.no_record:
         print(f'bringup: done (no recording); run directory {run_dir}')
         return 0
-    from .tools.report import report_bag
-    from .tools.results import format_table
+    from diffbot_interception.tools.report import report_bag
+    from diffbot_interception.tools.results import format_table
     try:
         names = {f'/{t}': topics[t] for t in REPORT_TOPICS} if topics else None
         runs = report_bag(run_dir / 'bag', cfg, run_dir, source='bringup', topics=names,

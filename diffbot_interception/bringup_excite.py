@@ -11,9 +11,9 @@ import argparse
 import sys
 from pathlib import Path
 
-from .core.excitation import recorded_profile
-from .core.params import ConfigError
-from .supervisor import NodeProcess
+from diffbot_interception.core.excitation import recorded_profile
+from diffbot_interception.core.params import ConfigError
+from diffbot_interception.supervisor import NodeProcess
 
 DURATION = 60.0  # [s] excitation length when --duration is not given
 RATE = 50.0  # [Hz] command rate (the excite node's default)
@@ -80,7 +80,7 @@ def finish(run_dir: Path, args) -> int:
     if args.no_record:
         print(f'bringup: done (no recording); run directory {run_dir}')
         return 0
-    from .bag.reader import BagError, topic_counts
+    from diffbot_interception.bag.reader import BagError, topic_counts
     bag = run_dir / 'bag'
     try:
         counts = topic_counts(bag)

@@ -20,8 +20,8 @@ from __future__ import annotations
 import struct
 from types import SimpleNamespace as View
 
-from .core.timebase import NS_PER_S
-from .messages import quaternion_of_yaw
+from diffbot_interception.core.timebase import NS_PER_S
+from diffbot_interception.messages import quaternion_of_yaw
 
 _ENDIAN = {b'\x00\x01': '<', b'\x00\x00': '>'}  # CDR_LE, CDR_BE encapsulation ids
 

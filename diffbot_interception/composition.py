@@ -10,7 +10,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from .supervisor import NodeProcess
+from diffbot_interception.supervisor import NodeProcess
 
 MODULE = 'diffbot_interception.nodes.composed'
 NAME = 'composed'
@@ -28,7 +28,7 @@ class ComposedProcess(NodeProcess):
 
     def exit_message(self, code: int) -> str:
         """Name the failed node (from the runner's last line), not just the process."""
-        from .nodes.composed import END_MARK  # only on failure: rclpy stays out of bringup
+        from diffbot_interception.nodes.composed import END_MARK  # only on failure: rclpy stays out of bringup
         why = ''
         try:
             lines = self.log_path.read_text(errors='replace').splitlines()

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import math
 
-from .core.timebase import NS_PER_S
+from diffbot_interception.core.timebase import NS_PER_S
 
 
 def stamp_ns(stamp) -> int:

@@ -19,8 +19,8 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from .nodes._lifeline import PARENT_ENV
-from .status_log import StatusLog
+from diffbot_interception.nodes._lifeline import PARENT_ENV
+from diffbot_interception.status_log import StatusLog
 
 POLL = 0.05  # [s]
 GRACE = 1.2  # [s] for the nodes to stop; a crash ends bringup within 3 s

@@ -14,7 +14,7 @@ from mcap.data_stream import RecordBuilder
 from mcap.records import DataEnd, Footer
 from mcap.writer import LIBRARY_IDENTIFIER, MCAP0_MAGIC, Writer
 
-from .metadata import file_stats
+from diffbot_interception.bag.metadata import file_stats
 
 LIBRARY = f'diffbot_interception rosbag2-mcap writer; {LIBRARY_IDENTIFIER}'
 #: Bytes of a message record besides its data (opcode, length, channel, sequence, times).

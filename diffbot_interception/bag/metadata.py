@@ -8,7 +8,7 @@ import os
 
 import yaml
 
-from .qos import FlatDumper
+from diffbot_interception.bag.qos import FlatDumper
 
 METADATA_FILE_NAME = 'metadata.yaml'
 METADATA_VERSION = 9

@@ -24,9 +24,9 @@ from mcap.reader import make_reader
 from mcap.records import Channel, Schema
 from rclpy.serialization import deserialize_message
 
-from . import msgdefs
-from .metadata import METADATA_FILE_NAME
-from .scan import BagError, ScanState, has_summary, is_sealed, scan_records  # noqa: F401
+from diffbot_interception.bag import msgdefs
+from diffbot_interception.bag.metadata import METADATA_FILE_NAME
+from diffbot_interception.bag.scan import BagError, ScanState, has_summary, is_sealed, scan_records  # noqa: F401
 
 #: One stored message: ``data`` is CDR bytes, times in [ns since the epoch].
 RawMessage = namedtuple('RawMessage', 'topic type data log_time_ns publish_time_ns')

@@ -18,10 +18,10 @@ splits the bag by size or duration. A recording never takes a running graph down
 import os
 import time
 
-from .qos import qos_profiles_yaml
-from .sequences import PublisherSequences
-from .space import SpaceReserve, free_bytes
-from .writer import DEFAULT_CHUNK_SIZE, BagWriter
+from diffbot_interception.bag.qos import qos_profiles_yaml
+from diffbot_interception.bag.sequences import PublisherSequences
+from diffbot_interception.bag.space import SpaceReserve, free_bytes
+from diffbot_interception.bag.writer import DEFAULT_CHUNK_SIZE, BagWriter
 
 
 def _size_text(n):

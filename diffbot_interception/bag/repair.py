@@ -27,12 +27,12 @@ from dataclasses import dataclass, field
 from mcap.records import Channel, Message, Schema
 from mcap.writer import MCAP0_MAGIC
 
-from .mcapfile import seal_bytes
-from .metadata import build_metadata, file_stats, write_metadata
-from .reader import iter_raw, mcap_files, read_metadata, topic_info
-from .scan import BagError, ScanState, has_summary, is_sealed, scan_records
-from .space import free_bytes, remove_leftover_reserve
-from .writer import DEFAULT_CHUNK_SIZE, BagWriter
+from diffbot_interception.bag.mcapfile import seal_bytes
+from diffbot_interception.bag.metadata import build_metadata, file_stats, write_metadata
+from diffbot_interception.bag.reader import iter_raw, mcap_files, read_metadata, topic_info
+from diffbot_interception.bag.scan import BagError, ScanState, has_summary, is_sealed, scan_records
+from diffbot_interception.bag.space import free_bytes, remove_leftover_reserve
+from diffbot_interception.bag.writer import DEFAULT_CHUNK_SIZE, BagWriter
 
 BACKUP_SUFFIX = '.orig'
 #: Room a rewrite needs beyond the file's size: summary and metadata [bytes].

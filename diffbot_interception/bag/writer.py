@@ -32,10 +32,10 @@ import os
 from mcap.writer import CompressionType
 from rclpy.serialization import serialize_message
 
-from . import msgdefs
-from .mcapfile import McapFile
-from .metadata import build_metadata, metadata_yaml, offered_profiles, write_metadata
-from .qos import default_qos_yaml
+from diffbot_interception.bag import msgdefs
+from diffbot_interception.bag.mcapfile import McapFile
+from diffbot_interception.bag.metadata import build_metadata, metadata_yaml, offered_profiles, write_metadata
+from diffbot_interception.bag.qos import default_qos_yaml
 
 #: Default uncompressed chunk size [bytes]: ~85 Odometry messages, so a SIGKILL loses
 #: under 0.1 s of a 1 kHz topic while zstd still compresses well.

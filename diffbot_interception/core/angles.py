@@ -5,7 +5,7 @@ and the error transform (:mod:`.transform`, which re-exports it) import it witho
 """
 import math
 
-from ._jit import kernel
+from diffbot_interception.core._jit import kernel
 
 
 @kernel

@@ -12,8 +12,8 @@ import math
 
 import numpy as np
 
-from ._jit import kernel
-from .spec import CONTROLLERS, STRATEGIES
+from diffbot_interception.core._jit import kernel
+from diffbot_interception.core.spec import CONTROLLERS, STRATEGIES
 
 FOSMC, HPTC, KANAYAMA = 0, 1, 2
 # layout of the packed controller vector cp

@@ -30,11 +30,11 @@ import math
 
 import numpy as np
 
-from ._jit import kernel
-from .dynamics import dynamic_controller, inverse_dynamics, perturbation, plant_step, wheel_speeds
-from .spec import PLANT_MODELS
-from .transform import wrap_angle
-from .velocity_lag import lag_segment, saturate
+from diffbot_interception.core._jit import kernel
+from diffbot_interception.core.dynamics import dynamic_controller, inverse_dynamics, perturbation, plant_step, wheel_speeds
+from diffbot_interception.core.spec import PLANT_MODELS
+from diffbot_interception.core.transform import wrap_angle
+from diffbot_interception.core.velocity_lag import lag_segment, saturate
 
 TORQUE, VELOCITY_LAG = 0, 1
 #: pp: model code, time constants tau_v, tau_w [s], delay [plant steps],

@@ -10,8 +10,8 @@ import math
 
 import numpy as np
 
-from ._jit import kernel
-from .transform import wrap_angle
+from diffbot_interception.core._jit import kernel
+from diffbot_interception.core.transform import wrap_angle
 
 #: rp: L [m], R [m], m [kg], I [kg m^2], d [m], I_w [kg m^2], m_c [kg]
 RL, RR, RM, RI, RD, RIW, RMC = range(7)

@@ -22,9 +22,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ._jit import JIT_OPTIONS, numba
-from .odometry import VEL_DEGREE, VEL_HALF, local_poly, noise_std
-from .velocity_lag import _lag_loop
+from diffbot_interception.core._jit import JIT_OPTIONS, numba
+from diffbot_interception.core.odometry import VEL_DEGREE, VEL_HALF, local_poly, noise_std
+from diffbot_interception.core.velocity_lag import _lag_loop
 
 TAU_RANGE = (1e-4, 10.0)  # [s] searched for the time constant
 MAX_DELAY = 0.5  # [s] longest delay searched

@@ -10,7 +10,7 @@ import math
 
 import numpy as np
 
-from ._jit import kernel
+from diffbot_interception.core._jit import kernel
 
 
 @kernel

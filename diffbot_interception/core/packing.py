@@ -8,13 +8,13 @@ from __future__ import annotations
 
 import numpy as np
 
-from .controllers import pack_controller, pack_limits
-from .driver import pack_driver
-from .dynamics import pack_dynamics, pack_perturbation, pack_robot
-from .metrics import pack_metrics
-from .reference import build_reference, offline_anchor
-from .transform import pack_strategy
-from .tunables import tunable
+from diffbot_interception.core.controllers import pack_controller, pack_limits
+from diffbot_interception.core.driver import pack_driver
+from diffbot_interception.core.dynamics import pack_dynamics, pack_perturbation, pack_robot
+from diffbot_interception.core.metrics import pack_metrics
+from diffbot_interception.core.reference import build_reference, offline_anchor
+from diffbot_interception.core.transform import pack_strategy
+from diffbot_interception.core.tunables import tunable
 
 #: the packed vectors of a batch, each (n, k): one row per run (TP, the trajectory, is one)
 VECTORS = ('S0', 'SP', 'CP', 'LP', 'RPN', 'RPT', 'DP', 'QP', 'PP', 'MP')

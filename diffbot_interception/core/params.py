@@ -23,7 +23,7 @@ from typing import Any, Mapping
 
 import yaml
 
-from .spec import SPEC_BY_NAME, SPECS, ParamSpec, defaults
+from diffbot_interception.core.spec import SPEC_BY_NAME, SPECS, ParamSpec, defaults
 
 class _RosYamlLoader(yaml.SafeLoader):
     """PyYAML's safe loader reading numbers as ROS's params parser does: ``1e-3`` is a float

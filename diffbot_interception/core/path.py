@@ -21,12 +21,12 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ._jit import kernel
-from .curve import PathCurve
-from .path_timing import sample_profile, speed_profile
-from .spline import curvature, curvature_rate, tangent_heading
-from .angles import wrap_angle
-from .waypoints import (  # noqa: F401  (re-exported: the path API is this module)
+from diffbot_interception.core._jit import kernel
+from diffbot_interception.core.curve import PathCurve
+from diffbot_interception.core.path_timing import sample_profile, speed_profile
+from diffbot_interception.core.spline import curvature, curvature_rate, tangent_heading
+from diffbot_interception.core.angles import wrap_angle
+from diffbot_interception.core.waypoints import (  # noqa: F401  (re-exported: the path API is this module)
     PathError, clean_waypoints, lemniscate, read_waypoints, rounded_rectangle, thin_waypoints)
 
 MAX_LATERAL_ACCEL = 1.0  #: default ``path.max_lateral_accel`` [m/s^2]

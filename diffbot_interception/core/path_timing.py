@@ -13,7 +13,7 @@ import math
 
 import numpy as np
 
-from .waypoints import PathError
+from diffbot_interception.core.waypoints import PathError
 
 #: fine-grid spacing [m] for the speed profile (coarser only beyond MAX_FINE points)
 DS_FINE = 0.01

@@ -22,8 +22,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .path import PathError, TimedPath, build_timed_path, read_waypoints, replan
-from .trajectories import anchor_motion, pack_trajectory, reference_state, rigid_motion
+from diffbot_interception.core.path import PathError, TimedPath, build_timed_path, read_waypoints, replan
+from diffbot_interception.core.trajectories import anchor_motion, pack_trajectory, reference_state, rigid_motion
 
 
 @dataclass(frozen=True, eq=False)

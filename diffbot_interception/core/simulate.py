@@ -19,17 +19,17 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ._jit import JIT_OPTIONS, numba
-from .controllers import control, limit_command
-from .driver import (P_CONTROL_DELAY, P_DELAY, P_ODOM_EVERY, drive_interval, history_length,
+from diffbot_interception.core._jit import JIT_OPTIONS, numba
+from diffbot_interception.core.controllers import control, limit_command
+from diffbot_interception.core.driver import (P_CONTROL_DELAY, P_DELAY, P_ODOM_EVERY, drive_interval, history_length,
                      ideal_sensing, odometry)
-from .metrics import (N_STATS, S_DIVERGED, S_E1_L, S_E1_R, S_E2_L, S_E2_R, S_GUARDS, S_J_OWN,
+from diffbot_interception.core.metrics import (N_STATS, S_DIVERGED, S_E1_L, S_E1_R, S_E2_L, S_E2_R, S_GUARDS, S_J_OWN,
                       S_J_POSE, S_N_VALID, S_NONFINITE, accumulate, init_stats, stats_metrics)
-from .packing import VECTOR_OF, VECTORS, batch_vectors, config_vectors  # noqa: F401 (re-export)
-from .timebase import Timing
-from .trajectories import reference_state
-from .transform import tracking_error
-from .tunables import tunable
+from diffbot_interception.core.packing import VECTOR_OF, VECTORS, batch_vectors, config_vectors  # noqa: F401 (re-export)
+from diffbot_interception.core.timebase import Timing
+from diffbot_interception.core.trajectories import reference_state
+from diffbot_interception.core.transform import tracking_error
+from diffbot_interception.core.tunables import tunable
 
 DIVERGED = 1e6  # |error| [m, rad] beyond which a run is stopped and costs +inf
 #: the per-run statistics of the rollout, stats[i, ...] (all slots: core.metrics.S_*)

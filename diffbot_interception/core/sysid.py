@@ -25,10 +25,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .excitation import excitation_ok, excitation_profile
-from .lagfit import MAX_DELAY, ChannelFit, fit_channel
-from .odometry import NOISE_HALF, OdometryStats, local_poly, odometry_stats
-from .velocity_lag import simulate_lag
+from diffbot_interception.core.excitation import excitation_ok, excitation_profile
+from diffbot_interception.core.lagfit import MAX_DELAY, ChannelFit, fit_channel
+from diffbot_interception.core.odometry import NOISE_HALF, OdometryStats, local_poly, odometry_stats
+from diffbot_interception.core.velocity_lag import simulate_lag
 
 __all__ = ['ChannelFit', 'Identification', 'InsufficientExcitation', 'excitation_ok',
            'excitation_profile', 'fit_channel', 'identification_params', 'identify',

@@ -14,10 +14,10 @@ import math
 
 import numpy as np
 
-from ._jit import kernel
-from .angles import wrap_angle
-from .path import pack_path, path_end_time, path_state_at
-from .spec import TRAJECTORIES
+from diffbot_interception.core._jit import kernel
+from diffbot_interception.core.angles import wrap_angle
+from diffbot_interception.core.path import pack_path, path_end_time, path_state_at
+from diffbot_interception.core.spec import TRAJECTORIES
 
 CIRCLE, LINE, FIGURE_EIGHT, PATH = range(4)
 #: layout of the packed trajectory vector tp; a PATH's pack_path vector starts at PATH_START

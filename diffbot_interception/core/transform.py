@@ -9,10 +9,10 @@ import math
 
 import numpy as np
 
-from ._jit import kernel
-from .angles import wrap_angle  # noqa: F401  (re-exported: eqs. 19-20 belong to this block)
-from .spec import STRATEGIES
-from .trajectories import reference_state
+from diffbot_interception.core._jit import kernel
+from diffbot_interception.core.angles import wrap_angle  # noqa: F401  (re-exported: eqs. 19-20 belong to this block)
+from diffbot_interception.core.spec import STRATEGIES
+from diffbot_interception.core.trajectories import reference_state
 
 REFERENCE, LINE_OF_SIGHT, INTERCEPTION = 0, 1, 2
 TANGENT, TRAJECTORY = 0, 1

@@ -17,10 +17,10 @@ from dataclasses import dataclass, field
 from types import MappingProxyType
 from typing import Mapping, Optional
 
-from . import controllers as ctl
-from . import dynamics as dyn
-from . import transform as tf
-from .spec import CONTROLLERS, SPEC_BY_NAME, STRATEGIES, ParamSpec
+from diffbot_interception.core import controllers as ctl
+from diffbot_interception.core import dynamics as dyn
+from diffbot_interception.core import transform as tf
+from diffbot_interception.core.spec import CONTROLLERS, SPEC_BY_NAME, STRATEGIES, ParamSpec
 
 def _keys(key: str, controllers=CONTROLLERS) -> Mapping[str, str]:
     return {c: key for c in controllers}

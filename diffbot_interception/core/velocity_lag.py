@@ -23,7 +23,7 @@ import math
 
 import numpy as np
 
-from ._jit import JIT_OPTIONS, kernel, numba
+from diffbot_interception.core._jit import JIT_OPTIONS, kernel, numba
 
 #: remainders |r - y| below this [unit] are zero: a long constant command would otherwise
 #: decay into subnormal floats, each step of which costs ~10x a normal one

@@ -19,15 +19,15 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
 
-from ..cdr import decoder
-from ..core.params import ConfigError, config_from_flat
-from ..core.spec import SPEC_BY_NAME, SPECS
-from ..core.timebase import NS_PER_S, scenario_start_ns, seconds
-from ..progress import ProgressWriter
-from ..rosenv import ArgumentError, check_qos_override
-from ._lifeline import tie_to_supervisor
-from .diagnostics import Diagnostics
-from .live_params import LiveParameters
+from diffbot_interception.cdr import decoder
+from diffbot_interception.core.params import ConfigError, config_from_flat
+from diffbot_interception.core.spec import SPEC_BY_NAME, SPECS
+from diffbot_interception.core.timebase import NS_PER_S, scenario_start_ns, seconds
+from diffbot_interception.progress import ProgressWriter
+from diffbot_interception.rosenv import ArgumentError, check_qos_override
+from diffbot_interception.nodes._lifeline import tie_to_supervisor
+from diffbot_interception.nodes.diagnostics import Diagnostics
+from diffbot_interception.nodes.live_params import LiveParameters
 
 #: rclpy's QoSOverridingOptions declare these (``qos_overrides./odom.subscription.depth``...)
 QOS_OVERRIDES = 'qos_overrides.'

@@ -19,8 +19,8 @@ import time
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.qos_overriding_options import QoSOverridingOptions
 
-from ..core.timebase import ns
-from ._common import DATA_QOS, WARN_PERIOD, all_finite
+from diffbot_interception.core.timebase import ns
+from diffbot_interception.nodes._common import DATA_QOS, WARN_PERIOD, all_finite
 
 SENSOR_QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.BEST_EFFORT,
                         history=HistoryPolicy.KEEP_LAST)

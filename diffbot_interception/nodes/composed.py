@@ -33,10 +33,10 @@ from rclpy.clock import Clock, ClockType
 from rclpy.parameter import Parameter
 from rclpy.signals import SignalHandlerOptions
 
-from ..core.params import ConfigError
-from ..progress import PERIOD as PROGRESS_PERIOD, ProgressWriter
-from ._common import apply_discovery_defaults, make_executor
-from ._lifeline import tie_to_supervisor
+from diffbot_interception.core.params import ConfigError
+from diffbot_interception.progress import PERIOD as PROGRESS_PERIOD, ProgressWriter
+from diffbot_interception.nodes._common import apply_discovery_defaults, make_executor
+from diffbot_interception.nodes._lifeline import tie_to_supervisor
 
 #: the graph's nodes in start order (listeners before the plant that drives them)
 NODES = ('reference', 'error_transform', 'controller', 'plant')

@@ -26,14 +26,14 @@ from nav_msgs.msg import Odometry
 from rclpy.clock import Clock, ClockType
 from std_msgs.msg import Float64MultiArray
 
-from ..core.controllers import control, limit_command, pack_controller, pack_limits
-from ..core.timebase import seconds
-from .. import cdr
-from ..messages import plan_of, posture, stamp_ns, twist_of
-from ._common import (DATA_QOS, LATCHED_QOS, ConfiguredNode, WARN_PERIOD, StampPairs, all_finite,
+from diffbot_interception.core.controllers import control, limit_command, pack_controller, pack_limits
+from diffbot_interception.core.timebase import seconds
+from diffbot_interception import cdr
+from diffbot_interception.messages import plan_of, posture, stamp_ns, twist_of
+from diffbot_interception.nodes._common import (DATA_QOS, LATCHED_QOS, ConfiguredNode, WARN_PERIOD, StampPairs, all_finite,
                       run_node)
-from ._inputs import InputGate, input_qos, qos_overrides
-from .diagnostics import ERROR, WARN
+from diffbot_interception.nodes._inputs import InputGate, input_qos, qos_overrides
+from diffbot_interception.nodes.diagnostics import ERROR, WARN
 
 #: the controller's events counted for /diagnostics
 REJECTED, STALE, GUARDS, SATURATED, NONFINITE = EVENTS = (

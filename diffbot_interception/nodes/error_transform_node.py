@@ -23,17 +23,17 @@ from nav_msgs.msg import Odometry
 from std_msgs.msg import Float64MultiArray
 from visualization_msgs.msg import MarkerArray
 
-from ..core.timebase import seconds
-from ..core.trajectories import PATH_START, unicycle_arc
-from ..core.transform import INTERCEPTION, PREDICTION, STRATEGY_CODE, T_H, TANGENT, TRAJECTORY
-from ..core.transform import pack_strategy, tracking_error_aim
-from .. import cdr
-from ..messages import plan_of, pose_twist, stamp_ns
-from ._common import (DATA_QOS, LATCHED_QOS, ConfiguredNode, WARN_PERIOD, StampPairs, all_finite,
+from diffbot_interception.core.timebase import seconds
+from diffbot_interception.core.trajectories import PATH_START, unicycle_arc
+from diffbot_interception.core.transform import INTERCEPTION, PREDICTION, STRATEGY_CODE, T_H, TANGENT, TRAJECTORY
+from diffbot_interception.core.transform import pack_strategy, tracking_error_aim
+from diffbot_interception import cdr
+from diffbot_interception.messages import plan_of, pose_twist, stamp_ns
+from diffbot_interception.nodes._common import (DATA_QOS, LATCHED_QOS, ConfiguredNode, WARN_PERIOD, StampPairs, all_finite,
                       run_node)
-from ._inputs import future_dated, input_qos, qos_overrides
-from .diagnostics import WARN
-from .viz import RateGate, marker_array
+from diffbot_interception.nodes._inputs import future_dated, input_qos, qos_overrides
+from diffbot_interception.nodes.diagnostics import WARN
+from diffbot_interception.nodes.viz import RateGate, marker_array
 
 PLAN_WAIT = 2.0  #: [s] (steady clock) lockstep: how long trajectory prediction waits for a plan
 

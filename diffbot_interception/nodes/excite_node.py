@@ -17,9 +17,9 @@ import time
 
 from geometry_msgs.msg import Twist, TwistStamped
 
-from ..core.excitation import recorded_profile
-from ..messages import set_stamp
-from ._common import DATA_QOS, ConfiguredNode, run_node
+from diffbot_interception.core.excitation import recorded_profile
+from diffbot_interception.messages import set_stamp
+from diffbot_interception.nodes._common import DATA_QOS, ConfiguredNode, run_node
 
 PROGRESS_PERIOD = 2.0  # [s] between 'progress:' log lines (bringup prints one per 3 s)
 RATE_RANGE = (10.0, 1000.0)  # [Hz] command rates offered (the profile's dt is <= 0.1 s)

@@ -17,8 +17,8 @@ from __future__ import annotations
 
 from rcl_interfaces.msg import SetParametersResult
 
-from ..core.params import ConfigError, check_value
-from ..core.spec import SPEC_BY_NAME
+from diffbot_interception.core.params import ConfigError, check_value
+from diffbot_interception.core.spec import SPEC_BY_NAME
 
 
 def plain(value):

@@ -22,16 +22,16 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
-from ..core.driver import drive_interval, history_length, ideal_sensing, odometry, pack_driver
-from ..core.dynamics import pack_dynamics, pack_perturbation, pack_robot, wheel_speeds
-from ..core.timebase import NS_PER_S, Timing, seconds
-from ..core.trajectories import goal_reached, reference_end
-from .. import cdr
-from ..messages import plan_of, stamp_ns, twist_of
-from ..progress import START_GATE
-from ._common import DATA_QOS, LATCHED_QOS, ConfiguredNode, WARN_PERIOD, all_finite, run_node
-from .diagnostics import WARN
-from .viz import OdomTf
+from diffbot_interception.core.driver import drive_interval, history_length, ideal_sensing, odometry, pack_driver
+from diffbot_interception.core.dynamics import pack_dynamics, pack_perturbation, pack_robot, wheel_speeds
+from diffbot_interception.core.timebase import NS_PER_S, Timing, seconds
+from diffbot_interception.core.trajectories import goal_reached, reference_end
+from diffbot_interception import cdr
+from diffbot_interception.messages import plan_of, stamp_ns, twist_of
+from diffbot_interception.progress import START_GATE
+from diffbot_interception.nodes._common import DATA_QOS, LATCHED_QOS, ConfiguredNode, WARN_PERIOD, all_finite, run_node
+from diffbot_interception.nodes.diagnostics import WARN
+from diffbot_interception.nodes.viz import OdomTf
 
 
 WHEELS = ('right_wheel_joint', 'left_wheel_joint')  # /wheel_states joint names

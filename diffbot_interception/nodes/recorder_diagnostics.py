@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import os
 
-from .diagnostics import ERROR, WARN, Diagnostics
+from diffbot_interception.nodes.diagnostics import ERROR, WARN, Diagnostics
 
 RECEIVED, MISSED, WRITTEN = 'messages received', 'messages missed', 'messages written'
 

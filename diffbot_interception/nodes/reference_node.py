@@ -23,14 +23,14 @@ from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock as ClockMsg
 from std_msgs.msg import Float64MultiArray
 
-from ..core.params import ConfigError
-from ..core.path import PathError
-from ..core.reference import build_reference, offline_anchor, path_samples, replan_reference
-from ..core.timebase import ns, seconds
-from ..core.trajectories import goal_reached, reference_end, reference_state
-from .. import cdr
-from ..messages import fill_path, fill_plan, path_points, pose_twist, stamp_ns
-from ._common import DATA_QOS, LATCHED_QOS, ConfiguredNode, all_finite, run_node
+from diffbot_interception.core.params import ConfigError
+from diffbot_interception.core.path import PathError
+from diffbot_interception.core.reference import build_reference, offline_anchor, path_samples, replan_reference
+from diffbot_interception.core.timebase import ns, seconds
+from diffbot_interception.core.trajectories import goal_reached, reference_end, reference_state
+from diffbot_interception import cdr
+from diffbot_interception.messages import fill_path, fill_plan, path_points, pose_twist, stamp_ns
+from diffbot_interception.nodes._common import DATA_QOS, LATCHED_QOS, ConfiguredNode, all_finite, run_node
 
 DISCOVERY_PERIOD = 0.5  #: [s] (steady clock) how often path.topic's publishers are looked at
 PATH_DURABILITY = (DurabilityPolicy.TRANSIENT_LOCAL, DurabilityPolicy.VOLATILE)

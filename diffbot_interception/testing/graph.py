@@ -25,7 +25,7 @@ from pathlib import Path
 
 import psutil
 
-from .domains import claim, next_domain  # noqa: F401  (the harness's domains)
+from diffbot_interception.testing.domains import claim, next_domain  # noqa: F401  (the harness's domains)
 
 TAG_VAR = 'DIFFBOT_GRAPH_TAG'
 NODE_PREFIX = 'diffbot_interception.nodes.'

@@ -18,7 +18,7 @@ import uuid
 import psutil
 import pytest
 
-from .graph import end_processes, running, tagged
+from diffbot_interception.testing.graph import end_processes, running, tagged
 
 SESSION_VAR = 'DIFFBOT_TEST_SESSION'
 SETTLE = 1.0  # [s] a process already on its way out gets this long to go

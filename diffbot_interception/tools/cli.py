@@ -11,9 +11,9 @@ import argparse
 import importlib
 import sys
 
-from ..core.params import ConfigError
-from ..core.path import PathError
-from .errors import UsageError
+from diffbot_interception.core.params import ConfigError
+from diffbot_interception.core.path import PathError
+from diffbot_interception.tools.errors import UsageError
 
 COMMANDS = tuple(f'diffbot_interception.tools.commands.{name}'
                  for name in ('simulate', 'tune', 'reproduce', 'study', 'report', 'repair',

@@ -18,9 +18,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..bag.reader import iter_messages, topic_info
-from ..core.sysid import Identification, identify
-from ..messages import pose_twist, stamp_ns, twist_of
+from diffbot_interception.bag.reader import iter_messages, topic_info
+from diffbot_interception.core.sysid import Identification, identify
+from diffbot_interception.messages import pose_twist, stamp_ns, twist_of
 
 CMD_TYPES = ('geometry_msgs/msg/Twist', 'geometry_msgs/msg/TwistStamped')
 ODOM_TYPE = 'nav_msgs/msg/Odometry'

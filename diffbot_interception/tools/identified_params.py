@@ -22,8 +22,8 @@ from typing import Any, Mapping, Sequence
 import numpy as np
 import yaml
 
-from ..core.params import dump_config, flatten
-from ..core.sysid import Identification, identification_params
+from diffbot_interception.core.params import dump_config, flatten
+from diffbot_interception.core.sysid import Identification, identification_params
 
 #: The default scenario identify writes (no --config): a circle at SPEED x limits.v_max whose
 #: turn rate stays within TURN x limits.w_max, of radius at least RADIUS [m], RUN [s] long.
@@ -84,8 +84,8 @@ def robot_scenario(v_limit: float, w_limit: float, stamped: bool) -> dict:
 
 def reference_peaks(cfg, samples: int = 2001) -> tuple[float, float]:
     """Peak |v_r| [m/s] and |omega_r| [rad/s] of ``cfg``'s reference over its duration."""
-    from ..core.reference import build_reference, offline_anchor
-    from ..core.trajectories import reference_state
+    from diffbot_interception.core.reference import build_reference, offline_anchor
+    from diffbot_interception.core.trajectories import reference_state
     tp = build_reference(cfg, anchor_pose=offline_anchor(cfg)).tp
     states = np.array([reference_state(tp, t)[3:5]
                        for t in np.linspace(0.0, cfg.scenario.duration, samples)])

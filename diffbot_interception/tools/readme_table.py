@@ -9,7 +9,7 @@ declare these parameters.
 import math
 from pathlib import Path
 
-from ..core.spec import SPECS
+from diffbot_interception.core.spec import SPECS
 
 START, END = '<!-- params:start -->', '<!-- params:end -->'
 

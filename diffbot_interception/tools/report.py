@@ -17,17 +17,17 @@ from pathlib import Path
 
 import numpy as np
 
-from .. import cdr
-from ..bag import msgdefs
-from ..bag.reader import deserialize, iter_raw
-from ..core.controllers import control, pack_controller
-from ..core.metrics import energy_of_samples, final_stop_time, run_metrics
-from ..core.path import path_error
-from ..core.timebase import ns, scenario_start_ns, seconds
-from ..core.trajectories import PATH_START, goal_step, reference_end, unicycle_arc
-from ..core.transform import PREDICTION, TANGENT, pack_strategy, tracking_error, wrap_angle
-from ..messages import path_points, plan_of, pose_twist, posture, stamp_ns, twist_of
-from .simulation import goal_entry
+from diffbot_interception import cdr
+from diffbot_interception.bag import msgdefs
+from diffbot_interception.bag.reader import deserialize, iter_raw
+from diffbot_interception.core.controllers import control, pack_controller
+from diffbot_interception.core.metrics import energy_of_samples, final_stop_time, run_metrics
+from diffbot_interception.core.path import path_error
+from diffbot_interception.core.timebase import ns, scenario_start_ns, seconds
+from diffbot_interception.core.trajectories import PATH_START, goal_step, reference_end, unicycle_arc
+from diffbot_interception.core.transform import PREDICTION, TANGENT, pack_strategy, tracking_error, wrap_angle
+from diffbot_interception.messages import path_points, plan_of, pose_twist, posture, stamp_ns, twist_of
+from diffbot_interception.tools.simulation import goal_entry
 
 TOPICS = ('/odom', '/reference', '/tracking_error', '/cmd_vel', '/wheel_states')
 #: latched: the reference's path (figures, path error) and plan (future, end of a path)
@@ -172,8 +172,8 @@ def report_bag(bag, cfg, out_dir, source='report', figures=True, topics=None) ->
 
     ``topics`` as for :func:`read_series`.
     """
-    from ..plots import RunSeries, write_figures
-    from .results import write_metrics
+    from diffbot_interception.plots import RunSeries, write_figures
+    from diffbot_interception.tools.results import write_metrics
     a = align(read_series(bag, topics), cfg)
     energy = None
     if a['torque'] is not None and np.isfinite(a['torque']).all() and np.isfinite(a['wheel_speed']).all():

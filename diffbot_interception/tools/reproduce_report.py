@@ -7,9 +7,9 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from . import paper_values as paper
-from .combos import HPTC, KEYS, LOS, NAMES, REF, TVR
-from .reproduction import TRANSIENT, fmt_value
+from diffbot_interception.tools import paper_values as paper
+from diffbot_interception.tools.combos import HPTC, KEYS, LOS, NAMES, REF, TVR
+from diffbot_interception.tools.reproduction import TRANSIENT, fmt_value
 
 # --- text output ---------------------------------------------------------------------------
 

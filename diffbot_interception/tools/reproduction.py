@@ -18,10 +18,10 @@ from pathlib import Path
 
 import numpy as np
 
-from . import paper_values as paper
-from . import tuning
-from .combos import HPTC, KEYS, LOS, NAMES, PAPER_COMBOS as COMBOS, REF, TVR
-from .limits import LIMIT_SETS
+from diffbot_interception.tools import paper_values as paper
+from diffbot_interception.tools import tuning
+from diffbot_interception.tools.combos import HPTC, KEYS, LOS, NAMES, PAPER_COMBOS as COMBOS, REF, TVR
+from diffbot_interception.tools.limits import LIMIT_SETS
 
 TRANSIENT = 2.0  # [s] end of the transient window of the smoothness claim
 QUICK = {'duration': 2.0, 'swarm': 6, 'max_iterations': 4}
@@ -50,9 +50,9 @@ def evaluate(base, key: str, names, values, config_path):
     J_own/J_pose: unperturbed over the config's duration (Tables 3-4); everything else
     from the run with the perturbation (30); transient total variation over [0, 2) s.
     """
-    from ..core.metrics import control_effort
-    from ..core.simulate import simulate
-    from .simulation import simulate_combo
+    from diffbot_interception.core.metrics import control_effort
+    from diffbot_interception.core.simulate import simulate
+    from diffbot_interception.tools.simulation import simulate_combo
     strategy, controller = key.split('+')
     cfg = tuning.apply_values(tuning.combo_config(base, strategy, controller), names, values)
     calm = simulate(cfg.replace(**{'perturbation.enabled': False}), record=False)
@@ -241,7 +241,7 @@ def setup(base, config_path, args) -> dict:
 def pso_setup(quick: bool) -> dict:
     if quick:
         return {'swarm_size': QUICK['swarm'], 'max_iterations': QUICK['max_iterations']}
-    from ..core.pso import PSOOptions
+    from diffbot_interception.core.pso import PSOOptions
     o = PSOOptions()
     return {'swarm_size': 'min(100, 10 nvars)', 'max_iterations': '200 nvars',
             'max_stall_iterations': o.max_stall_iterations,
@@ -263,7 +263,7 @@ def one_seed(base, seed, args, config_path) -> tuple:
 
 
 def figures(out: Path, series: dict, base) -> dict:
-    from ..plots import write_figures
+    from diffbot_interception.plots import write_figures
     p = base.perturbation
     title = f'{base.scenario.trajectory}, perturbed in [{p.t_start:g}, {p.t_end:g}] s'
     figs = {}

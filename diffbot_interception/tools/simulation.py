@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import math
 
-from .combos import PAPER_COMBOS, combo_label
+from diffbot_interception.tools.combos import PAPER_COMBOS, combo_label
 
 
 def combinations(cfg, strategy=None, controller=None) -> list[tuple[str, str]]:
@@ -23,7 +23,7 @@ def path_overrides(path_file) -> dict:
 
 def gains_used(res, controller: str, i: int = 0) -> dict:
     """``{name: value}`` of the control law's constants exactly as run ``i`` used them."""
-    from ..core.tunables import gain_names
+    from diffbot_interception.core.tunables import gain_names
     return {name: res.value(name, i) for name in gain_names(controller)}
 
 
@@ -33,12 +33,12 @@ def simulate_combo(cfg, strategy, controller, config_path):
     A path's run ends where the ROS graph's plant ends it: at the first step with the
     reference holding its end and the robot within ``path.goal_tolerance`` of it.
     """
-    from ..core.metrics import final_stop_time, run_metrics, wheel_energy
-    from ..core.path import path_error
-    from ..core.reference import build_reference, offline_anchor, reference_polyline
-    from ..core.simulate import simulate
-    from ..core.trajectories import goal_step, reference_end
-    from ..plots import RunSeries, series_from_sim
+    from diffbot_interception.core.metrics import final_stop_time, run_metrics, wheel_energy
+    from diffbot_interception.core.path import path_error
+    from diffbot_interception.core.reference import build_reference, offline_anchor, reference_polyline
+    from diffbot_interception.core.simulate import simulate
+    from diffbot_interception.core.trajectories import goal_step, reference_end
+    from diffbot_interception.plots import RunSeries, series_from_sim
     cfg = cfg.replace(**{'strategy.name': strategy, 'controller.name': controller})
     res = simulate(cfg)
     ref = build_reference(cfg, anchor_pose=offline_anchor(cfg))

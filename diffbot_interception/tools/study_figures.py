@@ -13,8 +13,8 @@ import matplotlib
 matplotlib.use('Agg')
 from matplotlib.figure import Figure  # noqa: E402  (after the backend is chosen)
 
-from .combos import NAMES  # noqa: E402
-from .study_stats import group_rows  # noqa: E402
+from diffbot_interception.tools.combos import NAMES  # noqa: E402
+from diffbot_interception.tools.study_stats import group_rows  # noqa: E402
 
 BOX_METRICS = (('J_itse_pose', 'J_ITSE, θ_e = θ_r - θ [-]', True),
                ('J_itse_own', "J_ITSE, strategy's θ_e [-]", True),

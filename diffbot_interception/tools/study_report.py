@@ -9,8 +9,8 @@ from __future__ import annotations
 
 import math
 
-from .combos import HPTC, LOS, NAMES, REF, TVR
-from .study_stats import SUMMARY, group_rows, paired, paired_table, summarize_groups, verdict
+from diffbot_interception.tools.combos import HPTC, LOS, NAMES, REF, TVR
+from diffbot_interception.tools.study_stats import SUMMARY, group_rows, paired, paired_table, summarize_groups, verdict
 
 #: (id, text, metric, higher is the claim, the claimed combo, the combos it is compared with)
 CLAIMS = (

@@ -17,9 +17,9 @@ import sys
 import time
 from pathlib import Path
 
-from .errors import UsageError
-from .study_run import MEASURES
-from .study_spec import NOISE_SEED
+from diffbot_interception.tools.errors import UsageError
+from diffbot_interception.tools.study_run import MEASURES
+from diffbot_interception.tools.study_spec import NOISE_SEED
 
 HEAD = ('row', 'sample', 'grid_point', 'combo')
 

@@ -65,7 +65,7 @@ def add_parser(sub) -> argparse.ArgumentParser:
 
 
 def _check_args(args) -> None:
-    from ..errors import UsageError
+    from diffbot_interception.tools.errors import UsageError
     if not args.bag.exists():
         raise UsageError(f'no bag at {args.bag}')
     if not (math.isfinite(args.margin) and 0.0 < args.margin <= 1.0):
@@ -77,10 +77,10 @@ def _check_args(args) -> None:
 
 def _fit(args):
     """(Recording, Identification, wall time [s]); bad bags and refusals as UsageError."""
-    from ...bag.reader import BagError
-    from ...core.sysid import InsufficientExcitation
-    from ..errors import UsageError
-    from ..identification import BagContentError, identify_recording, read_recording
+    from diffbot_interception.bag.reader import BagError
+    from diffbot_interception.core.sysid import InsufficientExcitation
+    from diffbot_interception.tools.errors import UsageError
+    from diffbot_interception.tools.identification import BagContentError, identify_recording, read_recording
     try:
         rec = read_recording(args.bag, args.cmd_topic, args.odom_topic)
     except (BagError, BagContentError) as exc:
@@ -104,10 +104,10 @@ def _header(args, ident) -> list[str]:
 
 def run(args) -> int:
     """Entry of ``diffbot identify``; returns the exit code."""
-    from ...core.params import default_config_path, load_config
-    from ..identification import summary_lines
-    from ..identified_params import identified_params_file, limit_warnings, scenario_text, tune_command
-    from ..identify_plot import write_identification_figure
+    from diffbot_interception.core.params import default_config_path, load_config
+    from diffbot_interception.tools.identification import summary_lines
+    from diffbot_interception.tools.identified_params import identified_params_file, limit_warnings, scenario_text, tune_command
+    from diffbot_interception.tools.identify_plot import write_identification_figure
     _check_args(args)
     base = load_config(args.config or default_config_path('real_robot.yaml'))
     rec, ident, seconds = _fit(args)

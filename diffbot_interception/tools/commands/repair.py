@@ -1,7 +1,7 @@
 """``diffbot bag-repair BAG``: rebuild a finished MCAP and metadata.yaml after a kill."""
 from __future__ import annotations
 
-from ..errors import UsageError
+from diffbot_interception.tools.errors import UsageError
 
 
 def add_parser(sub) -> None:
@@ -20,8 +20,8 @@ def add_parser(sub) -> None:
 
 
 def run(args) -> int:
-    from ...bag.reader import BagError
-    from ...bag.repair import repair_bag
+    from diffbot_interception.bag.reader import BagError
+    from diffbot_interception.bag.repair import repair_bag
     try:
         print(repair_bag(args.bag, args.compression, in_place=True if args.in_place else None))
     except (BagError, OSError) as exc:

@@ -3,8 +3,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from ...core.params import default_config_path, load_config
-from ..errors import UsageError
+from diffbot_interception.core.params import default_config_path, load_config
+from diffbot_interception.tools.errors import UsageError
 
 
 def add_parser(sub) -> None:
@@ -21,8 +21,8 @@ def add_parser(sub) -> None:
 
 
 def run(args) -> int:
-    from ..report import report_bag
-    from ..results import format_table
+    from diffbot_interception.tools.report import report_bag
+    from diffbot_interception.tools.results import format_table
     bag = args.bag
     if not bag.exists():
         raise UsageError(f'no bag at {bag}')

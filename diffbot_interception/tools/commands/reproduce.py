@@ -11,15 +11,15 @@ import time
 from datetime import datetime, timezone
 from pathlib import Path
 
-from ...core.params import default_config_path, load_config
-from .. import reproduction as rp
-from ..combos import KEYS
-from ..errors import UsageError
-from ..limits import LIMIT_SETS
-from ..reproduce_report import render_markdown, summary_text
-from ..results import format_table, to_json_value, write_metrics
-from ..reproduction import QUICK
-from ..simulation import path_overrides
+from diffbot_interception.core.params import default_config_path, load_config
+from diffbot_interception.tools import reproduction as rp
+from diffbot_interception.tools.combos import KEYS
+from diffbot_interception.tools.errors import UsageError
+from diffbot_interception.tools.limits import LIMIT_SETS
+from diffbot_interception.tools.reproduce_report import render_markdown, summary_text
+from diffbot_interception.tools.results import format_table, to_json_value, write_metrics
+from diffbot_interception.tools.reproduction import QUICK
+from diffbot_interception.tools.simulation import path_overrides
 
 DESCRIPTION = """\
 Reproduce the paper's comparison with one command (section 4, Tables 3-5, Figures 6-9).

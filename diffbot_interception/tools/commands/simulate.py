@@ -12,8 +12,8 @@ import time
 from datetime import datetime, timezone
 from pathlib import Path
 
-from ...core.spec import CONTROLLERS, STRATEGIES
-from ..simulation import combinations, path_overrides, simulate_combo
+from diffbot_interception.core.spec import CONTROLLERS, STRATEGIES
+from diffbot_interception.tools.simulation import combinations, path_overrides, simulate_combo
 
 DESCRIPTION = """\
 Simulate the closed loop of the paper's Figure 2 offline (compiled batch simulator),
@@ -69,7 +69,7 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
 
 def _needs_compile() -> bool:
     """True when numba's on-disk cache of the batch simulator looks absent."""
-    from ...core import simulate as sim
+    from diffbot_interception.core import simulate as sim
     try:
         return not Path(sim._batch._cache._cache_file._index_path).exists()
     except AttributeError:  # numba internals changed, or no numba: just do not say
@@ -78,7 +78,7 @@ def _needs_compile() -> bool:
 
 def _overrides(args) -> dict:
     """--set, then --path, then the explicit flags (the last one wins), as bringup does."""
-    from ...core.params import parse_overrides
+    from diffbot_interception.core.params import parse_overrides
     out = parse_overrides(args.set)
     out.update(path_overrides(args.path))
     if args.duration is not None:
@@ -112,9 +112,9 @@ def _simulate_all(cfg, combos, config_path):
 
 def run(args) -> int:
     """Entry of ``diffbot simulate``; returns the exit code."""
-    from ...core.params import default_config_path, load_config
-    from ...core.reference import build_reference, offline_anchor
-    from ..results import format_table, write_metrics
+    from diffbot_interception.core.params import default_config_path, load_config
+    from diffbot_interception.core.reference import build_reference, offline_anchor
+    from diffbot_interception.tools.results import format_table, write_metrics
     args.config = args.config or default_config_path()
     cfg = load_config(args.config, _overrides(args))
     for warning in build_reference(cfg, anchor_pose=offline_anchor(cfg)).warnings:
@@ -129,7 +129,7 @@ def run(args) -> int:
     window = (p.t_start, p.t_end) if p.enabled else None
     figures = []
     if args.figures:
-        from ...plots import write_figures
+        from diffbot_interception.plots import write_figures
         print('writing figures...', flush=True)
         title = (f'{cfg.scenario.trajectory}, {"perturbed" if p.enabled else "unperturbed"}, '
                  f'T = {cfg.scenario.duration:g} s')

@@ -13,7 +13,7 @@ import time
 from datetime import datetime, timezone
 from pathlib import Path
 
-from ..errors import UsageError
+from diffbot_interception.tools.errors import UsageError
 
 DESCRIPTION = """\
 Run a study: every combination of the spec over Monte Carlo draws of any parameters
@@ -81,7 +81,7 @@ def _client(args):
 
 def _missing(spec, failed, all_chunks) -> str:
     """The samples the failed chunks hold, per grid point: 'grid point 0: samples 3-9'."""
-    from ..study_run import row_index
+    from diffbot_interception.tools.study_run import row_index
     by_point: dict = {}
     for i, lo, hi in all_chunks:
         if i in failed:
@@ -102,11 +102,11 @@ def _missing(spec, failed, all_chunks) -> str:
 
 def run(args) -> int:
     """Entry of ``diffbot study``; returns the exit code."""
-    from ..study_figures import write_figures
-    from ..study_report import build_summary, render_markdown
-    from ..study_run import chunks, run_dask, run_local
-    from ..study_spec import load_spec
-    from ..study_store import Progress, StudyDir
+    from diffbot_interception.tools.study_figures import write_figures
+    from diffbot_interception.tools.study_report import build_summary, render_markdown
+    from diffbot_interception.tools.study_run import chunks, run_dask, run_local
+    from diffbot_interception.tools.study_spec import load_spec
+    from diffbot_interception.tools.study_store import Progress, StudyDir
     spec = load_spec(args.spec)
     stamp = datetime.now(timezone.utc)
     out = args.out or Path('runs') / f'{stamp:%Y%m%dT%H%M%SZ}_study_{args.spec.stem}'
@@ -139,7 +139,7 @@ def run(args) -> int:
               'executor': executor, 'resumed_chunks': len(done)}
     summary = build_summary(spec, rows, timing)
     figures = write_figures(spec, rows, out / 'figures') if args.figures else []
-    from ..results import to_json_value
+    from diffbot_interception.tools.results import to_json_value
     (out / 'summary.json').write_text(json.dumps(to_json_value(summary), indent=1) + '\n')
     (out / 'STUDY.md').write_text(render_markdown(summary, figures))
     print(f'{spec.n_rows} runs ({len(todo)} chunks this call) in {wall:.1f} s on {executor}; '

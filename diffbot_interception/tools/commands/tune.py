@@ -12,9 +12,9 @@ import shlex
 import sys
 from pathlib import Path
 
-from ...core.spec import CONTROLLERS, STRATEGIES
-from .. import tuning
-from ..simulation import path_overrides
+from diffbot_interception.core.spec import CONTROLLERS, STRATEGIES
+from diffbot_interception.tools import tuning
+from diffbot_interception.tools.simulation import path_overrides
 
 DESCRIPTION = """\
 Tune the gains of one strategy/controller combination by particle swarm optimisation
@@ -37,7 +37,7 @@ so that `bringup --config FILE` runs the tuned combination on the input's scenar
 
 def _epilog_bounds() -> str:
     """The registry's default bounds and names, as the epilog shows them."""
-    from ...core import tunables
+    from diffbot_interception.core import tunables
     lines = ['default bounds (without --bounds):']
     for c in CONTROLLERS:
         items = ' '.join(f'{n}={lo:g}:{hi:g}' for n, (lo, hi) in tunables.default_bounds(c).items())
@@ -112,7 +112,7 @@ def _setting(cfg) -> str:
 
 def _report(outcome, cfg, config_path) -> tuple[str, dict]:
     """The printed comparison of start and tuned values, and the tuned run's entry."""
-    from ..simulation import simulate_combo
+    from diffbot_interception.tools.simulation import simulate_combo
     s, c = cfg.strategy.name, cfg.controller.name
     names = outcome.bounds.names
     tuned, _ = simulate_combo(outcome.cfg, s, c, config_path)
@@ -144,7 +144,7 @@ def _run_hint(path, cfg) -> str:
 
 def run(args) -> int:
     """Entry of ``diffbot tune``; returns the exit code."""
-    from ...core.params import load_config
+    from diffbot_interception.core.params import load_config
     base = load_config(args.config, path_overrides(args.path))
     strategy = args.strategy or base.strategy.name
     controller = args.controller or base.controller.name
