@@ -43,7 +43,7 @@ PACKAGE = 'diffbot_interception'
 
 EXECUTABLES = {
     'diffbot': 'diffbot_interception.tools.cli:main',
-    'bringup': 'diffbot_interception.bringup:main',
+    'bringup': 'diffbot_interception.launch.bringup:main',
     'reference_node': 'diffbot_interception.nodes.reference_node:main',
     'error_transform_node': 'diffbot_interception.nodes.error_transform_node:main',
     'controller_node': 'diffbot_interception.nodes.controller_node:main',

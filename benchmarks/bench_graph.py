@@ -184,7 +184,7 @@ def tracking_error_J(bag, cfg):
     """(J_ITSE own, t of the first sample) from the bag's /tracking_error (core.metrics.itse)."""
     from diffbot_interception.bag.reader import iter_messages
     from diffbot_interception.core.metrics import itse
-    from diffbot_interception.messages import yaw_from_quaternion
+    from diffbot_interception.wire.messages import yaw_from_quaternion
     t0 = 0 if cfg.ros.mode == 'lockstep' else int(round(cfg.ros.start_time * 1e9))
     rows = {}
     for _, msg, _, _ in iter_messages(bag, ['/tracking_error']):

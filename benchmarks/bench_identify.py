@@ -30,7 +30,7 @@ def _row(name, value, unit, target=None) -> dict:
 
 def synthetic_bag(duration, seed=0):
     """(t_cmd, v_cmd, w_cmd, t_odom, x, y, theta, v_odom, w_odom) of a noisy 100 Hz robot."""
-    from diffbot_interception.core.sysid import excitation_profile, simulate_lag
+    from diffbot_interception.identification.sysid import excitation_profile, simulate_lag
     rng = np.random.default_rng(seed)
     t_cmd, v_cmd, w_cmd = excitation_profile(duration, 0.5, 1.5, 0.02)
     t_cmd = t_cmd + 0.005
@@ -54,7 +54,7 @@ def synthetic_bag(duration, seed=0):
 
 def _timed(bag):
     """(wall [s], CPU of this process [s], Identification) of one identify call."""
-    from diffbot_interception.core.sysid import identify
+    from diffbot_interception.identification.sysid import identify
     start, cpu = time.perf_counter(), time.process_time()
     ident = identify(*bag)
     return time.perf_counter() - start, time.process_time() - cpu, ident
@@ -65,7 +65,7 @@ def write_bag(path, bag, t0_ns=1_765_000_000_000_000_000) -> None:
     from geometry_msgs.msg import TwistStamped
     from nav_msgs.msg import Odometry
     from diffbot_interception.bag.writer import BagWriter
-    from diffbot_interception.messages import fill_pose_twist, set_stamp
+    from diffbot_interception.wire.messages import fill_pose_twist, set_stamp
     t_cmd, v_cmd, w_cmd, t_odom, *odom = bag
     with BagWriter(path) as writer:
         for t, v, w in zip(t_cmd, v_cmd, w_cmd):

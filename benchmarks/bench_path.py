@@ -15,8 +15,8 @@ import time
 import numba
 import numpy as np
 
-from diffbot_interception.core.curve import PathCurve
-from diffbot_interception.core.path import (
+from diffbot_interception.core.paths.curve import PathCurve
+from diffbot_interception.core.paths.timed import (
     build_timed_path, lemniscate, pack_path, path_error, path_state, rounded_rectangle)
 
 BIG_TARGET = 3.0      # [s]
@@ -90,7 +90,7 @@ def bench_message() -> list:
     from std_msgs.msg import Float64MultiArray
     from diffbot_interception.core.params import load_config
     from diffbot_interception.core.reference import build_reference, path_samples
-    from diffbot_interception.messages import fill_plan, path_points, plan_of
+    from diffbot_interception.wire.messages import fill_plan, path_points, plan_of
     a = np.linspace(0.0, 6.0, 100_000)
     msg = Path()
     for x, y in zip(10 * np.cos(a), 10 * np.sin(a)):

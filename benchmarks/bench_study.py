@@ -56,12 +56,12 @@ def _timed(fn) -> float:
 
 
 def _local(spec, todo):
-    from diffbot_interception.tools.study_run import run_local
+    from diffbot_interception.studies.run import run_local
     return _timed(lambda: run_local(spec, todo, lambda i, r: None))
 
 
 def _dask(spec, todo, client):
-    from diffbot_interception.tools.study_run import run_dask
+    from diffbot_interception.studies.run import run_dask
     return _timed(lambda: run_dask(spec, todo, lambda i, r: None, client))
 
 
@@ -82,8 +82,8 @@ def _cluster(n):
 
 
 def run() -> list:
-    from diffbot_interception.tools.study_run import chunks, run_chunk
-    from diffbot_interception.tools.study_spec import load_spec
+    from diffbot_interception.studies.run import chunks, run_chunk
+    from diffbot_interception.studies.design import load_spec
     with tempfile.TemporaryDirectory() as tmp:
         path = Path(tmp) / 'bench.yaml'
         path.write_text(SPEC)

@@ -22,7 +22,6 @@ import yaml
 from mcap.exceptions import McapError
 from mcap.reader import make_reader
 from mcap.records import Channel, Schema
-from rclpy.serialization import deserialize_message
 
 from diffbot_interception.bag import msgdefs
 from diffbot_interception.bag.metadata import METADATA_FILE_NAME
@@ -167,17 +166,6 @@ def _merged(files, topics):
             _, _, item, items = heapq.heappop(heap)
             yield item
             push(items)
-
-
-def deserialize(type_str, data):
-    """Return the message object of CDR bytes (``deserialize_message``)."""
-    return deserialize_message(data, msgdefs.message_class(type_str))
-
-
-def iter_messages(path, topics=None, log_time_order=True):
-    """Like :func:`iter_raw`, yielding ``(topic, message, log_time_ns, publish_time_ns)``."""
-    for raw in iter_raw(path, topics, log_time_order):
-        yield raw.topic, deserialize(raw.type, raw.data), raw.log_time_ns, raw.publish_time_ns
 
 
 def _type_name(schema):

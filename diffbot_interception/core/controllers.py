@@ -34,7 +34,7 @@ def pack_controller(cfg) -> np.ndarray:
     if name == 'hptc':
         phi, gains = h.phi, h.gains
     else:
-        phi, gains = f.phi, getattr(f, 'gains_' + cfg.strategy.name)
+        phi, gains = f.phi, f.gains_for(cfg.strategy.name)
     assert cfg.strategy.name in STRATEGIES
     return np.array([phi, f.lambda1, f.lambda2, f.lambda3, gains[0], gains[1],
                      f.singularity_floor, 1.0 if f.lambda2_schedule == 'bounded' else 0.0,

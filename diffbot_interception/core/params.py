@@ -23,6 +23,9 @@ from typing import Any, Mapping
 
 import yaml
 
+from diffbot_interception.core import config_types as ct
+from diffbot_interception.core.config_gen import field_name
+from diffbot_interception.core.config_types import SECTION_TYPES
 from diffbot_interception.core.spec import SPEC_BY_NAME, SPECS, ParamSpec, defaults
 
 class _RosYamlLoader(yaml.SafeLoader):
@@ -30,54 +33,53 @@ class _RosYamlLoader(yaml.SafeLoader):
     (YAML 1.1 wants a dot in it and would make it a string)."""
 
 
-_RosYamlLoader.add_implicit_resolver(
-    'tag:yaml.org,2002:float',
-    re.compile(r'^[-+]?(?:[0-9][0-9_]*)(?:\.[0-9_]*)?[eE][-+]?[0-9]+$'),
-    list('-+0123456789'))
+_ROS_FLOAT = re.compile(r'^[-+]?(?:[0-9][0-9_]*)(?:\.[0-9_]*)?[eE][-+]?[0-9]+$')
+_RosYamlLoader.add_implicit_resolver('tag:yaml.org,2002:float', _ROS_FLOAT, list('-+0123456789'))
 
-_PY_TYPES = {'float': float, 'int': int, 'bool': bool, 'str': str, 'float_array': tuple}
 
+class _RosYamlDumper(yaml.SafeDumper):
+    """PyYAML's safe dumper quoting the strings that :class:`_RosYamlLoader` (and ROS's
+    params parser) would read as numbers (``'1e5'``), so a dumped file reads back equal."""
+
+
+def _represent_str(dumper, value: str):
+    style = "'" if _ROS_FLOAT.match(value) else None
+    return dumper.represent_scalar('tag:yaml.org,2002:str', value, style=style)
+
+
+_RosYamlDumper.add_representer(str, _represent_str)
 
 class ConfigError(ValueError):
     """A parameter file or value that cannot be used; the message names the key."""
 
 
 def _field(spec: ParamSpec) -> str:
-    return spec.name.split('.', 1)[1].replace('.', '_')
+    return field_name(spec.name)
 
 
-def _make_section(section: str) -> type:
-    specs = [s for s in SPECS if s.section == section]
-    fields = [(_field(s), _PY_TYPES[s.kind]) for s in specs]
-    cls = dataclasses.make_dataclass(section.capitalize() + 'Params', fields, frozen=True)
-    cls.__doc__ = f'Parameters ``{section}.*`` (see spec.SPECS for units and ranges).'
-    return cls
-
-
-SECTIONS = tuple(dict.fromkeys(s.section for s in SPECS))
-SECTION_TYPES = {name: _make_section(name) for name in SECTIONS}
+SECTIONS = tuple(SECTION_TYPES)
 
 
 @dataclasses.dataclass(frozen=True)
 class Config:
-    """All parameters of one run, one frozen dataclass per section."""
+    """All parameters of one run, one frozen dataclass per section (:mod:`.config_types`)."""
 
-    robot: Any
-    plant: Any
-    scenario: Any
-    path: Any
-    strategy: Any
-    controller: Any
-    fosmc: Any
-    hptc: Any
-    kanayama: Any
-    limits: Any
-    dynamics: Any
-    perturbation: Any
-    sensing: Any
-    metrics: Any
-    ros: Any
-    recorder: Any
+    robot: ct.RobotParams
+    plant: ct.PlantParams
+    scenario: ct.ScenarioParams
+    path: ct.PathParams
+    strategy: ct.StrategyParams
+    controller: ct.ControllerParams
+    fosmc: ct.FosmcParams
+    hptc: ct.HptcParams
+    kanayama: ct.KanayamaParams
+    limits: ct.LimitsParams
+    dynamics: ct.DynamicsParams
+    perturbation: ct.PerturbationParams
+    sensing: ct.SensingParams
+    metrics: ct.MetricsParams
+    ros: ct.RosParams
+    recorder: ct.RecorderParams
 
     def flat(self) -> dict[str, Any]:
         """``{dotted name: value}``, the inverse of :func:`config_from_flat`."""
@@ -246,17 +248,20 @@ def read_params(path: str | Path) -> dict[str, Any]:
     return _ros_parameters(doc, str(path))
 
 
-def load_config(path: str | Path | None = None, overrides: Mapping[str, Any] | None = None) -> Config:
+def load_config(path: str | Path | None = None, overrides: Mapping[str, Any] | None = None, *,
+                file_params: Mapping[str, Any] | None = None) -> Config:
     """Read a ROS params YAML file (``/**: ros__parameters:``) into a :class:`Config`.
 
     ``overrides`` are ``{dotted name: value}`` applied over the file (see
     :meth:`Config.replace`).  A relative ``path.file`` is made absolute: from the file,
-    beside the file; from ``overrides``, in the working directory.  Raises :class:`ConfigError`.
+    beside the file; from ``overrides``, in the working directory.  ``file_params``: what
+    :func:`read_params` already read from ``path`` (the file is then not read again).
+    Raises :class:`ConfigError`.
     """
     flat: dict[str, Any] = {}
     if path is not None:
         path = Path(path)
-        flat = read_params(path)
+        flat = dict(read_params(path) if file_params is None else file_params)
         _resolve_path_file(flat, path.parent)
     given = dict(overrides or {})
     _resolve_path_file(given, Path.cwd())
@@ -308,7 +313,8 @@ def dump_config(cfg: Config, path: str | Path, node: str = '/**',
         for part in parts[:-1]:
             cursor = cursor.setdefault(part, {})
         cursor[parts[-1]] = value
-    Path(path).write_text(yaml.safe_dump({node: {'ros__parameters': tree}}, sort_keys=False))
+    Path(path).write_text(yaml.dump({node: {'ros__parameters': tree}}, Dumper=_RosYamlDumper,
+                                   sort_keys=False))
 
 
 PACKAGE = 'diffbot_interception'

@@ -16,7 +16,7 @@ import numpy as np
 
 from diffbot_interception.core._jit import kernel
 from diffbot_interception.core.angles import wrap_angle
-from diffbot_interception.core.path import pack_path, path_end_time, path_state_at
+from diffbot_interception.core.paths.timed import pack_path, path_end_time, path_state_at
 from diffbot_interception.core.spec import TRAJECTORIES
 
 CIRCLE, LINE, FIGURE_EIGHT, PATH = range(4)

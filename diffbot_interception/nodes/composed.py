@@ -2,7 +2,7 @@
 
 The node classes are the very ones each process of ``bringup --processes`` runs; here
 they share one rclpy context, one DDS participant and one executor (rclpy's
-EventsExecutor where available, see :func:`._common.make_executor`), which saves the
+EventsExecutor where available, see :func:`.process.make_executor`), which saves the
 per-message cost of crossing processes.  The ROS arguments after ``--ros-args``
 (``--params-file``, ``-r`` remaps, ``-r __ns:=...``) apply to every node, as they do
 when bringup passes them to every process.
@@ -34,14 +34,11 @@ from rclpy.parameter import Parameter
 from rclpy.signals import SignalHandlerOptions
 
 from diffbot_interception.core.params import ConfigError
-from diffbot_interception.progress import PERIOD as PROGRESS_PERIOD, ProgressWriter
-from diffbot_interception.nodes._common import apply_discovery_defaults, make_executor
-from diffbot_interception.nodes._lifeline import tie_to_supervisor
+from diffbot_interception.contract import END_MARK, NODES, ProgressWriter
+from diffbot_interception.contract import PERIOD as PROGRESS_PERIOD
+from diffbot_interception.nodes.process import apply_discovery_defaults, make_executor
+from diffbot_interception.nodes.lifeline import tie_to_supervisor
 
-#: the graph's nodes in start order (listeners before the plant that drives them)
-NODES = ('reference', 'error_transform', 'controller', 'plant')
-#: the runner's last line starts with this (bringup's supervisor quotes it)
-END_MARK = 'composed: end: '
 SPIN_SLICE = 0.05  # [s] the loop looks at signals, a finished plant and stopped nodes this often
 DRAIN_QUIET, DRAIN_LIMIT = 0.05, 0.5  # [s] the recorder drains until idle this long, at most
 
@@ -121,11 +118,11 @@ def on_signal(stop: dict, signum: int) -> None:
 
 
 def beat_progress(nodes: dict):
-    """Each node's progress for bringup's stall watch (:mod:`..progress`), written by a
+    """Each node's progress for bringup's stall watch (:mod:`diffbot_interception.contract`), written by a
     steady-clock timer on the executor: the EventsExecutor does not return from a spin
     while callbacks keep coming (a lockstep chain never idles), but its timers fire."""
     writers = {name: ProgressWriter.from_env(name) for name, node in nodes.items()
-               if hasattr(node, 'latest_stamps')}
+               if node.latest_stamps is not None}
     writers = {name: w for name, w in writers.items() if w is not None}
     if not writers:
         return None
@@ -144,12 +141,12 @@ def spin(nodes: dict, executor, stop: dict, watch=None) -> tuple[int, str]:
 
     A callback that raises ends the spin naming its node (traceback to stderr); so does
     a node that stops (SystemExit in its callback, destroyed, or taken off the executor).
-    Each node's progress goes where bringup's stall watch reads it (:mod:`..progress`).
+    Each node's progress goes where bringup's stall watch reads it (:mod:`diffbot_interception.contract`).
     """
     never = rclpy.task.Future()  # spin_until_future_complete returns each SPIN_SLICE (if idle)
     beat_progress(nodes)
     while stop['signal'] is None:
-        done = [name for name, node in nodes.items() if getattr(node, 'finished', False)]
+        done = [name for name, node in nodes.items() if node.finished]
         if done:
             return 0, f'{done[0]} finished the scenario'
         if watch is not None and watch.lost():
@@ -184,8 +181,7 @@ def shut_down(nodes: dict, executor) -> None:
     recorder = nodes.get('recorder')
     others = [(n, node) for n, node in nodes.items() if node is not recorder]
     for name, node in others:
-        if hasattr(node, 'on_shutdown'):
-            _guarded(f'{name} shutdown', node.on_shutdown)
+        _guarded(f'{name} shutdown', node.before_stop)
     for name, node in others:
         _guarded(f'{name} counts', node.log_counts)
         _guarded(f'removing {name}', lambda: executor.remove_node(node))

@@ -28,11 +28,13 @@ from std_msgs.msg import Float64MultiArray
 
 from diffbot_interception.core.controllers import control, limit_command, pack_controller, pack_limits
 from diffbot_interception.core.timebase import seconds
-from diffbot_interception import cdr
-from diffbot_interception.messages import plan_of, posture, stamp_ns, twist_of
-from diffbot_interception.nodes._common import (DATA_QOS, LATCHED_QOS, ConfiguredNode, WARN_PERIOD, StampPairs, all_finite,
-                      run_node)
-from diffbot_interception.nodes._inputs import InputGate, input_qos, qos_overrides
+from diffbot_interception.wire import cdr
+from diffbot_interception.wire.messages import plan_of, posture, stamp_ns, twist_of
+from diffbot_interception.nodes.base import ConfiguredNode
+from diffbot_interception.nodes.inputs import StampPairs, all_finite
+from diffbot_interception.nodes.process import run_node
+from diffbot_interception.nodes.topics import DATA_QOS, LATCHED_QOS, WARN_PERIOD
+from diffbot_interception.nodes.inputs import InputGate, input_qos, qos_overrides
 from diffbot_interception.nodes.diagnostics import ERROR, WARN
 
 #: the controller's events counted for /diagnostics
@@ -192,7 +194,7 @@ class ControllerNode(ConfiguredNode):
         self.pub.publish(data, stamp_ns=t_ns)
         self.sent_at = time.monotonic()
 
-    def on_shutdown(self) -> None:
+    def before_stop(self) -> None:
         """Final zero command so a real robot stops now, not after its driver's timeout."""
         self.publish(self.get_clock().now().nanoseconds, 0.0, 0.0)
         time.sleep(0.1)  # let the reliable writer deliver it before the node goes

@@ -7,7 +7,7 @@ node only counts its own events and says what they mean (its ``diagnose``).
 
 Status name: the node's name (with its namespace, if any: ``robot1/controller``).
 A change of level is logged as ``diagnostics: LEVEL: message``, which bringup's progress
-line reads (:mod:`diffbot_interception.status_log`).
+line reads (:mod:`diffbot_interception.launch.status_log`).
 """
 from __future__ import annotations
 

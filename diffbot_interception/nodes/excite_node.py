@@ -1,6 +1,6 @@
 """excite_node: drive a robot through the identification excitation on /cmd_vel, in real time.
 
-Publishes :func:`~diffbot_interception.core.excitation.excitation_profile` (steps and
+Publishes :func:`~diffbot_interception.identification.excitation.excitation_profile` (steps and
 chirps in v and omega, never both at once, within ``--v-max`` and ``--w-max``, ending
 where it started) at ``--rate`` on ``cmd_vel`` (TwistStamped, or Twist with
 ``ros.cmd_vel_stamped: false``), each sample at its time on the steady clock.  It starts
@@ -17,9 +17,11 @@ import time
 
 from geometry_msgs.msg import Twist, TwistStamped
 
-from diffbot_interception.core.excitation import recorded_profile
-from diffbot_interception.messages import set_stamp
-from diffbot_interception.nodes._common import DATA_QOS, ConfiguredNode, run_node
+from diffbot_interception.identification.excitation import recorded_profile
+from diffbot_interception.wire.messages import set_stamp
+from diffbot_interception.nodes.base import ConfiguredNode
+from diffbot_interception.nodes.process import run_node
+from diffbot_interception.nodes.topics import DATA_QOS
 
 PROGRESS_PERIOD = 2.0  # [s] between 'progress:' log lines (bringup prints one per 3 s)
 RATE_RANGE = (10.0, 1000.0)  # [Hz] command rates offered (the profile's dt is <= 0.1 s)
@@ -32,7 +34,7 @@ class ExciteNode(ConfiguredNode):
     ----------
     profile : (t, v, w), each ndarray of shape (n,)
         Sample times [s] (uniform, from 0), v [m/s] and omega [rad/s]; the last sample
-        should be zero (:func:`~diffbot_interception.core.excitation.excitation_profile`'s is).
+        should be zero (:func:`~diffbot_interception.identification.excitation.excitation_profile`'s is).
     wait_subscribers : int
         Matched cmd_vel subscriptions needed before sample 0 is sent.
     wait_timeout : float
@@ -104,7 +106,7 @@ class ExciteNode(ConfiguredNode):
         twist.linear.x, twist.angular.z = float(v), float(w)
         self.pub.publish(msg)
 
-    def on_shutdown(self) -> None:
+    def before_stop(self) -> None:
         """A final zero, whatever stopped the node."""
         self.publish(0.0, 0.0)
         time.sleep(0.1)  # let the reliable writer deliver it before the node goes

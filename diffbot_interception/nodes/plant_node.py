@@ -26,10 +26,13 @@ from diffbot_interception.core.driver import drive_interval, history_length, ide
 from diffbot_interception.core.dynamics import pack_dynamics, pack_perturbation, pack_robot, wheel_speeds
 from diffbot_interception.core.timebase import NS_PER_S, Timing, seconds
 from diffbot_interception.core.trajectories import goal_reached, reference_end
-from diffbot_interception import cdr
-from diffbot_interception.messages import plan_of, stamp_ns, twist_of
-from diffbot_interception.progress import START_GATE
-from diffbot_interception.nodes._common import DATA_QOS, LATCHED_QOS, ConfiguredNode, WARN_PERIOD, all_finite, run_node
+from diffbot_interception.wire import cdr
+from diffbot_interception.wire.messages import plan_of, stamp_ns, twist_of
+from diffbot_interception.contract import START_GATE
+from diffbot_interception.nodes.base import ConfiguredNode
+from diffbot_interception.nodes.inputs import all_finite
+from diffbot_interception.nodes.process import run_node
+from diffbot_interception.nodes.topics import DATA_QOS, LATCHED_QOS, WARN_PERIOD
 from diffbot_interception.nodes.diagnostics import WARN
 from diffbot_interception.nodes.viz import OdomTf
 

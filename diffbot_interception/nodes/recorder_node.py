@@ -37,7 +37,8 @@ from diffbot_interception.bag.qos import adapt_request_qos, request_refuses
 from diffbot_interception.bag.recording import Recording
 from diffbot_interception.core.params import ConfigError, config_from_flat
 from diffbot_interception.core.spec import SPEC_BY_NAME, SPECS
-from diffbot_interception.nodes._common import _descriptor, run_node
+from diffbot_interception.nodes.base import GraphNode, _descriptor
+from diffbot_interception.nodes.process import run_node
 from diffbot_interception.nodes import recorder_diagnostics
 
 QUEUE_DEPTH = 1000
@@ -81,7 +82,7 @@ class _WithInfo:
         self.call(*(args if len(args) == 2 else args[0]))
 
 
-class RecorderNode(Node):
+class RecorderNode(GraphNode, Node):
     """Record topics into the bag directory ``bag_path`` (see the module docstring)."""
 
     #: run_node's executor: the callbacks take further queued messages from their
@@ -252,7 +253,7 @@ class RecorderNode(Node):
         for line in self.recording.close():
             self.get_logger().info(line)
 
-    on_shutdown = close
+    before_stop = close
 
 
 def _plain(description):

@@ -27,7 +27,7 @@ from rosgraph_msgs.msg import Clock
 from diffbot_interception.bag.msgdefs import DefinitionNotFoundError, message_class
 from diffbot_interception.bag.qos import qos_from_yaml
 from diffbot_interception.bag.reader import BagError, iter_raw, topic_info
-from diffbot_interception.nodes._common import apply_discovery_defaults
+from diffbot_interception.nodes.process import apply_discovery_defaults
 
 PROG = 'mcap_replay'
 

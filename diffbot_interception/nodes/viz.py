@@ -15,7 +15,7 @@ from geometry_msgs.msg import TransformStamped
 from visualization_msgs.msg import Marker, MarkerArray
 
 from diffbot_interception.core.timebase import ns
-from diffbot_interception.messages import quaternion_from_yaw, set_stamp
+from diffbot_interception.wire.messages import quaternion_from_yaw, set_stamp
 
 NAMESPACE = 'diffbot_interception'
 P_VR, THETA_D, FOOTPRINT = range(3)  # marker ids

@@ -42,7 +42,7 @@ def graph_env(domain: int, base: dict | None = None) -> dict:
 
 def bringup_cmd(out: Path, domain: int, *args) -> list[str]:
     """Command line of ``bringup --out OUT --domain-id DOMAIN ARGS...`` in this Python."""
-    return [sys.executable, '-m', 'diffbot_interception.bringup', '--out', str(out),
+    return [sys.executable, '-m', 'diffbot_interception.launch.bringup', '--out', str(out),
             '--domain-id', str(domain), *map(str, args)]
 
 

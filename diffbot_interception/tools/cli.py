@@ -12,7 +12,7 @@ import importlib
 import sys
 
 from diffbot_interception.core.params import ConfigError
-from diffbot_interception.core.path import PathError
+from diffbot_interception.core.paths.timed import PathError
 from diffbot_interception.tools.errors import UsageError
 
 COMMANDS = tuple(f'diffbot_interception.tools.commands.{name}'

@@ -34,7 +34,7 @@ def simulate_combo(cfg, strategy, controller, config_path):
     reference holding its end and the robot within ``path.goal_tolerance`` of it.
     """
     from diffbot_interception.core.metrics import final_stop_time, run_metrics, wheel_energy
-    from diffbot_interception.core.path import path_error
+    from diffbot_interception.core.paths.timed import path_error
     from diffbot_interception.core.reference import build_reference, offline_anchor, reference_polyline
     from diffbot_interception.core.simulate import simulate
     from diffbot_interception.core.trajectories import goal_step, reference_end

@@ -78,9 +78,9 @@ def _check_args(args) -> None:
 def _fit(args):
     """(Recording, Identification, wall time [s]); bad bags and refusals as UsageError."""
     from diffbot_interception.bag.reader import BagError
-    from diffbot_interception.core.sysid import InsufficientExcitation
+    from diffbot_interception.identification.sysid import InsufficientExcitation
     from diffbot_interception.tools.errors import UsageError
-    from diffbot_interception.tools.identification import BagContentError, identify_recording, read_recording
+    from diffbot_interception.identification.bag_data import BagContentError, identify_recording, read_recording
     try:
         rec = read_recording(args.bag, args.cmd_topic, args.odom_topic)
     except (BagError, BagContentError) as exc:
@@ -105,9 +105,9 @@ def _header(args, ident) -> list[str]:
 def run(args) -> int:
     """Entry of ``diffbot identify``; returns the exit code."""
     from diffbot_interception.core.params import default_config_path, load_config
-    from diffbot_interception.tools.identification import summary_lines
-    from diffbot_interception.tools.identified_params import identified_params_file, limit_warnings, scenario_text, tune_command
-    from diffbot_interception.tools.identify_plot import write_identification_figure
+    from diffbot_interception.identification.bag_data import summary_lines
+    from diffbot_interception.identification.profile import identified_params_file, limit_warnings, scenario_text, tune_command
+    from diffbot_interception.identification.figure import write_identification_figure
     _check_args(args)
     base = load_config(args.config or default_config_path('real_robot.yaml'))
     rec, ident, seconds = _fit(args)

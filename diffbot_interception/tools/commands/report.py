@@ -21,7 +21,7 @@ def add_parser(sub) -> None:
 
 
 def run(args) -> int:
-    from diffbot_interception.tools.report import report_bag
+    from diffbot_interception.tools.bag_metrics import report_bag
     from diffbot_interception.tools.results import format_table
     bag = args.bag
     if not bag.exists():

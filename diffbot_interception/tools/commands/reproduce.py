@@ -16,7 +16,7 @@ from diffbot_interception.tools import reproduction as rp
 from diffbot_interception.tools.combos import KEYS
 from diffbot_interception.tools.errors import UsageError
 from diffbot_interception.tools.limits import LIMIT_SETS
-from diffbot_interception.tools.reproduce_report import render_markdown, summary_text
+from diffbot_interception.tools.reproduction_doc import render_markdown, summary_text
 from diffbot_interception.tools.results import format_table, to_json_value, write_metrics
 from diffbot_interception.tools.reproduction import QUICK
 from diffbot_interception.tools.simulation import path_overrides

@@ -1,6 +1,6 @@
 """``diffbot study SPEC.yaml``: Monte Carlo robustness and sensitivity studies, local or on Dask.
 
-The spec format is in :mod:`diffbot_interception.tools.study_spec`; running in
+The spec format is in :mod:`diffbot_interception.studies.design`; running in
 :mod:`..study_run`; the output directory and resume in :mod:`..study_store`; the
 statistics, claims and STUDY.md in :mod:`..study_stats` and :mod:`..study_report`.
 """
@@ -81,7 +81,7 @@ def _client(args):
 
 def _missing(spec, failed, all_chunks) -> str:
     """The samples the failed chunks hold, per grid point: 'grid point 0: samples 3-9'."""
-    from diffbot_interception.tools.study_run import row_index
+    from diffbot_interception.studies.run import row_index
     by_point: dict = {}
     for i, lo, hi in all_chunks:
         if i in failed:
@@ -102,11 +102,11 @@ def _missing(spec, failed, all_chunks) -> str:
 
 def run(args) -> int:
     """Entry of ``diffbot study``; returns the exit code."""
-    from diffbot_interception.tools.study_figures import write_figures
-    from diffbot_interception.tools.study_report import build_summary, render_markdown
-    from diffbot_interception.tools.study_run import chunks, run_dask, run_local
-    from diffbot_interception.tools.study_spec import load_spec
-    from diffbot_interception.tools.study_store import Progress, StudyDir
+    from diffbot_interception.studies.figures import write_figures
+    from diffbot_interception.studies.summary import build_summary, render_markdown
+    from diffbot_interception.studies.run import chunks, run_dask, run_local
+    from diffbot_interception.studies.design import load_spec
+    from diffbot_interception.studies.store import Progress, StudyDir
     spec = load_spec(args.spec)
     stamp = datetime.now(timezone.utc)
     out = args.out or Path('runs') / f'{stamp:%Y%m%dT%H%M%SZ}_study_{args.spec.stem}'

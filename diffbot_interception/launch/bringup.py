@@ -1,0 +1,344 @@
+"""bringup: start the graph of Figure 2 (one process or one per node), supervise it, report the run.
+
+ROS launch is not available from the package registries, so this script does its
+job: one process per node, all reading the run's params file, in the user's ROS domain
+(a private one for a lockstep simulation when none is set) with localhost-only
+discovery unless told otherwise, with the namespace and remaps given (:mod:`.rosenv`).
+A node that exits early, or a lockstep step that stops coming, stops the run (exit 1,
+naming the node and its last log lines); Ctrl-C, SIGTERM or SIGHUP stops everything
+cleanly, and no node outlives bringup; at the end the metrics table is printed.
+"""
+from __future__ import annotations
+
+import argparse
+import math
+import os
+import shutil
+import sys
+import tempfile
+import time
+from dataclasses import dataclass
+from datetime import datetime, timezone
+from pathlib import Path
+
+from diffbot_interception.launch import excite as excite
+from diffbot_interception.core.params import (ConfigError, default_config_path, dump_config, load_config,
+                          parse_overrides, read_params, ros_settings)
+
+from diffbot_interception.core.paths.timed import PathError
+from diffbot_interception.core.spec import CONTROLLERS, STRATEGIES
+from diffbot_interception.contract import ENV as PROGRESS_ENV
+from diffbot_interception.contract import NODES
+from diffbot_interception.launch.stall_watch import StallWatch
+from diffbot_interception.contract import ArgumentError, check_qos_override
+from diffbot_interception.launch.rosenv import (RANGES, normalise_namespace, parse_remap, resolve_environment,
+                                                resolve_topic, ros_arguments)
+from diffbot_interception.launch.supervisor import NodeProcess, Supervisor, composed_process
+
+#: what a run leaves in its directory; a directory holding any of them holds a run
+RUN_ENTRIES = ('params.yaml', 'logs', 'bag', 'metrics.json', 'figures')
+#: the graph's topics as the nodes name them (recorded under their resolved names)
+GRAPH_TOPICS = ('odom', 'reference', 'reference_path', 'reference_plan', 'tracking_error',
+                'cmd_vel', 'wheel_states', 'perturbation', 'clock', 'markers', 'diagnostics',
+                'parameter_events')
+REPORT_TOPICS = ('odom', 'reference', 'tracking_error', 'cmd_vel', 'wheel_states',
+                 'reference_path', 'reference_plan')
+LIMITS = ('limits.v_max', 'limits.w_max', 'limits.a_max', 'limits.alpha_max')
+EPILOG = '''examples:
+  bringup                                   the paper scenario, lockstep, recorded
+  bringup --strategy reference --controller hptc --duration 5
+  bringup --mode realtime --set scenario.dt_control=0.005
+  bringup --no-plant --config config/real_robot.yaml      with a real robot driver (see README)
+  bringup --no-plant --remap cmd_vel:=/diffbot_base_controller/cmd_vel \\
+          --remap odom:=/diffbot_base_controller/odom     a ros2_control driver's names
+  bringup --no-plant --namespace robot2     a second robot in the same ROS domain
+  bringup --no-plant --excite --duration 60 record the bag `diffbot identify` fits
+
+ROS domain: --domain-id, else ROS_DOMAIN_ID, else (lockstep simulation only) a private one.
+
+exit codes: 0 done, 1 a node failed, stalled or the report failed, 2 bad parameters or
+options, 130 stopped'''
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(
+        prog='bringup', description=__doc__.split('\n\n')[0],
+        formatter_class=argparse.RawDescriptionHelpFormatter, epilog=EPILOG)
+    p.add_argument('--config', type=Path, default=None,
+                   help='ROS params YAML (default: the paper scenario config/paper_circle.yaml)')
+    p.add_argument('--mode', choices=('lockstep', 'realtime'),
+                   help="run mode (default: the config's, else lockstep; realtime with --no-plant)")
+    p.add_argument('--strategy', choices=STRATEGIES, help='desired-orientation strategy')
+    p.add_argument('--controller', choices=CONTROLLERS, help='kinematic controller')
+    p.add_argument('--duration', type=float, help='scenario duration [s]')
+    p.add_argument('--no-plant', action='store_true',
+                   help='start everything but the plant: a real robot driver serves cmd_vel/odom')
+    p.add_argument('--no-record', action='store_true', help='do not start the recorder')
+    p.add_argument('--no-figures', action='store_true', help='write metrics.json, draw no figures')
+    how = p.add_mutually_exclusive_group()
+    how.add_argument('--composed', dest='composed', action='store_true', default=None,
+                     help='every node and the recorder in one process on one executor (default '
+                          'in simulation: the fastest; see README)')
+    how.add_argument('--processes', dest='composed', action='store_false',
+                     help='one process per node (default with --no-plant: a robot wants the '
+                          'isolation, a node that crashes hard takes only itself down)')
+    p.add_argument('--out', type=Path, help='run directory (default: runs/<UTC time>_<scenario>/); '
+                   'one that holds a run is refused unless --overwrite')
+    p.add_argument('--overwrite', action='store_true',
+                   help='replace the run held by --out (its ' + ', '.join(RUN_ENTRIES) + ')')
+    p.add_argument('--domain-id', type=int,
+                   help='ROS_DOMAIN_ID (default: the environment\'s; if unset, a lockstep '
+                        'simulation takes a random one of 1-100, printed)')
+    p.add_argument('--discovery-range', default=None, choices=RANGES,
+                   help='ROS_AUTOMATIC_DISCOVERY_RANGE (default: the environment\'s, else '
+                        'LOCALHOST); SUBNET lets other machines in (see README)')
+    p.add_argument('--namespace', default=None, metavar='NS',
+                   help='run every node in namespace NS (ROS: -r __ns:=/NS)')
+    p.add_argument('--remap', action='append', default=[], metavar='FROM:=TO',
+                   help='remap a topic for every node (ROS: -r FROM:=TO); repeatable')
+    p.add_argument('--set', nargs='*', default=[], metavar='KEY=VALUE',
+                   help='override parameters (names as in the README table), e.g. '
+                        '--set scenario.dt_control=0.01 limits.v_max=2.0')
+    excite.add_arguments(p)
+    p.add_argument('--startup-delay', type=float, default=6.0,
+                   help='realtime: seconds from start to scenario t = 0, for the nodes to start '
+                        'and discover each other (default: 6)')
+    return p
+
+
+@dataclass(frozen=True)
+class ConfigSource:
+    """The config file and --set items, each read once: ``file`` and ``overrides`` are
+    ``{dotted name: value}`` (the file's not yet checked; --set values read as YAML)."""
+
+    path: Path
+    file: dict
+    overrides: dict
+
+    @classmethod
+    def read(cls, args) -> 'ConfigSource':
+        """Raises ConfigError (unreadable file, a --set item without '=')."""
+        path = Path(args.config or default_config_path())
+        return cls(path, read_params(path), parse_overrides(args.set))
+
+    def qos(self) -> dict:
+        """The ROS QoS override settings of the file and --set (for the nodes)."""
+        return ros_settings({**self.file, **self.overrides})
+
+
+def resolve_config(args, source: ConfigSource):
+    """The run's Config: file, then --set, then the explicit flags. Raises ConfigError.
+
+    Mode: --mode (or --set ros.mode), else realtime with --no-plant, else the file's
+    ``ros.mode``, else lockstep (a simulation owns its time).
+    """
+    overrides = dict(source.overrides)
+    for flag, key in (('mode', 'ros.mode'), ('strategy', 'strategy.name'),
+                      ('controller', 'controller.name'), ('duration', 'scenario.duration')):
+        if getattr(args, flag) is not None:
+            overrides[key] = getattr(args, flag)
+    if 'ros.mode' not in overrides:
+        overrides['ros.mode'] = 'realtime' if args.no_plant else source.file.get('ros.mode', 'lockstep')
+    if overrides['ros.mode'] == 'realtime':
+        overrides['ros.start_time'] = time.time() + args.startup_delay
+    return load_config(source.path, overrides, file_params=source.file)
+
+
+def check_reference(cfg) -> None:
+    """A path.file is read and timed before any node starts (PathError: exit 2, one line);
+    what was done to it is printed, as where a path from a planner is awaited."""
+    from diffbot_interception.core.reference import build_reference, offline_anchor
+    if cfg.scenario.trajectory != 'path':
+        return
+    if not cfg.path.file:
+        print(f'bringup: the reference waits for a nav_msgs/Path on {cfg.path.topic!r} '
+              f'(frame {cfg.ros.odom_frame!r})', flush=True)
+        return
+    for warning in build_reference(cfg, anchor_pose=offline_anchor(cfg)).warnings:
+        print(f'bringup: warning: path {cfg.path.file}: {warning}', flush=True)
+
+
+def prepare_run_dir(run_dir: Path, overwrite: bool) -> None:
+    """Refuse a directory that holds a run (ArgumentError), or clear it with ``overwrite``."""
+    held = [e for e in RUN_ENTRIES if (run_dir / e).exists() and
+            (e != 'bag' or (run_dir / e).is_dir())]
+    if held and not overwrite:
+        raise ArgumentError(f'--out {run_dir} holds a run ({", ".join(held)}); choose another '
+                            'directory or pass --overwrite to replace it')
+    for entry in held:
+        path = run_dir / entry
+        shutil.rmtree(path) if path.is_dir() and not path.is_symlink() else path.unlink()
+
+
+def node_processes(cfg, args, run_dir: Path, params: Path, ros_args, topics) -> list[NodeProcess]:
+    if args.excite:
+        return excite.processes(args, run_dir, params, ros_args)
+    sim_time = cfg.ros.mode == 'lockstep'
+    names = [n for n in NODES if not (args.no_plant and n == 'plant')]
+    if args.composed:
+        recorded = [topics[t] for t in GRAPH_TOPICS] if ros_args else None
+        return [composed_process(names, None if args.no_record else run_dir / 'bag', sim_time,
+                                 params, run_dir, extra=ros_args, topics=recorded)]
+    procs = []
+    if not args.no_record:
+        extra = ['-p', f'bag_path:={run_dir / "bag"}']
+        if ros_args:  # remapped or namespaced: this graph's topics only, not another's
+            extra += ['-p', 'topics:=[' + ','.join(f"'{topics[t]}'" for t in GRAPH_TOPICS) + ']']
+        procs.append(NodeProcess('recorder', 'diffbot_interception.nodes.recorder_node',
+                                 [*ros_args, *extra], params, run_dir, False))
+    for name in names:
+        procs.append(NodeProcess(name, f'diffbot_interception.nodes.{name}_node', list(ros_args),
+                                 params, run_dir, sim_time and name != 'plant'))
+    return procs
+
+
+def _warn_without_limits(cfg) -> None:
+    flat = cfg.flat()
+    unset = [k for k in LIMITS if math.isnan(flat[k])]
+    if unset:
+        print(f'bringup: warning: no command limits: {", ".join(unset)} not set, so the '
+              'controller may command any speed and acceleration to your robot; set them '
+              '(--set limits.v_max=0.5 ...) or start from config/real_robot.yaml',
+              file=sys.stderr, flush=True)
+
+
+@dataclass(frozen=True)
+class Launch:
+    """What :func:`setup` checked: config, run directory, ROS environment, namespace,
+    the nodes' ROS arguments and ``{topic as the nodes name it: resolved name}``."""
+
+    cfg: object
+    run_dir: Path
+    graph: object
+    namespace: str
+    ros_args: list
+    topics: dict
+    qos: dict  # qos_overrides.* for the nodes, from the config file and --set
+
+
+def setup(args) -> Launch:
+    """Everything checked before a node starts. Raises ConfigError or ArgumentError (exit 2)."""
+    source = ConfigSource.read(args)
+    cfg = resolve_config(args, source)
+    if args.excite:
+        excite.check(args)
+    check_reference(cfg)
+    namespace = normalise_namespace(args.namespace)
+    remaps = [parse_remap(item) for item in args.remap]
+    lockstep_sim = cfg.ros.mode == 'lockstep' and not args.no_plant
+    graph = resolve_environment(os.environ, args.domain_id, args.discovery_range, lockstep_sim)
+    stamp = datetime.now(timezone.utc).strftime('%Y%m%dT%H%M%SZ')
+    name = f'{cfg.scenario.trajectory}_{cfg.strategy.name}_{cfg.controller.name}'
+    name = 'excite' if args.excite else name
+    run_dir = args.out or Path('runs') / f'{stamp}_{name}'
+    topics = {t: resolve_topic(t, namespace, remaps) for t in GRAPH_TOPICS}
+    qos = source.qos()
+    for key, value in qos.items():
+        check_qos_override(key, value, set(topics.values()))
+    prepare_run_dir(run_dir, args.overwrite)  # last: nothing is deleted for a run that cannot start
+    return Launch(cfg, run_dir, graph, namespace, ros_arguments(namespace, remaps), topics, qos)
+
+
+def main(argv=None) -> int:
+    t_begin = time.monotonic()
+    args = build_parser().parse_args(argv)
+    if args.composed is None:  # simulation: one process; a real robot: one per node
+        args.composed = not args.no_plant
+    try:
+        launch = setup(args)
+    except (ConfigError, ArgumentError, PathError) as exc:
+        print(f'bringup: error: {exc}', file=sys.stderr)
+        return 2
+    cfg, run_dir = launch.cfg, launch.run_dir
+    if args.no_plant and not args.excite:
+        _warn_without_limits(cfg)
+    (run_dir / 'logs').mkdir(parents=True, exist_ok=True)
+    if args.no_record is False:
+        cfg = cfg.replace(**{'ros.wait_for_subscribers': max(cfg.ros.wait_for_subscribers, 1)})
+    params = run_dir / 'params.yaml'
+    dump_config(cfg, params, extra=launch.qos)
+    env = dict(launch.graph.apply(os.environ), PYTHONUNBUFFERED='1', RCUTILS_COLORIZED_OUTPUT='0')
+    name = f'{cfg.scenario.trajectory}_{cfg.strategy.name}_{cfg.controller.name}'
+    how = 'composed' if args.composed else 'processes'
+    print(f'bringup: {name}, mode {cfg.ros.mode}, {how}, {launch.graph.describe()}, namespace '
+          f'{launch.namespace}, run directory {run_dir}', flush=True)
+    procs = node_processes(cfg, args, run_dir, params, launch.ros_args, launch.topics)
+    status = supervise(cfg, args, procs, env)
+    _report_stop(status.stop_times)
+    if status.failed:
+        print(f'bringup: {status.message}', file=sys.stderr)
+        return 1
+    t_graph = time.monotonic()
+    code = finish_run(cfg, run_dir, args, launch.topics)
+    print(f'bringup: wall {time.monotonic() - t_begin:.1f} s: graph {t_graph - t_begin:.1f} s '
+          f'(start, scenario, stop), report {time.monotonic() - t_graph:.1f} s', flush=True)
+    if status.interrupted:
+        return 130
+    return code
+
+
+def _report_stop(times) -> None:
+    """How long the stop took, and what had to be killed."""
+    if times.get('killed'):
+        print(f'bringup: killed after the stop budget: {", ".join(times["killed"])}'
+              + (' (the bag may need: diffbot bag-repair)' if 'recorder' in times['killed'] else ''),
+              file=sys.stderr, flush=True)
+    elif 'recorder' in times:  # composed: one process, no separate 'nodes' phase
+        nodes = f'nodes stopped in {times["nodes"]:.2f} s, ' if 'nodes' in times else ''
+        print(f'bringup: {nodes}recorder finalised the bag in {times["recorder"]:.2f} s',
+              flush=True)
+
+
+def supervise(cfg, args, procs, env):
+    """Run the processes to the end of the scenario; in lockstep with a stall watch."""
+    end_node = None if args.no_plant else ('composed' if args.composed else 'plant')
+    wall_limit = None
+    if args.excite:
+        end_node, wall_limit = 'excite', excite.wall_limit(args)
+    elif args.no_plant:
+        wall_limit = cfg.ros.start_time - time.time() + cfg.scenario.duration
+    elif cfg.ros.mode == 'realtime':
+        wall_limit = cfg.ros.start_time - time.time() + cfg.scenario.duration + 30.0
+    progress_dir, stall = None, None
+    if cfg.ros.mode == 'lockstep' and not args.no_plant:
+        progress_dir = tempfile.mkdtemp(prefix='diffbot-progress-')
+        env = dict(env, **{PROGRESS_ENV: progress_dir})
+        stall = StallWatch(progress_dir, cfg.ros.lockstep_stall_timeout,
+                           start_grace=0.4 * len(procs) + 10.0)
+    # realtime on a path: the reference node ends the run at the goal (also with a real robot)
+    also_end = ()
+    if cfg.ros.mode == 'realtime' and cfg.scenario.trajectory == 'path':
+        also_end = ('composed',) if args.composed else ('reference',)
+    try:
+        return Supervisor(procs, env, end_node=end_node, wall_limit=wall_limit, stall=stall,
+                          also_end=also_end).run()
+    finally:
+        if progress_dir is not None:
+            shutil.rmtree(progress_dir, ignore_errors=True)
+
+
+def finish_run(cfg, run_dir: Path, args, topics=None) -> int:
+    """Report on the bag: metrics.json, figures, the printed table."""
+    if args.excite:
+        return excite.finish(run_dir, args)
+    if args.no_record:
+        print(f'bringup: done (no recording); run directory {run_dir}')
+        return 0
+    from diffbot_interception.tools.bag_metrics import report_bag
+    from diffbot_interception.tools.results import format_table
+    try:
+        names = {f'/{t}': topics[t] for t in REPORT_TOPICS} if topics else None
+        runs = report_bag(run_dir / 'bag', cfg, run_dir, source='bringup', topics=names,
+                          figures=not args.no_figures)
+    except Exception as exc:  # noqa: BLE001 - the run itself succeeded; say what failed
+        print(f'bringup: the report on {run_dir / "bag"} failed: {exc}', file=sys.stderr)
+        return 1
+    print(format_table(runs))
+    for warning in runs[0].get('warnings', []):
+        print(f'bringup: warning: {warning}', file=sys.stderr)
+    print(f'bringup: run directory {run_dir} (bag/, metrics.json, figures/, logs/)')
+    return 0 if all(math.isfinite(r['J_itse_own']) for r in runs) else 1
+
+
+if __name__ == '__main__':
+    sys.exit(main())

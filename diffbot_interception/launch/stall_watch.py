@@ -1,0 +1,61 @@
+"""bringup's stall watch: the lockstep step stopped moving; which node stopped it.
+
+Reads the progress files every node writes (:mod:`diffbot_interception.contract`): when
+the plant's /odom stamp has not moved for ``timeout`` seconds it names the node whose
+output stopped: one that no longer beats, else the first of the chain reference ->
+error_transform -> controller that has not answered the plant's current step, else the
+plant itself.
+"""
+from __future__ import annotations
+
+import time
+
+from diffbot_interception.contract import CHAIN, SILENT, START_GATE, read_progress
+
+
+class StallWatch:
+    """bringup's side: detects that the plant's step stopped moving, names the culprit.
+
+    ``start_grace`` [s]: time allowed before the first step (the plant's start gate).
+    """
+
+    def __init__(self, directory, timeout: float, start_grace: float = 10.0):
+        self.directory, self.timeout = directory, timeout
+        self.step, self.moved_at = None, time.monotonic() + start_grace
+        self.beats: dict[str, tuple[int, float]] = {}
+        self.plant_seen_at = None  # [s] monotonic time of the plant's first beat
+
+    def _beat_age(self, name, info, now) -> float:
+        beat = None if info is None else info.get('beat')
+        last = self.beats.get(name)
+        if last is None or last[0] != beat:
+            self.beats[name] = (beat, now)
+            return 0.0
+        return now - last[1]
+
+    def check(self, now: float | None = None):
+        """None while steps advance; else ``(node, reason)`` once stalled for ``timeout``."""
+        now = time.monotonic() if now is None else now
+        infos = {n: read_progress(self.directory, n) for n in ('plant',) + tuple(c[0] for c in CHAIN)}
+        ages = {n: self._beat_age(n, info, now) for n, info in infos.items()}
+        step = ((infos['plant'] or {}).get('stamps') or {}).get('odom')
+        if step is not None and step != self.step:
+            self.step, self.moved_at = step, now
+        if step is None and infos['plant'] is not None:  # alive, in its start gate (bounded)
+            if self.plant_seen_at is None:
+                self.plant_seen_at = now
+            self.moved_at = max(self.moved_at, self.plant_seen_at + START_GATE + 1.0)
+        if now - self.moved_at < self.timeout:
+            return None
+        for name, age in ages.items():
+            if age >= SILENT:
+                return name, f'it has not responded for {age:.1f} s (stopped or hung)'
+        if step is None:
+            return 'plant', 'it never published /odom'
+        for name, topic in CHAIN:
+            latest = ((infos[name] or {}).get('stamps') or {}).get(topic)
+            if latest is None or latest < step:
+                last = 'nothing' if latest is None else f'stamp {latest * 1e-9:.3f} s'
+                return name, (f'its /{topic} stopped (last: {last}) while the plant waits '
+                              f'at {step * 1e-9:.3f} s')
+        return 'plant', f'its /odom stopped at {step * 1e-9:.3f} s although the step was answered'

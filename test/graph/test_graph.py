@@ -1,0 +1,152 @@
+"""The node graph as separate processes over Fast DDS, started by bringup.
+
+Each test runs a real graph in a ROS domain of its own (see rosgraph.py); bags are
+read back with mcap_ros2 (an independent decoder) where the data matter.
+"""
+import json
+import math
+import signal
+import time
+
+import numpy as np
+import pytest
+from mcap_ros2.reader import read_ros2_messages
+
+from diffbot_interception.core.metrics import run_metrics
+from diffbot_interception.core.params import load_config
+from diffbot_interception.core.simulate import simulate
+from diffbot_interception.testing.rosgraph import gone, run_bringup, start_bringup, wait_for_logs
+
+# each test runs a real graph: seconds alone, several times that on a loaded 2-core machine
+pytestmark = pytest.mark.timeout(150)
+
+
+def _yaw(q):
+    return math.atan2(2 * (q.w * q.z + q.x * q.y), 1 - 2 * (q.y * q.y + q.z * q.z))
+
+
+def _odom(bag):
+    rows = {}
+    for m in read_ros2_messages(str(bag / 'bag_0.mcap'), topics=['/odom']):
+        msg = m.ros_msg
+        stamp = msg.header.stamp.sec * 10**9 + msg.header.stamp.nanosec
+        p, tw = msg.pose.pose, msg.twist.twist
+        rows.setdefault(stamp, (p.position.x, p.position.y, _yaw(p.orientation),
+                                tw.linear.x, tw.angular.z))
+    stamps = np.array(sorted(rows))
+    return stamps, np.array([rows[s] for s in stamps])
+
+
+@pytest.fixture(scope='module', params=['--composed', '--processes'])
+def lockstep_run(tmp_path_factory, request):
+    """The same lockstep run composed (one process, the default) and as processes."""
+    out = tmp_path_factory.mktemp('lockstep') / 'run'
+    proc = run_bringup(out, request.param, '--duration', '2.5', '--strategy', 'reference')
+    assert proc.returncode == 0, proc.stderr + proc.stdout
+    return out, proc
+
+
+def test_lockstep_graph_equals_offline_simulator(lockstep_run):
+    out, _ = lockstep_run
+    cfg = load_config(out / 'params.yaml')
+    sim = simulate(cfg)
+    stamps, odom = _odom(out / 'bag')
+    steps = np.rint(stamps / (cfg.scenario.dt_control * 1e9)).astype(int)
+    assert list(steps) == list(range(len(sim.t))), 'a control step is missing from the bag'
+    state = sim.state[0]
+    diff = np.abs(odom - state)
+    diff[:, 2] = np.abs((odom[:, 2] - state[:, 2] + np.pi) % (2 * np.pi) - np.pi)
+    assert diff.max() < 1e-9, f'max deviation {diff.max():.3g} at step {diff.max(1).argmax()}'
+    assert sim.guard_activations[0] > 0  # the scenario crosses the FOSMC singularity
+
+
+def test_report_of_lockstep_bag_equals_offline_metrics(lockstep_run):
+    out, proc = lockstep_run
+    cfg = load_config(out / 'params.yaml')
+    sim = simulate(cfg)
+    offline = run_metrics(sim.t, sim.err[0], sim.theta_e_pose[0], sim.cmd[0], cfg,
+                          sim.guard_activations[0])
+    graph = json.loads((out / 'metrics.json').read_text())['runs'][0]
+    for key in ('J_itse_own', 'J_itse_pose', 'T_c', 'guard_activations'):
+        assert graph[key] == pytest.approx(offline[key], rel=1e-9, abs=1e-12), key
+    assert graph['control_effort']['w_total_variation'] == pytest.approx(
+        offline['control_effort']['w_total_variation'], rel=1e-9)
+    assert 'J_own' in proc.stdout and str(out) in proc.stdout  # the table was printed
+    assert (out / 'figures' / 'fig6_xy.png').stat().st_size > 1000
+
+
+def test_realtime_graph_converges(tmp_path):
+    """Wall-clock timers everywhere; FOSMC with the paper's gains needs a fast loop (at
+    100 Hz it chatters even offline), so this runs the controller at 200 Hz."""
+    out = tmp_path / 'rt'
+    proc = run_bringup(out, '--mode', 'realtime', '--duration', '3', '--strategy', 'reference',
+                       '--set', 'scenario.dt_control=0.005',
+                       'perturbation.enabled=false')
+    assert proc.returncode == 0, proc.stderr + proc.stdout
+    run = json.loads((out / 'metrics.json').read_text())['runs'][0]
+    assert run['mode'] == 'realtime'
+    cfg = load_config(out / 'params.yaml')
+    sim = simulate(cfg)
+    offline = run_metrics(sim.t, sim.err[0], sim.theta_e_pose[0], sim.cmd[0], cfg)
+    assert run['J_itse_own'] < 1.5 * offline['J_itse_own'], (run['J_itse_own'], offline['J_itse_own'])
+    assert run['T_c'] is not None and run['T_c'] < 1.5
+
+
+def test_bad_params_stop_bringup_before_any_node(tmp_path):
+    bad = tmp_path / 'bad.yaml'
+    bad.write_text('/**:\n  ros__parameters:\n    fosmc: {phi: -1.0}\n')
+    out = tmp_path / 'run'
+    proc = run_bringup(out, '--config', str(bad), timeout=60)
+    assert proc.returncode == 2
+    assert "'fosmc.phi'" in proc.stderr and 'Traceback' not in proc.stderr
+    assert not (out / 'logs').exists()  # nothing was started
+
+
+def test_killed_node_stops_the_run(tmp_path):
+    """README: a node that exits early stops the run, bringup exits 1 naming it."""
+    out = tmp_path / 'run'
+    with start_bringup(out, '--processes', '--duration', '60') as proc:
+        wait_for_logs(out, ['plant'])
+        time.sleep(2.0)
+        children = proc.nodes()
+        assert {'controller', 'plant', 'recorder'} <= set(children)
+        children['controller'].kill()
+        t0 = time.monotonic()
+        _, err = proc.communicate(timeout=10)
+        assert time.monotonic() - t0 < 3.5
+        assert proc.returncode == 1, err
+        assert "node 'controller' exited" in err
+        assert gone(children.values())
+
+
+def test_sigint_leaves_no_process(tmp_path):
+    """README: Ctrl-C or SIGINT stops everything cleanly, exit code 130."""
+    out = tmp_path / 'run'
+    with start_bringup(out, '--processes', '--duration', '60') as proc:
+        wait_for_logs(out, ['plant'])
+        time.sleep(1.5)
+        children = proc.nodes()
+        assert len(children) == 5
+        proc.send_signal(signal.SIGINT)
+        _, err = proc.communicate(timeout=15)
+        assert proc.returncode == 130, err
+        assert gone(children.values(), timeout=1.0)
+        assert (out / 'bag' / 'metadata.yaml').exists()  # the recorder finalised the bag
+
+
+def test_cmd_vel_as_plain_twist(tmp_path):
+    out = tmp_path / 'run'
+    proc = run_bringup(out, '--duration', '1', '--set', 'ros.cmd_vel_stamped=false')
+    assert proc.returncode == 0, proc.stderr + proc.stdout
+    types = {m.channel.topic: m.schema.name for m in
+             read_ros2_messages(str(out / 'bag' / 'bag_0.mcap'), topics=['/cmd_vel'])}
+    assert types == {'/cmd_vel': 'geometry_msgs/msg/Twist'}
+    run = json.loads((out / 'metrics.json').read_text())['runs'][0]
+    assert run['T_c'] is not None and run['T_c'] < 1.0
+
+
+def test_stamped_cmd_vel_is_the_default(lockstep_run):
+    out, _ = lockstep_run
+    msgs = list(read_ros2_messages(str(out / 'bag' / 'bag_0.mcap'), topics=['/cmd_vel']))
+    assert msgs and msgs[0].schema.name == 'geometry_msgs/msg/TwistStamped'
+    assert all(math.isfinite(m.ros_msg.twist.linear.x) for m in msgs)

@@ -1,0 +1,222 @@
+"""Reliability of bringup and the lockstep graph (issue 16 items 1-4): re-sent steps,
+stalls, a reused run directory, the shutdown budget.
+
+Real bringup processes over Fast DDS; bags read back with mcap_ros2.  Run under the
+shared lock.
+"""
+import math
+import os
+import re
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import psutil
+import pytest
+from mcap.reader import make_reader
+from mcap_ros2.reader import read_ros2_messages
+
+from diffbot_interception.core.params import load_config
+from diffbot_interception.core.simulate import simulate
+from diffbot_interception.launch.supervisor import RECORDER_GRACE
+from diffbot_interception.testing.rosgraph import (Listener, bringup_cmd, gone, graph_env, next_domain, node_pids, run_bringup,
+                      start_bringup, wait_for_logs)
+from diffbot_interception.testing.standin import LagDriver
+
+LIMITS = ('limits.v_max=6.0', 'limits.w_max=20.0', 'limits.a_max=400.0', 'limits.alpha_max=4000.0')
+
+
+def _yaw(q):
+    return math.atan2(2 * (q.w * q.z + q.x * q.y), 1 - 2 * (q.y * q.y + q.z * q.z))
+
+
+def _odom(bag):
+    """Stamps (n,) and states (n, 5) of /odom, the first message of each stamp."""
+    rows = {}
+    for m in read_ros2_messages(str(bag / 'bag_0.mcap'), topics=['/odom']):
+        msg = m.ros_msg
+        stamp = msg.header.stamp.sec * 10**9 + msg.header.stamp.nanosec
+        p, tw = msg.pose.pose, msg.twist.twist
+        rows.setdefault(stamp, (p.position.x, p.position.y, _yaw(p.orientation),
+                                tw.linear.x, tw.angular.z))
+    stamps = np.array(sorted(rows))
+    return stamps, np.array([rows[s] for s in stamps])
+
+
+def _published(log, topic):
+    match = re.search(rf'published: .*\b{topic}=(\d+)', log.read_text())
+    assert match, log.read_text()
+    return int(match.group(1))
+
+
+def _pause_repeatedly(pid, until, pause=0.03, gap=0.1):
+    """SIGSTOP / SIGCONT ``pid`` every ``gap`` s for ``pause`` s until ``until()``."""
+    paused = 0
+    try:
+        while not until():
+            os.kill(pid, signal.SIGSTOP)
+            time.sleep(pause)
+            os.kill(pid, signal.SIGCONT)
+            paused += 1
+            time.sleep(gap)
+    except ProcessLookupError:
+        pass
+    finally:
+        try:
+            os.kill(pid, signal.SIGCONT)
+        except ProcessLookupError:
+            pass
+    return paused
+
+
+@pytest.mark.parametrize('stamped', [False, True], ids=['Twist', 'TwistStamped'])
+def test_resent_steps_are_harmless_for_both_command_types(tmp_path, stamped):
+    """The controller is paused again and again while the plant re-sends every 10 ms:
+    the graph still equals the offline simulator (command limits on, so that a command
+    computed twice or out of order would also show)."""
+    out = tmp_path / 'run'
+    proc = start_bringup(out, '--processes', '--duration', '3', '--strategy', 'reference', '--set',
+                         f'ros.cmd_vel_stamped={str(stamped).lower()}', 'ros.lockstep_resend=0.01',
+                         *LIMITS)
+    try:
+        wait_for_logs(out, ['controller'])
+        deadline = time.monotonic() + 30
+        while 'controller' not in node_pids(proc) and time.monotonic() < deadline:
+            time.sleep(0.05)
+        pid = node_pids(proc)['controller'].pid
+        pauses = _pause_repeatedly(pid, lambda: proc.poll() is not None)
+        _, err = proc.communicate(timeout=120)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 0, err
+    cfg = load_config(out / 'params.yaml')
+    sim = simulate(cfg)
+    steps = len(sim.t)
+    resent = _published(out / 'logs' / 'plant.log', 'odom') - steps
+    assert pauses > 10 and resent > 10, (pauses, resent)  # re-sends did happen
+    stamps, odom = _odom(out / 'bag')
+    k = np.rint(stamps / (cfg.scenario.dt_control * 1e9)).astype(int)
+    assert list(k) == list(range(steps)), 'a control step is missing from the bag'
+    diff = np.abs(odom - sim.state[0])
+    diff[:, 2] = np.abs((odom[:, 2] - sim.state[0, :, 2] + np.pi) % (2 * np.pi) - np.pi)
+    assert diff.max() < 1e-9, f'max deviation {diff.max():.3g} at step {diff.max(1).argmax()}'
+
+
+def test_a_stalled_node_ends_the_run_naming_it(tmp_path):
+    out = tmp_path / 'run'
+    proc = start_bringup(out, '--processes', '--duration', '60', '--set',
+                         'ros.lockstep_stall_timeout=2')
+    children = {}
+    try:
+        wait_for_logs(out, ['plant'])
+        plant_log = out / 'logs' / 'plant.log'
+        deadline = time.monotonic() + 60
+        while 'progress: t = 1.0' not in plant_log.read_text() and time.monotonic() < deadline:
+            time.sleep(0.1)  # the graph is stepping
+        children = node_pids(proc)
+        children['error_transform'].suspend()  # alive but silent
+        t_stop = time.monotonic()
+        _, err = proc.communicate(timeout=30)
+        took = time.monotonic() - t_stop
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+        for p in children.values():
+            try:
+                p.resume()
+            except psutil.NoSuchProcess:
+                pass
+    assert proc.returncode == 1, err
+    assert "node 'error_transform'" in err and 'ros.lockstep_stall_timeout' in err, err
+    assert 'stopped' in err
+    assert 2.0 <= took < 2.0 + 6.0, took
+    assert gone(children.values(), timeout=1.0), 'a process outlived bringup'
+
+
+def test_a_run_directory_that_holds_a_run_is_refused(tmp_path):
+    out = tmp_path / 'run'
+    first = run_bringup(out, '--duration', '0.05', '--no-record', timeout=120)
+    assert first.returncode == 0, first.stderr
+    before = {p.name: p.stat().st_mtime_ns for p in (out / 'logs').iterdir()}
+    params = (out / 'params.yaml').read_text()
+    t0 = time.monotonic()
+    again = run_bringup(out, '--duration', '0.05', timeout=120)
+    assert again.returncode == 2 and time.monotonic() - t0 < 20
+    lines = again.stderr.strip().splitlines()
+    assert len(lines) == 1 and '--out' in lines[0] and '--overwrite' in lines[0], again.stderr
+    assert {p.name: p.stat().st_mtime_ns for p in (out / 'logs').iterdir()} == before
+    assert (out / 'params.yaml').read_text() == params and not (out / 'bag').exists()
+    third = run_bringup(out, '--duration', '0.05', '--overwrite', timeout=120)
+    assert third.returncode == 0, third.stderr
+    assert (out / 'bag' / 'metadata.yaml').exists()
+    log = out / 'logs' / 'composed.log'  # the default for a simulation: one process
+    assert log.stat().st_mtime_ns > before['composed.log'] and 'bag closed' in log.read_text()
+
+
+def _burners(n):
+    code = 'import time\nend = time.monotonic() + 120\nwhile time.monotonic() < end: pass'
+    return [subprocess.Popen([sys.executable, '-c', code]) for _ in range(n)]
+
+
+def _complete_bag(bag):
+    """The bag reads without repair: a summary, and every message decodes."""
+    with open(bag / 'bag_0.mcap', 'rb') as fh:
+        assert make_reader(fh).get_summary() is not None, 'the bag was cut (no summary)'
+    assert (bag / 'metadata.yaml').exists()
+    return [m.ros_msg.twist for m in read_ros2_messages(str(bag / 'bag_0.mcap'), topics=['/cmd_vel'])]
+
+
+@pytest.mark.parametrize('target', ['bringup', 'group'])
+def test_stop_under_cpu_load_gives_the_recorder_the_time_it_needs(tmp_path, target):
+    """SIGINT to bringup alone, or to its whole process group as a terminal's Ctrl-C,
+    during a --no-plant run whose driver goes on publishing /odom, with four busy
+    processes on the two cores: the recorder drains for as long as it may (2 s) and
+    finalises the bag within its bounded budget; the controller's final zero is in it."""
+    domain = next_domain()
+    lis = Listener(domain)
+    LagDriver(lis.node, pose=(6.0, 2.0, math.pi), v_max=8.0, w_max=20.0, a_max=50.0,
+              alpha_max=400.0, tau=0.03, rate=100.0)
+    out = tmp_path / 'run'
+    proc = subprocess.Popen(bringup_cmd(out, domain, '--no-plant', '--duration', '60',
+                                        '--startup-delay', '4', '--strategy', 'reference',
+                                        '--set', 'scenario.dt_control=0.01'),
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            env=graph_env(domain), stdin=subprocess.DEVNULL, start_new_session=True)
+    burners, children = [], {}
+    try:
+        end = time.monotonic() + 60
+        while not (out / 'params.yaml').exists() and time.monotonic() < end:
+            lis.spin_for(0.1)
+        lis.spin_for(load_config(out / 'params.yaml').ros.start_time + 1.5 - time.time())
+        children = node_pids(proc)
+        burners = _burners(4)
+        lis.spin_for(1.0)
+        t_sig = time.monotonic()
+        if target == 'group':
+            os.killpg(proc.pid, signal.SIGINT)
+        else:
+            proc.send_signal(signal.SIGINT)
+        lis.spin_for(60.0, until=lambda: proc.poll() is not None)  # the driver goes on
+        stdout, err = proc.communicate(timeout=30)
+        took = time.monotonic() - t_sig
+    finally:
+        for b in burners:
+            b.kill()
+            b.wait()
+        if proc.poll() is None:
+            proc.kill()
+        lis.close()
+    assert proc.returncode == 130, err
+    assert gone(children.values(), timeout=1.0)
+    assert 'killed' not in err, err
+    twists = _complete_bag(out / 'bag')
+    assert twists[-1].linear.x == 0.0 and twists[-1].angular.z == 0.0, 'the final zero is missing'
+    match = re.search(r'recorder finalised the bag in ([0-9.]+) s', stdout)
+    assert match, stdout
+    recorder = float(match.group(1))
+    print(f'stop under load ({target}): recorder {recorder:.2f} s, {took:.2f} s to exit')
+    # finalised, not killed, inside its bounded budget (its drain is capped at 0.5 s)
+    assert 0.0 < recorder < RECORDER_GRACE
