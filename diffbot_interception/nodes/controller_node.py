@@ -6,7 +6,7 @@ or Twist (``ros.cmd_vel_stamped: false``).  Every command passes the core's safe
 limits; SIGINT/SIGTERM publish a final zero.
 realtime: a command is computed as each fresh tracking error arrives (the least
 latency); the acceleration limits use the measured time since the previous command
-(at most ``ros.input_timeout``).  Inputs are gated (:class:`._inputs.InputGate`); while
+(at most ``ros.input_timeout``).  Inputs are gated (:class:`.inputs.InputPolicy`); while
 they are stale (steady clock) a watchdog sends zero at most at 20 Hz for at most
 ``ros.stale_zero_duration``, then nothing until fresh inputs return (as twist_mux and
 Nav2 do), so that teleop can take over.
@@ -31,10 +31,9 @@ from diffbot_interception.core.timebase import seconds
 from diffbot_interception.wire import cdr
 from diffbot_interception.wire.messages import plan_of, posture, stamp_ns, twist_of
 from diffbot_interception.nodes.base import ConfiguredNode
-from diffbot_interception.nodes.inputs import StampPairs, all_finite
+from diffbot_interception.nodes.inputs import InputPolicy, all_finite, input_qos, qos_overrides
 from diffbot_interception.nodes.process import run_node
 from diffbot_interception.nodes.topics import DATA_QOS, LATCHED_QOS, WARN_PERIOD
-from diffbot_interception.nodes.inputs import InputGate, input_qos, qos_overrides
 from diffbot_interception.nodes.diagnostics import ERROR, WARN
 
 #: the controller's events counted for /diagnostics
@@ -64,10 +63,9 @@ class ControllerNode(ConfiguredNode):
                           qos_overriding_options=qos_overrides())
         self.create_subscription(Float64MultiArray, 'reference_plan', self._on_plan, LATCHED_QOS)
         self.epoch_ns = None  # the reference's t = 0 [ns]
-        self.pairs = StampPairs()  # lockstep: (tracking error, reference) of one stamp
+        self.inputs = InputPolicy(self, ('error', 'reference'), 'error', self._on_sample)
         self.answers, self.answered_ns = {}, -1  # lockstep: stamp -> (v, w, delivered)
         self.readers = 1 + self.cfg.ros.wait_for_subscribers  # the plant (and a recorder)
-        self.gates = {k: InputGate(k, self) for k in ('error', 'reference')}  # realtime
         self.prev = (0.0, 0.0)
         self.sent_at = self.stale_since = None  # steady times [s]
         self.rejected_pairs = 0  # lockstep: non-finite samples answered with zero
@@ -84,7 +82,7 @@ class ControllerNode(ConfiguredNode):
     def diagnose(self, d) -> tuple:
         """WARN on rejected or stale inputs, guard activations and saturated commands of
         the last period; ERROR on a non-finite command of the control law."""
-        d.set(REJECTED, sum(g.rejected for g in self.gates.values()) + self.rejected_pairs)
+        d.set(REJECTED, self.inputs.rejected + self.rejected_pairs)
         checks = [(ERROR if key == NONFINITE else WARN, f'{key}: {d.delta(key)}')
                   for key in EVENTS if d.delta(key)]
         return checks, {key: d.total(key) for key in EVENTS}
@@ -99,28 +97,26 @@ class ControllerNode(ConfiguredNode):
         return seconds(t_ns - (self.epoch_ns or 0))
 
     def _on_error(self, msg: PoseStamped) -> None:
-        values, t_ns = posture(msg), stamp_ns(msg.header.stamp)
-        if self.lockstep:
-            self._paired(t_ns, self.pairs.offer(0, t_ns, values))
-        elif self.gates['error'].offer(t_ns, values) and self._fresh():
-            self.live.apply(t_ns)
-            v, w = self.command(self._reference_time(t_ns), values,
-                                self.gates['reference'].values, self._elapsed())
-            self.publish(self.get_clock().now().nanoseconds, v, w)
+        self.inputs.offer('error', stamp_ns(msg.header.stamp), posture(msg))
 
     def _on_reference(self, msg: Odometry) -> None:
-        values, t_ns = twist_of(msg.twist.twist), stamp_ns(msg.header.stamp)
+        t_ns = stamp_ns(msg.header.stamp)
         if self.epoch_ns is None:  # no plan (yet): the stream's first stamp is its t = 0
             self.epoch_ns = t_ns
-        if self.lockstep:
-            self._paired(t_ns, self.pairs.offer(1, t_ns, values))
-        else:
-            self.gates['reference'].offer(t_ns, values)
+        self.inputs.offer('reference', t_ns, twist_of(msg.twist.twist))
 
-    def _paired(self, t_ns, pair) -> None:
-        """lockstep: answer the step ``t_ns`` once (see the module docstring)."""
-        if pair is None:
+    def _on_sample(self, t_ns, pair) -> None:
+        """A (tracking error, reference) of stamp ``t_ns``: lockstep answers its step,
+        realtime commands now."""
+        if self.lockstep:
+            self._answer_step(t_ns, pair)
             return
+        self.live.apply(t_ns)
+        v, w = self.command(self._reference_time(t_ns), pair[0], pair[1], self._elapsed())
+        self.publish(self.get_clock().now().nanoseconds, v, w)
+
+    def _answer_step(self, t_ns, pair) -> None:
+        """lockstep: answer the step ``t_ns`` once (see the module docstring)."""
         if t_ns in self.answers:
             v, w, delivered = self.answers[t_ns]
             if self.stamped or not delivered:
@@ -146,10 +142,6 @@ class ControllerNode(ConfiguredNode):
         while len(self.answers) > ANSWERS_KEPT:
             self.answers.pop(next(iter(self.answers)))
 
-    def _fresh(self) -> bool:
-        """Both inputs present and younger than ros.input_timeout (steady clock)."""
-        return max(g.age() for g in self.gates.values()) <= self.cfg.ros.input_timeout
-
     def _elapsed(self) -> float:
         """realtime: seconds [s] since the previous command, at most ros.input_timeout."""
         if self.sent_at is None:
@@ -158,14 +150,14 @@ class ControllerNode(ConfiguredNode):
 
     def _on_timer(self) -> None:
         """Watchdog: zero while the inputs are stale, for at most ros.stale_zero_duration."""
-        if self._fresh():
+        if self.inputs.fresh():
             return
         now, limit = time.monotonic(), self.cfg.ros.stale_zero_duration
         if self.stale_since is None:
             self.stale_since = now
         if now - self.stale_since > limit:
             return  # silent until fresh inputs return: another source may drive
-        if self.gates['error'].arrived is not None:
+        if self.inputs.latest('error') is not None:
             self.get_logger().warn(f'inputs older than {self.cfg.ros.input_timeout} s: zero '
                                    f'command (for at most {limit:g} s)',
                                    throttle_duration_sec=WARN_PERIOD)
@@ -198,7 +190,7 @@ class ControllerNode(ConfiguredNode):
         """Final zero command so a real robot stops now, not after its driver's timeout."""
         self.publish(self.get_clock().now().nanoseconds, 0.0, 0.0)
         time.sleep(0.1)  # let the reliable writer deliver it before the node goes
-        rejected = sum(g.rejected for g in self.gates.values()) + self.rejected_pairs
+        rejected = self.inputs.rejected + self.rejected_pairs
         self.get_logger().info(f'final zero command sent; guard activations '
                                f'{self.diagnostics.total(GUARDS)}, rejected inputs {rejected}')
 

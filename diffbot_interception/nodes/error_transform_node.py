@@ -30,10 +30,10 @@ from diffbot_interception.core.transform import pack_strategy, tracking_error_ai
 from diffbot_interception.wire import cdr
 from diffbot_interception.wire.messages import plan_of, pose_twist, stamp_ns
 from diffbot_interception.nodes.base import ConfiguredNode
-from diffbot_interception.nodes.inputs import StampPairs, all_finite
+from diffbot_interception.nodes.inputs import (STALE, InputGate, InputPolicy, all_finite, input_qos,
+                                               qos_overrides)
 from diffbot_interception.nodes.process import run_node
 from diffbot_interception.nodes.topics import DATA_QOS, LATCHED_QOS, WARN_PERIOD
-from diffbot_interception.nodes.inputs import future_dated, input_qos, qos_overrides
 from diffbot_interception.nodes.diagnostics import WARN
 from diffbot_interception.nodes.viz import RateGate, marker_array
 
@@ -61,12 +61,20 @@ class ErrorTransformNode(ConfiguredNode):
         self.subscription(Odometry, 'reference', self._on_reference, qos,
                           qos_overriding_options=qos_overrides())
         self.create_subscription(Float64MultiArray, 'reference_plan', self._on_plan, LATCHED_QOS)
-        self.pairs = StampPairs()  # lockstep: (odom, reference) of one stamp
+        self.inputs = InputPolicy(self, ('odom', 'reference'), 'odom', self._on_sample,
+                                  gates=self._gates())
         self.held = []  # lockstep: pairs waiting for the plan
-        self.latest_ref = None  # (stamp_ns, steady arrival [s], pose_twist)
         self.started = time.monotonic()
         tracking_error_aim(self.sp, self.tp, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 1.0)  # load kernels
         unicycle_arc(0.0, 0.0, 0.0, 1.0, 1.0, 0.01)
+
+    def _gates(self) -> dict:
+        """realtime: odometry triggers (no order check: a driver's restart may reset its
+        stamps); the latest newer reference is advanced to each odometry stamp.  Both are
+        checked for finite values here first, with counts of their own."""
+        return {k: InputGate(k, self, order=order, finite=False,
+                             future_warning=f'future-dated /{k} dropped (beyond ros.stamp_tolerance)')
+                for k, order in (('odom', None), ('reference', 'newer'))}
 
     def pack(self, cfg) -> dict:
         sp = pack_strategy(cfg.strategy)
@@ -115,13 +123,7 @@ class ErrorTransformNode(ConfiguredNode):
             self.get_logger().warn('non-finite /reference dropped',
                                    throttle_duration_sec=WARN_PERIOD)
             return
-        if self.lockstep:
-            self._paired(t_ns, self.pairs.offer(1, t_ns, ref))
-        elif future_dated(self, t_ns):
-            self.get_logger().warn('future-dated /reference dropped (beyond ros.stamp_tolerance)',
-                                   throttle_duration_sec=WARN_PERIOD)
-        elif self.latest_ref is None or t_ns > self.latest_ref[0]:
-            self.latest_ref = (t_ns, time.monotonic(), ref)
+        self.inputs.offer('reference', t_ns, ref)
 
     def _on_odom(self, msg: Odometry) -> None:
         t_ns, odom = stamp_ns(msg.header.stamp), pose_twist(msg)
@@ -129,27 +131,22 @@ class ErrorTransformNode(ConfiguredNode):
             self.diagnostics.count('non-finite /odom')
             self.get_logger().warn('non-finite /odom dropped', throttle_duration_sec=WARN_PERIOD)
             return
-        if self.lockstep:
-            self._paired(t_ns, self.pairs.offer(0, t_ns, odom))
-            return
-        if future_dated(self, t_ns):
-            self.get_logger().warn('future-dated /odom dropped (beyond ros.stamp_tolerance)',
-                                   throttle_duration_sec=WARN_PERIOD)
-            return
-        if self.latest_ref is None:
-            return
-        r_ns, arrived, (x_r, y_r, th_r, v_r, w_r) = self.latest_ref
-        if time.monotonic() - arrived > self.cfg.ros.input_timeout:
+        status = self.inputs.offer('odom', t_ns, odom)
+        if status == STALE and self.inputs.latest('reference') is not None:
             self.diagnostics.count('stale /reference')
             self.get_logger().warn('/reference is stale: no tracking error published',
                                    throttle_duration_sec=WARN_PERIOD)
-            return
-        x_r, y_r, th_r = unicycle_arc(x_r, y_r, th_r, v_r, w_r, seconds(t_ns - r_ns))
-        self._no_plan()
-        self.publish(t_ns, odom, (x_r, y_r, th_r, v_r, w_r))
 
-    def _paired(self, t_ns, pair) -> None:
-        if pair is None:
+    def _on_sample(self, t_ns, pair) -> None:
+        """(odometry, reference) of stamp ``t_ns``.  lockstep: both of that stamp (held
+        while trajectory prediction waits for the plan); realtime: the latest reference,
+        advanced along its own twist to the odometry's stamp."""
+        if not self.lockstep:
+            r_ns = self.inputs.gates['reference'].stamp_ns
+            x_r, y_r, th_r, v_r, w_r = pair[1]
+            x_r, y_r, th_r = unicycle_arc(x_r, y_r, th_r, v_r, w_r, seconds(t_ns - r_ns))
+            self._no_plan()
+            self.publish(t_ns, pair[0], (x_r, y_r, th_r, v_r, w_r))
             return
         if self._no_plan():
             self.held.append((t_ns, pair))

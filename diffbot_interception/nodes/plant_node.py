@@ -13,7 +13,6 @@ The run ends at ``scenario.duration``, or earlier once the reference of the latc
 ``/reference_plan`` holds a path's end and the robot is within ``path.goal_tolerance`` of it
 (lockstep: at the step whose command finds it there, as the offline simulator ends it).
 """
-import time
 
 import numpy as np
 from geometry_msgs.msg import Twist, TwistStamped
@@ -28,8 +27,8 @@ from diffbot_interception.core.timebase import NS_PER_S, Timing, seconds
 from diffbot_interception.core.trajectories import goal_reached, reference_end
 from diffbot_interception.wire import cdr
 from diffbot_interception.wire.messages import plan_of, stamp_ns, twist_of
-from diffbot_interception.contract import START_GATE
 from diffbot_interception.nodes.base import ConfiguredNode
+from diffbot_interception.nodes.start_gate import StartGate
 from diffbot_interception.nodes.inputs import all_finite
 from diffbot_interception.nodes.process import run_node
 from diffbot_interception.nodes.topics import DATA_QOS, LATCHED_QOS, WARN_PERIOD
@@ -39,10 +38,6 @@ from diffbot_interception.nodes.viz import OdomTf
 
 WHEELS = ('right_wheel_joint', 'left_wheel_joint')  # /wheel_states joint names
 PROGRESS_NS = NS_PER_S  # log the scenario time every simulated second
-#: lockstep start gate: subscribers the graph's own nodes have on each topic
-GRAPH_SUBSCRIBERS = {'odom': 1, 'clock': 1, 'reference': 2, 'tracking_error': 1, 'cmd_vel': 1,
-                     'wheel_states': 0, 'perturbation': 0, 'markers': 0}
-START_WAIT, SETTLE = START_GATE, 0.3  # [s] (the stall watch allows for the gate)
 #: the plant's events counted for /diagnostics
 REJECTED, TIMEOUTS, RESENT = EVENTS = ('non-finite /cmd_vel', 'cmd_vel timeouts (braking)',
                                        'lockstep steps re-sent')
@@ -82,7 +77,8 @@ class PlantNode(ConfiguredNode):
         if self.lockstep:
             self.clock_pub = self.publisher(Clock, 'clock', DATA_QOS)
             self.sent_ns = -1
-            self.started, self.ready_at, self.created_at = False, None, time.monotonic()
+            self.started = False
+            self.start_gate = StartGate(self, self.tf is not None)
             self.create_timer(c.ros.lockstep_resend, self._resend)
             self.create_timer(0.05, self._start)
         else:
@@ -102,28 +98,10 @@ class PlantNode(ConfiguredNode):
         return checks, values
 
     def _start(self) -> None:
-        """lockstep: publish step 0 once the graph (and a recorder) listens on every topic.
-
-        Waits at most START_WAIT, then starts anyway, naming what was missing.
-        """
-        if self.started:
-            return
-        extra = self.cfg.ros.wait_for_subscribers
-        gate = dict(GRAPH_SUBSCRIBERS, **({'tf': 0} if self.tf is not None else {}))
-        missing = [t for t, n in gate.items()  # names as remapped (rclpy counts unmapped)
-                   if self.count_subscribers(self.resolve_topic_name(t)) < n + extra]
-        now = time.monotonic()
-        self.ready_at = None if missing else (self.ready_at or now)
-        waited = now - self.created_at
-        if missing and waited < START_WAIT:
-            return
-        if self.ready_at is not None and now - self.ready_at < SETTLE and waited < START_WAIT:
-            return  # every reader is known; give the writers a moment to match them
-        if missing:
-            self.get_logger().warn(f'starting without subscribers on {", ".join(missing)} '
-                                   f'after {START_WAIT:.0f} s')
-        self.started = True
-        self._publish_state(self.t_ns)
+        """lockstep: publish step 0 once the graph (and a recorder) listens on every topic."""
+        if not self.started and self.start_gate.open():
+            self.started = True
+            self._publish_state(self.t_ns)
 
     def _on_cmd(self, msg) -> None:
         v, w = twist_of(msg)
