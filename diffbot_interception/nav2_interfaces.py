@@ -13,7 +13,10 @@ typesupport libraries it links), so an action server created from it will not fa
 from __future__ import annotations
 
 import functools
+import importlib
 from dataclasses import dataclass
+
+from rclpy.type_support import check_for_type_support
 
 #: what a user can do when nav2_msgs is missing
 REMEDY = ('run `make` in the source tree (it builds nav2_msgs into .venv; needs gcc and g++) '
@@ -34,20 +37,21 @@ class Nav2Interface:
 
 def _load(kind: str, name: str) -> Nav2Interface:
     full = f'nav2_msgs/{kind}/{name}'
-    try:
-        import importlib
-        module = importlib.import_module(f'nav2_msgs.{kind}')
-        cls = getattr(module, name)
-        from rclpy.type_support import check_for_type_support
+    try:   # optional: a ROS install's nav2_msgs, or the one `make` builds
+        import nav2_msgs
+        cls = getattr(importlib.import_module(f'nav2_msgs.{kind}'), name)
         check_for_type_support(cls)   # loads the typesupport extension and its libraries
-    except Exception as exc:   # noqa: BLE001 an import, a missing class, a typesupport that fails
+    except ImportError as exc:
+        return _missing(full, exc)
+    except Exception as exc:   # noqa: BLE001 no such class, a typesupport that does not load
+        return _missing(full, exc)
+    return Nav2Interface(full, cls, str(next(iter(nav2_msgs.__path__), '')))
 
-        text = str(exc).strip()
-        first = f'{type(exc).__name__}: {text.splitlines()[0]}' if text else type(exc).__name__
-        return Nav2Interface(full, None, '', f'{full} is not available ({first}): {REMEDY}')
-    import nav2_msgs
-    origin = str(next(iter(nav2_msgs.__path__), ''))
-    return Nav2Interface(full, cls, origin)
+
+def _missing(full: str, exc: Exception) -> Nav2Interface:
+    text = str(exc).strip()
+    first = f'{type(exc).__name__}: {text.splitlines()[0]}' if text else type(exc).__name__
+    return Nav2Interface(full, None, '', f'{full} is not available ({first}): {REMEDY}')
 
 
 @functools.lru_cache(maxsize=None)
