@@ -99,13 +99,13 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     prefix = Path(sys.prefix).resolve()   # the venv whose python runs this
     t0 = time.monotonic()
-    other = system_nav2_msgs(prefix)
-    if other:
-        say(f'using the installed one in {other}')
-        return 0
     want = digest()
     if not args.force and up_to_date(prefix, want):
         say('up to date')
+        return 0
+    other = system_nav2_msgs(prefix)
+    if other:
+        say(f'using the installed one in {other}')
         return 0
     why = missing_toolchain()
     if why:

@@ -210,7 +210,7 @@ def compile_all(gen: Path, obj: Path, prefix: Path, jobs: int) -> dict[str, Path
             compiler = 'g++' if src.suffix == '.cpp' else 'gcc'
             std = ['-std=c++17'] if compiler == 'g++' else ['-std=c11']
             define = [f'-D{unit["define"]}'] if unit['define'] else []
-            jobs_list.append([compiler, *std, '-O1', '-fPIC', '-w', *define, *includes,
+            jobs_list.append([compiler, *std, '-O0', '-fPIC', '-w', *define, *includes,
                               '-c', '-o', str(o), str(src)])
     if not all(u['sources'] for u in units):
         raise BuildError('a generator produced no sources: ' +
