@@ -10,7 +10,8 @@ from the verbatim definitions in interfaces/nav2_msgs/).  Here:
   installed type descriptions and on the wire (a peer's endpoint as discovery reports it);
 - a FollowPath server and client, two processes over Fast DDS, exchange goals, feedback and
   results with Nav2's error codes, and a SpeedLimit crosses too;
-- the build is skipped when up to date, and says in one line when the toolchain is missing;
+- the build is skipped when up to date and when a nav2_msgs is on the Python path already,
+  and says in one line when the toolchain is missing or fails (the install it had stays);
   without nav2_msgs the interfaces module gives None and one line naming the remedy.
 """
 import hashlib
@@ -219,6 +220,8 @@ def _build(*args, env=None):
 def test_a_second_build_is_skipped_and_touches_nothing(nav2):
     if not _ours(nav2):
         pytest.skip('nav2_msgs comes from a ROS install here: nothing is built')
+    first = _build()   # up to date after `make`; a rebuild if tools/ changed since
+    assert first.returncode == 0 and first.stdout.startswith('nav2_msgs: '), first.stderr
     stamp = Path(sys.prefix) / 'share' / 'nav2_msgs' / '.diffbot_built'
     files = [Path(sys.prefix) / p for p in stamp.read_text().splitlines()[1:]]
     before = {p: p.stat().st_mtime_ns for p in files}
@@ -238,9 +241,44 @@ def test_without_a_compiler_the_build_says_so_in_one_line_and_keeps_the_install(
     assert out.stdout == ('nav2_msgs: not built: gcc not found on PATH; '
                           'the FollowPath action is off\n'), out.stdout
     assert not (tmp_path / 'build').exists()
+    assert _still_imports()
+
+
+def _still_imports():
     code = 'from nav2_msgs.action import FollowPath; print(FollowPath.Result.INVALID_PATH)'
-    again = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True)
-    assert again.stdout.strip() == '103', again.stderr
+    out = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True)
+    return out.stdout.strip() == '103'
+
+
+def test_a_failing_compiler_is_one_line_with_its_output_below_and_keeps_the_install(nav2, tmp_path):
+    if not _ours(nav2):
+        pytest.skip('nav2_msgs comes from a ROS install here: nothing is built')
+    bad = tmp_path / 'bin'
+    bad.mkdir()
+    for tool in ('gcc', 'g++'):
+        (bad / tool).write_text('#!/bin/sh\necho "fatal error: out of disk" >&2\nexit 1\n')
+        (bad / tool).chmod(0o755)
+    env = dict(os.environ, PATH=f'{bad}:{os.environ["PATH"]}')
+    out = _build('--force', '--build-dir', str(tmp_path / 'build'), env=env)
+    assert out.returncode == 0, out.stderr
+    first, *detail = out.stdout.splitlines()
+    assert first.startswith('nav2_msgs: not built: g') and ' failed on ' in first
+    assert first.endswith('; the FollowPath action is off')
+    assert detail == ['  fatal error: out of disk']
+    assert _still_imports()
+
+
+def test_a_nav2_msgs_on_the_python_path_wins_and_nothing_is_built(tmp_path):
+    fake = tmp_path / 'ros' / 'nav2_msgs'   # what a sourced ROS install puts on PYTHONPATH
+    for sub, cls in (('action', 'FollowPath'), ('msg', 'SpeedLimit')):
+        (fake / sub).mkdir(parents=True)
+        (fake / sub / '__init__.py').write_text(f'class {cls}:\n    pass\n')
+    (fake / '__init__.py').write_text('')
+    env = dict(os.environ, PYTHONPATH=str(fake.parent))
+    out = _build('--force', '--build-dir', str(tmp_path / 'build'), env=env)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout == f'nav2_msgs: using the installed one in {fake.resolve()}\n'
+    assert not (tmp_path / 'build').exists()
 
 
 def test_without_nav2_msgs_the_interfaces_are_none_with_one_line_saying_why():

@@ -115,6 +115,8 @@ def main(argv=None) -> int:
         installed = codegen.build_and_install(SOURCE, args.build_dir, prefix)
     except codegen.BuildError as exc:
         say(f'not built: {exc}; the FollowPath action is off')
+        if exc.detail:
+            print('  ' + exc.detail.replace('\n', '\n  '), flush=True)
         return 0
     stamp = prefix / 'share' / PKG / STAMP_NAME
     stamp.write_text('\n'.join([want] + [str(p) for p in installed]) + '\n')

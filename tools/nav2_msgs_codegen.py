@@ -49,7 +49,12 @@ PACKAGE_XML = f"""<?xml version="1.0"?>
 
 
 class BuildError(RuntimeError):
-    """A generator or the compiler failed; the message says which and how."""
+    """A generator or the compiler failed: ``str()`` is one line saying which, ``detail``
+    the tool's own last lines of output."""
+
+    def __init__(self, summary: str, detail: str = ''):
+        super().__init__(summary)
+        self.detail = detail
 
 
 def python_include() -> Path:
@@ -194,7 +199,7 @@ def _run(cmd: list[str]) -> None:
     proc = subprocess.run(cmd, capture_output=True, text=True)
     if proc.returncode != 0:
         tail = (proc.stderr or proc.stdout).strip().splitlines()[-15:]
-        raise BuildError(f'{cmd[0]} failed on {cmd[-1]}:\n' + '\n'.join(tail))
+        raise BuildError(f'{cmd[0]} failed on {Path(cmd[-1]).name}', '\n'.join(tail))
 
 
 def compile_all(gen: Path, obj: Path, prefix: Path, jobs: int) -> dict[str, Path]:
@@ -302,6 +307,7 @@ def build_and_install(source: Path, build: Path, prefix: Path) -> list[Path]:
     try:
         generate(source, gen, prefix, jobs=os.cpu_count() or 1)
     except Exception as exc:   # a generator's own error, with its message
-        raise BuildError(f'code generation failed: {type(exc).__name__}: {exc}') from exc
+        first = (str(exc).strip().splitlines() or [''])[0]
+        raise BuildError(f'code generation failed ({type(exc).__name__}: {first})') from exc
     built = compile_all(gen, build / 'obj', prefix, jobs=os.cpu_count() or 1)
     return install(source, gen, built, prefix)
