@@ -48,7 +48,7 @@ def prepare_path(points, spacing: float = 0.05) -> np.ndarray:
     has_yaw = p.shape[1] == 3 and not np.allclose(p[1:-1, 2], p[1, 2])
     rows = []
     for a, b in zip(p[:-1], p[1:]):
-        k = max(1, int(math.ceil(math.hypot(b[0] - a[0], b[1] - a[1]) / spacing)))
+        k = max(1, int(math.ceil(math.hypot(b[0] - a[0], b[1] - a[1]) / spacing - 1e-9)))
         s = np.arange(k)[:, None] / k
         seg = a[None, :] + s * (b - a)[None, :]
         if has_yaw:  # keep the given yaw at the given poses, interpolate between (shortest way)
