@@ -12,7 +12,8 @@ One call, robot at (x, y, theta) [m, m, rad] with measured (v0, w0) [m/s, rad/s]
 start U = (u_0..u_{T-1}), u = (v, w), B samples, T steps of dt = ``model_dt`` [s]:
 
 1. noise eps_b,t ~ N(0, diag(vx_std^2, wz_std^2)) (drawn once per reset, or every call with
-   ``regenerate_noises``; xorshift64 + Box-Muller from the seeded state, no global RNG);
+   ``regenerate_noises``; xorshift64 + Marsaglia's polar method from the seeded state in
+   the state vector, no global RNG);
 2. rollout (Nav2's DiffDrive): velocities V_0 = (v0, w0), V_t = c_b,t-1 for t >= 1 with
    c = u + eps clipped to V_{t-1} + dt [ax_min, ax_max] (|dw| <= dt az_max);
    yaw_t = theta + dt sum_{k<=t} w_k,  x_t = x + dt sum_{k<=t} v_k cos(yaw_{k-1}) (y: sin);
@@ -37,7 +38,7 @@ import math
 
 import numpy as np
 
-from ._jit import JIT_OPTIONS, numba
+from ._jit import JIT_OPTIONS, kernel, numba
 from .mppi_critics import (furthest_reached, goal_cost, path_angle_cost, path_follow_cost,
                            pose_point_angle)
 from .mppi_params import (A_CALLS, A_GOAL_XY, A_INDEX, A_NOISE_READY, A_RNG_HI, A_RNG_LO,
@@ -57,25 +58,30 @@ def _njit(fn):
     return numba.njit(**JIT_OPTIONS)(fn) if numba is not None else fn
 
 
+@kernel
+def _uniform(s):
+    """One xorshift64 step of the state s: (new state, uniform in (-1, 1))."""
+    s ^= s << np.uint64(13)
+    s ^= s >> np.uint64(7)
+    s ^= s << np.uint64(17)
+    return s, (float(s >> np.uint64(11)) + 0.5) * (2.0 / 9007199254740992.0) - 1.0
+
+
 @_njit
 def draw_noise(noise, aux, std_v, std_w):
-    """Fill noise (B, T, 2) with N(0, std^2) per channel from the generator in aux."""
+    """Fill noise (B, T, 2) with N(0, std^2) per channel (Marsaglia's polar method on
+    xorshift64 uniforms) from the generator state in aux, which it advances."""
     s = (np.uint64(aux[A_RNG_HI]) << np.uint64(32)) | np.uint64(aux[A_RNG_LO])
-    scale = 1.0 / 9007199254740992.0  # 2^-53
-    two_pi = 2.0 * math.pi
     for b in range(noise.shape[0]):
         for t in range(noise.shape[1]):
-            s ^= s << np.uint64(13)
-            s ^= s >> np.uint64(7)
-            s ^= s << np.uint64(17)
-            u1 = (float(s >> np.uint64(11)) + 0.5) * scale
-            s ^= s << np.uint64(13)
-            s ^= s >> np.uint64(7)
-            s ^= s << np.uint64(17)
-            u2 = (float(s >> np.uint64(11)) + 0.5) * scale
-            rad = math.sqrt(-2.0 * math.log(u1))
-            noise[b, t, 0] = std_v * rad * math.cos(two_pi * u2)
-            noise[b, t, 1] = std_w * rad * math.sin(two_pi * u2)
+            q = 2.0
+            while q >= 1.0 or q == 0.0:
+                s, u1 = _uniform(s)
+                s, u2 = _uniform(s)
+                q = u1 * u1 + u2 * u2
+            f = math.sqrt(-2.0 * math.log(q) / q)
+            noise[b, t, 0] = std_v * u1 * f
+            noise[b, t, 1] = std_w * u2 * f
     aux[A_RNG_HI] = float(s >> np.uint64(32))
     aux[A_RNG_LO] = float(s & np.uint64(0xFFFFFFFF))
 

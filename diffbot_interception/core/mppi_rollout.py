@@ -12,6 +12,8 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
+
 from ._jit import JIT_OPTIONS, kernel, numba
 from .mppi_params import (A_HIST, A_SENT, AX_MAX, AX_MIN, AZ_MAX, MODEL_DELAY, MODEL_DT,
                           MODEL_TAU_V, MODEL_TAU_W, SENT_LEN)
@@ -59,23 +61,29 @@ def rollout_nav2(x, y, th, v0, w0, gx, gy, seq, noise, cv, summ, mp):
 
 
 @kernel
-def _delayed(cv, b, t, dt, delay, period, aux, c):
-    """Channel c of the command in force at plant-input time t dt - delay: the sample's own
-    cv[b, m] (m = its step), or a sent one (sent[k] went out at -(k + 1) period)."""
+def delayed_source(t, dt, delay, period):
+    """Where the command in force at plant-input time t dt - delay comes from: m >= 0 is the
+    sample's own step m, -(k + 1) the k-th command sent before (sent[k] went out at
+    -(k + 1) period)."""
     s = t * dt - delay
     if s >= 0.0:
-        return cv[b, min(int(s / dt + 1e-9), cv.shape[1] - 1), c]
-    k = min(max(int(math.ceil(-s / period - 1e-9)) - 1, 0), SENT_LEN - 1)
-    return aux[A_SENT + 2 * k + c]
+        return int(s / dt + 1e-9)
+    return -(min(max(int(math.ceil(-s / period - 1e-9)) - 1, 0), SENT_LEN - 1) + 1)
 
 
 @_njit
 def rollout_lag(x, y, th, v0, w0, period, gx, gy, seq, noise, cv, summ, aux, mp):
-    """Rollout with the identified lag: V_{t+1} = lag_segment(V_t, c(t dt - delay), tau, dt)."""
+    """Rollout with the identified lag: V_{t+1} = V_t + g (c(t dt - delay) - V_t), where
+    g = lag_segment(0, 1, tau, NaN, dt) is the model's step response after dt (the model
+    without rate limit is linear, so this is :func:`.velocity_lag.lag_segment` itself)."""
     nb, nt = noise.shape[0], noise.shape[1]
     dt, delay = mp[MODEL_DT], mp[MODEL_DELAY]
-    tau_v, tau_w = mp[MODEL_TAU_V], mp[MODEL_TAU_W]
+    gv = lag_segment(0.0, 1.0, mp[MODEL_TAU_V], NAN, dt)
+    gw = lag_segment(0.0, 1.0, mp[MODEL_TAU_W], NAN, dt)
     lo, hi, dw = dt * mp[AX_MIN], dt * mp[AX_MAX], dt * mp[AZ_MAX]
+    src = np.empty(nt, dtype=np.int64)
+    for t in range(nt):
+        src[t] = min(delayed_source(t, dt, delay, period), nt - 1)
     for b in range(nb):
         vl, wl = aux[A_SENT], aux[A_SENT + 1]  # commands clipped against the last sent one
         for t in range(nt):
@@ -85,8 +93,13 @@ def rollout_lag(x, y, th, v0, w0, period, gx, gy, seq, noise, cv, summ, aux, mp)
         px, py, yaw, vv, ww = x, y, th, v0, w0
         gsum = 0.0
         for t in range(nt):
-            vn = lag_segment(vv, _delayed(cv, b, t, dt, delay, period, aux, 0), tau_v, NAN, dt)
-            wn = lag_segment(ww, _delayed(cv, b, t, dt, delay, period, aux, 1), tau_w, NAN, dt)
+            m = src[t]
+            if m >= 0:
+                rv, rw = cv[b, m, 0], cv[b, m, 1]
+            else:
+                rv, rw = aux[A_SENT - 2 * m - 2], aux[A_SENT - 2 * m - 1]
+            vn = vv + gv * (rv - vv)
+            wn = ww + gw * (rw - ww)
             wm = 0.5 * (ww + wn)
             ym = yaw + 0.5 * dt * wm
             px += dt * 0.5 * (vv + vn) * math.cos(ym)
