@@ -233,6 +233,9 @@ def test_mppi_converges_toward_a_straight_path_from_an_offset():
     # command, and without a path-align critic a seed-dependent offset remains
     poses = run_mppi({}, 1, n=600)
     assert np.abs(poses[300:, 1]).mean() < 0.2 and poses[-1, 0] > 4.0
+    # ... which Nav2's path align critic removes
+    poses = run_mppi({'PathAlignCritic.enabled': True}, 1, n=600)
+    assert np.abs(poses[300:, 1]).mean() < 0.03 and poses[-1, 0] > 4.0
 
 
 def _path_window():
@@ -258,6 +261,23 @@ def test_mppi_critics_on_hand_made_trajectory_ends():
     # robot at (1.2, 0): 0.3 m from the goal, only the goal critic: 5 * mean distance
     score(1.2, 0.0, 0.0, path, 12, 16, summ, costs, mp)
     assert costs == pytest.approx([45.0, 45.0])
+
+
+def test_mppi_path_align_critic_on_hand_made_points():
+    path = prepare_path(np.array([[0.0, 0.0], [3.0, 0.0]]), 0.1)  # 31 poses, x = 0.0 .. 3.0
+    mp = mpp.pack_mppi({'PathAlignCritic.enabled': True})
+    # one trajectory ending at (2.5, 0): furthest reached index 25 >= offset 20, so the align
+    # critic compares against poses 0..24.  Strided points q0 (0, 0.1), q1 (0.4, 0.1),
+    # q2 (0.8, 0.2): arc lengths 0.4 and 0.4 + hypot(0.4, 0.1) = 0.812 match the poses at
+    # x = 0.4 and x = 0.8; distances 0.1 and 0.2, mean 0.15: 10 * 0.15 = 1.5.
+    # Path follow: target min(25 + 6, 30) = 30 (x = 3.0): 5 * 0.5 = 2.5.  Path angle: off
+    # (the robot faces its target); goal: off (3 m away).
+    summ = np.array([[2.5, 0.0, 0.0, 9.0, 0.0, 0.1, 0.0, 0.4, 0.1, 0.0, 0.8, 0.2, 0.0]])
+    costs = np.zeros(1)
+    score(0.0, 0.0, 0.0, path, 0, 31, summ, costs, mp)
+    assert costs[0] == pytest.approx(2.5 + 1.5, rel=1e-12)
+    score(0.0, 0.0, 0.0, path, 0, 31, summ, costs, mpp.pack_mppi())  # off by default
+    assert costs[0] == pytest.approx(2.5, rel=1e-12)
 
 
 def test_mppi_rollout_of_a_known_sequence():

@@ -28,9 +28,10 @@ start U = (u_0..u_{T-1}), u = (v, w), B samples, T steps of dt = ``model_dt`` [s
 6. command u_k: k = 1 when the sequence is shifted by a whole step (Nav2), else 0; the warm
    start is shifted by f = period / dt (f = 1: Nav2's roll by one, last step repeated).
 
-Floats are float64 (Nav2: float32).  Left out (they need a costmap or are not for a
-differential robot): obstacle / cost / constraint / prefer-forward / twirling / path align
-critics, fallback retries, the Omni and Ackermann models.
+Floats are float64 (Nav2: float32).  The path align critic is there but off by default
+(the brief's three critics).  Left out (they need a costmap or are not for a differential
+robot): obstacle / cost / constraint / prefer-forward / twirling / goal-angle critics,
+fallback retries, the Omni and Ackermann models.
 """
 from __future__ import annotations
 
@@ -39,9 +40,10 @@ import math
 import numpy as np
 
 from ._jit import JIT_OPTIONS, kernel, numba
-from .mppi_critics import (furthest_reached, goal_cost, path_angle_cost, path_follow_cost,
-                           pose_point_angle)
-from .mppi_params import (A_CALLS, A_GOAL_XY, A_INDEX, A_NOISE_READY, A_RNG_HI, A_RNG_LO,
+from .mppi_critics import (furthest_reached, goal_cost, path_align_cost, path_angle_cost,
+                           path_follow_cost, pose_point_angle)
+from .mppi_params import (A_CALLS, A_GOAL_XY, A_INDEX, AL_ENABLED, AL_OFFSET, AL_ORIENTATIONS,
+                          AL_POWER, AL_THRESHOLD, AL_WEIGHT, A_NOISE_READY, A_RNG_HI, A_RNG_LO,
                           A_SENT, AX_MAX, AX_MIN, AZ_MAX, G_POWER, G_THRESHOLD, G_WEIGHT, GAMMA,
                           ITERATION_COUNT, MAX_SEARCH_DIST, MODEL_DELAY, MODEL_DT, MODEL_TAU_V,
                           MODEL_TAU_W, PA_MAX_ANGLE, PA_MODE, PA_OFFSET, PA_POWER, PA_THRESHOLD,
@@ -88,14 +90,15 @@ def draw_noise(noise, aux, std_v, std_w):
 
 @_njit
 def score(x, y, th, path, i0, i1, summ, costs, mp):
-    """costs[b] = the critics' sum for the trajectory ends ``summ`` (see mppi_critics)."""
+    """costs[b] = the critics' sum for the trajectory summaries ``summ`` (see mppi_critics)."""
     n = path.shape[0]
     gx, gy = path[n - 1, 0], path[n - 1, 1]
     d_goal = math.hypot(gx - x, gy - y)
     costs[:] = 0.0
     pf_on = mp[PF_WEIGHT] > 0.0 and i1 - i0 >= 2 and not d_goal < mp[PF_THRESHOLD]
     pa_on = mp[PA_WEIGHT] > 0.0 and not d_goal < mp[PA_THRESHOLD]
-    if pf_on or pa_on:
+    al_on = mp[AL_ENABLED] != 0.0 and not d_goal < mp[AL_THRESHOLD]
+    if pf_on or pa_on or al_on:
         f = furthest_reached(summ, path, i0, i1)
         if pf_on:
             k = min(f + int(mp[PF_OFFSET]), i1 - 1)
@@ -109,6 +112,15 @@ def score(x, y, th, path, i0, i1, summ, costs, mp):
             for b in range(costs.shape[0]):
                 costs[b] += path_angle_cost(summ[b, 0], summ[b, 1], summ[b, 2], path[k, 0],
                                             path[k, 1], path[k, 2], mode, mp[PA_WEIGHT], mp[PA_POWER])
+        size = f - i0  # Nav2: the window's poses before the furthest reached
+        if al_on and size >= max(int(mp[AL_OFFSET]), 1):
+            cum = np.zeros(size)
+            for i in range(1, size):
+                cum[i] = cum[i - 1] + math.hypot(path[i0 + i, 0] - path[i0 + i - 1, 0],
+                                                 path[i0 + i, 1] - path[i0 + i - 1, 1])
+            for b in range(costs.shape[0]):
+                costs[b] += path_align_cost(summ, b, path, i0, cum, size, mp[AL_ORIENTATIONS] != 0.0,
+                                            mp[AL_WEIGHT], mp[AL_POWER])
     if mp[G_WEIGHT] > 0.0 and d_goal < mp[G_THRESHOLD]:
         for b in range(costs.shape[0]):
             costs[b] += goal_cost(summ[b, 3], mp[G_WEIGHT], mp[G_POWER])

@@ -19,7 +19,15 @@ Every critic adds to the cost of sample b a term ``(w c_b)^p`` (p > 1) or ``w c_
   p_k, k = min(f + offset, last), within ``max_angle_to_furthest``):
   c_b = |wrap(atan2(y_k - y_T, x_k - x_T) - yaw_T)| (mode 0; modes 1 and 2 mirror the
   bearing by pi when facing away / against the path's yaw at k);
-- goal (only within its ``threshold_to_consider`` of the goal): c_b = mean_t |p_t,b - goal|.
+- goal (only within its ``threshold_to_consider`` of the goal): c_b = mean_t |p_t,b - goal|;
+- path align (``PathAlignCritic.enabled``, off by default; Nav2's
+  ``path_align_critic.cpp``; skipped within its threshold of the goal or while the furthest
+  reached is fewer than ``offset_from_furthest`` poses into the window): over the strided
+  points q_1..q_m of the trajectory (every ``trajectory_point_step``-th), match each by
+  arc length s_j (summed from q_0) to the window pose whose arc length is nearest
+  (Nav2's ``findClosestPathPt``, searched forward among the first f poses) and take
+  c_b = mean_j |q_j - p_match| (with ``use_path_orientations``: sqrt(|dq|^2 + dyaw^2)).
+  Its check of the costmap's occupancy along the path is left out (no costmap).
 """
 from __future__ import annotations
 
@@ -27,6 +35,7 @@ import math
 
 from ._jit import kernel
 from .angles import wrap_angle
+from .mppi_params import S_STRIDED
 
 HALF_PI = 0.5 * math.pi
 FORWARD_PREFERENCE, NO_DIRECTIONAL_PREFERENCE, CONSIDER_FEASIBLE_PATH_ORIENTATIONS = 0, 1, 2
@@ -94,3 +103,41 @@ def path_angle_cost(xt, yt, yaw_t, px, py, path_yaw, mode, weight, power):
 def goal_cost(mean_dist, weight, power):
     """Goal critic of one trajectory whose mean distance to the goal is mean_dist [m]."""
     return critic_term(mean_dist, weight, power)
+
+
+@kernel
+def closest_path_pt(cum, size, dist, init):
+    """Nav2's ``findClosestPathPt``: the index in cum[0:size] (arc lengths [m], from 0)
+    nearest to dist [m], searched forward from init."""
+    prev = cum[init] if init != 0 else 0.0
+    for i in range(init + 1, size):
+        d = cum[i]
+        if d > dist:
+            if dist - prev < d - dist:
+                return i - 1
+            return i
+        prev = d
+    return size - 1
+
+
+@kernel
+def path_align_cost(summ, b, path, i0, cum, size, orientations, weight, power):
+    """Path align critic of trajectory b (its strided points in summ[b]) against window
+    poses i0..i0+size-1 with arc lengths cum[0:size]."""
+    m = (summ.shape[1] - S_STRIDED) // 3
+    total, count, pt, dist = 0.0, 0, 0, 0.0
+    xp, yp = summ[b, S_STRIDED], summ[b, S_STRIDED + 1]
+    for j in range(1, m):
+        q = S_STRIDED + 3 * j
+        xq, yq = summ[b, q], summ[b, q + 1]
+        dist += math.hypot(xq - xp, yq - yp)
+        xp, yp = xq, yq
+        pt = closest_path_pt(cum, size, dist, pt)
+        dx, dy = path[i0 + pt, 0] - xq, path[i0 + pt, 1] - yq
+        count += 1
+        if orientations:
+            dyaw = wrap_angle(summ[b, q + 2] - path[i0 + pt, 2])
+            total += math.sqrt(dx * dx + dy * dy + dyaw * dyaw)
+        else:
+            total += math.sqrt(dx * dx + dy * dy)
+    return critic_term(total / count if count > 0 else 0.0, weight, power)

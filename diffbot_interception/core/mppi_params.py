@@ -48,6 +48,13 @@ TABLE = (
     Param('GoalCritic.cost_weight', 5.0, '-', 'goal weight', 0.0, 1e6),
     Param('GoalCritic.cost_power', 1, '-', 'goal power', 1, 10, 'int'),
     Param('GoalCritic.threshold_to_consider', 1.4, 'm', 'on within this of the goal', 0.0, 1e6),
+    Param('PathAlignCritic.enabled', False, '-', 'path align critic on (off: issue 24 names three critics)', kind='bool'),
+    Param('PathAlignCritic.cost_weight', 10.0, '-', 'path align weight', 0.0, 1e6),
+    Param('PathAlignCritic.cost_power', 1, '-', 'path align power', 1, 10, 'int'),
+    Param('PathAlignCritic.offset_from_furthest', 20, '-', 'on once the furthest reached is this far', 0, 1e6, 'int'),
+    Param('PathAlignCritic.trajectory_point_step', 4, '-', 'stride of the trajectory points compared', 1, 1000, 'int'),
+    Param('PathAlignCritic.threshold_to_consider', 0.5, 'm', 'off within this of the goal', 0.0, 1e6),
+    Param('PathAlignCritic.use_path_orientations', False, '-', 'add the yaw error to the distance', kind='bool'),
     Param('xy_goal_tolerance', 0.25, 'm', 'goal checker distance', 0.0, 100.0),
     Param('yaw_goal_tolerance', 0.25, 'rad', 'goal checker heading tolerance', 0.0, math.pi),
     Param('model_tau_v', 0.0, 's', 'identified time constant of v (0: none)', 0.0, 10.0),
@@ -57,8 +64,12 @@ TABLE = (
 (BATCH_SIZE, TIME_STEPS, MODEL_DT, ITERATION_COUNT, TEMPERATURE, GAMMA, VX_STD, WZ_STD, VX_MAX,
  VX_MIN, WZ_MAX, AX_MAX, AX_MIN, AZ_MAX, REGENERATE_NOISES, SHIFT, PRUNE_DISTANCE,
  MAX_SEARCH_DIST, PF_WEIGHT, PF_POWER, PF_OFFSET, PF_THRESHOLD, PA_WEIGHT, PA_POWER, PA_OFFSET,
- PA_THRESHOLD, PA_MAX_ANGLE, PA_MODE, G_WEIGHT, G_POWER, G_THRESHOLD, XY_GOAL_TOL, YAW_GOAL_TOL,
+ PA_THRESHOLD, PA_MAX_ANGLE, PA_MODE, G_WEIGHT, G_POWER, G_THRESHOLD, AL_ENABLED, AL_WEIGHT,
+ AL_POWER, AL_OFFSET, AL_STEP, AL_THRESHOLD, AL_ORIENTATIONS, XY_GOAL_TOL, YAW_GOAL_TOL,
  MODEL_TAU_V, MODEL_TAU_W, MODEL_DELAY) = range(len(TABLE))
+#: summ[b]: the trajectory's end (x, y, yaw), its mean distance to the goal, then every
+#: ``trajectory_point_step``-th point (x, y, yaw) from its first, for the path align critic
+S_X, S_Y, S_YAW, S_GOAL, S_STRIDED = 0, 1, 2, 3, 4
 
 #: commands remembered for the delay model (sent[0] = the last one sent)
 SENT_LEN = 64
@@ -105,8 +116,10 @@ def mppi_state(mp, seed: int):
 
 def mppi_scratch(mp):
     """Work arrays of one call, ``(cv, summ, costs)``: cv (batch_size, time_steps, 2) the
-    sampled controls after the acceleration clip; summ (batch_size, 4) each trajectory's
-    end (x, y, yaw) and mean distance to the goal; costs (batch_size,).  Overwritten by
-    every call; may be shared by runs that do not step at the same time."""
+    sampled controls after the acceleration clip; summ (batch_size, 4 + 3 m) each
+    trajectory's summary (the ``S_*`` slots; m = ceil(time_steps / trajectory_point_step)
+    strided points); costs (batch_size,).  Overwritten by every call; may be shared by
+    runs that do not step at the same time."""
     b, t = int(mp[BATCH_SIZE]), int(mp[TIME_STEPS])
-    return np.zeros((b, t, 2)), np.zeros((b, 4)), np.zeros(b)
+    m = -(-t // int(mp[AL_STEP]))
+    return np.zeros((b, t, 2)), np.zeros((b, S_STRIDED + 3 * m)), np.zeros(b)

@@ -6,7 +6,8 @@ Sources: ros-navigation/navigation2, branch jazzy, commit f4108e5b1c2b,
 ``src/optimizer.cpp`` (``integrateStateVelocities``), ``tools/utils.hpp``
 (``savitskyGolayFilter``); the lag: :func:`.velocity_lag.lag_segment` (issue 13's model).
 Each rollout writes, per sample b, the clipped controls ``cv[b]`` (T, 2) and the summary
-``summ[b]`` = (x_T [m], y_T [m], yaw_T [rad], mean_t |p_t - goal| [m]).
+``summ[b]`` = (x_T [m], y_T [m], yaw_T [rad], mean_t |p_t - goal| [m], then the strided
+points (x, y, yaw) at t = 0, s, 2 s, ... with s = ``trajectory_point_step``).
 """
 from __future__ import annotations
 
@@ -15,8 +16,8 @@ import math
 import numpy as np
 
 from ._jit import JIT_OPTIONS, kernel, numba
-from .mppi_params import (A_HIST, A_SENT, AX_MAX, AX_MIN, AZ_MAX, MODEL_DELAY, MODEL_DT,
-                          MODEL_TAU_V, MODEL_TAU_W, SENT_LEN)
+from .mppi_params import (A_HIST, A_SENT, AL_STEP, AX_MAX, AX_MIN, AZ_MAX, MODEL_DELAY,
+                          MODEL_DT, MODEL_TAU_V, MODEL_TAU_W, S_STRIDED, SENT_LEN)
 from .velocity_lag import lag_segment
 
 NAN = math.nan
@@ -42,6 +43,7 @@ def rollout_nav2(x, y, th, v0, w0, gx, gy, seq, noise, cv, summ, mp):
     nb, nt = noise.shape[0], noise.shape[1]
     dt = mp[MODEL_DT]
     lo, hi, dw = dt * mp[AX_MIN], dt * mp[AX_MAX], dt * mp[AZ_MAX]
+    step = int(mp[AL_STEP])
     for b in range(nb):
         px, py, yaw = x, y, th
         vl, wl = v0, w0
@@ -55,6 +57,9 @@ def rollout_nav2(x, y, th, v0, w0, gx, gy, seq, noise, cv, summ, mp):
             py += dt * vl * math.sin(yaw)
             yaw += dt * wl
             gsum += math.hypot(px - gx, py - gy)
+            if t % step == 0:
+                j = S_STRIDED + 3 * (t // step)
+                summ[b, j], summ[b, j + 1], summ[b, j + 2] = px, py, yaw
         cv[b, nt - 1, 0] = seq[nt - 1, 0] + noise[b, nt - 1, 0]  # never clipped in Nav2
         cv[b, nt - 1, 1] = seq[nt - 1, 1] + noise[b, nt - 1, 1]
         summ[b, 0], summ[b, 1], summ[b, 2], summ[b, 3] = px, py, yaw, gsum / nt
@@ -81,6 +86,7 @@ def rollout_lag(x, y, th, v0, w0, period, gx, gy, seq, noise, cv, summ, aux, mp)
     gv = lag_segment(0.0, 1.0, mp[MODEL_TAU_V], NAN, dt)
     gw = lag_segment(0.0, 1.0, mp[MODEL_TAU_W], NAN, dt)
     lo, hi, dw = dt * mp[AX_MIN], dt * mp[AX_MAX], dt * mp[AZ_MAX]
+    step = int(mp[AL_STEP])
     src = np.empty(nt, dtype=np.int64)
     for t in range(nt):
         src[t] = min(delayed_source(t, dt, delay, period), nt - 1)
@@ -107,6 +113,9 @@ def rollout_lag(x, y, th, v0, w0, period, gx, gy, seq, noise, cv, summ, aux, mp)
             yaw += dt * wm
             vv, ww = vn, wn
             gsum += math.hypot(px - gx, py - gy)
+            if t % step == 0:
+                j = S_STRIDED + 3 * (t // step)
+                summ[b, j], summ[b, j + 1], summ[b, j + 2] = px, py, yaw
         summ[b, 0], summ[b, 1], summ[b, 2], summ[b, 3] = px, py, yaw, gsum / nt
 
 
