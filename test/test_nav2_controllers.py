@@ -284,7 +284,8 @@ def test_mppi_rollout_of_a_known_sequence():
     mp = mpp.pack_mppi({'batch_size': 1})
     seq = np.zeros((56, 2))
     seq[:, 0], seq[:, 1] = 0.1, 0.15
-    noise, cv, summ = np.zeros((1, 56, 2)), np.zeros((1, 56, 2)), np.zeros((1, 4))
+    noise = np.zeros((1, 56, 2))
+    cv, summ, _ = mpp.mppi_scratch(mp)
     rollout_nav2(0.0, 0.0, 0.0, 0.0, 0.0, 10.0, 0.0, seq, noise, cv, summ, mp)
     # step 0 moves at the measured (0, 0), steps 1..55 at (0.1, 0.15) (within 3 * 0.05 and
     # 3.5 * 0.05 of 0): yaw_T = 55 * 0.05 * 0.15 = 0.4125; step k moves 0.05 * 0.1 along
@@ -299,7 +300,8 @@ def test_mppi_lag_rollout_against_the_exponential_response():
     mp = mpp.pack_mppi({'batch_size': 1, 'model_tau_v': 0.2, 'ax_max': 100.0, 'ax_min': -100.0})
     seq = np.zeros((56, 2))
     seq[:, 0] = 0.5
-    noise, cv, summ, aux = np.zeros((1, 56, 2)), np.zeros((1, 56, 2)), np.zeros((1, 4)), np.zeros(mpp.N_AUX)
+    noise, aux = np.zeros((1, 56, 2)), np.zeros(mpp.N_AUX)
+    cv, summ, _ = mpp.mppi_scratch(mp)
     rollout_lag(0.0, 0.0, 0.0, 0.0, 0.0, 0.05, 9.0, 0.0, seq, noise, cv, summ, aux, mp)
     # v(t) = 0.5 (1 - exp(-t / 0.2)): x(2.8) = 0.5 (2.8 - 0.2 (1 - e^-14)) = 1.3 (trapezoid
     # error ~ dt^2 / 12 * |v'| range = 2e-4 * 2.5 ...)
@@ -331,6 +333,17 @@ def test_mppi_sequence_limits():
     constrain_sequence(seq, mp)
     # v clipped to 0.5, then |dv| <= 3 * 0.05 = 0.15 per step; w to 1.9, |dw| <= 0.175
     assert seq == pytest.approx(np.array([[0.5, 1.9], [0.35, 1.725], [0.45, 1.55]]))
+
+
+def test_mppi_rejects_arrays_of_the_wrong_shape():
+    mp = mpp.pack_mppi({'batch_size': 4})
+    seq, aux, noise = mpp.mppi_state(mp, 0)
+    cv, summ, costs = mpp.mppi_scratch(mpp.pack_mppi({'batch_size': 5}))
+    from diffbot_interception.core.mppi import mppi_step
+    with pytest.raises(ValueError, match='do not match batch_size'):
+        mppi_step(0.0, 0.0, 0.0, 0.0, 0.0, 0.02, line(), mp, seq, aux, noise, cv, summ, costs)
+    with pytest.raises(ValueError, match='path must be'):
+        rpp.rpp_step(0.0, 0.0, 0.0, 0.0, 0.0, 0.02, np.zeros((5, 2)), rpp.pack_rpp(), rpp.rpp_state())
 
 
 def test_savitzky_golay_keeps_a_ramp():

@@ -147,6 +147,8 @@ def graceful_step(x, y, th, v, w, path, gp, st):
     """One Graceful command from the pose (x [m], y [m], th [rad]) (the measured v, w are
     unused, as in Nav2): (v_c [m/s], w_c [rad/s], status).  ``path`` (n, 3) float64, ``gp``
     from :func:`pack_graceful`, ``st`` from :func:`graceful_state` (updated in place)."""
+    if path.shape[0] < 1 or path.shape[1] < 3 or st.shape[0] < N_STATE:
+        raise ValueError('path must be (n, 3) with n >= 1 and st a state vector of N_STATE')
     if goal_check(x, y, th, path, gp[XY_GOAL_TOL], gp[YAW_GOAL_TOL], st, ST_GOAL_XY):
         return 0.0, 0.0, GOAL_REACHED
     start = int(st[ST_INDEX])

@@ -42,9 +42,9 @@ import numpy as np
 from ._jit import JIT_OPTIONS, kernel, numba
 from .mppi_critics import (furthest_reached, goal_cost, path_align_cost, path_angle_cost,
                            path_follow_cost, pose_point_angle)
-from .mppi_params import (A_CALLS, A_GOAL_XY, A_INDEX, AL_ENABLED, AL_OFFSET, AL_ORIENTATIONS,
-                          AL_POWER, AL_THRESHOLD, AL_WEIGHT, A_NOISE_READY, A_RNG_HI, A_RNG_LO,
-                          A_SENT, AX_MAX, AX_MIN, AZ_MAX, G_POWER, G_THRESHOLD, G_WEIGHT, GAMMA,
+from .mppi_params import (A_CALLS, A_GOAL_XY, A_INDEX, A_NOISE_READY, A_RNG_HI, A_RNG_LO,
+                          A_SENT, AL_ENABLED, AL_OFFSET, AL_ORIENTATIONS, AL_POWER, AL_STEP,
+                          AL_THRESHOLD, AL_WEIGHT, BATCH_SIZE, N_AUX, S_STRIDED, TIME_STEPS, AX_MAX, AX_MIN, AZ_MAX, G_POWER, G_THRESHOLD, G_WEIGHT, GAMMA,
                           ITERATION_COUNT, MAX_SEARCH_DIST, MODEL_DELAY, MODEL_DT, MODEL_TAU_V,
                           MODEL_TAU_W, PA_MAX_ANGLE, PA_MODE, PA_OFFSET, PA_POWER, PA_THRESHOLD,
                           PA_WEIGHT, PF_OFFSET, PF_POWER, PF_THRESHOLD, PF_WEIGHT, PRUNE_DISTANCE,
@@ -178,6 +178,20 @@ def shift_sequence(seq, f):
 
 
 @_njit
+def check_arrays(mp, seq, aux, noise, cv, summ, costs):
+    """Raise ValueError unless the state and work arrays have the shapes ``mp`` implies
+    (the kernels do not check bounds: a wrong shape would write outside an array)."""
+    nb, nt = int(mp[BATCH_SIZE]), int(mp[TIME_STEPS])
+    m = -(-nt // int(mp[AL_STEP]))
+    if (seq.shape[0] != nt or seq.shape[1] != 2 or aux.shape[0] != N_AUX
+            or noise.shape[0] != nb or noise.shape[1] != nt or noise.shape[2] != 2
+            or cv.shape[0] != nb or cv.shape[1] != nt or cv.shape[2] != 2
+            or summ.shape[0] != nb or summ.shape[1] != S_STRIDED + 3 * m or costs.shape[0] != nb):
+        raise ValueError('mppi: state or work arrays do not match batch_size / time_steps '
+                         '(make them with mppi_state and mppi_scratch)')
+
+
+@_njit
 def mppi_step(x, y, th, v, w, period, path, mp, seq, aux, noise, cv, summ, costs):
     """One MPPI command: (v_c [m/s], w_c [rad/s], status) for the pose (x [m], y [m],
     th [rad]), the measured (v [m/s], w [rad/s]) and the control period [s].
@@ -186,6 +200,9 @@ def mppi_step(x, y, th, v, w, period, path, mp, seq, aux, noise, cv, summ, costs
     ``seq, aux, noise`` from :func:`.mppi_params.mppi_state` and the work arrays
     ``cv, summ, costs`` from :func:`.mppi_params.mppi_scratch` (all updated in place).
     """
+    check_arrays(mp, seq, aux, noise, cv, summ, costs)
+    if path.shape[0] < 1 or path.shape[1] < 3:
+        raise ValueError('mppi: path must be an array (n, 3) with n >= 1')
     if goal_check(x, y, th, path, mp[XY_GOAL_TOL], mp[YAW_GOAL_TOL], aux, A_GOAL_XY):
         return 0.0, 0.0, GOAL_REACHED
     start = int(aux[A_INDEX])

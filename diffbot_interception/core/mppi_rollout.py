@@ -57,8 +57,8 @@ def rollout_nav2(x, y, th, v0, w0, gx, gy, seq, noise, cv, summ, mp):
             py += dt * vl * math.sin(yaw)
             yaw += dt * wl
             gsum += math.hypot(px - gx, py - gy)
-            if t % step == 0:
-                j = S_STRIDED + 3 * (t // step)
+            j = S_STRIDED + 3 * (t // step)
+            if t % step == 0 and j + 2 < summ.shape[1]:  # (a narrower summ: ends only)
                 summ[b, j], summ[b, j + 1], summ[b, j + 2] = px, py, yaw
         cv[b, nt - 1, 0] = seq[nt - 1, 0] + noise[b, nt - 1, 0]  # never clipped in Nav2
         cv[b, nt - 1, 1] = seq[nt - 1, 1] + noise[b, nt - 1, 1]
@@ -113,8 +113,8 @@ def rollout_lag(x, y, th, v0, w0, period, gx, gy, seq, noise, cv, summ, aux, mp)
             yaw += dt * wm
             vv, ww = vn, wn
             gsum += math.hypot(px - gx, py - gy)
-            if t % step == 0:
-                j = S_STRIDED + 3 * (t // step)
+            j = S_STRIDED + 3 * (t // step)
+            if t % step == 0 and j + 2 < summ.shape[1]:  # (a narrower summ: ends only)
                 summ[b, j], summ[b, j + 1], summ[b, j + 2] = px, py, yaw
         summ[b, 0], summ[b, 1], summ[b, 2], summ[b, 3] = px, py, yaw, gsum / nt
 

@@ -175,6 +175,8 @@ def rpp_step(x, y, th, v, w, dt, path, rp, st):
     ``path`` (n, 3) float64, ``rp`` from :func:`pack_rpp`, ``st`` from :func:`rpp_state`
     (updated in place).  Equations: the module docstring.
     """
+    if path.shape[0] < 1 or path.shape[1] < 3 or st.shape[0] < N_STATE:
+        raise ValueError('path must be (n, 3) with n >= 1 and st a state vector of N_STATE')
     if goal_check(x, y, th, path, rp[XY_GOAL_TOL], rp[YAW_GOAL_TOL], st, ST_GOAL_XY):
         return 0.0, 0.0, GOAL_REACHED
     i0, i1 = rpp_window(x, y, path, rp, st)
