@@ -357,6 +357,26 @@ def test_savitzky_golay_keeps_a_ramp():
     assert aux[mpp.A_HIST + 6] == pytest.approx(0.1)  # history takes the command sent
 
 
+_SEQUENCE = """
+import json, numpy as np
+from diffbot_interception.core.mppi import Mppi
+from diffbot_interception.core.mppi_params import pack_mppi
+from diffbot_interception.core.path_follow import prepare_path
+P = prepare_path(np.array([[0.0, 0.0], [3.0, 0.0]]))
+m = Mppi(pack_mppi({'batch_size': 20, 'regenerate_noises': True, 'model_tau_v': 0.05,
+                    'model_delay': 0.03}), 3)
+print(json.dumps([m.step(0.01 * k, 0.1, 0.0, 0.1, 0.0, 0.02, P)[:2] for k in range(5)]))
+"""
+
+
+def test_mppi_compiled_equals_plain_python():
+    """The noise generator's uint64 arithmetic and every kernel agree bit for bit."""
+    import os
+    runs = [subprocess.run([sys.executable, '-c', _SEQUENCE], capture_output=True, text=True, check=True,
+                           env={**os.environ, 'NUMBA_DISABLE_JIT': flag}).stdout for flag in ('0', '1')]
+    assert runs[0] == runs[1] and len(runs[0]) > 50
+
+
 def test_controllers_are_not_imported_by_the_simulator():
     """Their numba kernels must not be compiled or loaded by ``diffbot simulate``."""
     code = ('import sys, diffbot_interception.core.simulate, diffbot_interception.core.params; '
