@@ -4,7 +4,7 @@ Each controller is called from Python exactly as a node would call it once per c
 period (Python floats, the (n, 3) path array, the packed parameters and the state arrays),
 inside a closed loop with a plain unicycle so that every call sees a new pose; only the
 call is timed (``time.perf_counter_ns``).  The process is pinned to one CPU and numba to
-one thread.  Path: 0.9 of a circle of radius 2 m from the origin, poses at most 0.05 m apart (399).
+one thread.  Path: y = 0.5 sin(x / 1.5 m), x in [0, 20] m, poses at most 0.05 m apart.
 
 Targets: RPP and Graceful p99 below 1000 us (a 1 kHz loop); MPPI with Nav2's defaults
 (batch_size 1000, time_steps 56 x model_dt 0.05 s = 2.8 s) p99 below 20 ms (50 Hz).
@@ -54,10 +54,12 @@ print(json.dumps(out))
 '''
 
 
-def circle_path():
+def wave_path():
+    """y = 0.5 sin(x / 1.5) for x in [0, 20] m: curving all along, its goal far away (MPPI's
+    goal critic takes over within 1.4 m of the goal, Euclidean, whatever the path between)."""
     from diffbot_interception.core.path_follow import prepare_path
-    a = np.linspace(-math.pi / 2, 1.3 * math.pi, 200)  # 0.9 of a lap: the goal is not the start
-    return prepare_path(np.column_stack([2.0 * np.cos(a), 2.0 + 2.0 * np.sin(a)]), 0.05)
+    x = np.linspace(0.0, 20.0, 400)
+    return prepare_path(np.column_stack([x, 0.5 * np.sin(x / 1.5)]), 0.05)
 
 
 def pin_one_core() -> str:
@@ -71,13 +73,16 @@ def pin_one_core() -> str:
 
 
 def time_loop(call, n: int, dt: float) -> np.ndarray:
-    """Per-call times [us] of ``call(x, y, th, v, w) -> (v, w, status)`` in a closed loop."""
-    x, y, th, v, w = 0.0, 0.05, 0.05, 0.0, 0.0
+    """Per-call times [us] of ``call(x, y, th, v, w) -> (v, w, status)`` in a closed loop.
+    Raises if a call does not follow the path (a stopped controller would time nothing)."""
+    x, y, th, v, w = 0.0, 0.05, 0.3, 0.0, 0.0
     out = np.empty(n)
     for k in range(n):
         t0 = time.perf_counter_ns()
-        v, w, _ = call(x, y, th, v, w)
+        v, w, status = call(x, y, th, v, w)
         out[k] = (time.perf_counter_ns() - t0) * 1e-3
+        if status not in (0, 1):  # FOLLOWING, ROTATING
+            raise RuntimeError(f'call {k} returned status {status} at ({x:.2f}, {y:.2f})')
         x, y, th = x + dt * v * math.cos(th), y + dt * v * math.sin(th), th + dt * w
     return out
 
@@ -85,7 +90,7 @@ def time_loop(call, n: int, dt: float) -> np.ndarray:
 def fast_controllers(n: int) -> dict:
     """{name: per-call times [us]} of RPP and Graceful at 1 kHz."""
     from diffbot_interception.core import graceful, rpp
-    path = circle_path()
+    path = wave_path()
     rp, gp = rpp.pack_rpp(), graceful.pack_graceful()
     out = {}
     for name, fn, st in (('rpp', lambda x, y, th, v, w, s: rpp.rpp_step(x, y, th, v, w, 1e-3, path, rp, s),
@@ -103,7 +108,7 @@ def mppi_times(n: int, overrides: dict) -> np.ndarray:
     """Per-call times [us] of MPPI at 50 Hz with ``overrides`` of Nav2's defaults."""
     from diffbot_interception.core.mppi import Mppi
     from diffbot_interception.core.mppi_params import pack_mppi
-    path = circle_path()
+    path = wave_path()
     Mppi(pack_mppi({'batch_size': 10}), 0).step(0.0, 0.0, 0.0, 0.0, 0.0, 0.02, path)  # compile
     m = Mppi(pack_mppi(overrides), 1)
     return time_loop(lambda x, y, th, v, w: m.step(x, y, th, v, w, 0.02, path), n, 0.02)

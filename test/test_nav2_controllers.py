@@ -13,7 +13,7 @@ import pytest
 from diffbot_interception.core import graceful as gr
 from diffbot_interception.core import mppi_params as mpp
 from diffbot_interception.core import rpp
-from diffbot_interception.core.mppi import Mppi, constrain_sequence, score, softmax_update
+from diffbot_interception.core.mppi import Mppi, constrain_sequence, mppi_step, score, softmax_update
 from diffbot_interception.core.mppi_rollout import rollout_lag, rollout_nav2, savitzky_golay
 from diffbot_interception.core.path_follow import (FOLLOWING, GOAL_REACHED, NO_VALID_CONTROL,
                                                    ROTATING, prepare_path)
@@ -339,7 +339,6 @@ def test_mppi_rejects_arrays_of_the_wrong_shape():
     mp = mpp.pack_mppi({'batch_size': 4})
     seq, aux, noise = mpp.mppi_state(mp, 0)
     cv, summ, costs = mpp.mppi_scratch(mpp.pack_mppi({'batch_size': 5}))
-    from diffbot_interception.core.mppi import mppi_step
     with pytest.raises(ValueError, match='do not match batch_size'):
         mppi_step(0.0, 0.0, 0.0, 0.0, 0.0, 0.02, line(), mp, seq, aux, noise, cv, summ, costs)
     with pytest.raises(ValueError, match='path must be'):
@@ -355,6 +354,57 @@ def test_savitzky_golay_keeps_a_ramp():
     savitzky_golay(seq, aux, 0, np.zeros((1, 56, 2)))
     assert seq[:51, 0] == pytest.approx(expected[:51, 0], abs=1e-12)
     assert aux[mpp.A_HIST + 6] == pytest.approx(0.1)  # history takes the command sent
+
+
+def _batch_loop(code, poses, n, dt, path, p, st, seq, aux, noise, cv, summ, costs, out):
+    """A batch simulator's loop, as the project's simulate._rollout is compiled: for each
+    step, every run (state row r), its own Euler unicycle; out[r, k] = (v, w)."""
+    for k in range(n):
+        for r in range(poses.shape[0]):
+            x, y, th = poses[r, 0], poses[r, 1], poses[r, 2]
+            v, w = poses[r, 3], poses[r, 4]
+            if code == 0:
+                v, w, _ = rpp.rpp_step(x, y, th, v, w, dt, path, p, st[r])
+            elif code == 1:
+                v, w, _ = gr.graceful_step(x, y, th, v, w, path, p, st[r])
+            else:
+                v, w, _ = mppi_step(x, y, th, v, w, dt, path, p, seq[r], aux[r], noise[r], cv, summ, costs)
+            out[r, k, 0], out[r, k, 1] = v, w
+            poses[r, 0], poses[r, 1] = x + dt * v * math.cos(th), y + dt * v * math.sin(th)
+            poses[r, 2], poses[r, 3], poses[r, 4] = th + dt * w, v, w
+
+
+def test_the_kernels_run_in_a_compiled_batch_loop_as_per_call():
+    """Each controller inside a loop compiled without numba's runtime (``_nrt=False``, as
+    the batch simulator's) gives the same commands as calling it from Python."""
+    import numba
+    loop = numba.njit(_nrt=False)(_batch_loop)
+    path, n, runs = line(4.0), 30, 2
+    mp = mpp.pack_mppi({'batch_size': 50, 'model_tau_v': 0.05, 'model_delay': 0.04,
+                        'PathAlignCritic.enabled': True})
+    for code, p, make in ((0, rpp.pack_rpp(), rpp.rpp_state), (1, GP, gr.graceful_state),
+                          (2, mp, None)):
+        start = np.array([[0.0, 0.2, 0.1, 0.0, 0.0], [0.1, -0.25, -0.2, 0.0, 0.0]])
+        st = np.array([make() for _ in range(runs)]) if make else np.zeros((runs, 1))
+        states = [mpp.mppi_state(mp, r) for r in range(runs)]
+        seq, aux, noise = (np.array([s[i] for s in states]) for i in range(3))
+        cv, summ, costs = mpp.mppi_scratch(mp)
+        out = np.zeros((runs, n, 2))
+        loop(code, start.copy(), n, DT, path, p, st, seq, aux, noise, cv, summ, costs, out)
+        for r in range(runs):
+            if code == 2:
+                m = Mppi(mp, r)
+                call = lambda x, y, th, v, w: m.step(x, y, th, v, w, DT, path)  # noqa: E731
+            else:
+                s_r = make()
+                fn = rpp.rpp_step if code == 0 else None
+                call = ((lambda x, y, th, v, w: fn(x, y, th, v, w, DT, path, p, s_r)) if code == 0 else
+                        (lambda x, y, th, v, w: gr.graceful_step(x, y, th, v, w, path, p, s_r)))
+            x, y, th, v, w = start[r]
+            for k in range(n):
+                v, w, _ = call(x, y, th, v, w)
+                assert (v, w) == (out[r, k, 0], out[r, k, 1]), (code, r, k)
+                x, y, th = x + DT * v * math.cos(th), y + DT * v * math.sin(th), th + DT * w
 
 
 _SEQUENCE = """

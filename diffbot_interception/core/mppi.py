@@ -94,7 +94,8 @@ def score(x, y, th, path, i0, i1, summ, costs, mp):
     n = path.shape[0]
     gx, gy = path[n - 1, 0], path[n - 1, 1]
     d_goal = math.hypot(gx - x, gy - y)
-    costs[:] = 0.0
+    for b in range(costs.shape[0]):
+        costs[b] = 0.0
     pf_on = mp[PF_WEIGHT] > 0.0 and i1 - i0 >= 2 and not d_goal < mp[PF_THRESHOLD]
     pa_on = mp[PA_WEIGHT] > 0.0 and not d_goal < mp[PA_THRESHOLD]
     al_on = mp[AL_ENABLED] != 0.0 and not d_goal < mp[AL_THRESHOLD]
@@ -114,12 +115,8 @@ def score(x, y, th, path, i0, i1, summ, costs, mp):
                                             path[k, 1], path[k, 2], mode, mp[PA_WEIGHT], mp[PA_POWER])
         size = f - i0  # Nav2: the window's poses before the furthest reached
         if al_on and size >= max(int(mp[AL_OFFSET]), 1):
-            cum = np.zeros(size)
-            for i in range(1, size):
-                cum[i] = cum[i - 1] + math.hypot(path[i0 + i, 0] - path[i0 + i - 1, 0],
-                                                 path[i0 + i, 1] - path[i0 + i - 1, 1])
             for b in range(costs.shape[0]):
-                costs[b] += path_align_cost(summ, b, path, i0, cum, size, mp[AL_ORIENTATIONS] != 0.0,
+                costs[b] += path_align_cost(summ, b, path, i0, size, mp[AL_ORIENTATIONS] != 0.0,
                                             mp[AL_WEIGHT], mp[AL_POWER])
     if mp[G_WEIGHT] > 0.0 and d_goal < mp[G_THRESHOLD]:
         for b in range(costs.shape[0]):
@@ -142,7 +139,8 @@ def softmax_update(seq, cv, costs, mp):
     for b in range(nb):
         costs[b] = math.exp(-(costs[b] - c_min) / mp[TEMPERATURE])
         total += costs[b]
-    seq[:, :] = 0.0
+    for t in range(nt):
+        seq[t, 0], seq[t, 1] = 0.0, 0.0
     for b in range(nb):
         wb = costs[b] / total
         for t in range(nt):

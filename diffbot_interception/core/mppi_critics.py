@@ -106,33 +106,35 @@ def goal_cost(mean_dist, weight, power):
 
 
 @kernel
-def closest_path_pt(cum, size, dist, init):
-    """Nav2's ``findClosestPathPt``: the index in cum[0:size] (arc lengths [m], from 0)
-    nearest to dist [m], searched forward from init."""
-    prev = cum[init] if init != 0 else 0.0
+def closest_path_pt(path, i0, size, dist, init, d_init):
+    """Nav2's ``findClosestPathPt`` over window poses i0..i0+size-1: the index (from 0) whose
+    arc length from pose i0 is nearest to dist [m], searched forward from init, whose arc
+    length is d_init; returns (index, its arc length)."""
+    prev = d_init
+    d = d_init
     for i in range(init + 1, size):
-        d = cum[i]
+        d = prev + math.hypot(path[i0 + i, 0] - path[i0 + i - 1, 0], path[i0 + i, 1] - path[i0 + i - 1, 1])
         if d > dist:
             if dist - prev < d - dist:
-                return i - 1
-            return i
+                return i - 1, prev
+            return i, d
         prev = d
-    return size - 1
+    return size - 1, prev
 
 
 @kernel
-def path_align_cost(summ, b, path, i0, cum, size, orientations, weight, power):
+def path_align_cost(summ, b, path, i0, size, orientations, weight, power):
     """Path align critic of trajectory b (its strided points in summ[b]) against window
-    poses i0..i0+size-1 with arc lengths cum[0:size]."""
+    poses i0..i0+size-1."""
     m = (summ.shape[1] - S_STRIDED) // 3
-    total, count, pt, dist = 0.0, 0, 0, 0.0
+    total, count, pt, d_pt, dist = 0.0, 0, 0, 0.0, 0.0
     xp, yp = summ[b, S_STRIDED], summ[b, S_STRIDED + 1]
     for j in range(1, m):
         q = S_STRIDED + 3 * j
         xq, yq = summ[b, q], summ[b, q + 1]
         dist += math.hypot(xq - xp, yq - yp)
         xp, yp = xq, yq
-        pt = closest_path_pt(cum, size, dist, pt)
+        pt, d_pt = closest_path_pt(path, i0, size, dist, pt, d_pt)
         dx, dy = path[i0 + pt, 0] - xq, path[i0 + pt, 1] - yq
         count += 1
         if orientations:

@@ -13,8 +13,6 @@ from __future__ import annotations
 
 import math
 
-import numpy as np
-
 from ._jit import JIT_OPTIONS, kernel, numba
 from .mppi_params import (A_HIST, A_SENT, AL_STEP, AX_MAX, AX_MIN, AZ_MAX, MODEL_DELAY,
                           MODEL_DT, MODEL_TAU_V, MODEL_TAU_W, S_STRIDED, SENT_LEN)
@@ -80,16 +78,14 @@ def delayed_source(t, dt, delay, period):
 def rollout_lag(x, y, th, v0, w0, period, gx, gy, seq, noise, cv, summ, aux, mp):
     """Rollout with the identified lag: V_{t+1} = V_t + g (c(t dt - delay) - V_t), where
     g = lag_segment(0, 1, tau, NaN, dt) is the model's step response after dt (the model
-    without rate limit is linear, so this is :func:`.velocity_lag.lag_segment` itself)."""
+    without rate limit is linear, so this is :func:`.velocity_lag.lag_segment` itself).
+    No allocation (callable from loops compiled without numba's runtime)."""
     nb, nt = noise.shape[0], noise.shape[1]
     dt, delay = mp[MODEL_DT], mp[MODEL_DELAY]
     gv = lag_segment(0.0, 1.0, mp[MODEL_TAU_V], NAN, dt)
     gw = lag_segment(0.0, 1.0, mp[MODEL_TAU_W], NAN, dt)
     lo, hi, dw = dt * mp[AX_MIN], dt * mp[AX_MAX], dt * mp[AZ_MAX]
     step = int(mp[AL_STEP])
-    src = np.empty(nt, dtype=np.int64)
-    for t in range(nt):
-        src[t] = min(delayed_source(t, dt, delay, period), nt - 1)
     for b in range(nb):
         vl, wl = aux[A_SENT], aux[A_SENT + 1]  # commands clipped against the last sent one
         for t in range(nt):
@@ -99,7 +95,7 @@ def rollout_lag(x, y, th, v0, w0, period, gx, gy, seq, noise, cv, summ, aux, mp)
         px, py, yaw, vv, ww = x, y, th, v0, w0
         gsum = 0.0
         for t in range(nt):
-            m = src[t]
+            m = min(delayed_source(t, dt, delay, period), nt - 1)
             if m >= 0:
                 rv, rw = cv[b, m, 0], cv[b, m, 1]
             else:
@@ -122,24 +118,22 @@ def rollout_lag(x, y, th, v0, w0, period, gx, gy, seq, noise, cv, summ, aux, mp)
 @_njit
 def savitzky_golay(seq, aux, k, tmp):
     """Nav2's ``savitskyGolayFilter`` of seq (T, 2) in place (T - 1 >= 20), the history in
-    aux[A_HIST:] (4 x (v, w), oldest first) updated with seq[k]; tmp: any (>= T, 2) scratch
-    taken from ``tmp[0]``."""
+    aux[A_HIST:] (4 x (v, w), oldest first) updated with seq[k]; tmp: any (>= 1, >= T, 2)
+    scratch, of which tmp[0] is used."""
     n = seq.shape[0] - 1
     if n < 20:
         return
     init = tmp[0]
-    init[:, :] = seq
+    for t in range(n + 1):
+        init[t, 0], init[t, 1] = seq[t, 0], seq[t, 1]
     for c in range(2):
-        p = [aux[A_HIST + c], aux[A_HIST + 2 + c], aux[A_HIST + 4 + c], aux[A_HIST + 6 + c],
-             init[0, c], init[1, c], init[2, c], init[3, c], init[4, c]]
+        p0, p1, p2, p3 = aux[A_HIST + c], aux[A_HIST + 2 + c], aux[A_HIST + 4 + c], aux[A_HIST + 6 + c]
+        p4, p5, p6, p7, p8 = init[0, c], init[1, c], init[2, c], init[3, c], init[4, c]
         for idx in range(n):
-            acc = 0.0
-            for j in range(9):
-                acc += SG[j] * p[j]
-            seq[idx, c] = acc / 231.0
-            for j in range(8):
-                p[j] = p[j + 1]
-            p[8] = init[idx + 5, c] if idx + 5 < n else init[n, c]
+            seq[idx, c] = (SG[0] * p0 + SG[1] * p1 + SG[2] * p2 + SG[3] * p3 + SG[4] * p4
+                           + SG[5] * p5 + SG[6] * p6 + SG[7] * p7 + SG[8] * p8) / 231.0
+            p0, p1, p2, p3, p4, p5, p6, p7 = p1, p2, p3, p4, p5, p6, p7, p8
+            p8 = init[idx + 5, c] if idx + 5 < n else init[n, c]
     for j in range(6):
         aux[A_HIST + j] = aux[A_HIST + 2 + j]
     aux[A_HIST + 6], aux[A_HIST + 7] = seq[k, 0], seq[k, 1]
