@@ -7,7 +7,9 @@ call is timed (``time.perf_counter_ns``).  The process is pinned to one CPU and 
 one thread.  Path: y = 0.5 sin(x / 1.5 m), x in [0, 20] m, poses at most 0.05 m apart.
 
 Targets: RPP and Graceful p99 below 1000 us (a 1 kHz loop); MPPI with Nav2's defaults
-(batch_size 1000, time_steps 56 x model_dt 0.05 s = 2.8 s) p99 below 20 ms (50 Hz).
+(batch_size 1000, time_steps 56 x model_dt 0.05 s = 2.8 s) p99 below 20 ms (50 Hz).  Each
+is given as wall-clock time and as the thread's CPU time per call: on a machine whose load
+exceeds its cores the wall clock includes the time the process waited for a core.
 Compile times are measured in fresh processes: cold (an empty ``NUMBA_CACHE_DIR``) and
 loading from numba's cache.  The load average is printed: other sessions share the cores.
 
@@ -73,14 +75,15 @@ def pin_one_core() -> str:
 
 
 def time_loop(call, n: int, dt: float) -> np.ndarray:
-    """Per-call times [us] of ``call(x, y, th, v, w) -> (v, w, status)`` in a closed loop.
-    Raises if a call does not follow the path (a stopped controller would time nothing)."""
+    """Per-call times [us] of ``call(x, y, th, v, w) -> (v, w, status)`` in a closed loop,
+    (n, 2): wall clock and this thread's CPU time (the CPU time leaves out the waits of an
+    overloaded machine).  Raises if a call stops following the path."""
     x, y, th, v, w = 0.0, 0.05, 0.3, 0.0, 0.0
-    out = np.empty(n)
+    out = np.empty((n, 2))
     for k in range(n):
-        t0 = time.perf_counter_ns()
+        t0, c0 = time.perf_counter_ns(), time.thread_time_ns()
         v, w, status = call(x, y, th, v, w)
-        out[k] = (time.perf_counter_ns() - t0) * 1e-3
+        out[k] = (time.perf_counter_ns() - t0) * 1e-3, (time.thread_time_ns() - c0) * 1e-3
         if status not in (0, 1):  # FOLLOWING, ROTATING
             raise RuntimeError(f'call {k} returned status {status} at ({x:.2f}, {y:.2f})')
         x, y, th = x + dt * v * math.cos(th), y + dt * v * math.sin(th), th + dt * w
@@ -133,9 +136,12 @@ def entry(name, value, unit, target=None):
 
 
 def _stats(prefix, us, target) -> list:
-    return [entry(f'{prefix}.median', np.median(us), 'us per call'),
-            entry(f'{prefix}.p99', np.percentile(us, 99), 'us per call', target),
-            entry(f'{prefix}.max', us.max(), 'us per call')]
+    wall, cpu = us[:, 0], us[:, 1]
+    return [entry(f'{prefix}.median', np.median(wall), 'us per call'),
+            entry(f'{prefix}.p99', np.percentile(wall, 99), 'us per call', target),
+            entry(f'{prefix}.max', wall.max(), 'us per call'),
+            entry(f'{prefix}.cpu.median', np.median(cpu), 'us CPU per call'),
+            entry(f'{prefix}.cpu.p99', np.percentile(cpu, 99), 'us CPU per call', target)]
 
 
 def run(quick: bool = False) -> list[dict]:

@@ -286,13 +286,17 @@ def test_mppi_rollout_of_a_known_sequence():
     seq[:, 0], seq[:, 1] = 0.1, 0.15
     noise = np.zeros((1, 56, 2))
     cv, summ, _ = mpp.mppi_scratch(mp)
-    rollout_nav2(0.0, 0.0, 0.0, 0.0, 0.0, 10.0, 0.0, seq, noise, cv, summ, mp)
+    rollout_nav2(0.0, 0.0, 0.0, 0.0, 0.0, 10.0, 0.0, True, seq, noise, cv, summ, mp)
     # step 0 moves at the measured (0, 0), steps 1..55 at (0.1, 0.15) (within 3 * 0.05 and
     # 3.5 * 0.05 of 0): yaw_T = 55 * 0.05 * 0.15 = 0.4125; step k moves 0.05 * 0.1 along
     # the yaw before it, 0.0075 (k - 1)
     x = sum(0.005 * math.cos(0.0075 * (k - 1)) for k in range(1, 56))
     y = sum(0.005 * math.sin(0.0075 * (k - 1)) for k in range(1, 56))
     assert summ[0, :3] == pytest.approx([x, y, 0.4125], rel=1e-12)
+    # the goal critic's mean distance to (10, 0): 0.05 * sum over the 56 points
+    pts = [(sum(0.005 * math.cos(0.0075 * (k - 1)) for k in range(1, j + 1)),
+            sum(0.005 * math.sin(0.0075 * (k - 1)) for k in range(1, j + 1))) for j in range(56)]
+    assert summ[0, 3] == pytest.approx(np.mean([math.hypot(px - 10.0, py) for px, py in pts]), rel=1e-12)
     assert np.all(cv[0, :, 0] == 0.1)
 
 
@@ -302,7 +306,7 @@ def test_mppi_lag_rollout_against_the_exponential_response():
     seq[:, 0] = 0.5
     noise, aux = np.zeros((1, 56, 2)), np.zeros(mpp.N_AUX)
     cv, summ, _ = mpp.mppi_scratch(mp)
-    rollout_lag(0.0, 0.0, 0.0, 0.0, 0.0, 0.05, 9.0, 0.0, seq, noise, cv, summ, aux, mp)
+    rollout_lag(0.0, 0.0, 0.0, 0.0, 0.0, 0.05, 9.0, 0.0, True, seq, noise, cv, summ, aux, mp)
     # v(t) = 0.5 (1 - exp(-t / 0.2)): x(2.8) = 0.5 (2.8 - 0.2 (1 - e^-14)) = 1.3 (trapezoid
     # error ~ dt^2 / 12 * |v'| range = 2e-4 * 2.5 ...)
     assert summ[0, 0] == pytest.approx(1.3, abs=1e-3)
@@ -310,7 +314,7 @@ def test_mppi_lag_rollout_against_the_exponential_response():
     # trapezoid: 0.05 * (0.25 + 53 * 0.5) = 1.3375
     mp = mpp.pack_mppi({'batch_size': 1, 'model_tau_v': 1e-9, 'model_delay': 0.1,
                         'ax_max': 100.0, 'ax_min': -100.0})
-    rollout_lag(0.0, 0.0, 0.0, 0.0, 0.0, 0.05, 9.0, 0.0, seq, noise, cv, summ, aux, mp)
+    rollout_lag(0.0, 0.0, 0.0, 0.0, 0.0, 0.05, 9.0, 0.0, True, seq, noise, cv, summ, aux, mp)
     assert summ[0, 0] == pytest.approx(1.3375, rel=1e-9)
 
 
@@ -343,6 +347,19 @@ def test_mppi_rejects_arrays_of_the_wrong_shape():
         mppi_step(0.0, 0.0, 0.0, 0.0, 0.0, 0.02, line(), mp, seq, aux, noise, cv, summ, costs)
     with pytest.raises(ValueError, match='path must be'):
         rpp.rpp_step(0.0, 0.0, 0.0, 0.0, 0.0, 0.02, np.zeros((5, 2)), rpp.pack_rpp(), rpp.rpp_state())
+
+
+def test_a_nan_input_gives_no_command_and_leaves_the_state():
+    nan = float('nan')
+    m = Mppi(mpp.pack_mppi({'batch_size': 20}), 0)
+    m.step(0.0, 0.1, 0.0, 0.0, 0.0, DT, line())
+    seq, aux = m.seq.copy(), m.aux.copy()
+    assert m.step(nan, 0.1, 0.0, 0.0, 0.0, DT, line()) == (0.0, 0.0, NO_VALID_CONTROL)
+    assert np.array_equal(seq, m.seq) and np.array_equal(aux, m.aux)
+    assert rpp_call(0.0, 0.0, 0.0, line(), v=nan) == (0.0, 0.0, NO_VALID_CONTROL)
+    st = gr.graceful_state()
+    assert gr.graceful_step(0.0, nan, 0.0, 0.0, 0.0, line(), GP, st) == (0.0, 0.0, NO_VALID_CONTROL)
+    assert np.array_equal(st, gr.graceful_state())
 
 
 def test_savitzky_golay_keeps_a_ramp():

@@ -149,6 +149,9 @@ def graceful_step(x, y, th, v, w, path, gp, st):
     from :func:`pack_graceful`, ``st`` from :func:`graceful_state` (updated in place)."""
     if path.shape[0] < 1 or path.shape[1] < 3 or st.shape[0] < N_STATE:
         raise ValueError('path must be (n, 3) with n >= 1 and st a state vector of N_STATE')
+    if not (math.isfinite(x) and math.isfinite(y) and math.isfinite(th) and math.isfinite(v)
+            and math.isfinite(w)):
+        return 0.0, 0.0, NO_VALID_CONTROL  # a NaN never reaches the state or the wheels
     if goal_check(x, y, th, path, gp[XY_GOAL_TOL], gp[YAW_GOAL_TOL], st, ST_GOAL_XY):
         return 0.0, 0.0, GOAL_REACHED
     start = int(st[ST_INDEX])

@@ -52,8 +52,8 @@ from .mppi_params import (A_CALLS, A_GOAL_XY, A_INDEX, A_NOISE_READY, A_RNG_HI, 
                           VX_STD, WZ_MAX, WZ_STD, XY_GOAL_TOL, YAW_GOAL_TOL)
 from .mppi_rollout import rollout_lag, rollout_nav2, savitzky_golay
 from .mppi_params import mppi_scratch, mppi_state
-from .path_follow import (FOLLOWING, GOAL_REACHED, closest_index, first_after_distance,
-                          goal_check)
+from .path_follow import (FOLLOWING, GOAL_REACHED, NO_VALID_CONTROL, closest_index,
+                          first_after_distance, goal_check)
 
 
 def _njit(fn):
@@ -201,6 +201,11 @@ def mppi_step(x, y, th, v, w, period, path, mp, seq, aux, noise, cv, summ, costs
     check_arrays(mp, seq, aux, noise, cv, summ, costs)
     if path.shape[0] < 1 or path.shape[1] < 3:
         raise ValueError('mppi: path must be an array (n, 3) with n >= 1')
+    if not period > 0.0:
+        raise ValueError('mppi: the control period must be > 0 [s]')
+    if not (math.isfinite(x) and math.isfinite(y) and math.isfinite(th) and math.isfinite(v)
+            and math.isfinite(w)):
+        return 0.0, 0.0, NO_VALID_CONTROL  # a NaN never reaches the state or the wheels
     if goal_check(x, y, th, path, mp[XY_GOAL_TOL], mp[YAW_GOAL_TOL], aux, A_GOAL_XY):
         return 0.0, 0.0, GOAL_REACHED
     start = int(aux[A_INDEX])
@@ -209,15 +214,16 @@ def mppi_step(x, y, th, v, w, period, path, mp, seq, aux, noise, cv, summ, costs
     i1 = first_after_distance(path, i0, mp[PRUNE_DISTANCE])
     lag = mp[MODEL_TAU_V] > 0.0 or mp[MODEL_TAU_W] > 0.0 or mp[MODEL_DELAY] > 0.0
     n = path.shape[0]
+    gx, gy = path[n - 1, 0], path[n - 1, 1]
+    goal_on = mp[G_WEIGHT] > 0.0 and math.hypot(gx - x, gy - y) < mp[G_THRESHOLD]  # as score's
     for _ in range(int(mp[ITERATION_COUNT])):
         if aux[A_NOISE_READY] == 0.0 or mp[REGENERATE_NOISES] != 0.0:
             draw_noise(noise, aux, mp[VX_STD], mp[WZ_STD])
             aux[A_NOISE_READY] = 1.0
         if lag:
-            rollout_lag(x, y, th, v, w, period, path[n - 1, 0], path[n - 1, 1], seq, noise, cv,
-                        summ, aux, mp)
+            rollout_lag(x, y, th, v, w, period, gx, gy, goal_on, seq, noise, cv, summ, aux, mp)
         else:
-            rollout_nav2(x, y, th, v, w, path[n - 1, 0], path[n - 1, 1], seq, noise, cv, summ, mp)
+            rollout_nav2(x, y, th, v, w, gx, gy, goal_on, seq, noise, cv, summ, mp)
         score(x, y, th, path, i0, i1, summ, costs, mp)
         softmax_update(seq, cv, costs, mp)
     f = 0.0

@@ -6,7 +6,8 @@ Sources: ros-navigation/navigation2, branch jazzy, commit f4108e5b1c2b,
 ``src/optimizer.cpp`` (``integrateStateVelocities``), ``tools/utils.hpp``
 (``savitskyGolayFilter``); the lag: :func:`.velocity_lag.lag_segment` (issue 13's model).
 Each rollout writes, per sample b, the clipped controls ``cv[b]`` (T, 2) and the summary
-``summ[b]`` = (x_T [m], y_T [m], yaw_T [rad], mean_t |p_t - goal| [m], then the strided
+``summ[b]`` = (x_T [m], y_T [m], yaw_T [rad], mean_t |p_t - goal| [m] (0 unless
+``goal_on``: the goal critic is on this call), then the strided
 points (x, y, yaw) at t = 0, s, 2 s, ... with s = ``trajectory_point_step``).
 """
 from __future__ import annotations
@@ -36,7 +37,7 @@ def clip_to_accel(c, last, lo, hi):
 
 
 @_njit
-def rollout_nav2(x, y, th, v0, w0, gx, gy, seq, noise, cv, summ, mp):
+def rollout_nav2(x, y, th, v0, w0, gx, gy, goal_on, seq, noise, cv, summ, mp):
     """Nav2's DiffDrive rollout of every sample (velocity = the clipped command, one step late)."""
     nb, nt = noise.shape[0], noise.shape[1]
     dt = mp[MODEL_DT]
@@ -54,7 +55,8 @@ def rollout_nav2(x, y, th, v0, w0, gx, gy, seq, noise, cv, summ, mp):
             px += dt * vl * math.cos(yaw)
             py += dt * vl * math.sin(yaw)
             yaw += dt * wl
-            gsum += math.hypot(px - gx, py - gy)
+            if goal_on:  # only the goal critic needs it
+                gsum += math.hypot(px - gx, py - gy)
             j = S_STRIDED + 3 * (t // step)
             if t % step == 0 and j + 2 < summ.shape[1]:  # (a narrower summ: ends only)
                 summ[b, j], summ[b, j + 1], summ[b, j + 2] = px, py, yaw
@@ -75,7 +77,7 @@ def delayed_source(t, dt, delay, period):
 
 
 @_njit
-def rollout_lag(x, y, th, v0, w0, period, gx, gy, seq, noise, cv, summ, aux, mp):
+def rollout_lag(x, y, th, v0, w0, period, gx, gy, goal_on, seq, noise, cv, summ, aux, mp):
     """Rollout with the identified lag: V_{t+1} = V_t + g (c(t dt - delay) - V_t), where
     g = lag_segment(0, 1, tau, NaN, dt) is the model's step response after dt (the model
     without rate limit is linear, so this is :func:`.velocity_lag.lag_segment` itself).
@@ -108,7 +110,8 @@ def rollout_lag(x, y, th, v0, w0, period, gx, gy, seq, noise, cv, summ, aux, mp)
             py += dt * 0.5 * (vv + vn) * math.sin(ym)
             yaw += dt * wm
             vv, ww = vn, wn
-            gsum += math.hypot(px - gx, py - gy)
+            if goal_on:  # only the goal critic needs it
+                gsum += math.hypot(px - gx, py - gy)
             j = S_STRIDED + 3 * (t // step)
             if t % step == 0 and j + 2 < summ.shape[1]:  # (a narrower summ: ends only)
                 summ[b, j], summ[b, j + 1], summ[b, j + 2] = px, py, yaw
