@@ -154,6 +154,9 @@ def run(quick: bool = False) -> list[dict]:
     out += _stats('controllers.mppi.b1000_t56', mppi_times(n_mppi, {}), TARGET_MPPI_US)
     out += _stats('controllers.mppi.b1000_t56.regenerate_noises',
                   mppi_times(n_mppi, {'regenerate_noises': True}), TARGET_MPPI_US)
+    out += _stats('controllers.mppi.b1000_t56.path_align',
+                  mppi_times(n_mppi, {'PathAlignCritic.enabled': True}), TARGET_MPPI_US)
+    out += _stats('controllers.mppi.b2000_t56', mppi_times(n_mppi, {'batch_size': 2000}), TARGET_MPPI_US)
     out += _stats('controllers.mppi.b1000_t56.lag_model',
                   mppi_times(n_mppi, {'model_tau_v': 0.05, 'model_tau_w': 0.05, 'model_delay': 0.05}),
                   TARGET_MPPI_US)

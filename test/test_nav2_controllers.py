@@ -107,6 +107,14 @@ def test_rpp_velocity_scaled_lookahead():
     assert w == pytest.approx(0.5 * -0.2 / 0.36)
 
 
+def test_rpp_fixed_curvature_lookahead():
+    # the carrot stays at 0.6 m, the curvature comes from the point 0.3 m away:
+    # kappa = -0.2 / 0.09, R = 0.45 < 0.9: v = 0.5 (1 - 0.45 / 0.9) = 0.25, w = v kappa
+    v, w, _ = rpp_call(0.0, 0.1, 0.0, line(), {'use_fixed_curvature_lookahead': True,
+                                                'curvature_lookahead_dist': 0.3})
+    assert v == pytest.approx(0.25) and w == pytest.approx(0.25 * -0.2 / 0.09)
+
+
 def test_rpp_rotates_in_place_toward_the_path():
     # heading +90 deg across the x axis: angle to carrot -90 deg > 0.785: v = 0, w = -1.8
     # limited to w_meas - max_angular_accel dt = 0 - 3.2 * 0.05 = -0.16
