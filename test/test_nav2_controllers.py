@@ -147,6 +147,22 @@ def test_rpp_stops_at_the_goal_and_follows_a_line_from_an_offset():
     assert (v, w, s) == (0.0, 0.0, GOAL_REACHED)
 
 
+def test_rpp_tracks_a_circle_exactly_in_steady_state():
+    # pure pursuit on a circle of radius R: a robot on a concentric circle of radius r has
+    # the centre at (0, r) in its frame; the carrot (x, y) with x^2 + y^2 = L^2 and
+    # x^2 + (y - r)^2 = R^2 gives y = (L^2 + r^2 - R^2) / (2 r); the command's curvature
+    # 2 y / L^2 equals 1 / r only for r = R: the steady state lies on the path itself
+    a = np.linspace(-math.pi / 2, math.pi, 300)
+    path = prepare_path(np.column_stack([2.0 * np.cos(a), 2.0 + 2.0 * np.sin(a)]), 0.05)
+    rp, st = rpp.pack_rpp(), rpp.rpp_state()
+    poses, _ = unicycle(lambda x, y, th, v, w: rpp.rpp_step(x, y, th, v, w, DT, path, rp, st),
+                        0.0, -0.2, 0.0, 1000)
+    radius = np.hypot(poses[:, 0], poses[:, 1] - 2.0)
+    angle = np.arctan2(poses[:, 1] - 2.0, poses[:, 0])
+    settled = (angle > 0.0) & (angle < 0.6 * math.pi)  # a quarter lap on, before the approach
+    assert settled.sum() > 100 and np.abs(radius[settled] - 2.0).max() < 0.01
+
+
 def test_rpp_far_from_the_path_gives_no_command():
     v, w, status = rpp_call(0.0, 3.0, 0.0, line())  # beyond local_extent 1.5 m
     assert (v, w, status) == (0.0, 0.0, NO_VALID_CONTROL)
