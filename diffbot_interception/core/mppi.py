@@ -4,9 +4,11 @@ Sources: ros-navigation/navigation2, branch jazzy, commit f4108e5b1c2b,
 ``nav2_mppi_controller``: ``src/optimizer.cpp`` (``evalControl``, ``optimize``,
 ``updateControlSequence``, ``applyControlSequenceConstraints``, ``integrateStateVelocities``,
 ``shiftControlSequence``), ``include/.../motion_models.hpp`` (``predict``),
-``src/noise_generator.cpp``, ``tools/utils.hpp`` (``savitskyGolayFilter``), README.md;
-G. Williams et al., "Information Theoretic MPC for Model-Based Reinforcement Learning",
-ICRA 2017 (the softmax update).  Critics: :mod:`.mppi_critics`; parameters: :mod:`.mppi_params`.
+``src/noise_generator.cpp``, ``tools/utils.hpp`` (``savitskyGolayFilter``), README.md.
+Papers, as that README cites them: G. Williams et al., "Aggressive driving with model
+predictive path integral control", ICRA 2016 (IEEE document 7487277), and, for gamma,
+G. Williams et al., "Information theoretic model predictive control: theory and
+applications to autonomous driving", IEEE T-RO 2018, section III-D-2.  Critics: :mod:`.mppi_critics`; parameters: :mod:`.mppi_params`.
 
 One call, robot at (x, y, theta) [m, m, rad] with measured (v0, w0) [m/s, rad/s], warm
 start U = (u_0..u_{T-1}), u = (v, w), B samples, T steps of dt = ``model_dt`` [s]:
