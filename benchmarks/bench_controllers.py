@@ -39,10 +39,10 @@ _COMPILE = r'''
 import json, time
 t0 = time.perf_counter()
 import numpy as np
-from diffbot_interception.core.path_follow import prepare_path
+from diffbot_interception.core.followers.path_follow import prepare_path
 from diffbot_interception.core import rpp, graceful
-from diffbot_interception.core.mppi import Mppi
-from diffbot_interception.core.mppi_params import pack_mppi
+from diffbot_interception.core.followers.mppi import Mppi
+from diffbot_interception.core.followers.mppi_params import pack_mppi
 out = {'import': time.perf_counter() - t0}
 P = prepare_path(np.array([[0.0, 0.0], [3.0, 0.0]]))
 t = time.perf_counter(); rpp.rpp_step(0.0, 0.1, 0.0, 0.0, 0.0, 0.001, P, rpp.pack_rpp(), rpp.rpp_state())
@@ -59,7 +59,7 @@ print(json.dumps(out))
 def wave_path():
     """y = 0.5 sin(x / 1.5) for x in [0, 20] m: curving all along, its goal far away (MPPI's
     goal critic takes over within 1.4 m of the goal, Euclidean, whatever the path between)."""
-    from diffbot_interception.core.path_follow import prepare_path
+    from diffbot_interception.core.followers.path_follow import prepare_path
     x = np.linspace(0.0, 20.0, 400)
     return prepare_path(np.column_stack([x, 0.5 * np.sin(x / 1.5)]), 0.05)
 
@@ -109,8 +109,8 @@ def fast_controllers(n: int) -> dict:
 
 def mppi_times(n: int, overrides: dict) -> np.ndarray:
     """Per-call times [us] of MPPI at 50 Hz with ``overrides`` of Nav2's defaults."""
-    from diffbot_interception.core.mppi import Mppi
-    from diffbot_interception.core.mppi_params import pack_mppi
+    from diffbot_interception.core.followers.mppi import Mppi
+    from diffbot_interception.core.followers.mppi_params import pack_mppi
     path = wave_path()
     Mppi(pack_mppi({'batch_size': 10}), 0).step(0.0, 0.0, 0.0, 0.0, 0.0, 0.02, path)  # compile
     m = Mppi(pack_mppi(overrides), 1)

@@ -18,8 +18,8 @@ import math
 
 import numpy as np
 
-from ._jit import kernel
-from .angles import wrap_angle
+from diffbot_interception.core._jit import kernel
+from diffbot_interception.core.angles import wrap_angle
 
 #: status returned beside every command (v, w, status)
 FOLLOWING, ROTATING, GOAL_REACHED, NO_VALID_CONTROL = 0, 1, 2, 3

@@ -33,9 +33,9 @@ from __future__ import annotations
 
 import math
 
-from ._jit import kernel
-from .angles import wrap_angle
-from .mppi_params import S_STRIDED
+from diffbot_interception.core._jit import kernel
+from diffbot_interception.core.angles import wrap_angle
+from diffbot_interception.core.followers.mppi_params import S_STRIDED
 
 HALF_PI = 0.5 * math.pi
 FORWARD_PREFERENCE, NO_DIRECTIONAL_PREFERENCE, CONSIDER_FEASIBLE_PATH_ORIENTATIONS = 0, 1, 2

@@ -10,12 +10,12 @@ import sys
 import numpy as np
 import pytest
 
-from diffbot_interception.core import graceful as gr
-from diffbot_interception.core import mppi_params as mpp
-from diffbot_interception.core import rpp
-from diffbot_interception.core.mppi import Mppi, constrain_sequence, mppi_step, score, softmax_update
-from diffbot_interception.core.mppi_rollout import rollout_lag, rollout_nav2, savitzky_golay
-from diffbot_interception.core.path_follow import (FOLLOWING, GOAL_REACHED, NO_VALID_CONTROL,
+from diffbot_interception.core.followers import graceful as gr
+from diffbot_interception.core.followers import mppi_params as mpp
+from diffbot_interception.core.followers import rpp
+from diffbot_interception.core.followers.mppi import Mppi, constrain_sequence, mppi_step, score, softmax_update
+from diffbot_interception.core.followers.mppi_rollout import rollout_lag, rollout_nav2, savitzky_golay
+from diffbot_interception.core.followers.path_follow import (FOLLOWING, GOAL_REACHED, NO_VALID_CONTROL,
                                                    ROTATING, prepare_path)
 
 DT = 0.02
@@ -450,9 +450,9 @@ def test_the_kernels_run_in_a_compiled_batch_loop_as_per_call():
 
 _SEQUENCE = """
 import json, numpy as np
-from diffbot_interception.core.mppi import Mppi
-from diffbot_interception.core.mppi_params import pack_mppi
-from diffbot_interception.core.path_follow import prepare_path
+from diffbot_interception.core.followers.mppi import Mppi
+from diffbot_interception.core.followers.mppi_params import pack_mppi
+from diffbot_interception.core.followers.path_follow import prepare_path
 P = prepare_path(np.array([[0.0, 0.0], [3.0, 0.0]]))
 m = Mppi(pack_mppi({'batch_size': 20, 'regenerate_noises': True, 'model_tau_v': 0.05,
                     'model_delay': 0.03}), 3)

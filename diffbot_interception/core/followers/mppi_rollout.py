@@ -14,10 +14,10 @@ from __future__ import annotations
 
 import math
 
-from ._jit import JIT_OPTIONS, kernel, numba
-from .mppi_params import (A_HIST, A_SENT, AL_STEP, AX_MAX, AX_MIN, AZ_MAX, MODEL_DELAY,
+from diffbot_interception.core._jit import JIT_OPTIONS, kernel, numba
+from diffbot_interception.core.followers.mppi_params import (A_HIST, A_SENT, AL_STEP, AX_MAX, AX_MIN, AZ_MAX, MODEL_DELAY,
                           MODEL_DT, MODEL_TAU_V, MODEL_TAU_W, S_STRIDED, SENT_LEN)
-from .velocity_lag import lag_segment
+from diffbot_interception.core.velocity_lag import lag_segment
 
 NAN = math.nan
 #: Savitzky-Golay quadratic 9-point coefficients (times 231), Nav2's ``savitskyGolayFilter``

@@ -42,10 +42,10 @@ import math
 
 import numpy as np
 
-from ._jit import kernel
-from .angles import wrap_angle
-from .param_table import Param, pack, slots
-from .path_follow import (FOLLOWING, GOAL_REACHED, NO_VALID_CONTROL, ROTATING, closest_index,
+from diffbot_interception.core._jit import kernel
+from diffbot_interception.core.angles import wrap_angle
+from diffbot_interception.core.followers.param_table import Param, pack, slots
+from diffbot_interception.core.followers.path_follow import (FOLLOWING, GOAL_REACHED, NO_VALID_CONTROL, ROTATING, closest_index,
                           first_after_distance, goal_check, path_length, to_robot, window_end)
 
 INF = math.inf

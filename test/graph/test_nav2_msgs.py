@@ -28,10 +28,10 @@ import pytest
 from diffbot_interception.nav2_interfaces import follow_path, speed_limit
 from diffbot_interception.testing.graph import GraphProcess, next_domain, wait_for_text
 
-REPO = Path(__file__).resolve().parents[1]
+REPO = Path(__file__).resolve().parents[2]
 SOURCE = REPO / 'interfaces' / 'nav2_msgs'
 BUILD = REPO / 'tools' / 'build_nav2_msgs.py'
-PEER = Path(__file__).with_name('nav2_action_peer.py')
+PEER = REPO / 'diffbot_interception' / 'testing' / 'nav2_action_peer.py'
 
 #: git blob ids of the two files on ros-navigation/navigation2 branch jazzy, commit
 #: f4108e5b1c2bce804a1aa0c7be6673a8eb4a1501 (interfaces/nav2_msgs/UPSTREAM)

@@ -14,7 +14,7 @@ import math
 
 import numpy as np
 
-from .param_table import Param, pack
+from diffbot_interception.core.followers.param_table import Param, pack
 
 TABLE = (
     Param('batch_size', 1000, '-', 'sampled control sequences per iteration', 1, 100000, 'int'),
