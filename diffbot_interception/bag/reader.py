@@ -102,20 +102,25 @@ def _scan_messages(file_name, topics):
                     yield schemas.get(channel.schema_id), channel, record
 
 
-def _file_messages(file_name, topics, log_time_order):
-    """Yield (schema, channel, message) of one file, tolerating a missing summary."""
+def _file_messages(file_name, topics, log_time_order, start_ns=None):
+    """Yield (schema, channel, message) of one file, tolerating a missing summary.
+
+    ``start_ns``: only messages logged at or after it [ns] (None: all).
+    """
     if has_summary(file_name):
         with open(file_name, 'rb') as stream:
             yield from make_reader(stream).iter_messages(
-                topics=topics, log_time_order=log_time_order)
+                topics=topics, start_time=start_ns, log_time_order=log_time_order)
         return
     items = _scan_messages(file_name, topics)
+    if start_ns is not None:
+        items = (item for item in items if item[2].log_time >= start_ns)
     if log_time_order:
         items = sorted(items, key=lambda item: item[2].log_time)
     yield from items
 
 
-def iter_raw(path, topics=None, log_time_order=True):
+def iter_raw(path, topics=None, log_time_order=True, start_ns=None):
     """Iterate over the stored messages of a bag, undecoded.
 
     Parameters
@@ -126,6 +131,8 @@ def iter_raw(path, topics=None, log_time_order=True):
         Only these topics (default all).
     log_time_order : bool
         Sort by log time within each file (else file order).
+    start_ns : int, optional
+        Only messages logged at or after this time [ns since the epoch].
 
     Yields
     ------
@@ -135,16 +142,16 @@ def iter_raw(path, topics=None, log_time_order=True):
     topics = None if topics is None else list(topics)
     files = mcap_files(path)
     if log_time_order and len(files) > 1:
-        items = _merged(files, topics)
+        items = _merged(files, topics, start_ns)
     else:
         items = itertools.chain.from_iterable(
-            _file_messages(f, topics, log_time_order) for f in files)
+            _file_messages(f, topics, log_time_order, start_ns) for f in files)
     for schema, channel, message in items:
         yield RawMessage(channel.topic, _type_name(schema), bytes(message.data),
                          message.log_time, message.publish_time)
 
 
-def _merged(files, topics):
+def _merged(files, topics, start_ns=None):
     """Yield the messages of several files in log-time order (ties: file order).
 
     A file is opened when the earliest pending message is not before its first log
@@ -161,7 +168,7 @@ def _merged(files, topics):
     k = 0
     while heap or k < len(files):
         while k < len(files) and (not heap or starts[k] is None or starts[k] <= heap[0][0]):
-            push(_file_messages(files[k], topics, True))
+            push(_file_messages(files[k], topics, True, start_ns))
             k += 1
         if heap:
             _, _, item, items = heapq.heappop(heap)
