@@ -14,7 +14,7 @@ def absolute(topic):
     return topic if topic.startswith('/') else '/' + topic
 
 
-def compile_regex(pattern, option):
+def compile_regex(pattern, option='--regex'):
     """Return the compiled ``pattern`` (None for ''); ``ValueError`` naming ``option``."""
     if not pattern:
         return None
