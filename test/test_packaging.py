@@ -33,7 +33,8 @@ SHARE_FILES = ('package.xml', 'config/paper_circle.yaml', 'config/foxglove/diffb
 ROSDEP_KEYS = {'numpy': 'python3-numpy', 'numba': 'python3-numba', 'yaml': 'python3-yaml',
                'matplotlib': 'python3-matplotlib', 'mcap': None, 'distributed': None}
 TEST_ROSDEP_KEYS = {'pytest': 'python3-pytest', 'hypothesis': 'python3-hypothesis',
-                    'psutil': 'python3-psutil', 'mcap_ros2': 'mcap-ros2-support'}
+                    'psutil': 'python3-psutil', 'mcap_ros2': 'mcap-ros2-support',
+                    'rosbags': 'python3-rosbags-pip'}
 UNREACHABLE = ('NewConnectionError', 'Failed to establish a new connection', 'Network is unreachable',
                'Temporary failure in name resolution', 'ConnectTimeoutError', 'ProxyError')
 
