@@ -60,7 +60,10 @@ def test_help_and_bad_input(capsys, tmp_path):
         replay.main(['--help'])
     assert info.value.code == 0
     out = capsys.readouterr().out
-    assert all(opt in out for opt in ('--rate', '--loop', '--topics', '--remap', '--clock'))
+    assert all(opt in out for opt in (
+        '--rate', '--loop', '--topics', '--remap', '--clock', '--start-offset', '--regex',
+        '--exclude-topics', '--exclude', '--exclude-regex', '--namespace', '--start-paused',
+        '--qos-profile-overrides-path'))
     assert replay.main([str(tmp_path / 'missing_bag')]) == 2
     err = capsys.readouterr().err
     assert err.count('\n') == 1 and 'missing_bag' in err
@@ -140,7 +143,9 @@ def test_rate_topics_remap_and_clock(spawn, tmp_path):
           for d, _ in got['/odom_replayed']]
     assert xs == [float(i) for i in range(50)]
     span = (got['/odom_replayed'][-1][1] - got['/odom_replayed'][0][1]) * 1e-9
-    assert 0.2 <= span <= 1.2  # 0.49 s recorded, played at rate 2
+    # 0.49 s recorded, played at rate 2 (0.245 s; ignoring the rate gives 0.49 s): a coarse
+    # check through the recorder; test_replay_parity times a 10 s bag to 2 %
+    assert 0.2 <= span <= 0.35
     stamps = [reader.deserialize('rosgraph_msgs/msg/Clock', d).clock for d, _ in got['/clock']]
     ns = [s.sec * 10**9 + s.nanosec for s in stamps]
     assert len(ns) >= 5 and ns == sorted(ns) and T0 <= ns[0] and ns[-1] <= T0 + 490_000_000

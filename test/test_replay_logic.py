@@ -78,6 +78,26 @@ def test_player_keeps_the_spacing_at_rate_and_skips_before_the_start():
     assert offsets == pytest.approx([0.0, 0.1, 0.2, 0.3], abs=0.03)
 
 
+def test_bag_time_starts_at_the_bags_start_not_at_the_first_played_message():
+    """As rosbag2: with a filter, the first played message waits its offset into the bag."""
+    got = []
+    player = Player(lambda raw: got.append(time.monotonic()), rate=2.0)
+    begin = time.monotonic()
+    assert player.play(_messages([0.6, 0.8]), T0)
+    assert [w - begin for w in got] == pytest.approx([0.3, 0.4], abs=0.03)
+
+
+def test_clock_option_parses_as_ros2_bag_play():
+    from diffbot_interception.nodes.replay import build_parser
+    parse = build_parser().parse_args
+    assert playback.clock_hz(parse(['bag']).clock, None) is None
+    assert playback.clock_hz(parse(['bag', '--clock']).clock, None) == 100.0
+    assert playback.clock_hz(parse(['bag', '--clock', '40']).clock, None) == 40.0
+    assert playback.clock_hz(parse(['bag', '--clock', '--clock-rate', '25']).clock, 25.0) == 25.0
+    args = parse(['bag', '--exclude', '/a', '/b', '-x', '/diag.*', '-e', '/o.*'])
+    assert (args.exclude_topics, args.exclude_regex, args.regex) == (['/a', '/b'], '/diag.*', '/o.*')
+
+
 def test_player_pause_play_next_resume():
     got, clocks = [], []
     player = Player(lambda raw: got.append(raw.log_time_ns), rate=1.0, start_paused=True,

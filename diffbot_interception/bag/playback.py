@@ -9,6 +9,34 @@ import re
 import time
 
 
+def split_ros_args(argv):
+    """Split into ``(own arguments, ROS arguments)`` (``--ros-args`` up to ``--``).
+
+    ``rclpy.utilities.remove_ros_args`` is not used: it also takes ``A:=B`` outside
+    ``--ros-args`` (the deprecated remap syntax), which is ``--remap``'s own syntax here.
+    """
+    if '--ros-args' not in argv:
+        return list(argv), []
+    start = argv.index('--ros-args')
+    rest = argv[start:]
+    if '--' in rest:
+        end = rest.index('--')
+        return argv[:start] + rest[end + 1:], rest[:end + 1]
+    return argv[:start], rest
+
+
+def clock_hz(clock, clock_rate, default=100.0):
+    """Return the /clock rate [Hz] of ``--clock [HZ]`` and ``--clock-rate``, None without clock.
+
+    ``clock``: False (not given), True (bare ``--clock``) or its HZ.
+    """
+    if clock is False:
+        return None
+    if clock is not True and clock_rate is not None:
+        raise ValueError('give the /clock rate once: --clock HZ or --clock-rate HZ')
+    return clock if clock is not True else (clock_rate or default)
+
+
 def absolute(topic):
     """Return ``topic`` with a leading ``/`` (rosbag2 expands relative names at the root)."""
     return topic if topic.startswith('/') else '/' + topic
@@ -38,8 +66,22 @@ def allow_topic(topic, topics=(), regex=None, exclude_topics=(), exclude_regex=N
     return topic in topics or (regex is not None and bool(regex.fullmatch(topic)))
 
 
+def select_topics(info, topics, regex, exclude_topics, exclude_regex):
+    """Return the items of ``{topic: ...}`` that :func:`allow_topic` lets through.
+
+    ``topics`` and ``exclude_topics`` are lists of names (made absolute), ``regex`` and
+    ``exclude_regex`` patterns ('' for none; ``ValueError`` naming the option if bad).
+    """
+    topics = [absolute(t) for t in topics]
+    exclude = [absolute(t) for t in exclude_topics]
+    regex = compile_regex(regex, '--regex')
+    exclude_regex = compile_regex(exclude_regex, '--exclude-regex')
+    return {t: i for t, i in info.items()
+            if allow_topic(t, topics, regex, exclude, exclude_regex)}
+
+
 def parse_remaps(items):
-    """Return ``{'/a': '/b'}`` of ``['a:=b', ...]`` (names made absolute); ``ValueError`` if malformed."""
+    """Return ``{"/a": "/b"}`` of ``["a:=b", ...]`` (names made absolute); ValueError if malformed."""
     remaps = {}
     for item in items:
         src, sep, dst = item.partition(':=')

@@ -39,7 +39,7 @@ from diffbot_interception.bag.survey import describe_cut, survey
 from diffbot_interception.nodes._common import apply_discovery_defaults
 
 PROG = 'mcap_replay'
-parse_remaps = playback.parse_remaps
+parse_remaps, split_ros_args = playback.parse_remaps, playback.split_ros_args
 EXAMPLES = '''examples:
   mcap_replay runs/latest/bag --rate 2 --topics /odom /reference
   mcap_replay bag_0.mcap --remap /odom:=/odom_replayed --clock --loop
@@ -102,62 +102,25 @@ def build_parser():
     return parser
 
 
-def split_ros_args(argv):
-    """Split into ``(own arguments, ROS arguments)`` (``--ros-args`` up to ``--``).
-
-    ``rclpy.utilities.remove_ros_args`` is not used: it also takes ``A:=B`` outside
-    ``--ros-args`` (the deprecated remap syntax), which is ``--remap``'s own syntax here.
-    """
-    if '--ros-args' not in argv:
-        return list(argv), []
-    start = argv.index('--ros-args')
-    rest = argv[start:]
-    if '--' in rest:
-        end = rest.index('--')
-        return argv[:start] + rest[end + 1:], rest[:end + 1]
-    return argv[:start], rest
-
-
-def _clock_hz(args):
-    """Return the /clock rate [Hz], or None without --clock."""
-    if args.clock is False:
-        return None
-    if args.clock is not True and args.clock_rate is not None:
-        raise ValueError('give the /clock rate once: --clock HZ or --clock-rate HZ')
-    return args.clock if args.clock is not True else (args.clock_rate or 100.0)
-
-
-def _select(args, info):
-    """Return ``{topic: TopicInfo}`` that the filters let through; raises BagError."""
-    topics = [playback.absolute(t) for t in args.topics or []]
-    missing = sorted(set(topics) - set(info))
-    if missing:
-        raise BagError(f'{args.bag}: no messages on {", ".join(missing)}')
-    regex = playback.compile_regex(args.regex, '--regex')
-    exclude = [playback.absolute(t) for t in args.exclude_topics]
-    exclude_regex = playback.compile_regex(args.exclude_regex, '--exclude-regex')
-    if args.clock:
-        exclude.append('/clock')
-    chosen = {t: i for t, i in info.items()
-              if playback.allow_topic(t, topics, regex, exclude, exclude_regex)}
-    if not chosen:
-        raise BagError(f'{args.bag}: no messages to play (the filters leave no topic)')
-    return chosen
-
-
 def _plan(args):
     """Check everything before ROS starts; return the plan (a dict); raises on bad input."""
     if args.rate <= 0:
         raise ValueError(f'--rate must be > 0, not {args.rate}')
-    clock_hz = _clock_hz(args)
+    clock_hz = playback.clock_hz(args.clock, args.clock_rate)
     remaps, ns = playback.parse_remaps(args.remap), playback.check_namespace(args.namespace)
     overrides = {} if args.qos_profile_overrides_path is None else \
         load_overrides(args.qos_profile_overrides_path)
     bag = survey(args.bag)
     info = {t: i for t, i in topic_info(args.bag).items() if i.message_count > 0}
-    if not info:
-        raise BagError(f'{args.bag}: no messages to play')
-    chosen = _select(args, info)
+    missing = sorted({playback.absolute(t) for t in args.topics or []} - set(info))
+    if not info or missing:
+        raise BagError(f'{args.bag}: no messages ' + (f'on {", ".join(missing)}' if missing
+                                                      else 'to play'))
+    chosen = playback.select_topics(
+        info, args.topics or [], args.regex, args.exclude_topics + ['/clock'] * bool(clock_hz),
+        args.exclude_regex)
+    if not chosen:
+        raise BagError(f'{args.bag}: no messages to play (the filters leave no topic)')
     start = bag.start_ns + int(round(args.start_offset * 1e9))
     if start > bag.end_ns:
         raise ValueError(f'--start-offset {args.start_offset:g} s is past the bag\'s last '
