@@ -82,6 +82,15 @@ def wait_publishers(listener, topics, timeout=20.0):
     assert ok, f'no publisher on {topics}'
 
 
+def replay_topics(listener, namespace):
+    """The topics the replay node publishes (None before its node is discovered)."""
+    node = listener.node
+    if ('mcap_replay', namespace) not in node.get_node_names_and_namespaces():
+        return None
+    names = node.get_publisher_names_and_types_by_node('mcap_replay', namespace)
+    return {t for t, _ in names} - {'/rosout', '/parameter_events'}
+
+
 def write_bag(path, seconds, hz, topics=('/odom',), **kw):
     """A bag of ``topics`` at ``hz`` for ``seconds`` (Odometry, x = sample index)."""
     n = int(round(seconds * hz)) + 1
@@ -123,8 +132,10 @@ def test_offset_filters_namespace_remap_and_start_paused(spawn, tmp_path):
             '--exclude-regex', '/diag/.*', '--namespace', '/r1', '--remap', '/cmd_vel:=/cmd_replayed',
             '--rate', '2', '--start-paused', '--wait-for-subscribers', '30'], domain)
         wait_publishers(listener, ['/r1/odom', '/r1/cmd_replayed'])
-        names = {t for t, _ in listener.node.get_publisher_names_and_types_by_node('mcap_replay', '/r1')}
-        assert names - {'/rosout', '/parameter_events'} == {'/r1/odom', '/r1/cmd_replayed'}
+        expected = {'/r1/odom', '/r1/cmd_replayed'}
+        assert listener.spin_for(20, until=lambda: replay_topics(listener, '/r1') == expected)
+        listener.spin_for(0.5)
+        assert replay_topics(listener, '/r1') == expected, 'a filtered-out topic has a publisher'
         assert call(listener, '/r1/mcap_replay/is_paused')[0]
         listener.spin_for(1.0)
         assert odom_r1.items == [], 'played while started paused'
