@@ -220,3 +220,19 @@ def test_survey_refuses_a_file_with_nothing_readable(tmp_path):
     empty.write_bytes(b'')
     with pytest.raises(BagError, match='empty.mcap: empty file'):
         survey.survey(empty)
+
+
+def test_a_topic_of_a_type_not_installed_is_skipped_with_a_warning(tmp_path):
+    """As rosbag2's player ("Ignoring a topic"): the rest of the bag still plays."""
+    from diffbot_interception.nodes import replay
+    bag = tmp_path / 'bag'
+    with BagWriter(bag) as writer:
+        writer.add_topic('/custom', 'their_msgs/msg/Widget', definition='int32 a', type_hash='')
+        writer.write('/custom', b'\x00\x01\x00\x00\x05\x00\x00\x00', T0)
+        writer.write_msg('/odom', Odometry(), T0 + 1)
+    plan = replay._plan(replay.build_parser().parse_args([str(bag)]))
+    assert list(plan['topics']) == ['/odom']
+    assert plan['warnings'] == ['not playing /custom: cannot import message class '
+                                'their_msgs/msg/Widget (type not installed)']
+    with pytest.raises(BagError, match='no topic of an installed message type'):
+        replay._plan(replay.build_parser().parse_args([str(bag), '--topics', '/custom']))

@@ -128,10 +128,16 @@ def _plan(args):
     warnings = [describe_cut(cut, bag.start_ns) for cut in bag.cuts]
     warnings += [f'--qos-profile-overrides-path: {t} is not a topic of the bag (ignored)'
                  for t in overrides if t not in info]
+    for topic, topic_info_ in list(chosen.items()):
+        try:
+            message_class(topic_info_.type)
+        except (DefinitionNotFoundError, ValueError) as exc:  # as rosbag2: skip, say so
+            warnings.append(f'not playing {topic}: {exc} (type not installed)')
+            del chosen[topic]
+    if not chosen:
+        raise BagError(f'{args.bag}: no topic of an installed message type to play')
     qos = {t: to_profile(overrides[t]) if t in overrides else
            qos_from_yaml(i.offered_qos_profiles) for t, i in chosen.items()}
-    for topic_info_ in chosen.values():
-        message_class(topic_info_.type)
     return dict(topics=chosen, qos=qos, start_ns=start, clock_hz=clock_hz, namespace=ns,
                 names={t: playback.output_name(t, remaps, ns) for t in chosen},
                 warnings=warnings)
