@@ -91,7 +91,8 @@ class Workspace:
         self.root, self.count, self.bags = root, 0, {}
         self.aliases = {}  # {a README name of an output (--out FILE): where it was written}
         (root / 'config').symlink_to(REPO / 'config')
-        self.inputs = {'route.csv': lambda p: p.write_text(short.ROUTE_CSV)}
+        self.inputs = {'route.csv': lambda p: p.write_text(short.ROUTE_CSV),
+                       'qos_overrides.yaml': lambda p: p.write_text(short.QOS_OVERRIDES)}
 
     def fresh(self, name: str) -> Path:
         """A new path ``out/NN_<name>`` in the workspace (numbered: no two commands share)."""
@@ -225,7 +226,7 @@ def plan_for(cmd: Command, exe: str, args: list, parsed, ws: Workspace):
     if exe == 'diffbot':
         return short.diffbot_plan(args, parsed, ws)
     if exe == 'mcap_replay':
-        return short.Plan(args, stdout_has='published')
+        return short.replay_plan(args)
     return short.ParseOnly(f'{exe} is one node of the graph (or drives a robot) alone')
 
 

@@ -32,6 +32,11 @@ EXCITE_DURATION = 12.0  # [s] bringup takes 10, but identify wants commands over
 OFFLINE_DURATION = 0.5  # [s] scenario time of the offline tools
 RUN_BAG = re.compile(r'^runs/[^/]+/bag(/.*)?$')
 ROUTE_CSV = 'x,y\n0,0\n1,0\n2,0.5\n3,1.5\n'  # the user's waypoints, as route.csv
+#: the user's rosbag2 QoS overrides, as qos_overrides.yaml (mcap_replay)
+QOS_OVERRIDES = '/odom:\n  history: keep_last\n  depth: 10\n  reliability: best_effort\n'
+#: mcap_replay options that play until stopped (Ctrl-C, a service call)
+REPLAY_UNTIL_STOPPED = ('--loop', '-l', '--start-paused', '-p')
+REPLAY_OFFSET = 0.1  # [s] the longest --start-offset inside a short run's bag
 
 
 @dataclass
@@ -65,6 +70,19 @@ def set_option(args: list, name: str, value=None) -> list:
         i = out.index(name)
         del out[i:i + (1 if value is None else 2)]
     return out + ([name] if value is None else [name, str(value)])
+
+
+def replay_plan(args: list):
+    """mcap_replay's short form: it plays the short run's bag; one that plays until
+    stopped is `ParseOnly` (test/test_replay_parity.py drives those), a ``--start-offset``
+    beyond the short bag becomes `REPLAY_OFFSET`."""
+    if any(a in REPLAY_UNTIL_STOPPED for a in args):
+        return ParseOnly('plays until stopped (Ctrl-C or a service call): '
+                         'test/test_replay_parity.py runs it')
+    offset = option(args, '--start-offset')
+    if offset is not None:
+        args = set_option(args, '--start-offset', min(float(offset), REPLAY_OFFSET))
+    return Plan(args, stdout_has='published')
 
 
 def short_yaml(src: Path, dst: Path, edit) -> Path:
