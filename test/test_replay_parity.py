@@ -277,6 +277,9 @@ def test_bad_options_exit_2_naming_the_option(tmp_path, capsys):
         assert replay.main([bag] + args) == 2, args
         err = capsys.readouterr().err
         assert err.count('\n') == 1 and all(w in err for w in words), (args, err)
-    with pytest.raises(SystemExit) as info:
-        replay.main([bag, '--start-offset', '-1'])
-    assert info.value.code == 2
+    for option, value in (('--start-offset', '-1'), ('--start-offset', 'inf'), ('--rate', '0'),
+                          ('--rate', 'nan'), ('--rate', 'inf'), ('--clock', '-5')):
+        with pytest.raises(SystemExit) as info:
+            replay.main([bag, option, value])
+        assert info.value.code == 2
+        assert f'argument {option}' in capsys.readouterr().err.replace('-r/--rate', '--rate')

@@ -15,6 +15,7 @@ The logic without ROS lives in ``bag.playback``, ``bag.player``, ``bag.survey`` 
 ``bag.qos_overrides``.
 """
 import argparse
+import math
 import signal
 import sys
 import threading
@@ -49,15 +50,15 @@ EXAMPLES = '''examples:
 
 def _non_negative(text):
     value = float(text)
-    if not value >= 0:
-        raise argparse.ArgumentTypeError(f'{text} is not >= 0')
+    if not 0 <= value < math.inf:
+        raise argparse.ArgumentTypeError(f'{text} is not a finite number >= 0')
     return value
 
 
 def _positive(text):
     value = float(text)
-    if not value > 0:
-        raise argparse.ArgumentTypeError(f'{text} is not > 0')
+    if not 0 < value < math.inf:
+        raise argparse.ArgumentTypeError(f'{text} is not a finite number > 0')
     return value
 
 
@@ -69,7 +70,7 @@ def build_parser():
                     'topics at the recorded timing, as `ros2 bag play` does.')
     add = parser.add_argument
     add('bag', metavar='BAG', help='bag directory or .mcap file')
-    add('-r', '--rate', type=float, default=1.0,
+    add('-r', '--rate', type=_positive, default=1.0,
         help='playback speed factor (default 1.0 = recorded timing)')
     add('-l', '--loop', action='store_true', help='play again until interrupted')
     add('--topics', nargs='+', metavar='T', help='play only these topics')
@@ -104,8 +105,6 @@ def build_parser():
 
 def _plan(args):
     """Check everything before ROS starts; return the plan (a dict); raises on bad input."""
-    if args.rate <= 0:
-        raise ValueError(f'--rate must be > 0, not {args.rate}')
     clock_hz = playback.clock_hz(args.clock, args.clock_rate)
     remaps, ns = playback.parse_remaps(args.remap), playback.check_namespace(args.namespace)
     overrides = {} if args.qos_profile_overrides_path is None else \
