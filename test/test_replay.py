@@ -144,8 +144,9 @@ def test_rate_topics_remap_and_clock(spawn, tmp_path):
     assert xs == [float(i) for i in range(50)]
     span = (got['/odom_replayed'][-1][1] - got['/odom_replayed'][0][1]) * 1e-9
     # 0.49 s recorded, played at rate 2 (0.245 s; ignoring the rate gives 0.49 s): a coarse
-    # check through the recorder; test_replay_parity times a 10 s bag to 2 %
-    assert 0.2 <= span <= 0.35
+    # check through the recorder, whose first message can come tens of ms late under load
+    # (seen: 0.1997 s); test_replay_parity times a 10 s bag to 2 %
+    assert 0.15 <= span <= 0.35
     stamps = [reader.deserialize('rosgraph_msgs/msg/Clock', d).clock for d, _ in got['/clock']]
     ns = [s.sec * 10**9 + s.nanosec for s in stamps]
     assert len(ns) >= 5 and ns == sorted(ns) and T0 <= ns[0] and ns[-1] <= T0 + 490_000_000
