@@ -169,7 +169,9 @@ def test_pause_resume_toggle_play_next_and_stop(spawn, tmp_path):
         assert 0.15 <= got.items[3][1] - sent <= 0.45
         listener.spin_for(0.5)
         assert call(listener, srv + 'pause')[0]
-        assert call(listener, srv + 'is_paused')[0]
+        paused, message, _, _ = call(listener, srv + 'is_paused')
+        assert paused and message.startswith('paused at ') and message.endswith(' s into the bag')
+        assert 0.6 <= float(message.split()[2]) <= 6.0, message
         listener.spin_for(0.1)
         held = len(got.items)
         listener.spin_for(1.0)

@@ -137,7 +137,8 @@ def _plan(args):
         raise BagError(f'{args.bag}: no topic of an installed message type to play')
     qos = {t: to_profile(overrides[t]) if t in overrides else
            qos_from_yaml(i.offered_qos_profiles) for t, i in chosen.items()}
-    return dict(topics=chosen, qos=qos, start_ns=start, clock_hz=clock_hz, namespace=ns,
+    return dict(topics=chosen, qos=qos, start_ns=start, bag_start_ns=bag.start_ns,
+                clock_hz=clock_hz, namespace=ns,
                 names={t: playback.output_name(t, remaps, ns) for t in chosen},
                 warnings=warnings)
 
@@ -150,12 +151,13 @@ def _trigger(action):
     return callback
 
 
-def _paused_text(player):
-    return f'paused at {player.clock.bag_now() * 1e-9:.3f} s' if player.is_paused() else 'playing'
-
-
-def _create_services(node, player):
+def _create_services(node, player, bag_start_ns):
     """The rosbag2-like control services, std_srvs/Trigger, under the node's name."""
+    def _paused_text(player):
+        if not player.is_paused():
+            return 'playing'
+        return f'paused at {(player.clock.bag_now() - bag_start_ns) * 1e-9:.3f} s into the bag'
+
     def pause():
         player.pause()
         return True, _paused_text(player)
@@ -240,7 +242,7 @@ def _run(args, plan, stop):
         stop.player = player
         if stop.requested:
             player.stop()
-        _create_services(node, player)
+        _create_services(node, player, plan['bag_start_ns'])
         executor.add_node(node)
         spinning.set()
         spinner.start()
