@@ -1,7 +1,7 @@
 # Two commands do all set-up on a fresh machine: `make run` and `make test`.
 # Both create (or reuse) .venv from requirements.txt (runtime pins) and requirements-test.txt
 # (test-only pins), install the package editable, build nav2_msgs (FollowPath, SpeedLimit)
-# into .venv unless a ROS install provides it (tools/build_nav2_msgs.py: a few seconds once,
+# into .venv unless a ROS install provides it (interfaces/build_nav2_msgs.py: a few seconds once,
 # skipped when up to date; without gcc/g++ it says so in one line and the action is off),
 # and check that the pins satisfy setup.py.
 PYTHON ?= python3
@@ -11,14 +11,14 @@ STAMP  := $(VENV)/.installed
 
 .PHONY: run test bench soak clean
 
-NAV2_MSGS := tools/build_nav2_msgs.py tools/nav2_msgs_codegen.py $(wildcard interfaces/nav2_msgs/*/*)
+NAV2_MSGS := interfaces/build_nav2_msgs.py interfaces/nav2_msgs_codegen.py $(wildcard interfaces/nav2_msgs/*/*)
 
 $(STAMP): requirements.txt requirements-test.txt setup.py setup.cfg pyproject.toml package.xml $(NAV2_MSGS)
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install -q --upgrade "pip>=23" "setuptools>=65,<80" wheel
 	$(BIN)/python -m pip install -q -r requirements.txt -r requirements-test.txt
 	$(BIN)/python -m pip install -q --no-deps --no-build-isolation -e .
-	$(BIN)/python tools/build_nav2_msgs.py
+	$(BIN)/python interfaces/build_nav2_msgs.py
 	$(BIN)/python -m pip check
 	touch $(STAMP)
 

@@ -2,7 +2,7 @@
 
 Two sources, the first that imports wins: a ROS 2 install with Nav2 (its ``nav2_msgs`` on
 the Python path, e.g. after sourcing /opt/ros/jazzy), or the wire-compatible package that
-``make`` builds into the venv from Nav2 Jazzy's own definitions (tools/build_nav2_msgs.py,
+``make`` builds into the venv from Nav2 Jazzy's own definitions (interfaces/build_nav2_msgs.py,
 interfaces/nav2_msgs/).  A `pip install .` without either has neither: the features that
 need them (the ``follow_path`` action server, the ``speed_limit`` input) are off, and
 `reason` is the one line that says so and what to do.

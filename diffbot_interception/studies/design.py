@@ -18,7 +18,7 @@ A spec is a YAML mapping::
                                           # one_at_a_time (each axis alone, the others at base)
     chunk: 250                            # runs per chunk (resume granularity; optional)
 
-Every error is a :class:`~diffbot_interception.tools.errors.UsageError` of one line
+Every error is a :class:`~diffbot_interception.core.errors.UsageError` of one line
 naming the key.  Draws are a function of (seed, sample index) only, so every
 combination and grid point sees the same values (common random numbers, a paired
 design) and a sample's values do not depend on chunking, order or machine.
@@ -37,8 +37,8 @@ import yaml
 
 from diffbot_interception.core.params import ConfigError, check_value, config_from_flat, load_config
 from diffbot_interception.core.spec import CONTROLLERS, SPEC_BY_NAME, STRATEGIES
-from diffbot_interception.tools.combos import combo_key
-from diffbot_interception.tools.errors import UsageError
+from diffbot_interception.core.combos import combo_key
+from diffbot_interception.core.errors import UsageError
 
 DISTRIBUTIONS = ('uniform', 'normal', 'choice', 'grid')
 TOP_KEYS = ('base', 'combos', 'samples', 'seed', 'vary', 'set', 'design', 'chunk')

@@ -13,7 +13,7 @@ import matplotlib
 matplotlib.use('Agg')
 from matplotlib.figure import Figure  # noqa: E402  (after the backend is chosen)
 
-from diffbot_interception.tools.combos import NAMES  # noqa: E402
+from diffbot_interception.core.combos import NAMES  # noqa: E402
 from diffbot_interception.studies.stats import group_rows  # noqa: E402
 
 BOX_METRICS = (('J_itse_pose', 'J_ITSE, θ_e = θ_r - θ [-]', True),

@@ -23,7 +23,7 @@ from diffbot_interception.core.params import ConfigError
 from diffbot_interception.core.packing import VECTORS, config_vectors
 from diffbot_interception.core.simulate import simulate_vectors
 from diffbot_interception.core.timebase import Timing
-from diffbot_interception.tools.errors import UsageError
+from diffbot_interception.core.errors import UsageError
 
 #: the measures of a row, in samples.csv order
 MEASURES = (('J_itse_own', 'J_itse_pose', 'T_c', 'T_c_pose')

@@ -17,7 +17,7 @@ import sys
 import time
 from pathlib import Path
 
-from diffbot_interception.tools.errors import UsageError
+from diffbot_interception.core.errors import UsageError
 from diffbot_interception.studies.run import MEASURES
 from diffbot_interception.studies.design import NOISE_SEED
 

@@ -57,7 +57,7 @@ from typing import Any, Iterable, Mapping
 
 import numpy as np
 
-from diffbot_interception.tools.errors import UsageError
+from diffbot_interception.core.errors import UsageError
 
 #: (header, unit, width, getter path, format) of each table column
 COLUMNS = (

@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import math
 
-from diffbot_interception.tools.combos import PAPER_COMBOS, combo_label
+from diffbot_interception.core.combos import PAPER_COMBOS, combo_label
 
 
 def combinations(cfg, strategy=None, controller=None) -> list[tuple[str, str]]:

@@ -1,6 +1,6 @@
 """nav2_msgs (FollowPath, SpeedLimit) as Nav2 Jazzy defines them, wherever it comes from.
 
-``make`` builds it into the venv when no ROS install provides it (tools/build_nav2_msgs.py,
+``make`` builds it into the venv when no ROS install provides it (interfaces/build_nav2_msgs.py,
 from the verbatim definitions in interfaces/nav2_msgs/).  Here:
 
 - the committed definitions are Nav2 Jazzy's, byte for byte (their git blob ids);
@@ -30,7 +30,7 @@ from diffbot_interception.testing.graph import GraphProcess, next_domain, wait_f
 
 REPO = Path(__file__).resolve().parents[2]
 SOURCE = REPO / 'interfaces' / 'nav2_msgs'
-BUILD = REPO / 'tools' / 'build_nav2_msgs.py'
+BUILD = REPO / 'interfaces' / 'build_nav2_msgs.py'
 PEER = REPO / 'diffbot_interception' / 'testing' / 'nav2_action_peer.py'
 
 #: git blob ids of the two files on ros-navigation/navigation2 branch jazzy, commit
@@ -75,7 +75,7 @@ def nav2():
 
 
 def _build_script():
-    """tools/build_nav2_msgs.py as a module (tools/ is not a package)."""
+    """interfaces/build_nav2_msgs.py as a module (interfaces/ is not a package)."""
     spec = importlib.util.spec_from_file_location('build_nav2_msgs', BUILD)
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)

@@ -15,7 +15,7 @@ from diffbot_interception.core.params import dump_config, load_config
 from diffbot_interception.core.simulate import cost, simulate
 from diffbot_interception.core.spec import SPEC_BY_NAME
 from diffbot_interception.tools import tuning
-from diffbot_interception.tools.errors import UsageError
+from diffbot_interception.core.errors import UsageError
 
 ROOT = Path(__file__).resolve().parents[2]
 CONFIG = ROOT / 'config' / 'paper_circle.yaml'

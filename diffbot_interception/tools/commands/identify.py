@@ -65,7 +65,7 @@ def add_parser(sub) -> argparse.ArgumentParser:
 
 
 def _check_args(args) -> None:
-    from diffbot_interception.tools.errors import UsageError
+    from diffbot_interception.core.errors import UsageError
     if not args.bag.exists():
         raise UsageError(f'no bag at {args.bag}')
     if not (math.isfinite(args.margin) and 0.0 < args.margin <= 1.0):
@@ -79,7 +79,7 @@ def _fit(args):
     """(Recording, Identification, wall time [s]); bad bags and refusals as UsageError."""
     from diffbot_interception.bag.reader import BagError
     from diffbot_interception.identification.sysid import InsufficientExcitation
-    from diffbot_interception.tools.errors import UsageError
+    from diffbot_interception.core.errors import UsageError
     from diffbot_interception.identification.bag_data import BagContentError, identify_recording, read_recording
     try:
         rec = read_recording(args.bag, args.cmd_topic, args.odom_topic)

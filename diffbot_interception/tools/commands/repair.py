@@ -1,7 +1,7 @@
 """``diffbot bag-repair BAG``: rebuild a finished MCAP and metadata.yaml after a kill."""
 from __future__ import annotations
 
-from diffbot_interception.tools.errors import UsageError
+from diffbot_interception.core.errors import UsageError
 
 
 def add_parser(sub) -> None:

@@ -4,7 +4,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from diffbot_interception.core.params import default_config_path, load_config
-from diffbot_interception.tools.errors import UsageError
+from diffbot_interception.core.errors import UsageError
 
 
 def add_parser(sub) -> None:

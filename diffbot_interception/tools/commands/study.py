@@ -13,7 +13,7 @@ import time
 from datetime import datetime, timezone
 from pathlib import Path
 
-from diffbot_interception.tools.errors import UsageError
+from diffbot_interception.core.errors import UsageError
 
 DESCRIPTION = """\
 Run a study: every combination of the spec over Monte Carlo draws of any parameters

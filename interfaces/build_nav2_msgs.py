@@ -1,7 +1,7 @@
 """Build a wire-compatible `nav2_msgs` (FollowPath, SpeedLimit) into a venv, when it has none.
 
 Run with the venv's python (``make`` does, at install time): ``.venv/bin/python
-tools/build_nav2_msgs.py``.  Nav2's own package wins: when ``nav2_msgs`` with FollowPath
+interfaces/build_nav2_msgs.py``.  Nav2's own package wins: when ``nav2_msgs`` with FollowPath
 and SpeedLimit imports already (a sourced ROS 2 install with Nav2), nothing is built.
 Otherwise the verbatim Nav2 Jazzy definitions in ``interfaces/nav2_msgs/`` go through the
 ROS wheels' own rosidl generators (the same Python functions ``rosidl_generate_interfaces``

@@ -38,7 +38,7 @@ PACKAGE_XML = f"""<?xml version="1.0"?>
   <name>{PKG}</name>
   <version>{VERSION}</version>
   <description>Part of Nav2's nav2_msgs ({', '.join(INTERFACES)}), generated from Nav2 Jazzy's
-    definitions by diffbot_interception's tools/build_nav2_msgs.py</description>
+    definitions by diffbot_interception's interfaces/build_nav2_msgs.py</description>
   <maintainer email="none@example.com">diffbot_interception developers</maintainer>
   <license>Apache-2.0</license>
   {''.join(f'<depend>{d}</depend>' for d in DEPS)}
@@ -289,7 +289,7 @@ def _dist_info(site: Path, prefix: Path, files: list[Path]) -> list[Path]:
     (info / 'METADATA').write_text(
         f'Metadata-Version: 2.1\nName: {DIST.replace("_", "-")}\nVersion: {VERSION}\n'
         'Summary: nav2_msgs FollowPath and SpeedLimit, generated from Nav2 Jazzy\'s definitions '
-        'by diffbot_interception\'s tools/build_nav2_msgs.py\nLicense: Apache-2.0\n')
+        'by diffbot_interception\'s interfaces/build_nav2_msgs.py\nLicense: Apache-2.0\n')
     (info / 'INSTALLER').write_text('diffbot_interception-build_nav2_msgs\n')
     (info / 'top_level.txt').write_text(PKG + '\n')
     own = [info / n for n in ('METADATA', 'INSTALLER', 'top_level.txt', 'RECORD')]
