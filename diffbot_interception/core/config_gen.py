@@ -15,18 +15,8 @@ TARGET = Path(__file__).with_name('config_types.py')
 _TYPES = {'float': 'float', 'int': 'int', 'bool': 'bool', 'str': 'str',
           'float_array': 'tuple[float, ...]'}
 
-#: hand-written methods of a section, placed in its generated class
-METHODS = {
-    'fosmc': '''
-    def gains_for(self, strategy: str) -> tuple[float, ...]:
-        """``fosmc.gains.<strategy>``: FOSMC's [g1, g2] tuned for that strategy (Table 3)."""
-        try:
-            return {'reference': self.gains_reference, 'line_of_sight': self.gains_line_of_sight,
-                    'interception': self.gains_interception}[strategy]
-        except KeyError:
-            raise ValueError(f'no FOSMC gains for strategy {strategy!r}') from None
-''',
-}
+#: hand-written base classes of a section's generated class (:mod:`.config_methods`)
+BASES = {'fosmc': 'FosmcMethods'}
 
 HEADER = '''"""The typed parameter sections of a run: one frozen dataclass per section of the spec.
 
@@ -38,6 +28,8 @@ the spec table and the README's parameter table.
 from __future__ import annotations
 
 from dataclasses import dataclass
+
+from diffbot_interception.core.config_methods import FosmcMethods
 '''
 
 
@@ -61,12 +53,13 @@ def generate() -> str:
     """The text of ``config_types.py``."""
     parts = [HEADER]
     for section, specs in sections().items():
-        lines = ['', '', '@dataclass(frozen=True)', f'class {class_name(section)}:',
+        base = f'({BASES[section]})' if section in BASES else ''
+        lines = ['', '', '@dataclass(frozen=True)', f'class {class_name(section)}{base}:',
                  f'    """Parameters ``{section}.*``."""', '']
         for spec in specs:
             unit = '' if spec.unit in ('-', '') else f'  # [{spec.unit}]'
             lines.append(f'    {field_name(spec.name)}: {_TYPES[spec.kind]}{unit}')
-        parts.append('\n'.join(lines) + '\n' + METHODS.get(section, ''))
+        parts.append('\n'.join(lines) + '\n')
     names = ', '.join(f"'{section}': {class_name(section)}" for section in sections())
     parts.append(f'\n\n#: section name -> its class, in spec order\nSECTION_TYPES = {{{names}}}\n')
     return ''.join(parts)

@@ -9,6 +9,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from diffbot_interception.core.config_methods import FosmcMethods
+
 
 @dataclass(frozen=True)
 class RobotParams:
@@ -100,7 +102,7 @@ class ControllerParams:
 
 
 @dataclass(frozen=True)
-class FosmcParams:
+class FosmcParams(FosmcMethods):
     """Parameters ``fosmc.*``."""
 
     phi: float
@@ -112,14 +114,6 @@ class FosmcParams:
     gains_reference: tuple[float, ...]
     gains_line_of_sight: tuple[float, ...]
     gains_interception: tuple[float, ...]
-
-    def gains_for(self, strategy: str) -> tuple[float, ...]:
-        """``fosmc.gains.<strategy>``: FOSMC's [g1, g2] tuned for that strategy (Table 3)."""
-        try:
-            return {'reference': self.gains_reference, 'line_of_sight': self.gains_line_of_sight,
-                    'interception': self.gains_interception}[strategy]
-        except KeyError:
-            raise ValueError(f'no FOSMC gains for strategy {strategy!r}') from None
 
 
 @dataclass(frozen=True)
