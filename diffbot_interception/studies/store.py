@@ -107,7 +107,7 @@ def _parse(text: str):
         return text
 
 
-class Progress:
+class StudyProgress:
     """A progress bar with rate and ETA on stderr (one line, redrawn at most 5 times a s)."""
 
     def __init__(self, total: int, done: int = 0, stream=None, width: int = 30):

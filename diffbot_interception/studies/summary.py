@@ -113,7 +113,7 @@ def _claims_md(summary: dict) -> list:
     return lines
 
 
-def render_markdown(summary: dict, figures: list) -> str:
+def study_markdown(summary: dict, figures: list) -> str:
     """STUDY.md: setup, distributions per grid point, paired comparisons, claims, figures."""
     varied = [f'`{k}` ~ {d}{v}' for k, dv in summary['random'].items() for d, v in dv.items()]
     varied += [f'`{k}` on the grid {v}' for k, v in summary['grid'].items()]

@@ -224,7 +224,7 @@ def _md_differences(doc) -> list:
     return ['## What differs from the paper\'s setup, and why', ''] + [f'- {i}' for i in items] + ['']
 
 
-def render_markdown(doc) -> str:
+def reproduction_markdown(doc) -> str:
     """REPRODUCTION.md from the reproduction document (every number from ``doc``)."""
     s, t = doc['setup'], doc['timing']
     first = doc['per_seed'][0]

@@ -156,7 +156,7 @@ class Objective:
         return J
 
 
-class Progress:
+class TuneProgress:
     """PSO callback printing one progress line to ``stream`` (default stderr).
 
     On a terminal the line is rewritten in place; otherwise a line is printed at most
@@ -242,7 +242,7 @@ def run_tune(cfg, bounds: Bounds, *, variant: str = 'own', seed=0,
     max_iter = options.max_iterations or 200 * d
     objective = Objective(cfg, bounds.names, variant)
     start = np.clip(current_values(cfg, bounds.names), bounds.lb, bounds.ub)
-    progress = Progress(progress_label, max_iter, stream) if progress_label else None
+    progress = TuneProgress(progress_label, max_iter, stream) if progress_label else None
     t0 = time.perf_counter()
     try:
         result = particleswarm(objective, bounds.lb, bounds.ub, options=options, seed=seed,

@@ -16,7 +16,7 @@ from diffbot_interception.tools import reproduction as rp
 from diffbot_interception.core.combos import KEYS
 from diffbot_interception.core.errors import UsageError
 from diffbot_interception.tools.limits import LIMIT_SETS
-from diffbot_interception.tools.reproduction_doc import render_markdown, summary_text
+from diffbot_interception.tools.reproduction_doc import reproduction_markdown, summary_text
 from diffbot_interception.tools.results import format_table, to_json_value, write_metrics
 from diffbot_interception.tools.reproduction import QUICK
 from diffbot_interception.tools.simulation import path_overrides
@@ -104,7 +104,7 @@ def run(args) -> int:
                   created=doc['created'], config=str(config_path), seed=args.seed,
                   perturbation_window=doc['setup']['evaluation']['perturbation_window'],
                   eps_c=base.metrics.eps_c)
-    (out / 'REPRODUCTION.md').write_text(render_markdown(doc))
+    (out / 'REPRODUCTION.md').write_text(reproduction_markdown(doc))
     for src, what in (('tuned', 'our tuned gains'), ('paper_gains', "the config's gains")):
         print(f'\nevaluation runs with the perturbation, {what}:')
         print(format_table([e for e in entries if e['gains_source'] == src], note=src != 'tuned'))

@@ -103,10 +103,10 @@ def _missing(spec, failed, all_chunks) -> str:
 def run(args) -> int:
     """Entry of ``diffbot study``; returns the exit code."""
     from diffbot_interception.studies.figures import write_figures
-    from diffbot_interception.studies.summary import build_summary, render_markdown
+    from diffbot_interception.studies.summary import build_summary, study_markdown
     from diffbot_interception.studies.run import chunks, run_dask, run_local
     from diffbot_interception.studies.design import load_spec
-    from diffbot_interception.studies.store import Progress, StudyDir
+    from diffbot_interception.studies.store import StudyProgress, StudyDir
     spec = load_spec(args.spec)
     stamp = datetime.now(timezone.utc)
     out = args.out or Path('runs') / f'{stamp:%Y%m%dT%H%M%SZ}_study_{args.spec.stem}'
@@ -114,7 +114,7 @@ def run(args) -> int:
     every = chunks(spec)
     done = store.done()
     todo = [c for c in every if c[0] not in done]
-    progress = Progress(spec.n_rows, sum(hi - lo for i, lo, hi in every if i in done))
+    progress = StudyProgress(spec.n_rows, sum(hi - lo for i, lo, hi in every if i in done))
     t0 = time.perf_counter()
 
     def on_done(index, result):
@@ -141,7 +141,7 @@ def run(args) -> int:
     figures = write_figures(spec, rows, out / 'figures') if args.figures else []
     from diffbot_interception.tools.results import to_json_value
     (out / 'summary.json').write_text(json.dumps(to_json_value(summary), indent=1) + '\n')
-    (out / 'STUDY.md').write_text(render_markdown(summary, figures))
+    (out / 'STUDY.md').write_text(study_markdown(summary, figures))
     print(f'{spec.n_rows} runs ({len(todo)} chunks this call) in {wall:.1f} s on {executor}; '
           f'written: {out}/samples.csv, summary.json, STUDY.md' + (', figures/' if figures else ''))
     return 0
