@@ -31,6 +31,8 @@
        key; install it with `pip install -r requirements.txt` (or `pip install mcap`). -->
   <!-- pip: distributed (dask.distributed, for `diffbot study` on a cluster) has no rosdep
        key; `pip install "dask[distributed]"` or requirements.txt. -->
+  <!-- pip: foxglove (the foxglove-sdk wheel: the live view's WebSocket server, foxglove_live)
+       has no rosdep key; `pip install foxglove-sdk` or requirements.txt. -->
 
   <test_depend>python3-pytest</test_depend>
   <test_depend>python3-hypothesis</test_depend>

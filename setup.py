@@ -29,6 +29,8 @@ INSTALL_REQUIRES = [
     'matplotlib>=3.11.2,<4',
     # diffbot study --scheduler/--workers; `dask scheduler` / `dask worker` for a cluster
     'dask[distributed]>=2026.8.0,<2027',
+    # the live Foxglove view (foxglove_live, bringup --foxglove): one abi3 wheel, no dependencies
+    'foxglove-sdk>=0.30.3,<0.31',
 ]
 
 
@@ -51,6 +53,7 @@ EXECUTABLES = {
     'recorder_node': 'diffbot_interception.nodes.recorder_node:main',
     'excite_node': 'diffbot_interception.nodes.excite_node:main',
     'mcap_replay': 'diffbot_interception.nodes.replay:main',
+    'foxglove_live': 'diffbot_interception.foxglove.cli:main',
 }
 
 setup(

@@ -51,6 +51,7 @@ EPILOG = '''examples:
           --remap odom:=/diffbot_base_controller/odom     a ros2_control driver's names
   bringup --no-plant --namespace robot2     a second robot in the same ROS domain
   bringup --no-plant --excite --duration 60 record the bag `diffbot identify` fits
+  bringup --mode realtime --foxglove        watch it live in Foxglove on ws://127.0.0.1:8765
 
 ROS domain: --domain-id, else ROS_DOMAIN_ID, else (lockstep simulation only) a private one.
 
@@ -98,6 +99,12 @@ def build_parser() -> argparse.ArgumentParser:
                    help='override parameters (names as in the README table), e.g. '
                         '--set scenario.dt_control=0.01 limits.v_max=2.0')
     excite.add_arguments(p)
+    p.add_argument('--foxglove', nargs='?', type=int, const=8765, default=None, metavar='PORT',
+                   help='live view: serve the graph to Foxglove on ws://ADDRESS:PORT (default '
+                        'port 8765; off unless given; see foxglove_live --help)')
+    p.add_argument('--foxglove-address', default='127.0.0.1', metavar='ADDRESS',
+                   help="with --foxglove: the address to listen on (default 127.0.0.1, this "
+                        "machine only, as foxglove_bridge's address; 0.0.0.0: every interface)")
     p.add_argument('--startup-delay', type=float, default=6.0,
                    help='realtime: seconds from start to scenario t = 0, for the nodes to start '
                         'and discover each other (default: 6)')
@@ -154,6 +161,17 @@ def prepare_run_dir(run_dir: Path, overwrite: bool) -> None:
     for entry in held:
         path = run_dir / entry
         shutil.rmtree(path) if path.is_dir() and not path.is_symlink() else path.unlink()
+
+
+def foxglove_process(cfg, args, run_dir: Path, params: Path) -> list[NodeProcess]:
+    """``--foxglove``: the live bridge (:mod:`.foxglove`) as one more supervised process, in
+    the graph's domain but without its remaps or namespace (it serves every topic as found)."""
+    if args.foxglove is None:
+        return []
+    bridge = ['--port', str(args.foxglove), '--address', args.foxglove_address]
+    bridge += ['--sim-time'] if cfg.ros.mode == 'lockstep' else []
+    return [NodeProcess('foxglove', 'diffbot_interception.foxglove', [], params, run_dir, False,
+                        args=bridge)]
 
 
 def node_processes(cfg, args, run_dir: Path, params: Path, ros_args, topics) -> list[NodeProcess]:
@@ -229,6 +247,10 @@ def main(argv=None) -> int:
     args = build_parser().parse_args(argv)
     if args.composed is None:  # simulation: one process; a real robot: one per node
         args.composed = not args.no_plant
+    if args.foxglove is not None and not 0 <= args.foxglove <= 65535:
+        print(f'bringup: error: --foxglove {args.foxglove}: allowed port 0-65535',
+              file=sys.stderr)
+        return 2
     try:
         launch = setup(args)
     except (ConfigError, ArgumentError, PathError) as exc:
@@ -247,7 +269,8 @@ def main(argv=None) -> int:
     how = 'composed' if args.composed else 'processes'
     print(f'bringup: {name}, mode {cfg.ros.mode}, {how}, {launch.graph.describe()}, namespace '
           f'{launch.namespace}, run directory {run_dir}', flush=True)
-    procs = node_processes(cfg, args, run_dir, params, launch.ros_args, launch.topics)
+    procs = foxglove_process(cfg, args, run_dir, params)
+    procs += node_processes(cfg, args, run_dir, params, launch.ros_args, launch.topics)
     status = supervise(cfg, args, procs, env)
     _report_stop(status.stop_times)
     if status.failed:

@@ -26,12 +26,13 @@ from packaging.utils import canonicalize_name
 REPO = Path(__file__).resolve().parents[1]
 PKG = 'diffbot_interception'
 EXECUTABLES = ('bringup', 'diffbot', 'reference_node', 'error_transform_node', 'controller_node',
-               'plant_node', 'recorder_node', 'mcap_replay', 'excite_node')
+               'plant_node', 'recorder_node', 'mcap_replay', 'excite_node', 'foxglove_live')
 SHARE_FILES = ('package.xml', 'config/paper_circle.yaml', 'config/foxglove/diffbot.json')
 #: rosdep keys (ros/rosdistro rosdep/python.yaml) of the non-ROS Python modules we import;
 #: None: no key exists, the package says so in an XML comment and pip installs it.
 ROSDEP_KEYS = {'numpy': 'python3-numpy', 'numba': 'python3-numba', 'yaml': 'python3-yaml',
-               'matplotlib': 'python3-matplotlib', 'mcap': None, 'distributed': None}
+               'matplotlib': 'python3-matplotlib', 'mcap': None, 'distributed': None,
+               'foxglove': None}
 TEST_ROSDEP_KEYS = {'pytest': 'python3-pytest', 'hypothesis': 'python3-hypothesis',
                     'psutil': 'python3-psutil', 'mcap_ros2': 'mcap-ros2-support'}
 UNREACHABLE = ('NewConnectionError', 'Failed to establish a new connection', 'Network is unreachable',
