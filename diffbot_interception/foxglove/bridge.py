@@ -30,7 +30,6 @@ from ..bag.msgdefs import DefinitionNotFoundError, canonical_type, full_definiti
 from .params import ParameterError, to_foxglove
 
 CLOCK = '/clock'
-ADVERTISE_PAUSE = 0.005  # [s] see Bridge._advertise
 DEPTH = 25
 LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                      durability=DurabilityPolicy.TRANSIENT_LOCAL, history=HistoryPolicy.KEEP_LAST)
@@ -144,10 +143,6 @@ class Bridge(Node):
                                    context=self.fox_context)
         topic = self.topics[name] = Topic(name, type_name, channel)
         self.by_channel[channel.id()] = topic
-        # foxglove-sdk 0.30.3 finishes registering a new channel only once this thread lets
-        # go of the GIL; a client that subscribes on the advertisement before then is told
-        # "Unknown channel ID" and never gets data (reproduced with the SDK alone): let go
-        time.sleep(ADVERTISE_PAUSE)
         self.get_logger().info(f'advertised {name} ({type_name})')
 
     def _unadvertise(self, topic: Topic) -> None:

@@ -9,6 +9,7 @@
 //   seconds    how long to stay connected after the first channel is advertised
 //   decode     decode every message (default true); false only counts bytes
 //   keep       topics whose receive times and header stamps are kept (default [])
+//   subscribeDelay  [ms] from an advertisement to the subscription (default 100, see below)
 //   param      optional {name, value, bad, at}: at `at` seconds get `name`, set it to `value`,
 //              get it again, then set it to `bad` (which the node must refuse) and get it again
 // prints one JSON object on stdout when done: channels, counts, times, params, statuses.
@@ -22,6 +23,11 @@ const SUBPROTOCOL = "foxglove.sdk.v1"; // FoxgloveClient.SUPPORTED_SUBPROTOCOL i
 const opts = JSON.parse(process.argv[2] || "{}");
 const decode = opts.decode !== false;
 const keep = new Set(opts.keep || []);
+// Subscribe this long after an advertisement, as the Foxglove app does once a panel asks:
+// foxglove-sdk 0.30.3 answers "Unknown channel ID" to a subscription that arrives within a
+// few ms of the advertisement of a channel created while the client is connected (about one
+// channel in five; reproduced with the SDK alone, no ROS), and that channel then stays silent.
+const subscribeDelay = opts.subscribeDelay ?? 100; // [ms]
 const out = {
   subprotocol: null, serverInfo: null, channels: {}, counts: {}, bytes: {}, errors: [],
   times: {}, stamps: {}, samples: {}, params: [], statuses: [], time: { count: 0, last: null },
@@ -33,10 +39,13 @@ const ws = new WebSocket(opts.url, [SUBPROTOCOL]);
 const client = new FoxgloveClient({ ws });
 let started = false;
 
+let finished = false;
 function finish() {
+  if (finished) { return; }
+  finished = true;
   client.close();
-  process.stdout.write(JSON.stringify(out) + "\n");
-  process.exit(0);
+  // exit once the whole result is written: a pipe takes 64 KiB at a time
+  process.stdout.write(JSON.stringify(out) + "\n", () => process.exit(0));
 }
 
 ws.on("upgrade", (res) => { out.subprotocol = res.headers["sec-websocket-protocol"] || null; });
@@ -52,7 +61,7 @@ client.on("parameterValues", (m) => {
 client.on("advertise", (channels) => {
   for (const ch of channels) {
     out.channels[ch.topic] = { id: ch.id, encoding: ch.encoding, schemaName: ch.schemaName,
-      schemaEncoding: ch.schemaEncoding, schemaLength: ch.schema.length };
+      schemaEncoding: ch.schemaEncoding, schema: ch.schema };
     let reader = null;
     try {
       reader = new MessageReader(parse(ch.schema, { ros2: true }));
@@ -63,7 +72,7 @@ client.on("advertise", (channels) => {
     readers.set(ch.id, { topic: ch.topic, reader });
     out.counts[ch.topic] = 0;
     out.bytes[ch.topic] = 0;
-    client.subscribe(ch.id);
+    setTimeout(() => client.subscribe(ch.id), subscribeDelay);
   }
   if (!started) {
     started = true;

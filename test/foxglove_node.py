@@ -1,0 +1,66 @@
+"""The independent Foxglove client of the tests: test/foxglove_client/client.js under Node.
+
+:func:`ensure_client` installs its pinned npm packages (``npm ci`` from the committed
+package-lock.json) into ``test/foxglove_client/node_modules`` once, so the suite's own two
+commands set it up; it skips the test only where Node or npm is missing or the npm registry
+cannot be reached, and fails on any other npm error.  :func:`run_client` runs the script and
+returns what it printed (one JSON object).
+"""
+from __future__ import annotations
+
+import json
+import re
+import shutil
+import subprocess
+from pathlib import Path
+
+import pytest
+
+CLIENT_DIR = Path(__file__).resolve().parent / 'foxglove_client'
+SCRIPT = CLIENT_DIR / 'client.js'
+#: npm's words for "the registry cannot be reached" (DNS, refused, timed out, offline)
+UNREACHABLE = re.compile(r'ENOTFOUND|EAI_AGAIN|ECONNREFUSED|ETIMEDOUT|ECONNRESET|ENETUNREACH|'
+                         r'network request .* failed|offline', re.I)
+
+
+def _installed() -> bool:
+    """node_modules holds what package-lock.json says (npm's own record, newer than the lock)."""
+    record = CLIENT_DIR / 'node_modules' / '.package-lock.json'
+    lock = CLIENT_DIR / 'package-lock.json'
+    return record.exists() and record.stat().st_mtime >= lock.stat().st_mtime
+
+
+def ensure_client() -> str:
+    """Path of ``node``, with the client's packages installed; pytest.skip where impossible."""
+    node, npm = shutil.which('node'), shutil.which('npm')
+    if node is None or npm is None:
+        pytest.skip('Node.js and npm are needed for the independent Foxglove client '
+                    '(@foxglove/ws-protocol); install them (node >= 18)')
+    if _installed():
+        return node
+    done = subprocess.run([npm, 'ci', '--no-audit', '--no-fund', '--loglevel=error'],
+                          cwd=CLIENT_DIR, capture_output=True, text=True, timeout=300)
+    if done.returncode != 0:
+        text = done.stdout + done.stderr
+        if UNREACHABLE.search(text):
+            pytest.skip(f'the npm registry cannot be reached for the Foxglove client: '
+                        f'{text.strip().splitlines()[-1] if text.strip() else ""}')
+        raise AssertionError(f'npm ci in {CLIENT_DIR} failed (exit {done.returncode}):\n{text}')
+    return node
+
+
+def run_client(node: str, options: dict, timeout: float) -> dict:
+    """Run client.js with ``options`` (see the script's header); its JSON result."""
+    done = subprocess.run([node, str(SCRIPT), json.dumps(options)], capture_output=True,
+                          text=True, timeout=timeout)
+    assert done.returncode == 0, f'client.js exited {done.returncode}:\n{done.stderr[-3000:]}'
+    lines = [ln for ln in done.stdout.splitlines() if ln.startswith('{')]
+    assert lines, f'client.js printed no result:\n{done.stdout[-2000:]}\n{done.stderr[-2000:]}'
+    return json.loads(lines[-1])
+
+
+def bridge_url(log_text: str) -> str:
+    """The ``ws://host:port`` foxglove_live printed (started with ``--foxglove 0``)."""
+    found = re.search(r'listening on (ws://[0-9.]+:\d+)', log_text)
+    assert found, f'no "listening on ws://..." line in the bridge log:\n{log_text}'
+    return found.group(1)

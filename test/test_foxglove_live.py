@@ -1,0 +1,137 @@
+"""``bringup --foxglove``: the live bridge, checked by a Foxglove client nobody here wrote.
+
+The client is @foxglove/ws-protocol's FoxgloveClient under Node (test/foxglove_client/,
+pinned by its package-lock.json), asking for the SDK's ``foxglove.sdk.v1`` subprotocol; it
+decodes the CDR payloads with @foxglove/rosmsg2-serialization from the schemas the bridge
+advertises, parsed by @foxglove/rosmsg.  A realtime run at 100 Hz control must reach it at
+the published rates, one live parameter set through the protocol must act on the node (and
+an out-of-range one be refused with the node's reason); a lockstep run must drive the
+protocol's time from /clock.
+"""
+import math
+import time
+
+import pytest
+import yaml
+
+from diffbot_interception.bag.msgdefs import full_definition
+from foxglove_node import bridge_url, ensure_client, run_client
+from rosgraph import next_domain, start_bringup, wait_for_text
+from test_foxglove_layout import GRAPH_TOPICS
+
+DT_CONTROL = 0.01  # [s] 100 Hz: /odom (ros.odom_rate 0), /tracking_error, /cmd_vel
+VIZ_RATE = 20.0  # [Hz] /markers (ros.viz_rate)
+RATES = {'/odom': 1 / DT_CONTROL, '/cmd_vel': 1 / DT_CONTROL,
+         '/tracking_error': 1 / DT_CONTROL, '/markers': VIZ_RATE}
+RATE_TOLERANCE = 0.15  # measured within 15 % of the configured rate (a shared machine)
+DURATION, DELAY = 10.0, 10.0  # [s] scenario, and bringup's --startup-delay
+HORIZON = '/error_transform.strategy.horizon'
+
+
+@pytest.fixture(scope='module')
+def node():
+    return ensure_client()
+
+
+@pytest.fixture(scope='module')
+def realtime(node, tmp_path_factory):
+    """A realtime run with the bridge and the Node client connected from before t = 0."""
+    out = tmp_path_factory.mktemp('foxglove_rt') / 'run'
+    proc = start_bringup(out, '--mode', 'realtime', '--duration', DURATION, '--startup-delay',
+                         DELAY, '--foxglove', 0, '--no-figures', '--set',
+                         f'scenario.dt_control={DT_CONTROL}', f'ros.viz_rate={VIZ_RATE}',
+                         domain=next_domain())
+    try:
+        url = bridge_url(wait_for_text(out / 'logs' / 'foxglove.log', 'listening on', 30.0))
+        start = yaml.safe_load((out / 'params.yaml').read_text())['/**']['ros__parameters'][
+            'ros']['start_time']
+        now = time.time()
+        result = run_client(node, {'url': url, 'seconds': start + DURATION + 0.5 - now,
+                                   'keep': list(RATES),
+                                   'param': {'name': HORIZON, 'value': 0.55, 'bad': -1.0,
+                                             'at': start + 3.0 - now}},
+                            timeout=start + DURATION + 60 - now)
+        stdout, stderr = proc.communicate(timeout=120)
+    finally:
+        proc.stop()
+    assert proc.returncode == 0, stdout + stderr
+    return out, result, start
+
+
+def test_the_sdk_subprotocol_and_every_layout_topic_with_its_ros2_schema(realtime):
+    _, result, _ = realtime
+    assert result['subprotocol'] == 'foxglove.sdk.v1'
+    assert 'parameters' in result['serverInfo']['capabilities']
+    assert result['errors'] == []  # every schema parsed, every payload decoded
+    for topic, type_name in GRAPH_TOPICS.items():
+        channel = result['channels'].get(topic)
+        assert channel is not None, f'{topic} not advertised: {sorted(result["channels"])}'
+        assert (channel['encoding'], channel['schemaEncoding']) == ('cdr', 'ros2msg')
+        assert channel['schemaName'] == type_name
+        assert channel['schema'] == full_definition(type_name)  # as rosbag2 stores it
+        assert result['counts'][topic] > 0, f'nothing received on {topic}: {result["statuses"]}'
+
+
+def test_the_client_decodes_the_graph_at_its_published_rates(realtime):
+    _, result, start = realtime
+    lo, hi = (start + 1.0) * 1e3, (start + DURATION - 0.5) * 1e3  # [ms] inside the scenario
+    for topic, rate in RATES.items():
+        times = [t for t in result['times'][topic] if lo <= t <= hi]
+        measured = len(times) / ((hi - lo) * 1e-3)
+        assert abs(measured / rate - 1) <= RATE_TOLERANCE, \
+            f'{topic}: {measured:.1f} Hz received, {rate:g} Hz published'
+        if topic == '/markers':
+            continue  # a MarkerArray has no header of its own
+        stamps = [s for s, t in zip(result['stamps'][topic], result['times'][topic])
+                  if lo <= t <= hi]
+        assert all(abs(s - t * 1e-3) < 1.0 for s, t in zip(stamps, times)), \
+            f'{topic}: stamps off the wall clock by more than 1 s'
+    odom = result['samples']['/odom']
+    assert (odom['header']['frame_id'], odom['child_frame_id']) == ('odom', 'base_link')
+    assert math.hypot(odom['pose']['pose']['position']['x'],
+                      odom['pose']['pose']['position']['y']) > 1.0  # on the 4 m circle
+    twist = result['samples']['/cmd_vel']['twist']
+    assert all(math.isfinite(twist[k][a]) for k in ('linear', 'angular') for a in 'xyz')
+
+
+def _answer(result, request_id):
+    found = [p for p in result['params'] if p['id'] == request_id]
+    assert found, f'no parameterValues answer to {request_id}: {result["params"]}'
+    return {p['name']: p['value'] for p in found[0]['parameters']}
+
+
+def test_a_live_parameter_set_through_the_protocol_acts_on_the_node(realtime):
+    out, result, _ = realtime
+    assert _answer(result, 'get-before') == {HORIZON: 0.3}
+    assert _answer(result, 'set-good') == {HORIZON: 0.55}
+    assert _answer(result, 'get-after-good') == {HORIZON: 0.55}
+    log = (out / 'logs' / 'composed.log').read_text()
+    assert 'strategy.horizon = 0.55' in log and 'parameters applied from t =' in log
+    # out of range: the node refuses it with its own reason, the value stays
+    refused = [s['message'] for s in result['statuses'] if HORIZON in s['message']]
+    assert refused and 'refused' in refused[0] and 'range' in refused[0], result['statuses']
+    assert _answer(result, 'get-after-bad') == {HORIZON: 0.55}
+    every = _answer(result, 'get-all')
+    assert every[HORIZON] == 0.55 and every['/controller.controller.name'] == 'fosmc'
+    assert not [n for n in every if n.startswith('/foxglove_bridge')]
+
+
+def test_lockstep_time_comes_from_clock(node, tmp_path):
+    """The plant holds step 0 until the bridge subscribed (ros.wait_for_subscribers=2: the
+    recorder and the bridge), so the whole run reaches the client, stamped in sim time."""
+    out = tmp_path / 'run'
+    proc = start_bringup(out, '--duration', 2.0, '--foxglove', 0, '--no-figures', '--set',
+                         f'scenario.dt_control={DT_CONTROL}', 'ros.wait_for_subscribers=2',
+                         domain=next_domain())
+    try:
+        url = bridge_url(wait_for_text(out / 'logs' / 'foxglove.log', 'listening on', 30.0))
+        result = run_client(node, {'url': url, 'seconds': 25.0, 'keep': ['/odom']}, timeout=60)
+        stdout, stderr = proc.communicate(timeout=120)
+    finally:
+        proc.stop()
+    assert proc.returncode == 0, stdout + stderr
+    assert 'time' in result['serverInfo']['capabilities']
+    assert result['time']['count'] > 0
+    assert abs(int(result['time']['last']) * 1e-9 - 2.0) <= 0.05  # the scenario's end
+    stamps = sorted(set(result['stamps']['/odom']))
+    assert stamps[-1] == pytest.approx(2.0, abs=0.02) and len(stamps) >= 150, len(stamps)
