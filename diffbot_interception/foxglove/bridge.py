@@ -190,10 +190,11 @@ class Bridge(Node):
         return STREAM
 
     def _forwarder(self, topic: Topic):
-        log = topic.channel.log
+        log = topic.channel.base.log  # the SDK's own; Channel.log only adds type checks
+        sim_time = self.sim_time
 
         def forward(data: bytes) -> None:
-            log(data, log_time=self.now_ns if self.sim_time else time.time_ns())
+            log(data, self.now_ns if sim_time else time.time_ns())
             self.forwarded += 1
         return forward
 

@@ -9,8 +9,10 @@ Exit 0 on Ctrl-C / SIGTERM, 2 when the port cannot be opened or an option is wro
 from __future__ import annotations
 
 import argparse
+import os
 import signal
 import sys
+import time
 
 import rclpy
 from rclpy.node import Node
@@ -20,6 +22,7 @@ from rclpy.utilities import remove_ros_args
 PROG = 'foxglove_live'
 DEFAULT_PORT = 8765
 DEFAULT_ADDRESS = '127.0.0.1'
+DEFAULT_NICE = 10
 EPILOG = f'''examples:
   {PROG}                                  serve the graph on ws://127.0.0.1:{DEFAULT_PORT}
   {PROG} --sim-time                       a lockstep simulation: /clock is the time
@@ -41,6 +44,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument('--sim-time', action='store_true',
                    help='take the time from /clock (a lockstep simulation): the protocol\'s time '
                         'and every message\'s log time')
+    p.add_argument('--nice', type=int, default=DEFAULT_NICE, metavar='N',
+                   help=f'lower this process\'s CPU priority by N, 0-19 (default {DEFAULT_NICE}): '
+                        'on a busy machine the graph keeps its pace and the view drops messages '
+                        'instead (best effort), never the other way round')
     p.add_argument('--scan-period', type=float, default=1.0, metavar='S',
                    help='look for new and vanished topics every S seconds (default 1)')
     return p
@@ -51,6 +58,8 @@ def parse(argv) -> argparse.Namespace:
     args = parser.parse_args(remove_ros_args(argv)[1:])
     if not 0 <= args.port <= 65535:
         parser.error(f'--port {args.port}: allowed 0-65535')
+    if not 0 <= args.nice <= 19:
+        parser.error(f'--nice {args.nice}: allowed 0-19')
     if not 0.05 <= args.scan_period <= 3600:
         parser.error(f'--scan-period {args.scan_period}: allowed 0.05-3600 s')
     return args
@@ -77,6 +86,8 @@ def start_server(args, bridge, listener, context):
 def main(argv=None) -> int:
     argv = sys.argv if argv is None else [PROG, *argv]
     args = parse(argv)
+    if args.nice:
+        os.nice(args.nice)
     import foxglove
 
     from ..nodes._common import apply_discovery_defaults, make_executor
@@ -97,9 +108,10 @@ def main(argv=None) -> int:
     listener = Listener(bridge, gateway)
     executor = make_executor()
     executor.add_node(bridge)
-    server = None
+    server, cpu0 = None, time.process_time()
     try:
         server = start_server(args, bridge, listener, context)
+        cpu0 = time.process_time()
         print(f'{PROG}: listening on ws://{args.address}:{server.port} '
               f'({"sim time from /clock" if args.sim_time else "wall-clock time"}); in Foxglove: '
               f'Open connection, Foxglove WebSocket, ws://{args.address}:{server.port}',
@@ -113,7 +125,8 @@ def main(argv=None) -> int:
         gateway.closing.set()  # a parameter request in the SDK's thread ends within SLICE
         if server is not None:
             server.stop()
-        print(f'{PROG}: stopped; {bridge.forwarded} messages forwarded', flush=True)
+        print(f'{PROG}: stopped; {bridge.forwarded} messages forwarded, '
+              f'{time.process_time() - cpu0:.2f} s CPU since listening', flush=True)
         gateway.close()
         executor.shutdown()
         bridge.destroy_node()

@@ -44,6 +44,8 @@ function finish() {
   if (finished) { return; }
   finished = true;
   client.close();
+  const cpu = process.cpuUsage();
+  out.cpuSeconds = (cpu.user + cpu.system) / 1e6;
   // exit once the whole result is written: a pipe takes 64 KiB at a time
   process.stdout.write(JSON.stringify(out) + "\n", () => process.exit(0));
 }

@@ -1,0 +1,138 @@
+"""What the live Foxglove bridge costs the lockstep graph: steps/s with and without it.
+
+Each run is ``bringup`` on the paper scenario (config/paper_circle.yaml: lockstep, composed,
+1 kHz control and plant, recorder on, as ``make run``) for ``STEPS`` control steps.  The
+rate is bench_graph's: control steps per wall second from the bag's /odom log times (DDS
+receive times), start-up steps left out.  With the bridge: ``--foxglove 0`` and the
+independent Node client of the tests (test/foxglove_client/client.js, @foxglove/ws-protocol)
+subscribed to every channel and decoding every message (``--no-decode``: counting only);
+``ros.wait_for_subscribers=2`` holds step 0 until the bridge subscribed for the client, so
+every step is served.  Configurations alternate, ``ROUNDS`` runs each; the figures are
+medians, the cost is 1 - median(with) / median(without).  Target (issue 23): cost <= 10 %.
+The machine is shared (2 cores): the load average is printed before and after.
+
+Usage: ``python benchmarks/bench_foxglove.py [--rounds N] [--no-decode] [--out DIR]``
+"""
+from __future__ import annotations
+
+import argparse
+import os
+import statistics
+import sys
+import tempfile
+import threading
+from pathlib import Path
+
+HERE = Path(__file__).resolve().parent
+sys.path.insert(0, str(HERE))
+sys.path.insert(0, str(HERE.parent / 'test'))
+import bench_graph as graph  # noqa: E402  (benchmarks/ is not a package)
+
+from diffbot_interception.testing.graph import wait_for_text  # noqa: E402
+
+ROUNDS = 3
+DT = 0.001  # [s] the paper config's control period (1 kHz)
+STEPS = 2000  # control steps per run
+TARGET = 0.10  # at most this fraction of the steps/s lost with the bridge and a client
+
+
+class Client(threading.Thread):
+    """The Node client, started once the bridge prints its URL; its JSON result after."""
+
+    def __init__(self, node: str, log: Path, decode: bool):
+        super().__init__(daemon=True)
+        self.node, self.log, self.decode = node, log, decode
+        self.result, self.error = None, None
+
+    def run(self) -> None:
+        from foxglove_node import bridge_url, run_client
+        try:
+            url = bridge_url(wait_for_text(self.log, 'listening on', 60.0))
+            self.result = run_client(self.node, {'url': url, 'seconds': 170.0,
+                                                 'decode': self.decode}, timeout=200.0)
+        except Exception as exc:  # noqa: BLE001 - reported beside the figures
+            self.error = exc
+
+
+def one_run(root: Path, name: str, node: str | None, decode: bool, say) -> dict:
+    """One bringup run; with ``node`` the bridge and the client. Returns stepping_rate()."""
+    args = ['--duration', str(STEPS * DT), '--no-figures', '--set', 'scenario.dt_plant=0.001',
+            f'scenario.dt_control={DT}']
+    client = None
+    if node is not None:
+        args = ['--foxglove', '0', *args, 'ros.wait_for_subscribers=2']
+        client = Client(node, root / name / 'logs' / 'foxglove.log', decode)
+        client.start()
+    res = graph.bringup(root / name, args)
+    stamps, recv, _ = graph.bag_times(root / name / 'bag', '/odom')
+    m = graph.stepping_rate(stamps, recv, DT)
+    text = ''
+    if client is not None:
+        client.join(30.0)
+        if client.error is not None or client.result is None:
+            raise RuntimeError(f'{name}: the Foxglove client failed: {client.error}')
+        got = client.result['counts']
+        m['received'] = sum(got.values())
+        m['odom_received'] = got.get('/odom', 0)
+        bridge = (root / name / 'logs' / 'foxglove.log').read_text().rsplit('stopped; ', 1)[-1]
+        text = (f'; client received {m["received"]} messages on {len(got)} channels '
+                f'(/odom {m["odom_received"]}), errors {len(client.result["errors"])}, '
+                f'{client.result["cpuSeconds"]:.2f} s CPU; bridge: {bridge.strip()}')
+    say(f'  {name}: {m["rate"]:7.1f} control steps/s ({m["steps"]} steps in {m["wall"]:.2f} s),'
+        f' bringup wall {res["wall"]:.1f} s{text}')
+    return m
+
+
+def measure(root: Path, rounds: int, decode: bool, say) -> dict:
+    from foxglove_node import ensure_client
+    node = ensure_client()  # raises pytest's Skipped where Node or the registry is missing
+    rates = {'without': [], 'with': []}
+    for r in range(rounds):
+        rates['without'].append(one_run(root, f'plain_{r}', None, decode, say)['rate'])
+        rates['with'].append(one_run(root, f'foxglove_{r}', node, decode, say)['rate'])
+    return rates
+
+
+def run(rounds: int = ROUNDS, decode: bool = True, out: Path | None = None, say=print) -> list:
+    """The figures as run_all's entries (name, value, unit, target, meets)."""
+    load0 = os.getloadavg()
+    with tempfile.TemporaryDirectory(prefix='bench-foxglove-') as tmp:
+        root = Path(out) if out is not None else Path(tmp)
+        try:
+            rates = measure(root, rounds, decode, say)
+        except BaseException as exc:  # noqa: BLE001 - pytest's Skipped is a BaseException
+            if type(exc).__name__ != 'Skipped':
+                raise
+            say(f'  skipped: {exc}')
+            return [graph.entry('foxglove.skipped', float('nan'), str(exc))]
+    load1 = os.getloadavg()
+    without, with_ = statistics.median(rates['without']), statistics.median(rates['with'])
+    ratio = with_ / without
+    say(f'steps/s without the bridge: {", ".join(f"{x:.0f}" for x in rates["without"])} '
+        f'(median {without:.0f})')
+    say(f'steps/s with the bridge and a client {"decoding" if decode else "counting"} '
+        f'everything: {", ".join(f"{x:.0f}" for x in rates["with"])} (median {with_:.0f})')
+    say(f'ratio {ratio:.3f}: cost {100 * (1 - ratio):.1f} % (target <= {100 * TARGET:.0f} %); '
+        f'load average (1/5/15 min) before {load0[0]:.2f}/{load0[1]:.2f}/{load0[2]:.2f}, '
+        f'after {load1[0]:.2f}/{load1[1]:.2f}/{load1[2]:.2f} on {os.cpu_count()} cores')
+    return [graph.entry('foxglove.lockstep_steps_per_s_without', without, 'steps/s'),
+            graph.entry('foxglove.lockstep_steps_per_s_with', with_, 'steps/s'),
+            graph.entry('foxglove.lockstep_cost', 1 - ratio, 'fraction', TARGET,
+                        1 - ratio <= TARGET),
+            graph.entry('foxglove.load_average_1min', load1[0], 'runnable processes')]
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
+    p.add_argument('--rounds', type=int, default=ROUNDS, help=f'runs per configuration '
+                   f'(default {ROUNDS})')
+    p.add_argument('--no-decode', action='store_true',
+                   help='the client counts messages without decoding them')
+    p.add_argument('--out', type=Path, help='keep the run directories here')
+    args = p.parse_args(argv)
+    run(args.rounds, not args.no_decode, args.out)
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())
