@@ -90,12 +90,13 @@ class Listener(foxglove.websocket.ServerListener):
 
 
 class Bridge(Node):
-    """Advertise the graph's topics on ``context`` (a foxglove.Context) and forward them."""
+    """Advertise the graph's topics on ``channels`` (a foxglove.Context) and forward them;
+    ``kwargs`` go to rclpy's Node (``context``...)."""
 
-    def __init__(self, context, sim_time: bool, period: float = 1.0,
+    def __init__(self, channels, sim_time: bool, period: float = 1.0,
                  node_name: str = 'foxglove_bridge', **kwargs):
         super().__init__(node_name, **kwargs)
-        self.fox_context, self.sim_time = context, sim_time
+        self.fox_context, self.sim_time = channels, sim_time
         self.server = None
         self.topics: dict[str, Topic] = {}
         self.by_channel: dict[int, Topic] = {}
