@@ -21,7 +21,10 @@ import statistics
 import sys
 import tempfile
 import threading
+import time
 from pathlib import Path
+
+import numpy as np
 
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
@@ -54,6 +57,42 @@ class Client(threading.Thread):
             self.error = exc
 
 
+class CpuSampler:
+    """CPU seconds of the run's composed process over wall time, sampled while bringup runs
+    (the harness's ``tick``), to tell the graph's own work per step from waiting for a core."""
+
+    def __init__(self, run_dir: Path):
+        self.key, self.proc, self.samples = str(run_dir), None, []
+
+    def _find(self):
+        import psutil
+        for p in psutil.process_iter(['cmdline']):
+            cmd = p.info['cmdline'] or []
+            if 'diffbot_interception.nodes.composed' in cmd and any(self.key in c for c in cmd):
+                return p
+        return None
+
+    def tick(self, seconds: float) -> None:
+        end = time.monotonic() + seconds
+        while time.monotonic() < end:
+            try:
+                self.proc = self.proc or self._find()
+                if self.proc is not None:
+                    t = self.proc.cpu_times()
+                    self.samples.append((time.time_ns(), t.user + t.system))
+            except Exception:  # noqa: BLE001 - the process ended between two samples
+                self.proc = None
+            time.sleep(0.02)
+
+    def per_step(self, recv_ns, steps: int) -> float:
+        """CPU seconds per control step between the first and last step's receive times."""
+        if len(self.samples) < 2 or steps <= 0:
+            return float('nan')
+        t, c = zip(*self.samples)
+        first, last = np.interp([recv_ns[0], recv_ns[-1]], t, c)
+        return (last - first) / steps
+
+
 def one_run(root: Path, name: str, node: str | None, decode: bool, say) -> dict:
     """One bringup run; with ``node`` the bridge and the client. Returns stepping_rate()."""
     args = ['--duration', str(STEPS * DT), '--no-figures', '--set', 'scenario.dt_plant=0.001',
@@ -63,9 +102,12 @@ def one_run(root: Path, name: str, node: str | None, decode: bool, say) -> dict:
         args = ['--foxglove', '0', *args, 'ros.wait_for_subscribers=2']
         client = Client(node, root / name / 'logs' / 'foxglove.log', decode)
         client.start()
-    res = graph.bringup(root / name, args)
+    cpu = CpuSampler(root / name)
+    res = graph.bringup(root / name, args, spin=cpu.tick)
     stamps, recv, _ = graph.bag_times(root / name / 'bag', '/odom')
     m = graph.stepping_rate(stamps, recv, DT)
+    order = np.sort(recv)[graph.SKIP_STEPS:]
+    m['cpu_per_step'] = cpu.per_step(order, m['steps'])
     text = ''
     if client is not None:
         client.join(30.0)
@@ -79,18 +121,19 @@ def one_run(root: Path, name: str, node: str | None, decode: bool, say) -> dict:
                 f'(/odom {m["odom_received"]}), errors {len(client.result["errors"])}, '
                 f'{client.result["cpuSeconds"]:.2f} s CPU; bridge: {bridge.strip()}')
     say(f'  {name}: {m["rate"]:7.1f} control steps/s ({m["steps"]} steps in {m["wall"]:.2f} s),'
-        f' bringup wall {res["wall"]:.1f} s{text}')
+        f' graph process {m["cpu_per_step"] * 1e6:.0f} us CPU per step, bringup wall '
+        f'{res["wall"]:.1f} s{text}')
     return m
 
 
 def measure(root: Path, rounds: int, decode: bool, say) -> dict:
     from foxglove_node import ensure_client
     node = ensure_client()  # raises pytest's Skipped where Node or the registry is missing
-    rates = {'without': [], 'with': []}
+    runs = {'without': [], 'with': []}
     for r in range(rounds):
-        rates['without'].append(one_run(root, f'plain_{r}', None, decode, say)['rate'])
-        rates['with'].append(one_run(root, f'foxglove_{r}', node, decode, say)['rate'])
-    return rates
+        runs['without'].append(one_run(root, f'plain_{r}', None, decode, say))
+        runs['with'].append(one_run(root, f'foxglove_{r}', node, decode, say))
+    return runs
 
 
 def run(rounds: int = ROUNDS, decode: bool = True, out: Path | None = None, say=print) -> list:
@@ -99,19 +142,24 @@ def run(rounds: int = ROUNDS, decode: bool = True, out: Path | None = None, say=
     with tempfile.TemporaryDirectory(prefix='bench-foxglove-') as tmp:
         root = Path(out) if out is not None else Path(tmp)
         try:
-            rates = measure(root, rounds, decode, say)
+            runs = measure(root, rounds, decode, say)
         except BaseException as exc:  # noqa: BLE001 - pytest's Skipped is a BaseException
             if type(exc).__name__ != 'Skipped':
                 raise
             say(f'  skipped: {exc}')
             return [graph.entry('foxglove.skipped', float('nan'), str(exc))]
     load1 = os.getloadavg()
+    rates = {k: [m['rate'] for m in v] for k, v in runs.items()}
+    cpu = {k: statistics.median(m['cpu_per_step'] for m in v) for k, v in runs.items()}
     without, with_ = statistics.median(rates['without']), statistics.median(rates['with'])
     ratio = with_ / without
     say(f'steps/s without the bridge: {", ".join(f"{x:.0f}" for x in rates["without"])} '
         f'(median {without:.0f})')
     say(f'steps/s with the bridge and a client {"decoding" if decode else "counting"} '
         f'everything: {", ".join(f"{x:.0f}" for x in rates["with"])} (median {with_:.0f})')
+    say(f'graph process CPU per step (median): {cpu["without"] * 1e6:.0f} us without, '
+        f'{cpu["with"] * 1e6:.0f} us with the bridge ({100 * (cpu["with"] / cpu["without"] - 1):+.1f} %:'
+        ' its own work, whatever the load)')
     say(f'ratio {ratio:.3f}: cost {100 * (1 - ratio):.1f} % (target <= {100 * TARGET:.0f} %); '
         f'load average (1/5/15 min) before {load0[0]:.2f}/{load0[1]:.2f}/{load0[2]:.2f}, '
         f'after {load1[0]:.2f}/{load1[1]:.2f}/{load1[2]:.2f} on {os.cpu_count()} cores')
@@ -119,6 +167,8 @@ def run(rounds: int = ROUNDS, decode: bool = True, out: Path | None = None, say=
             graph.entry('foxglove.lockstep_steps_per_s_with', with_, 'steps/s'),
             graph.entry('foxglove.lockstep_cost', 1 - ratio, 'fraction', TARGET,
                         1 - ratio <= TARGET),
+            graph.entry('foxglove.graph_cpu_per_step_increase', cpu['with'] / cpu['without'] - 1,
+                        'fraction'),
             graph.entry('foxglove.load_average_1min', load1[0], 'runnable processes')]
 
 

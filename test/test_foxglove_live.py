@@ -9,23 +9,33 @@ an out-of-range one be refused with the node's reason); a lockstep run must driv
 protocol's time from /clock.
 """
 import math
+import threading
 import time
+
+from pathlib import Path
 
 import pytest
 import yaml
+from mcap.reader import make_reader
+from rclpy.parameter import Parameter
+from rclpy.parameter_client import AsyncParameterClient
 
 from diffbot_interception.bag.msgdefs import full_definition
 from foxglove_node import bridge_url, ensure_client, run_client
-from rosgraph import next_domain, start_bringup, wait_for_text
+from rosgraph import Listener, next_domain, start_bringup, wait_for_text
 from test_foxglove_layout import GRAPH_TOPICS
 
 DT_CONTROL = 0.01  # [s] 100 Hz: /odom (ros.odom_rate 0), /tracking_error, /cmd_vel
 VIZ_RATE = 20.0  # [Hz] /markers (ros.viz_rate)
 RATES = {'/odom': 1 / DT_CONTROL, '/cmd_vel': 1 / DT_CONTROL,
          '/tracking_error': 1 / DT_CONTROL, '/markers': VIZ_RATE}
-RATE_TOLERANCE = 0.15  # measured within 15 % of the configured rate (a shared machine)
+#: received within this of the configured rate: the realtime graph itself slips on a loaded
+#: 2-core machine (80 Hz of 100 seen with another test's pip install beside it)
+RATE_TOLERANCE = 0.25
+PASS_LOSS = 0.03  # the client gets at least 97 % of what the recorder got in the same window
 DURATION, DELAY = 10.0, 10.0  # [s] scenario, and bringup's --startup-delay
 HORIZON = '/error_transform.strategy.horizon'
+ELSEWHERE = 0.65  # [s] the horizon another parameter client sets
 
 
 @pytest.fixture(scope='module')
@@ -37,25 +47,62 @@ def node():
 def realtime(node, tmp_path_factory):
     """A realtime run with the bridge and the Node client connected from before t = 0."""
     out = tmp_path_factory.mktemp('foxglove_rt') / 'run'
+    domain = next_domain()
     proc = start_bringup(out, '--mode', 'realtime', '--duration', DURATION, '--startup-delay',
                          DELAY, '--foxglove', 0, '--no-figures', '--set',
                          f'scenario.dt_control={DT_CONTROL}', f'ros.viz_rate={VIZ_RATE}',
-                         domain=next_domain())
+                         domain=domain)
     try:
         url = bridge_url(wait_for_text(out / 'logs' / 'foxglove.log', 'listening on', 30.0))
         start = yaml.safe_load((out / 'params.yaml').read_text())['/**']['ros__parameters'][
             'ros']['start_time']
         now = time.time()
-        result = run_client(node, {'url': url, 'seconds': start + DURATION + 0.5 - now,
-                                   'keep': list(RATES),
-                                   'param': {'name': HORIZON, 'value': 0.55, 'bad': -1.0,
-                                             'at': start + 3.0 - now}},
-                            timeout=start + DURATION + 60 - now)
+        client = Client(node, {'url': url, 'seconds': start + DURATION + 0.5 - now,
+                               'keep': list(RATES),
+                               'param': {'name': HORIZON, 'value': 0.55, 'bad': -1.0,
+                                         'at': start + 3.0 - now}},
+                        timeout=start + DURATION + 60 - now)
+        client.start()
+        set_elsewhere(domain, start + 8.0)  # after the client's own sets (3 s + 6 x 0.7 s)
+        client.join()
         stdout, stderr = proc.communicate(timeout=120)
     finally:
         proc.stop()
     assert proc.returncode == 0, stdout + stderr
-    return out, result, start
+    assert client.error is None, client.error
+    return out, client.result, start
+
+
+class Client(threading.Thread):
+    """client.js in a thread, so that the test can act on the graph meanwhile."""
+
+    def __init__(self, node, options, timeout):
+        super().__init__(daemon=True)
+        self.args, self.result, self.error = (node, options, timeout), None, None
+
+    def run(self):
+        try:
+            self.result = run_client(*self.args)
+        except BaseException as exc:  # noqa: BLE001 - re-raised by the fixture
+            self.error = exc
+
+
+def set_elsewhere(domain, when):
+    """At epoch ``when``, set the horizon with rclpy's own parameter client (not through the
+    bridge): the bridge must pass the change on to the client that watches it."""
+    lis = Listener(domain)
+    try:
+        params = AsyncParameterClient(lis.node, 'error_transform')
+        assert params.wait_for_services(30.0), 'no parameter services on error_transform'
+        while time.time() < when:
+            lis.spin_for(0.05)
+        future = params.set_parameters([Parameter('strategy.horizon', value=ELSEWHERE)])
+        end = time.monotonic() + 10.0
+        while not future.done() and time.monotonic() < end:
+            lis.spin_for(0.05)
+        assert future.done() and future.result().results[0].successful
+    finally:
+        lis.close()
 
 
 def test_the_sdk_subprotocol_and_every_layout_topic_with_its_ros2_schema(realtime):
@@ -72,14 +119,27 @@ def test_the_sdk_subprotocol_and_every_layout_topic_with_its_ros2_schema(realtim
         assert result['counts'][topic] > 0, f'nothing received on {topic}: {result["statuses"]}'
 
 
+def recorded_times(bag: Path, topic: str) -> list:
+    """Log (receive) times [ms] of ``topic`` in the run's bag, read with the mcap library."""
+    out = []
+    for path in sorted(bag.glob('*.mcap')):
+        with open(path, 'rb') as fh:
+            out += [m.log_time * 1e-6 for _, _, m in make_reader(fh).iter_messages([topic])]
+    return out
+
+
 def test_the_client_decodes_the_graph_at_its_published_rates(realtime):
-    _, result, start = realtime
+    out, result, start = realtime
     lo, hi = (start + 1.0) * 1e3, (start + DURATION - 0.5) * 1e3  # [ms] inside the scenario
     for topic, rate in RATES.items():
         times = [t for t in result['times'][topic] if lo <= t <= hi]
         measured = len(times) / ((hi - lo) * 1e-3)
+        # what the graph published in that window, as the recorder beside it received it
+        recorded = len([t for t in recorded_times(out / 'bag', topic) if lo <= t <= hi])
+        assert len(times) >= (1 - PASS_LOSS) * recorded, \
+            f'{topic}: the client got {len(times)} messages, the recorder {recorded}'
         assert abs(measured / rate - 1) <= RATE_TOLERANCE, \
-            f'{topic}: {measured:.1f} Hz received, {rate:g} Hz published'
+            f'{topic}: {measured:.1f} Hz received ({recorded} recorded), {rate:g} Hz configured'
         if topic == '/markers':
             continue  # a MarkerArray has no header of its own
         stamps = [s for s, t in zip(result['stamps'][topic], result['times'][topic])
@@ -111,9 +171,16 @@ def test_a_live_parameter_set_through_the_protocol_acts_on_the_node(realtime):
     refused = [s['message'] for s in result['statuses'] if HORIZON in s['message']]
     assert refused and 'refused' in refused[0] and 'range' in refused[0], result['statuses']
     assert _answer(result, 'get-after-bad') == {HORIZON: 0.55}
-    every = _answer(result, 'get-all')
-    assert every[HORIZON] == 0.55 and every['/controller.controller.name'] == 'fosmc'
+    every = _answer(result, 'get-all')  # on a busy machine it may come after the set elsewhere
+    assert every[HORIZON] in (0.55, ELSEWHERE) and every['/controller.controller.name'] == 'fosmc'
     assert not [n for n in every if n.startswith('/foxglove_bridge')]
+
+
+def test_a_change_made_elsewhere_reaches_the_client_that_watches_it(realtime):
+    _, result, _ = realtime
+    updates = [{p['name']: p['value'] for p in m['parameters']} for m in result['params']
+               if m['id'] is None]
+    assert {HORIZON: ELSEWHERE} in updates, result['params']
 
 
 def test_lockstep_time_comes_from_clock(node, tmp_path):

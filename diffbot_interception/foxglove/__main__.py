@@ -3,4 +3,5 @@ import sys
 
 from .cli import main
 
-sys.exit(main())
+if __name__ == '__main__':  # importing the module (pkgutil.walk_packages) starts nothing
+    sys.exit(main())

@@ -11,7 +11,8 @@
 //   keep       topics whose receive times and header stamps are kept (default [])
 //   subscribeDelay  [ms] from an advertisement to the subscription (default 100, see below)
 //   param      optional {name, value, bad, at}: at `at` seconds get `name`, set it to `value`,
-//              get it again, then set it to `bad` (which the node must refuse) and get it again
+//              get it again, then set it to `bad` (which the node must refuse) and get it again;
+//              subscribed to its updates from the start
 // prints one JSON object on stdout when done: channels, counts, times, params, statuses.
 "use strict";
 const { FoxgloveClient } = require("@foxglove/ws-protocol");
@@ -79,7 +80,10 @@ client.on("advertise", (channels) => {
   if (!started) {
     started = true;
     setTimeout(finish, opts.seconds * 1000);
-    if (opts.param) { setTimeout(parameterSequence, opts.param.at * 1000); }
+    if (opts.param) {
+      client.subscribeParameterUpdates([opts.param.name]); // updates come without an id
+      setTimeout(parameterSequence, opts.param.at * 1000);
+    }
   }
 });
 
