@@ -157,9 +157,10 @@ def run(rounds: int = ROUNDS, decode: bool = True, out: Path | None = None, say=
         f'(median {without:.0f})')
     say(f'steps/s with the bridge and a client {"decoding" if decode else "counting"} '
         f'everything: {", ".join(f"{x:.0f}" for x in rates["with"])} (median {with_:.0f})')
+    more = cpu['with'] / cpu['without'] - 1
     say(f'graph process CPU per step (median): {cpu["without"] * 1e6:.0f} us without, '
-        f'{cpu["with"] * 1e6:.0f} us with the bridge ({100 * (cpu["with"] / cpu["without"] - 1):+.1f} %:'
-        ' its own work, whatever the load)')
+        f'{cpu["with"] * 1e6:.0f} us with the bridge ({100 * more:+.1f} %: its own work, '
+        'whatever the load)')
     say(f'ratio {ratio:.3f}: cost {100 * (1 - ratio):.1f} % (target <= {100 * TARGET:.0f} %); '
         f'load average (1/5/15 min) before {load0[0]:.2f}/{load0[1]:.2f}/{load0[2]:.2f}, '
         f'after {load1[0]:.2f}/{load1[1]:.2f}/{load1[2]:.2f} on {os.cpu_count()} cores')
@@ -167,8 +168,7 @@ def run(rounds: int = ROUNDS, decode: bool = True, out: Path | None = None, say=
             graph.entry('foxglove.lockstep_steps_per_s_with', with_, 'steps/s'),
             graph.entry('foxglove.lockstep_cost', 1 - ratio, 'fraction', TARGET,
                         1 - ratio <= TARGET),
-            graph.entry('foxglove.graph_cpu_per_step_increase', cpu['with'] / cpu['without'] - 1,
-                        'fraction'),
+            graph.entry('foxglove.graph_cpu_per_step_increase', more, 'fraction'),
             graph.entry('foxglove.load_average_1min', load1[0], 'runnable processes')]
 
 

@@ -173,7 +173,7 @@ def test_a_live_parameter_set_through_the_protocol_acts_on_the_node(realtime):
     assert _answer(result, 'get-after-bad') == {HORIZON: 0.55}
     every = _answer(result, 'get-all')  # on a busy machine it may come after the set elsewhere
     assert every[HORIZON] in (0.55, ELSEWHERE) and every['/controller.controller.name'] == 'fosmc'
-    assert not [n for n in every if n.startswith('/foxglove_bridge')]
+    assert not [n for n in every if n.startswith('/foxglove_live')]  # not the bridge's own
 
 
 def test_a_change_made_elsewhere_reaches_the_client_that_watches_it(realtime):

@@ -94,7 +94,7 @@ class Bridge(Node):
     ``kwargs`` go to rclpy's Node (``context``...)."""
 
     def __init__(self, channels, sim_time: bool, period: float = 1.0,
-                 node_name: str = 'foxglove_bridge', **kwargs):
+                 node_name: str = 'foxglove_live', **kwargs):
         super().__init__(node_name, **kwargs)
         self.fox_context, self.sim_time = channels, sim_time
         self.server = None

@@ -102,7 +102,7 @@ def main(argv=None) -> int:
     watch = tie_to_supervisor()
     context = foxglove.Context()
     bridge = Bridge(context, args.sim_time, args.scan_period)
-    helper = Node('foxglove_bridge_parameters')
+    helper = Node('foxglove_live_parameters')
     gateway = ParameterGateway(helper, skip={bridge.get_fully_qualified_name(),
                                              helper.get_fully_qualified_name()})
     listener = Listener(bridge, gateway)

@@ -7,7 +7,9 @@ GetParameters; setting goes through SetParameters, so the node validates the val
 it validates a ``ros2 param set`` (descriptors, then :mod:`..nodes.live_params`) and a refusal
 comes back with the node's own reason.  Every call runs on a node and executor of its own,
 spun by the calling thread (the SDK's) under a lock: the bridge's main executor is never
-touched from another thread.
+touched from another thread.  The SDK calls the listener from the client's poll loop, which
+also sends that client its data: a request pauses the stream to that one client for as long
+as the nodes take to answer (milliseconds; at most ``TIMEOUT`` per node that does not).
 """
 from __future__ import annotations
 
