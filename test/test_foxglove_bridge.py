@@ -2,7 +2,9 @@
 
 The end-to-end checks with an independent client are in test_foxglove_live.py.
 """
+import socket
 import time
+from types import SimpleNamespace
 
 import foxglove
 import pytest
@@ -43,6 +45,19 @@ def test_bad_ports_and_options_are_refused_with_the_allowed_range(capsys):
         with pytest.raises(SystemExit) as exc:
             cli.parse([cli.PROG, *argv])
         assert exc.value.code == 2 and text in capsys.readouterr().err
+
+
+def test_a_port_in_use_is_a_clear_error_exit_2(capsys):
+    with socket.socket() as held:
+        held.bind(('127.0.0.1', 0))
+        held.listen()
+        port = held.getsockname()[1]
+        args = cli.parse([cli.PROG, '--port', str(port)])
+        with pytest.raises(SystemExit) as exc:
+            cli.start_server(args, SimpleNamespace(), SimpleNamespace(), foxglove.Context())
+    assert exc.value.code == 2
+    err = capsys.readouterr().err
+    assert f'cannot listen on 127.0.0.1:{port}' in err and 'choose another port' in err
 
 
 def _value(kind, field, value):

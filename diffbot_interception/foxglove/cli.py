@@ -125,8 +125,8 @@ def main(argv=None) -> int:
         gateway.closing.set()  # a parameter request in the SDK's thread ends within SLICE
         if server is not None:
             server.stop()
-        print(f'{PROG}: stopped; {bridge.forwarded} messages forwarded, '
-              f'{time.process_time() - cpu0:.2f} s CPU since listening', flush=True)
+            print(f'{PROG}: stopped; {bridge.forwarded} messages forwarded, '
+                  f'{time.process_time() - cpu0:.2f} s CPU since listening', flush=True)
         gateway.close()
         executor.shutdown()
         bridge.destroy_node()
