@@ -1,4 +1,4 @@
-"""``foxglove_live``: serve a running ROS 2 graph (ours or any) to Foxglove over WebSocket.
+"""``foxglove_live``: Serve a running ROS 2 graph (ours or any) to Foxglove over WebSocket.
 
 Foxglove (app or web) opens ``ws://ADDRESS:PORT`` ("Open connection", Foxglove WebSocket);
 the SDK's server speaks the protocol's ``foxglove.sdk.v1`` subprotocol.  Every topic of the
@@ -27,7 +27,7 @@ EPILOG = f'''examples:
   {PROG}                                  serve the graph on ws://127.0.0.1:{DEFAULT_PORT}
   {PROG} --sim-time                       a lockstep simulation: /clock is the time
   {PROG} --port 9000 --address 0.0.0.0    reachable from other machines (no authentication!)
-  bringup --foxglove                      the same, started and stopped with the graph
+  bringup --foxglove                             the same, started and stopped with the graph
 
 ROS domain and discovery: ROS_DOMAIN_ID, ROS_AUTOMATIC_DISCOVERY_RANGE (default LOCALHOST).'''
 
@@ -46,8 +46,8 @@ def build_parser() -> argparse.ArgumentParser:
                         'and every message\'s log time')
     p.add_argument('--nice', type=int, default=DEFAULT_NICE, metavar='N',
                    help=f'lower this process\'s CPU priority by N, 0-19 (default {DEFAULT_NICE}): '
-                        'on a busy machine the graph keeps its pace and the view drops messages '
-                        'instead (best effort), never the other way round')
+                        'on a busy machine the view gives way to the graph first (it then drops '
+                        'messages: its subscriptions are best effort)')
     p.add_argument('--scan-period', type=float, default=1.0, metavar='S',
                    help='look for new and vanished topics every S seconds (default 1)')
     return p
