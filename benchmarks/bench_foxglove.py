@@ -31,8 +31,6 @@ sys.path.insert(0, str(HERE))
 sys.path.insert(0, str(HERE.parent / 'test'))
 import bench_graph as graph  # noqa: E402  (benchmarks/ is not a package)
 
-from diffbot_interception.testing.graph import wait_for_text  # noqa: E402
-
 ROUNDS = 3
 DT = 0.001  # [s] the paper config's control period (1 kHz)
 STEPS = 2000  # control steps per run
@@ -42,15 +40,15 @@ TARGET = 0.10  # at most this fraction of the steps/s lost with the bridge and a
 class Client(threading.Thread):
     """The Node client, started once the bridge prints its URL; its JSON result after."""
 
-    def __init__(self, node: str, log: Path, decode: bool):
+    def __init__(self, node: str, run_dir: Path, decode: bool):
         super().__init__(daemon=True)
-        self.node, self.log, self.decode = node, log, decode
+        self.node, self.run_dir, self.decode = node, run_dir, decode
         self.result, self.error = None, None
 
     def run(self) -> None:
-        from foxglove_node import bridge_url, run_client
+        from foxglove_node import run_client, wait_for_bridge
         try:
-            url = bridge_url(wait_for_text(self.log, 'listening on', 60.0))
+            url = wait_for_bridge(self.run_dir, 60.0)
             self.result = run_client(self.node, {'url': url, 'seconds': 170.0,
                                                  'decode': self.decode}, timeout=200.0)
         except Exception as exc:  # noqa: BLE001 - reported beside the figures
@@ -100,7 +98,7 @@ def one_run(root: Path, name: str, node: str | None, decode: bool, say) -> dict:
     client = None
     if node is not None:
         args = ['--foxglove', '0', *args, 'ros.wait_for_subscribers=2']
-        client = Client(node, root / name / 'logs' / 'foxglove.log', decode)
+        client = Client(node, root / name, decode)
         client.start()
     cpu = CpuSampler(root / name)
     res = graph.bringup(root / name, args, spin=cpu.tick)
@@ -116,7 +114,8 @@ def one_run(root: Path, name: str, node: str | None, decode: bool, say) -> dict:
         got = client.result['counts']
         m['received'] = sum(got.values())
         m['odom_received'] = got.get('/odom', 0)
-        bridge = (root / name / 'logs' / 'foxglove.log').read_text().rsplit('stopped; ', 1)[-1]
+        from foxglove_node import bridge_stats
+        bridge = bridge_stats(root / name)
         text = (f'; client received {m["received"]} messages on {len(got)} channels '
                 f'(/odom {m["odom_received"]}), errors {len(client.result["errors"])}, '
                 f'{client.result["cpuSeconds"]:.2f} s CPU; bridge: {bridge.strip()}')

@@ -12,6 +12,7 @@ import json
 import re
 import shutil
 import subprocess
+import time
 from pathlib import Path
 
 import pytest
@@ -57,6 +58,31 @@ def run_client(node: str, options: dict, timeout: float) -> dict:
     lines = [ln for ln in done.stdout.splitlines() if ln.startswith('{')]
     assert lines, f'client.js printed no result:\n{done.stdout[-2000:]}\n{done.stderr[-2000:]}'
     return json.loads(lines[-1])
+
+
+def wait_for_bridge(run_dir: Path, timeout: float = 30.0) -> str:
+    """The URL the live view printed in a bringup run: in the composed process's log (the
+    default, on the recorder's messages) or in its own process's (``logs/foxglove.log``)."""
+    logs = [Path(run_dir) / 'logs' / name for name in ('composed.log', 'foxglove.log')]
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        for log in logs:
+            text = log.read_text(errors='replace') if log.exists() else ''
+            if 'listening on ws://' in text:
+                return bridge_url(text)
+        time.sleep(0.1)
+    raise TimeoutError(f'no "listening on ws://" line in {", ".join(map(str, logs))} '
+                       f'after {timeout:g} s')
+
+
+def bridge_stats(run_dir: Path) -> str:
+    """The live view's closing line ("N messages forwarded..."), '' if none."""
+    for name in ('composed.log', 'foxglove.log'):
+        log = Path(run_dir) / 'logs' / name
+        text = log.read_text(errors='replace') if log.exists() else ''
+        if 'foxglove_live: stopped; ' in text:
+            return text.rsplit('foxglove_live: stopped; ', 1)[1].splitlines()[0]
+    return ''
 
 
 def bridge_url(log_text: str) -> str:

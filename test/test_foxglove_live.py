@@ -21,8 +21,8 @@ from rclpy.parameter import Parameter
 from rclpy.parameter_client import AsyncParameterClient
 
 from diffbot_interception.bag.msgdefs import full_definition
-from foxglove_node import bridge_url, ensure_client, run_client
-from rosgraph import Listener, next_domain, start_bringup, wait_for_text
+from foxglove_node import ensure_client, run_client, wait_for_bridge
+from rosgraph import Listener, next_domain, start_bringup
 from test_foxglove_layout import GRAPH_TOPICS
 
 DT_CONTROL = 0.01  # [s] 100 Hz: /odom (ros.odom_rate 0), /tracking_error, /cmd_vel
@@ -53,7 +53,7 @@ def realtime(node, tmp_path_factory):
                          f'scenario.dt_control={DT_CONTROL}', f'ros.viz_rate={VIZ_RATE}',
                          domain=domain)
     try:
-        url = bridge_url(wait_for_text(out / 'logs' / 'foxglove.log', 'listening on', 30.0))
+        url = wait_for_bridge(out)
         start = yaml.safe_load((out / 'params.yaml').read_text())['/**']['ros__parameters'][
             'ros']['start_time']
         now = time.time()
@@ -183,15 +183,18 @@ def test_a_change_made_elsewhere_reaches_the_client_that_watches_it(realtime):
     assert {HORIZON: ELSEWHERE} in updates, result['params']
 
 
-def test_lockstep_time_comes_from_clock(node, tmp_path):
-    """The plant holds step 0 until the bridge subscribed (ros.wait_for_subscribers=2: the
-    recorder and the bridge), so the whole run reaches the client, stamped in sim time."""
+@pytest.mark.parametrize('how', ['--composed', '--processes'])
+def test_lockstep_time_comes_from_clock(node, tmp_path, how):
+    """Composed, the view taps the recorder's messages inside the graph's process; as
+    processes it is a bridge process of its own, which the plant waits for before step 0
+    (ros.wait_for_subscribers=2: the recorder and the bridge, once the client subscribed).
+    Either way the client gets the run stamped in sim time, with /clock as its time."""
     out = tmp_path / 'run'
-    proc = start_bringup(out, '--duration', 2.0, '--foxglove', 0, '--no-figures', '--set',
-                         f'scenario.dt_control={DT_CONTROL}', 'ros.wait_for_subscribers=2',
-                         domain=next_domain())
+    hold = ['ros.wait_for_subscribers=2'] if how == '--processes' else []
+    proc = start_bringup(out, how, '--duration', 2.0, '--foxglove', 0, '--no-figures', '--set',
+                         f'scenario.dt_control={DT_CONTROL}', *hold, domain=next_domain())
     try:
-        url = bridge_url(wait_for_text(out / 'logs' / 'foxglove.log', 'listening on', 30.0))
+        url = wait_for_bridge(out)
         result = run_client(node, {'url': url, 'seconds': 25.0, 'keep': ['/odom']}, timeout=60)
         stdout, stderr = proc.communicate(timeout=120)
     finally:
@@ -201,4 +204,8 @@ def test_lockstep_time_comes_from_clock(node, tmp_path):
     assert result['time']['count'] > 0
     assert abs(int(result['time']['last']) * 1e-9 - 2.0) <= 0.05  # the scenario's end
     stamps = sorted(set(result['stamps']['/odom']))
-    assert stamps[-1] == pytest.approx(2.0, abs=0.02) and len(stamps) >= 150, len(stamps)
+    assert stamps[-1] == pytest.approx(2.0, abs=0.02), stamps[-3:]
+    if how == '--processes':  # held for the bridge: every step is there (best effort: ~all)
+        assert len(stamps) >= 150, len(stamps)
+    else:  # the graph does not wait for a viewer: what was left once the client subscribed
+        assert len(stamps) >= 20, len(stamps)

@@ -27,7 +27,7 @@ from rcl_interfaces.msg import ParameterEvent
 from rosgraph_msgs.msg import Clock
 
 from ..bag.msgdefs import DefinitionNotFoundError, canonical_type, full_definition, message_class
-from .params import ParameterError, to_foxglove
+from .params import to_foxglove
 
 CLOCK = '/clock'
 DEPTH = 25
@@ -53,18 +53,31 @@ class Topic:
         self.subscription = None
 
 
+def parameter_updates(event, watched) -> list:
+    """The Foxglove parameters of a rcl_interfaces ParameterEvent whose names are ``watched``."""
+    out = []
+    for param in [*event.new_parameters, *event.changed_parameters]:
+        name = f'{event.node}.{param.name}'
+        if name in watched:
+            value = to_foxglove(name, param.value)
+            if value is not None:
+                out.append(value)
+    return out
+
+
 class Listener(foxglove.websocket.ServerListener):
-    """The SDK's callbacks: queue (un)subscriptions, answer parameter requests."""
+    """The SDK's callbacks: (un)subscriptions go to ``bridge.client_subscribed(client id,
+    channel id, bool)``, parameter requests to the gateway."""
 
     def __init__(self, bridge, gateway):
         self.bridge, self.gateway = bridge, gateway
         self.server = None  # set once started: statuses and parameter updates go through it
 
     def on_subscribe(self, client, channel) -> None:
-        self.bridge.requests.put(('subscribe', client.id, channel.id))
+        self.bridge.client_subscribed(client.id, channel.id, True)
 
     def on_unsubscribe(self, client, channel) -> None:
-        self.bridge.requests.put(('unsubscribe', client.id, channel.id))
+        self.bridge.client_subscribed(client.id, channel.id, False)
 
     def on_get_parameters(self, client, param_names, request_id=None):
         values, errors = self.gateway.get(list(param_names))
@@ -153,6 +166,10 @@ class Bridge(Node):
         self.get_logger().info(f'unadvertised {topic.name}: no publisher left')
 
     # ------------------------------------------------------------------ client subscriptions
+    def client_subscribed(self, client: int, channel_id: int, on: bool) -> None:
+        """From the SDK's thread: queued for :meth:`serve_requests`."""
+        self.requests.put(('subscribe' if on else 'unsubscribe', client, channel_id))
+
     def serve_requests(self) -> None:
         """Apply what the SDK's threads queued (called by the spinning thread only)."""
         while True:
@@ -213,15 +230,6 @@ class Bridge(Node):
         """Changed values of watched parameters go to the clients that watch them."""
         if self.server is None or not self.watched_parameters:
             return
-        out = []
-        for param in [*event.new_parameters, *event.changed_parameters]:
-            name = f'{event.node}.{param.name}'
-            if name in self.watched_parameters:
-                try:
-                    value = to_foxglove(name, param.value)
-                except ParameterError:
-                    continue
-                if value is not None:
-                    out.append(value)
+        out = parameter_updates(event, self.watched_parameters)
         if out:
             self.server.publish_parameter_values(out)

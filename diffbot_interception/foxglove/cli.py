@@ -66,7 +66,9 @@ def parse(argv) -> argparse.Namespace:
 
 
 def start_server(args, bridge, listener, context):
-    """The SDK's WebSocket server; OSError-like failures become SystemExit(2) with a reason."""
+    """The SDK's WebSocket server on ``args.address``/``port``, with the time capability for
+    ``args.sim_time``; sets ``bridge.server`` and ``listener.server``.  A port that cannot be
+    opened is one line on stderr and SystemExit(2)."""
     import foxglove
     caps = [foxglove.Capability.Parameters]
     caps += [foxglove.Capability.Time] if args.sim_time else []
@@ -81,6 +83,13 @@ def start_server(args, bridge, listener, context):
         raise SystemExit(2) from None
     bridge.server = listener.server = server
     return server
+
+
+def listening(args, server) -> str:
+    """The line that says where to connect (tests and users read the URL from it)."""
+    return (f'{PROG}: listening on ws://{args.address}:{server.port} '
+            f'({"sim time from /clock" if args.sim_time else "wall-clock time"}); in Foxglove: '
+            f'Open connection, Foxglove WebSocket, ws://{args.address}:{server.port}')
 
 
 def main(argv=None) -> int:
@@ -112,10 +121,7 @@ def main(argv=None) -> int:
     try:
         server = start_server(args, bridge, listener, context)
         cpu0 = time.process_time()
-        print(f'{PROG}: listening on ws://{args.address}:{server.port} '
-              f'({"sim time from /clock" if args.sim_time else "wall-clock time"}); in Foxglove: '
-              f'Open connection, Foxglove WebSocket, ws://{args.address}:{server.port}',
-              flush=True)
+        print(listening(args, server), flush=True)
         while stop['signal'] is None and not (watch is not None and watch.lost()):
             executor.spin_once(timeout_sec=0.05)
             bridge.serve_requests()

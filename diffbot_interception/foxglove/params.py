@@ -115,6 +115,8 @@ class ParameterGateway:
             self.clients[key] = self.node.create_client(srv_type, f'{node}/{suffix}')
         client = self.clients[key]
         deadline = time.monotonic() + TIMEOUT
+        if not client.service_is_ready() and not self._offers(node, suffix):
+            raise ParameterError(f'node {node}: no {suffix} service')  # not waited for
         while not client.service_is_ready():
             if self.closing.is_set() or time.monotonic() > deadline:
                 raise ParameterError(f'node {node}: no {suffix} service')
@@ -126,6 +128,16 @@ class ParameterGateway:
             client.remove_pending_request(future)
             raise ParameterError(f'node {node}: {suffix} did not answer in {TIMEOUT:g} s')
         return future.result()
+
+    def _offers(self, node: str, suffix: str) -> bool:
+        """Whether the graph says ``node`` serves ``node/suffix`` (a node without parameter
+        services, like many tools' helper nodes, is then skipped at once)."""
+        ns, _, name = node.rpartition('/')
+        try:
+            services = self.node.get_service_names_and_types_by_node(name, ns or '/')
+        except Exception:  # noqa: BLE001 - the node left the graph meanwhile
+            return False
+        return any(s == f'{node}/{suffix}' for s, _ in services)
 
     def _get(self, node: str, names: list[str]) -> list:
         return list(self._call(node, GetParameters, 'get_parameters',
