@@ -3,11 +3,12 @@
 Each run is ``bringup`` on the paper scenario (config/paper_circle.yaml: lockstep, composed,
 1 kHz control and plant, recorder on, as ``make run``) for ``STEPS`` control steps.  The
 rate is bench_graph's: control steps per wall second from the bag's /odom log times (DDS
-receive times), start-up steps left out.  With the bridge: ``--foxglove 0`` and the
-independent Node client of the tests (test/foxglove_client/client.js, @foxglove/ws-protocol)
-subscribed to every channel and decoding every message (``--no-decode``: counting only);
-``ros.wait_for_subscribers=2`` holds step 0 until the bridge subscribed for the client, so
-every step is served.  Configurations alternate, ``ROUNDS`` runs each; the figures are
+receive times), start-up steps left out.  With the view: ``--foxglove 0`` (the bridge
+process beside the graph) and the independent Node client of the tests
+(test/foxglove_client/client.js, @foxglove/ws-protocol) subscribed to every channel and
+decoding every message (``--no-decode``: counting only); ``ros.wait_for_subscribers=2``
+holds step 0 until the bridge subscribed for the client, so every step is served.  The graph
+process's CPU time per step is printed beside (its own work, whatever the machine's load).  Configurations alternate, ``ROUNDS`` runs each; the figures are
 medians, the cost is 1 - median(with) / median(without).  Target (issue 23): cost <= 10 %.
 The machine is shared (2 cores): the load average is printed before and after.
 
@@ -96,7 +97,7 @@ def one_run(root: Path, name: str, node: str | None, decode: bool, say) -> dict:
     args = ['--duration', str(STEPS * DT), '--no-figures', '--set', 'scenario.dt_plant=0.001',
             f'scenario.dt_control={DT}']
     client = None
-    if node is not None:
+    if node is not None:  # step 0 waits for the bridge's subscriptions, i.e. for the client
         args = ['--foxglove', '0', *args, 'ros.wait_for_subscribers=2']
         client = Client(node, root / name, decode)
         client.start()

@@ -24,7 +24,7 @@ from pathlib import Path
 from . import bringup_excite as excite
 from .core.params import (ConfigError, default_config_path, dump_config, load_config,
                           parse_overrides, read_params, ros_settings)
-from .composition import ComposedProcess, composed_process
+from .composition import composed_process
 from .core.path import PathError
 from .core.spec import CONTROLLERS, STRATEGIES
 from .progress import ENV as PROGRESS_ENV, StallWatch
@@ -163,17 +163,10 @@ def prepare_run_dir(run_dir: Path, overwrite: bool) -> None:
         shutil.rmtree(path) if path.is_dir() and not path.is_symlink() else path.unlink()
 
 
-def foxglove_process(cfg, args, run_dir: Path, params: Path, procs) -> list[NodeProcess]:
-    """``--foxglove``: the live view (:mod:`.foxglove`).  In a composed process with the
-    recorder, inside it, on the recorder's messages (no second DDS delivery of each message:
-    the cheapest, see benchmarks/bench_foxglove.py); otherwise one more supervised process, in
+def foxglove_process(cfg, args, run_dir: Path, params: Path) -> list[NodeProcess]:
+    """``--foxglove``: the live bridge (:mod:`.foxglove`) as one more supervised process, in
     the graph's domain but without its remaps or namespace (it serves every topic as found)."""
     if args.foxglove is None:
-        return []
-    where = ['--foxglove', str(args.foxglove), '--foxglove-address', args.foxglove_address]
-    recording = [p for p in procs if isinstance(p, ComposedProcess) and p.records]
-    if recording and not args.excite:
-        recording[0].args += where
         return []
     bridge = ['--port', str(args.foxglove), '--address', args.foxglove_address]
     bridge += ['--sim-time'] if cfg.ros.mode == 'lockstep' else []
@@ -276,8 +269,8 @@ def main(argv=None) -> int:
     how = 'composed' if args.composed else 'processes'
     print(f'bringup: {name}, mode {cfg.ros.mode}, {how}, {launch.graph.describe()}, namespace '
           f'{launch.namespace}, run directory {run_dir}', flush=True)
-    procs = node_processes(cfg, args, run_dir, params, launch.ros_args, launch.topics)
-    procs = foxglove_process(cfg, args, run_dir, params, procs) + procs
+    procs = foxglove_process(cfg, args, run_dir, params)
+    procs += node_processes(cfg, args, run_dir, params, launch.ros_args, launch.topics)
     status = supervise(cfg, args, procs, env)
     _report_stop(status.stop_times)
     if status.failed:

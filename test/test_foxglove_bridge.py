@@ -21,28 +21,18 @@ from diffbot_interception.foxglove.params import ParameterError, split_name, to_
 from rosgraph import next_domain
 
 
-def _procs(cfg, argv, tmp_path):
-    args = bringup.build_parser().parse_args(argv)
-    args.composed = '--processes' not in argv
-    nodes = bringup.node_processes(cfg, args, tmp_path, tmp_path, [], {})
-    return bringup.foxglove_process(cfg, args, tmp_path, tmp_path, nodes), nodes
-
-
-def test_bringup_starts_the_live_view_only_when_asked_and_where_it_is_cheapest(tmp_path):
+def test_bringup_starts_the_bridge_only_when_asked(tmp_path):
     cfg = bringup.load_config(bringup.default_config_path())
-    off, nodes = _procs(cfg, [], tmp_path)
-    assert off == [] and not [a for a in nodes[0].args if 'foxglove' in a]
-    # composed with the recorder: inside that process, on the recorder's messages
-    inside, (composed,) = _procs(cfg, ['--foxglove'], tmp_path)
-    assert inside == []
-    assert composed.args[-4:] == ['--foxglove', '8765', '--foxglove-address', '127.0.0.1']
-    # otherwise a process of its own, with /clock as its time in lockstep
-    (proc,), _ = _procs(cfg, ['--foxglove', '--processes'], tmp_path)
+    off = bringup.build_parser().parse_args([])
+    assert off.foxglove is None and bringup.foxglove_process(cfg, off, tmp_path, tmp_path) == []
+    bare = bringup.build_parser().parse_args(['--foxglove'])
+    (proc,) = bringup.foxglove_process(cfg, bare, tmp_path, tmp_path)
     assert proc.module == 'diffbot_interception.foxglove' and proc.extra == []
     assert proc.args == ['--port', '8765', '--address', '127.0.0.1', '--sim-time']
+    chosen = bringup.build_parser().parse_args(['--foxglove', '9000', '--foxglove-address',
+                                                '0.0.0.0'])
     realtime = cfg.replace(**{'ros.mode': 'realtime'})
-    (proc,), _ = _procs(realtime, ['--foxglove', '9000', '--foxglove-address', '0.0.0.0',
-                                   '--no-record'], tmp_path)
+    (proc,) = bringup.foxglove_process(realtime, chosen, tmp_path, tmp_path)
     assert proc.args == ['--port', '9000', '--address', '0.0.0.0']
 
 

@@ -185,14 +185,13 @@ def test_a_change_made_elsewhere_reaches_the_client_that_watches_it(realtime):
 
 @pytest.mark.parametrize('how', ['--composed', '--processes'])
 def test_lockstep_time_comes_from_clock(node, tmp_path, how):
-    """Composed, the view taps the recorder's messages inside the graph's process; as
-    processes it is a bridge process of its own, which the plant waits for before step 0
-    (ros.wait_for_subscribers=2: the recorder and the bridge, once the client subscribed).
-    Either way the client gets the run stamped in sim time, with /clock as its time."""
+    """The graph composed or as processes, the bridge a process beside it, which the plant
+    waits for before step 0 (ros.wait_for_subscribers=2: the recorder and the bridge, once
+    the client subscribed): the client gets the run in sim time, /clock its time."""
     out = tmp_path / 'run'
-    hold = ['ros.wait_for_subscribers=2'] if how == '--processes' else []
     proc = start_bringup(out, how, '--duration', 2.0, '--foxglove', 0, '--no-figures', '--set',
-                         f'scenario.dt_control={DT_CONTROL}', *hold, domain=next_domain())
+                         f'scenario.dt_control={DT_CONTROL}', 'ros.wait_for_subscribers=2',
+                         domain=next_domain())
     try:
         url = wait_for_bridge(out)
         result = run_client(node, {'url': url, 'seconds': 25.0, 'keep': ['/odom']}, timeout=60)
@@ -205,7 +204,4 @@ def test_lockstep_time_comes_from_clock(node, tmp_path, how):
     assert abs(int(result['time']['last']) * 1e-9 - 2.0) <= 0.05  # the scenario's end
     stamps = sorted(set(result['stamps']['/odom']))
     assert stamps[-1] == pytest.approx(2.0, abs=0.02), stamps[-3:]
-    if how == '--processes':  # held for the bridge: every step is there (best effort: ~all)
-        assert len(stamps) >= 150, len(stamps)
-    else:  # the graph does not wait for a viewer: what was left once the client subscribed
-        assert len(stamps) >= 20, len(stamps)
+    assert len(stamps) >= 150, len(stamps)  # of 200 steps: best effort may drop a few

@@ -206,22 +206,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help='topics the recorder records (default: every topic it discovers)')
     p.add_argument('--sim-time', action='store_true',
                    help='lockstep: every node but the plant and the recorder uses /clock')
-    p.add_argument('--foxglove', type=int, metavar='PORT',
-                   help='with --record: serve the recorded topics to Foxglove on this port '
-                        '(diffbot_interception.foxglove.tap)')
-    p.add_argument('--foxglove-address', default='127.0.0.1', metavar='ADDRESS')
     return p
-
-
-def start_tap(args, nodes):
-    """``--foxglove``: the live view on the recorder's messages, or None."""
-    if args.foxglove is None or 'recorder' not in nodes:
-        return None
-    from argparse import Namespace
-
-    from ..foxglove.tap import RecorderTap
-    return RecorderTap(nodes['recorder'], Namespace(port=args.foxglove, sim_time=args.sim_time,
-                                                    address=args.foxglove_address))
 
 
 def main(argv=None) -> int:
@@ -247,12 +232,6 @@ def main(argv=None) -> int:
         print(f'error: {exc}', file=sys.stderr)
         rclpy.try_shutdown()
         return 2
-    try:
-        tap = start_tap(args, nodes)
-    except SystemExit as exc:  # the port cannot be opened (said on stderr)
-        shut_down(nodes, executor)
-        rclpy.try_shutdown()
-        return exc.code
     for node in nodes.values():
         executor.add_node(node)
     stop['nodes'] = nodes
@@ -260,8 +239,6 @@ def main(argv=None) -> int:
     try:
         code, why = spin(nodes, executor, stop, watch)
     finally:
-        if tap is not None:
-            _guarded('stopping the Foxglove server', tap.close)
         shut_down(nodes, executor)
         rclpy.try_shutdown()
     print(f'{END_MARK}{why} after {time.monotonic() - t0:.2f} s', file=sys.stderr, flush=True)
