@@ -31,8 +31,6 @@ from .params import to_foxglove
 
 CLOCK = '/clock'
 DEPTH = 25
-LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
-                     durability=DurabilityPolicy.TRANSIENT_LOCAL, history=HistoryPolicy.KEEP_LAST)
 STREAM = QoSProfile(depth=DEPTH, reliability=ReliabilityPolicy.BEST_EFFORT,
                     history=HistoryPolicy.KEEP_LAST)
 _CLOCK_CDR = struct.Struct('<iI')  # rosgraph_msgs/Clock after the 4-byte CDR header
