@@ -5,7 +5,7 @@ Each run is ``bringup`` on the paper scenario (config/paper_circle.yaml: lockste
 rate is bench_graph's: control steps per wall second from the bag's /odom log times (DDS
 receive times), start-up steps left out.  With the view: ``--foxglove 0`` (the bridge
 process beside the graph) and the independent Node client of the tests
-(test/foxglove_client/client.js, @foxglove/ws-protocol) subscribed to every channel and
+(diffbot_interception/testing/foxglove_client/client.js, @foxglove/ws-protocol) subscribed to every channel and
 decoding every message (``--no-decode``: counting only); ``ros.wait_for_subscribers=2``
 holds step 0 until the bridge subscribed for the client, so every step is served.  The graph
 process's CPU time per step is printed beside (its own work, whatever the machine's load).  Configurations alternate, ``ROUNDS`` runs each; the figures are
@@ -29,7 +29,6 @@ import numpy as np
 
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
-sys.path.insert(0, str(HERE.parent / 'test'))
 import bench_graph as graph  # noqa: E402  (benchmarks/ is not a package)
 
 ROUNDS = 3
@@ -47,7 +46,7 @@ class Client(threading.Thread):
         self.result, self.error = None, None
 
     def run(self) -> None:
-        from foxglove_node import run_client, wait_for_bridge
+        from diffbot_interception.testing.foxglove_node import run_client, wait_for_bridge
         try:
             url = wait_for_bridge(self.run_dir, 60.0)
             self.result = run_client(self.node, {'url': url, 'seconds': 170.0,
@@ -115,7 +114,7 @@ def one_run(root: Path, name: str, node: str | None, decode: bool, say) -> dict:
         got = client.result['counts']
         m['received'] = sum(got.values())
         m['odom_received'] = got.get('/odom', 0)
-        from foxglove_node import bridge_stats
+        from diffbot_interception.testing.foxglove_node import bridge_stats
         bridge = bridge_stats(root / name)
         text = (f'; client received {m["received"]} messages on {len(got)} channels '
                 f'(/odom {m["odom_received"]}), errors {len(client.result["errors"])}, '
@@ -127,7 +126,7 @@ def one_run(root: Path, name: str, node: str | None, decode: bool, say) -> dict:
 
 
 def measure(root: Path, rounds: int, decode: bool, say) -> dict:
-    from foxglove_node import ensure_client
+    from diffbot_interception.testing.foxglove_node import ensure_client
     node = ensure_client()  # raises pytest's Skipped where Node or the registry is missing
     runs = {'without': [], 'with': []}
     for r in range(rounds):

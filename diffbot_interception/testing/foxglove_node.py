@@ -1,7 +1,7 @@
-"""The independent Foxglove client of the tests: test/foxglove_client/client.js under Node.
+"""The independent Foxglove client of the tests: diffbot_interception/testing/foxglove_client/client.js under Node.
 
 :func:`ensure_client` installs its pinned npm packages (``npm ci`` from the committed
-package-lock.json) into ``test/foxglove_client/node_modules`` once, so the suite's own two
+package-lock.json) into ``diffbot_interception/testing/foxglove_client/node_modules`` once, so the suite's own two
 commands set it up; it skips the test only where Node or npm is missing or the npm registry
 cannot be reached, and fails on any other npm error.  :func:`run_client` runs the script and
 returns what it printed (one JSON object).

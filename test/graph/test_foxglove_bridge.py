@@ -18,7 +18,7 @@ from diffbot_interception.bag.msgdefs import full_definition
 from diffbot_interception.foxglove import cli
 from diffbot_interception.foxglove.bridge import Bridge, clock_ns
 from diffbot_interception.foxglove.params import ParameterError, split_name, to_foxglove, to_ros
-from rosgraph import next_domain
+from diffbot_interception.testing.rosgraph import next_domain
 
 
 def test_bringup_starts_the_bridge_only_when_asked(tmp_path):

@@ -1,6 +1,6 @@
 """``bringup --foxglove``: the live bridge, checked by a Foxglove client nobody here wrote.
 
-The client is @foxglove/ws-protocol's FoxgloveClient under Node (test/foxglove_client/,
+The client is @foxglove/ws-protocol's FoxgloveClient under Node (diffbot_interception/testing/foxglove_client/,
 pinned by its package-lock.json), asking for the SDK's ``foxglove.sdk.v1`` subprotocol; it
 decodes the CDR payloads with @foxglove/rosmsg2-serialization from the schemas the bridge
 advertises, parsed by @foxglove/rosmsg.  A realtime run at 100 Hz control must reach it at
@@ -21,8 +21,8 @@ from rclpy.parameter import Parameter
 from rclpy.parameter_client import AsyncParameterClient
 
 from diffbot_interception.bag.msgdefs import full_definition
-from foxglove_node import ensure_client, run_client, wait_for_bridge
-from rosgraph import Listener, next_domain, start_bringup
+from diffbot_interception.testing.foxglove_node import ensure_client, run_client, wait_for_bridge
+from diffbot_interception.testing.rosgraph import Listener, next_domain, start_bringup
 from test_foxglove_layout import GRAPH_TOPICS
 
 DT_CONTROL = 0.01  # [s] 100 Hz: /odom (ros.odom_rate 0), /tracking_error, /cmd_vel
