@@ -35,6 +35,8 @@ from diffbot_interception.launch.rosenv import (RANGES, normalise_namespace, par
                                                 resolve_topic, ros_arguments)
 from diffbot_interception.launch.supervisor import NodeProcess, Supervisor, composed_process
 
+#: ``args.composed`` of ``--chain``: the nodes composed in one process, the recorder apart
+CHAIN = 'chain'
 #: what a run leaves in its directory; a directory holding any of them holds a run
 RUN_ENTRIES = ('params.yaml', 'logs', 'bag', 'metrics.json', 'figures')
 #: the graph's topics as the nodes name them (recorded under their resolved names)
@@ -80,8 +82,12 @@ def build_parser() -> argparse.ArgumentParser:
                      help='every node and the recorder in one process on one executor (default '
                           'in simulation: the fastest; see README)')
     how.add_argument('--processes', dest='composed', action='store_false',
-                     help='one process per node (default with --no-plant: a robot wants the '
-                          'isolation, a node that crashes hard takes only itself down)')
+                     help='one process per node (a node that crashes hard takes only itself '
+                          'down; the slowest: a DDS hop between processes per node)')
+    how.add_argument('--chain', dest='composed', action='store_const', const=CHAIN,
+                     help='the nodes in one process, the recorder in its own (default with '
+                          '--no-plant: the least latency for a robot, and a crash of the chain '
+                          'leaves the bag to be finalised; see README)')
     p.add_argument('--out', type=Path, help='run directory (default: runs/<UTC time>_<scenario>/); '
                    'one that holds a run is refused unless --overwrite')
     p.add_argument('--overwrite', action='store_true',
@@ -175,21 +181,26 @@ def node_processes(cfg, args, run_dir: Path, params: Path, ros_args, topics) -> 
         return excite.processes(args, run_dir, params, ros_args)
     sim_time = cfg.ros.mode == 'lockstep'
     names = [n for n in NODES if not (args.no_plant and n == 'plant')]
-    if args.composed:
+    if args.composed is True:
         recorded = [topics[t] for t in GRAPH_TOPICS] if ros_args else None
         return [composed_process(names, None if args.no_record else run_dir / 'bag', sim_time,
                                  params, run_dir, extra=ros_args, topics=recorded)]
-    procs = []
-    if not args.no_record:
-        extra = ['-p', f'bag_path:={run_dir / "bag"}']
-        if ros_args:  # remapped or namespaced: this graph's topics only, not another's
-            extra += ['-p', 'topics:=[' + ','.join(f"'{topics[t]}'" for t in GRAPH_TOPICS) + ']']
-        procs.append(NodeProcess('recorder', 'diffbot_interception.nodes.recorder_node',
-                                 [*ros_args, *extra], params, run_dir, False))
+    procs = [] if args.no_record else [recorder_process(run_dir, params, ros_args, topics)]
+    if args.composed == CHAIN:
+        return procs + [composed_process(names, None, sim_time, params, run_dir, extra=ros_args)]
     for name in names:
         procs.append(NodeProcess(name, f'diffbot_interception.nodes.{name}_node', list(ros_args),
                                  params, run_dir, sim_time and name != 'plant'))
     return procs
+
+
+def recorder_process(run_dir: Path, params: Path, ros_args, topics) -> NodeProcess:
+    """The recorder in a process of its own (``--processes``, ``--chain``)."""
+    extra = ['-p', f'bag_path:={run_dir / "bag"}']
+    if ros_args:  # remapped or namespaced: this graph's topics only, not another's
+        extra += ['-p', 'topics:=[' + ','.join(f"'{topics[t]}'" for t in GRAPH_TOPICS) + ']']
+    return NodeProcess('recorder', 'diffbot_interception.nodes.recorder_node',
+                       [*ros_args, *extra], params, run_dir, False)
 
 
 def _warn_without_limits(cfg) -> None:
@@ -242,8 +253,8 @@ def setup(args) -> Launch:
 def main(argv=None) -> int:
     t_begin = time.monotonic()
     args = build_parser().parse_args(argv)
-    if args.composed is None:  # simulation: one process; a real robot: one per node
-        args.composed = not args.no_plant
+    if args.composed is None:  # simulation: one process; a real robot: the chain, recorder apart
+        args.composed = CHAIN if args.no_plant else True
     try:
         launch = setup(args)
     except (ConfigError, ArgumentError, PathError) as exc:
@@ -259,7 +270,7 @@ def main(argv=None) -> int:
     dump_config(cfg, params, extra=launch.qos)
     env = dict(launch.graph.apply(os.environ), PYTHONUNBUFFERED='1', RCUTILS_COLORIZED_OUTPUT='0')
     name = f'{cfg.scenario.trajectory}_{cfg.strategy.name}_{cfg.controller.name}'
-    how = 'composed' if args.composed else 'processes'
+    how = {True: 'composed', False: 'processes', CHAIN: 'chain composed, recorder apart'}[args.composed]
     print(f'bringup: {name}, mode {cfg.ros.mode}, {how}, {launch.graph.describe()}, namespace '
           f'{launch.namespace}, run directory {run_dir}', flush=True)
     procs = node_processes(cfg, args, run_dir, params, launch.ros_args, launch.topics)
