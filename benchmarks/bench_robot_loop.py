@@ -38,6 +38,7 @@ import json
 import math
 import os
 import shutil
+import signal
 import sys
 import tempfile
 import time
@@ -55,9 +56,10 @@ DOMAIN = claim()[0]
 RATE = 100.0  # [Hz] odometry and control
 PERIOD_NS = int(round(1e9 / RATE))
 TARGET_MS = 1.0  # p99 latency and jitter (issue 25)
-DURATION = 4.0  # [s] scenario per run
+DURATION = 6.0  # [s] scenario per run
 STARTUP = 5.0  # [s] bringup --startup-delay
 SKIP_NS = 300_000_000  # commands before scenario t = 0.3 s are start-up
+SETTLE_NS = 500_000_000  # and so is the first 0.5 s after the first answered odometry
 #: name -> bringup flags of the --no-plant configurations
 CONFIGS = {'processes': ['--processes'], 'chain': ['--chain'], 'composed': ['--composed']}
 
@@ -91,15 +93,15 @@ def bag_series(bag, topic):
     return a[:, 0], a[:, 1], a[:, 2]
 
 
-def loop_timing(odom, cmd, bag: Path, lo_ns: int, hi_ns: int) -> dict:
-    """Latency, jitter and hops of one run (module docstring); times [s].
+def answers(odom, cmd, bag: Path) -> np.ndarray:
+    """Rows (receipt, odom publish, /tracking_error write, command stamp) [ns] of each command
+    that answers an odometry message (matched by stamp, module docstring), in receipt order.
 
-    ``odom``: {stamp: publish time} [ns] of the odometry; ``cmd``: rows (header stamp,
-    receipt) [ns] of the commands as their receiver took them.
+    ``odom``: {stamp: publish time} [ns]; ``cmd``: rows (header stamp, receipt) [ns] of the
+    commands as their receiver took them.
     """
-    cmd = np.array(cmd, dtype=np.int64).reshape(-1, 2)
-    cmd = cmd[(cmd[:, 1] >= lo_ns) & (cmd[:, 1] <= hi_ns)]
     e_stamp, e_write, _ = bag_series(bag, '/tracking_error')
+    cmd = np.array(sorted(map(tuple, cmd), key=lambda r: r[1]), dtype=np.int64).reshape(-1, 2)
     idx = np.searchsorted(e_write, cmd[:, 0], side='right') - 1
     seen, rows = set(), []
     for (c, recv), i in zip(cmd.tolist(), idx.tolist()):
@@ -107,16 +109,37 @@ def loop_timing(odom, cmd, bag: Path, lo_ns: int, hi_ns: int) -> dict:
         if o is None or i in seen:
             continue  # before any error, not this odometry's, or a second command of one
         seen.add(i)
-        rows.append((recv - o, int(e_write[i]) - o, c - int(e_write[i]), recv - c))
-    r = np.array(rows, dtype=float).reshape(-1, 4) * 1e-9
+        rows.append((recv, o, int(e_write[i]), c))
+    return np.array(rows, dtype=np.int64).reshape(-1, 4)
+
+
+def loop_timing(odom, cmd, bag: Path, t0_ns: int, hi_ns: int) -> dict:
+    """Latency, jitter and hops of one run (module docstring); times [s].
+
+    The loop is timed in steady state: from ``SETTLE_NS`` after the first answered
+    odometry message (the reference node starts at scenario t = 0 ``t0_ns``, and builds
+    its trajectory then) to ``hi_ns``; ``first_answer`` [s] is that first answer's
+    scenario time.
+    """
+    rows = answers(odom, cmd, bag)
+    if not len(rows):
+        raise RuntimeError('no command answered an odometry message')
+    first = int(rows[0, 0])
+    lo_ns = max(t0_ns + SKIP_NS, first + SETTLE_NS)
+    rows = rows[(rows[:, 0] >= lo_ns) & (rows[:, 0] <= hi_ns)]
+    recv, o, e, c = (rows[:, k] for k in range(4))
+    cmd = np.array(cmd, dtype=np.int64).reshape(-1, 2)
+    got = np.sort(cmd[(cmd[:, 1] >= lo_ns) & (cmd[:, 1] <= hi_ns), 1])
     o_pub = np.sort(np.fromiter(odom.values(), dtype=np.int64))
-    o_win = o_pub[(o_pub >= lo_ns - PERIOD_NS) & (o_pub <= hi_ns)]
+    o_win = o_pub[(o_pub >= lo_ns - PERIOD_NS) & (o_pub <= hi_ns - PERIOD_NS)]
     return {
-        'latency': percentiles(r[:, 0]), 'hop_error_transform': percentiles(r[:, 1]),
-        'hop_controller': percentiles(r[:, 2]), 'hop_receiver': percentiles(r[:, 3]),
-        'jitter': percentiles(np.abs(np.diff(np.sort(cmd[:, 1])) - PERIOD_NS) * 1e-9),
+        'latency': percentiles((recv - o) * 1e-9), 'hop_error_transform': percentiles((e - o) * 1e-9),
+        'hop_controller': percentiles((c - e) * 1e-9), 'hop_receiver': percentiles((recv - c) * 1e-9),
+        'jitter': percentiles(np.abs(np.diff(got) - PERIOD_NS) * 1e-9),
         'odom_jitter': percentiles(np.abs(np.diff(o_win) - PERIOD_NS) * 1e-9),
-        'commands': int(len(cmd)), 'matched': int(len(r)), 'odoms': int(len(o_win)),
+        'commands': int(len(got)), 'matched': int(len(rows)), 'odoms': int(len(o_win)),
+        'first_answer': (first - t0_ns) * 1e-9,
+        'window': ((lo_ns - t0_ns) * 1e-9, (hi_ns - t0_ns) * 1e-9),
     }
 
 
@@ -125,11 +148,14 @@ def scenario_start_ns(run_dir: Path) -> int:
     return int(round(load_config(run_dir / 'params.yaml').ros.start_time * 1e9))
 
 
-def run_bringup(run_dir: Path, args, timeout: float) -> None:
-    """bringup to its end; RuntimeError (with its log's end) unless it exits 0."""
+def run_bringup(run_dir: Path, args, timeout: float, env=None, window=None) -> None:
+    """bringup to its end (``window``: a :class:`Window`); RuntimeError (with its
+    log's end) unless it exits 0."""
     log = run_dir.parent / f'{run_dir.name}.bringup.txt'
-    with start_bringup(run_dir, *args, domain=DOMAIN, log=log, cwd=REPO) as proc:
-        if watch(proc, timeout) == 'timeout':
+    with start_bringup(run_dir, *args, domain=DOMAIN, log=log, cwd=REPO, env=env) as proc:
+        if window is not None:
+            window.bringup = proc
+        if watch(proc, timeout, tick=window.tick if window else None) == 'timeout':
             raise TimeoutError(f'bringup {" ".join(args)} ran longer than {timeout} s')
     if proc.returncode != 0:
         raise RuntimeError(f'bringup {" ".join(args)} exited {proc.returncode}:\n'
@@ -166,7 +192,9 @@ def warm_kernels(root: Path) -> float:
 
 
 def robot_run(root: Path, name: str, flags, duration: float, env=None) -> dict:
-    """One --no-plant run beside the outside driver; loop_timing() of it."""
+    """One --no-plant run beside the outside driver; loop_timing() of it.  With an ``env``
+    of :func:`profiled_env`, its processes are profiled over the :class:`Window`: scenario
+    t = duration / 2 to duration - 0.5 s (the CPU times too)."""
     run_dir = root / name
     out = root / f'{name}.driver.json'
     cmd = [sys.executable, str(HERE / 'robot_loop_driver.py'), '--out', str(out),
@@ -174,14 +202,17 @@ def robot_run(root: Path, name: str, flags, duration: float, env=None) -> dict:
     args = ['--no-plant', '--config', str(ROBOT_YAML), *flags, '--duration', str(duration),
             '--startup-delay', str(STARTUP), '--no-figures', '--set', 'scenario.dt_control=0.01']
     with GraphProcess(cmd, DOMAIN, log=root / f'{name}.driver.txt', env=env) as driver:
-        run_bringup(run_dir, args, STARTUP + duration + 120.0)
+        window = Window(run_dir, driver, duration / 2, duration - 0.5, profile=env is not None)
+        run_bringup(run_dir, args, STARTUP + duration + 120.0, env, window)
         driver.stop()
     if not out.exists():
         raise RuntimeError(f'the driver wrote no {out}: {(root / f"{name}.driver.txt").read_text()}')
     t0 = scenario_start_ns(run_dir)
     data = json.loads(out.read_text())
-    return loop_timing({t: t for t in data['odom']}, data['cmd'], run_dir / 'bag',
-                       t0 + SKIP_NS, t0 + int(duration * 1e9))
+    timing = loop_timing({t: t for t in data['odom']}, data['cmd'], run_dir / 'bag',
+                         t0, t0 + int(duration * 1e9))
+    timing['cpu'] = window.cpu_per_period()
+    return timing
 
 
 def simulated_run(root: Path, name: str, duration: float) -> dict:
@@ -200,51 +231,117 @@ def simulated_run(root: Path, name: str, duration: float) -> dict:
     c_stamp, _, c_recv = bag_series(run_dir / 'bag', '/cmd_vel')
     cmd = np.stack([c_stamp, c_recv], axis=1)
     t0 = scenario_start_ns(run_dir)
-    return loop_timing(odom, cmd, run_dir / 'bag', t0 + SKIP_NS, t0 + int(duration * 1e9))
+    return loop_timing(odom, cmd, run_dir / 'bag', t0, t0 + int(duration * 1e9))
 
 
 def say_run(say, name: str, t: dict, before: float, after: float) -> None:
     hops = ''.join(f', {k[4:]} {ms(t[k])}' for k in ('hop_error_transform', 'hop_controller',
                                                         'hop_receiver'))
-    say(f'  {name}: load {before:.2f} -> {after:.2f}; {t["matched"]}/{t["commands"]} commands '
-        f'matched; p50/p99/max [ms] latency {ms(t["latency"])}, jitter {ms(t["jitter"])}, '
-        f'odom jitter {ms(t["odom_jitter"])}; hops{hops[1:]}')
+    cpu = ', '.join(f'{n} {c * 1e6:.0f}' for n, c in sorted(t.get('cpu', {}).items()))
+    say(f'  {name}: load {before:.2f} -> {after:.2f}; {t["matched"]} of {t["odoms"]} odometry '
+        f'messages answered ({t["commands"]} commands) in scenario t = {t["window"][0]:.1f}-'
+        f'{t["window"][1]:.1f} s, the first at {t["first_answer"]:.2f} s; p50/p99/max [ms] latency {ms(t["latency"])}, jitter {ms(t["jitter"])}, '
+        f'odom jitter {ms(t["odom_jitter"])}; hops{hops[1:]}'
+        + (f'; CPU per 10 ms period [us]: {cpu}' if cpu else ''))
 
 
 # ----------------------------------------------------------------------------- profile
 
 PROFILED = ('_on_odom', '_on_reference', '_on_error', '_on_timer', '_on_cmd', 'publish',
             'command', 'tracking_error_aim', 'control', 'limit_command', 'pose_twist', 'offer',
-            'counted', 'apply', '_on_message', 'write', 'unicycle_arc', 'cdr_view')
+            'counted', 'apply', '_on_message', 'write', 'unicycle_arc', 'future_dated', 'now',
+            'get_subscription_count', 'decode')
 
 
 def profile_summary(prof_dir: Path, say) -> None:
-    """Per process: cumulative time per call [us] of the loop's callbacks (cProfile; it
-    inflates Python calls several-fold, so read them as shares) and CPU per process."""
+    """Per process: CPU time per call [us] of the loop's callbacks, cumulative and own
+    (cProfile on the main thread's CPU clock; it inflates Python calls several-fold, so
+    read them as shares), and the process's CPU time (all its threads)."""
     import pstats
     for path in sorted(prof_dir.glob('*.prof')):
         stats = pstats.Stats(str(path)).stats
         cpu = json.loads(path.with_suffix('.json').read_text())['cpu']
         rows = []
         for (fname, line, func), (_, calls, tot, cum, _) in stats.items():
-            if func in PROFILED and 'diffbot_interception' in fname and calls >= 50:
-                short = fname.split('diffbot_interception/')[-1]
+            ours = 'diffbot_interception/' in fname or 'robot_loop' in fname
+            if func in PROFILED and (ours or '/rclpy/' in fname) and calls >= 50:
+                short = fname.split('diffbot_interception/' if ours else 'site-packages/')[-1]
                 rows.append((cum / calls * 1e6, f'{short}:{line} {func}', calls, tot / calls * 1e6))
         say(f'  profile {path.stem}: CPU {cpu:.2f} s')
-        for per, where, calls, own in sorted(rows, reverse=True)[:12]:
+        for per, where, calls, own in sorted(rows, reverse=True)[:14]:
             say(f'      {per:8.1f} us/call (own {own:6.1f})  x{calls:<6d} {where}')
 
 
+#: every process of a profiled run loads this ``sitecustomize``: SIGUSR1 starts a cProfile of
+#: its main thread on that thread's CPU clock (a shared machine preempts: wall time would
+#: count the waits; and started late, the numba loading at start is left out, which the
+#: profiler would slow twenty-fold), SIGUSR2 stops it and writes it with the process's CPU
+SITE = '''
+import json, os, signal, sys, time
+_dir = os.environ.get('DIFFBOT_PROFILE_DIR')
+if _dir:
+    import cProfile
+    _prof = cProfile.Profile(time.thread_time_ns, 1e-9)
+    _cpu = [0.0]
+    def _start(*_):
+        _cpu[0] = time.process_time()
+        _prof.enable()
+    def _dump(*_):
+        _prof.disable()
+        name = next((a for a in sys.argv if 'diffbot_interception' in a), sys.argv[0])
+        name = os.path.basename(name).removesuffix('.py').removesuffix('_node')
+        stem = os.path.join(_dir, f'{name}.{os.getpid()}')
+        with open(stem + '.json', 'w') as fh:
+            json.dump({'name': name, 'cpu': time.process_time() - _cpu[0]}, fh)
+        _prof.dump_stats(stem + '.prof')
+    signal.signal(signal.SIGUSR1, _start)
+    signal.signal(signal.SIGUSR2, _dump)
+'''
+
+
 def profiled_env(prof_dir: Path) -> dict:
-    """The environment that makes every process of a run write a cProfile (bench_profile's
-    sitecustomize) into ``prof_dir``."""
-    from bench_profile import SITE
+    """The environment that makes every process of a run load :data:`SITE`."""
     site = prof_dir / 'site'
     site.mkdir(parents=True, exist_ok=True)
     (site / 'sitecustomize.py').write_text(SITE)
     path = os.pathsep.join(p for p in (str(site), os.environ.get('PYTHONPATH', '')) if p)
-    return dict(os.environ, PYTHONPATH=path, DIFFBOT_PROFILE_DIR=str(prof_dir),
-                DIFFBOT_PROFILE_CPROFILE='1')
+    return dict(os.environ, PYTHONPATH=path, DIFFBOT_PROFILE_DIR=str(prof_dir))
+
+
+class Window:
+    """``tick(period)`` for :func:`watch`: at scenario t = ``start`` and ``stop`` [s] reads
+    the CPU time (user + system, all threads) of the graph's node processes, and, with
+    ``profile``, sends them and the driver SIGUSR1, then SIGUSR2 (see :data:`SITE`)."""
+
+    def __init__(self, run_dir: Path, driver, start: float, stop: float, profile=False):
+        self.run_dir, self.driver, self.window = run_dir, driver, (start, stop)
+        self.profile, self.bringup, self.sent = profile, None, 0
+        self.cpu = [{}, {}]  # {process name: CPU s} at start, at stop
+
+    def tick(self, period: float) -> None:
+        time.sleep(period)
+        if self.bringup is None or self.sent == 2 or not (self.run_dir / 'params.yaml').exists():
+            return
+        t = time.time() - scenario_start_ns(self.run_dir) * 1e-9
+        if t < self.window[self.sent]:
+            return
+        nodes = self.bringup.nodes()
+        for name, proc in nodes.items():
+            try:
+                c = proc.cpu_times()
+                self.cpu[self.sent][name] = c.user + c.system
+            except Exception:  # noqa: BLE001 - gone: no figure for it
+                pass
+        if self.profile:
+            for proc in [*nodes.values(), self.driver]:
+                proc.send_signal((signal.SIGUSR1, signal.SIGUSR2)[self.sent])
+        self.sent += 1
+
+    def cpu_per_period(self) -> dict:
+        """{process: CPU [s] per control period} over the window."""
+        periods = (self.window[1] - self.window[0]) * RATE
+        return {n: (self.cpu[1][n] - c0) / periods for n, c0 in self.cpu[0].items()
+                if n in self.cpu[1]}
 
 
 # ----------------------------------------------------------------------------- the benchmark
@@ -274,6 +371,12 @@ def median_of(runs, key, p) -> float:
     return float(np.median([t[key][p] for t in runs]))
 
 
+def median_cpu(runs, who: str) -> float:
+    """Median over the runs of the CPU per period of the recorder, or of the other processes."""
+    pick = (lambda n: n == 'recorder') if who == 'recorder' else (lambda n: n != 'recorder')
+    return float(np.median([sum(c for n, c in t['cpu'].items() if pick(n)) for t in runs]))
+
+
 def entries(runs) -> list[dict]:
     out = []
     for name, ts in runs.items():
@@ -286,10 +389,24 @@ def entries(runs) -> list[dict]:
                 out.append(entry(f'robot_loop.{name}.{key}.{p}', value,
                                  f'ms ({label}; median of {n}; load {ts[0]["load"][0]:.1f})',
                                  target, None if target is None else value < TARGET_MS))
+        out.append(entry(f'robot_loop.{name}.first_answer', np.median([t['first_answer'] for t in ts]),
+                         f's of scenario time: the first command that answers an odometry message '
+                         f'(the reference starts at t = 0; median of {n})'))
+        answered = float(np.median([t['matched'] / max(t['odoms'], 1) for t in ts]))
+        out.append(entry(f'robot_loop.{name}.answered', answered,
+                         f'odometry messages answered by a command / sent (median of {n})'))
+        if 'cpu' in ts[0]:
+            for who, label in (('nodes', 'the nodes\' processes'), ('recorder', 'the recorder')):
+                out.append(entry(f'robot_loop.{name}.cpu_per_period.{who}',
+                                 median_cpu(ts, who) * 1e6,
+                                 f'us of CPU per 10 ms control period, {label} (median of {n})'))
         out.append(entry(f'robot_loop.{name}.load_before', ts[0]['load'][0], '1-min load average'))
     base = runs.get('processes')
     for name in runs:
         if base and name not in ('processes', 'simulated_composed'):
+            out.append(entry(f'robot_loop.processes_over_{name}.cpu_per_period.nodes',
+                             median_cpu(base, 'nodes') / median_cpu(runs[name], 'nodes'),
+                             'x (nodes\' CPU per period, --processes / this, same invocation)'))
             out.append(entry(f'robot_loop.processes_over_{name}.latency.p50',
                              median_of(base, 'latency', 'p50') / median_of(runs[name], 'latency', 'p50'),
                              'x (latency p50, --processes / this, same invocation)'))
@@ -303,13 +420,14 @@ def run(rounds: int = 1, duration: float = DURATION, keep: Path | None = None,
     root.mkdir(parents=True, exist_ok=True)
     try:
         say(f'  kernels loaded (or compiled) in {warm_kernels(root):.1f} s')
-        if profile:
-            prof = root / 'profile'
-            t = robot_run(root, 'profiled_processes', CONFIGS['processes'], duration,
-                          env=profiled_env(prof))
-            say_run(say, 'profiled_processes (cProfile on: slower)', t, load(), load())
+        for name in configs if profile else ():
+            prof = root / f'profile_{name}'
+            before = load()
+            t = robot_run(root, f'profiled_{name}', CONFIGS[name], duration, env=profiled_env(prof))
+            say_run(say, f'profiled_{name} (cProfile on: slower)', t, before, load())
             profile_summary(prof, say)
-        return entries(measure(root, rounds, duration, say, {c: CONFIGS[c] for c in configs}))
+        runs = measure(root, rounds, duration, say, {c: CONFIGS[c] for c in configs})
+        return entries(runs) if rounds > 0 else []
     finally:
         if not keep:
             shutil.rmtree(root, ignore_errors=True)

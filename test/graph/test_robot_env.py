@@ -206,7 +206,10 @@ def _running(p) -> bool:
         return False
 
 
-def test_no_orphans_when_bringup_is_killed(tmp_path):
+@pytest.mark.parametrize('layout, names', [
+    (['--processes'], {'recorder', 'reference', 'error_transform', 'controller'}),
+    ([], {'recorder', 'composed'})])  # the default with --no-plant: --chain
+def test_no_orphans_when_bringup_is_killed(tmp_path, layout, names):
     """SIGKILL of bringup during a --no-plant run: every node ends by itself, the
     controller's last word to the driver is zero; no nonzero command more than 1 s
     later, no process left after 3 s."""
@@ -215,7 +218,7 @@ def test_no_orphans_when_bringup_is_killed(tmp_path):
     driver = LagDriver(lis.node, v_max=8.0, w_max=20.0, a_max=50.0, alpha_max=400.0, tau=0.03,
                        pose=(6.0, 2.0, math.pi), rate=100.0)
     out = tmp_path / 'run'
-    proc = start_bringup(out, '--no-plant', '--duration', '60', '--startup-delay', '4',
+    proc = start_bringup(out, '--no-plant', *layout, '--duration', '60', '--startup-delay', '4',
                          '--strategy', 'reference', '--set', 'scenario.dt_control=0.01',
                          domain=domain)
     children = {}
@@ -224,7 +227,7 @@ def test_no_orphans_when_bringup_is_killed(tmp_path):
         t0 = load_config(out / 'params.yaml').ros.start_time
         lis.spin_for(t0 + 1.5 - time.time())
         children = node_pids(proc)
-        assert {'recorder', 'reference', 'error_transform', 'controller'} <= set(children)
+        assert names <= set(children), children
         assert any(v != 0.0 for _, v, _ in driver.cmds[-20:]), 'the robot was not being driven'
         proc.kill()
         t_kill, ended = time.time(), {}
