@@ -7,29 +7,37 @@ a 1 m circle anchored at the robot) beside an outside driver process
 with its own publish time, /cmd_vel received on an EventsExecutor).  Figures, from the
 driver's own clock readings (one system clock for every process):
 
-- latency: the driver's publish time of an /odom to its receipt (callback entry) of the
-  command that answers it.  Matched by stamp: the error transform stamps its
-  /tracking_error with the /odom stamp, and the controller computes one command per
-  tracking error, so the command stamped c answers the odom whose stamp the latest
-  /tracking_error written before c carries (write times from the bag).  ``dds``: the same
-  to the DDS receive time of the command (before the driver's executor dispatches it).
+- latency: the driver's publish time of an /odom to its receipt (callback entry, before
+  decoding) of the command that answers it.  Matched by stamp: the error transform stamps
+  its /tracking_error with the /odom stamp, and the controller computes one command per
+  tracking error and stamps it with its clock just before publishing, so the command
+  stamped c answers the odom whose stamp the latest /tracking_error written before c
+  carries (write times: the DDS source timestamps in the bag).
 - jitter: |period - 10 ms| of the commands the driver receives (receipt times); beside it
   the driver's own /odom period jitter, which the commands inherit (the controller answers
   each odom).
-- hops (where the time goes), medians/p99 over the matched commands: odom publish ->
-  /tracking_error write (DDS to error_transform + its callback), -> /cmd_vel write (DDS to
-  the controller + its callback), -> driver receipt (DDS to the driver + its dispatch).
+- hops (where the time goes): odom publish -> /tracking_error write (DDS to the error
+  transform + its callback), -> command stamp (DDS or in-process delivery to the
+  controller + its callback), -> driver receipt (DDS to the driver + its dispatch).
+- CPU per 10 ms period of each process (user + system, all threads, psutil) over scenario
+  t = duration / 2 to duration - 0.5 s: load-independent, unlike the latencies.
+- answered: the share of odometry messages a command answered; first_answer: the
+  scenario time of the first one (start-up: the nodes load their numba kernels, the
+  reference builds its trajectory at t = 0).
 
-Samples: commands received from scenario t = 0.3 s to its end.  Configurations
-(``CONFIGS``), interleaved round by round, so a busy spell of the shared machine hits them
-all; ratios are taken between configurations of one invocation.  Also the composed
-simulated case (``bringup --composed --mode realtime`` with our plant, paper scenario,
-100 Hz control, 1 kHz plant), measured from its bag as bench_graph does.  The 1-minute
-load average is printed before and after each run.  Target (issue 25): p99 < 1 ms of
-both on a quiet machine (load average < 0.5 before the run).
+Samples: from 0.5 s after the first answered odometry message (at least scenario t =
+0.3 s) to the scenario's end.  Configurations (``CONFIGS``: --processes, --chain,
+--composed, --chain with ros.viz_rate 0), interleaved round by round, so a busy spell of
+the shared machine hits them all; ratios are taken between configurations of one
+invocation.  Also the composed simulated case (``bringup --composed --mode realtime`` with
+our plant, paper scenario, 100 Hz control, 1 kHz plant), from its bag: our plant's /odom
+write times to the recorder's receipt of /cmd_vel.  The 1-minute load average is printed
+before and after each run.  Target (issue 25): p99 < 1 ms of both on a quiet machine
+(load average < 0.5 before the run).  ``--profile``: first one run of each configuration
+under cProfile (:data:`SITE`), the callbacks' CPU per call printed.
 
 ``run()`` returns the figures; as a script: ``python benchmarks/bench_robot_loop.py
-[--rounds N] [--duration S] [--out DIR]``.
+[--rounds N] [--duration S] [--configs ...] [--profile] [--out DIR]``.
 """
 from __future__ import annotations
 
@@ -60,8 +68,10 @@ DURATION = 6.0  # [s] scenario per run
 STARTUP = 5.0  # [s] bringup --startup-delay
 SKIP_NS = 300_000_000  # commands before scenario t = 0.3 s are start-up
 SETTLE_NS = 500_000_000  # and so is the first 0.5 s after the first answered odometry
-#: name -> bringup flags of the --no-plant configurations
-CONFIGS = {'processes': ['--processes'], 'chain': ['--chain'], 'composed': ['--composed']}
+#: name -> bringup flags and --set items of the --no-plant configurations; chain_no_markers:
+#: the chain without the error transform's /markers (ros.viz_rate 0), what they cost
+CONFIGS = {'processes': (['--processes'], []), 'chain': (['--chain'], []),
+           'composed': (['--composed'], []), 'chain_no_markers': (['--chain'], ['ros.viz_rate=0'])}
 
 
 def load() -> float:
@@ -199,8 +209,10 @@ def robot_run(root: Path, name: str, flags, duration: float, env=None) -> dict:
     out = root / f'{name}.driver.json'
     cmd = [sys.executable, str(HERE / 'robot_loop_driver.py'), '--out', str(out),
            '--seconds', str(STARTUP + duration + 60.0)]
+    flags, sets = flags
     args = ['--no-plant', '--config', str(ROBOT_YAML), *flags, '--duration', str(duration),
-            '--startup-delay', str(STARTUP), '--no-figures', '--set', 'scenario.dt_control=0.01']
+            '--startup-delay', str(STARTUP), '--no-figures', '--set', 'scenario.dt_control=0.01',
+            *sets]
     with GraphProcess(cmd, DOMAIN, log=root / f'{name}.driver.txt', env=env) as driver:
         window = Window(run_dir, driver, duration / 2, duration - 0.5, profile=env is not None)
         run_bringup(run_dir, args, STARTUP + duration + 120.0, env, window)
@@ -371,6 +383,11 @@ def median_of(runs, key, p) -> float:
     return float(np.median([t[key][p] for t in runs]))
 
 
+def loads(runs) -> str:
+    lo, hi = min(t['load'][0] for t in runs), max(t['load'][0] for t in runs)
+    return f'{lo:.1f}' if len(runs) == 1 else f'{lo:.1f}-{hi:.1f}'
+
+
 def median_cpu(runs, who: str) -> float:
     """Median over the runs of the CPU per period of the recorder, or of the other processes."""
     pick = (lambda n: n == 'recorder') if who == 'recorder' else (lambda n: n != 'recorder')
@@ -387,7 +404,7 @@ def entries(runs) -> list[dict]:
                 value = median_of(ts, key, p) * 1e3
                 target = f'< {TARGET_MS:g}' if p == 'p99' else None
                 out.append(entry(f'robot_loop.{name}.{key}.{p}', value,
-                                 f'ms ({label}; median of {n}; load {ts[0]["load"][0]:.1f})',
+                                 f'ms ({label}; median of {n}; load {loads(ts)} before)',
                                  target, None if target is None else value < TARGET_MS))
         out.append(entry(f'robot_loop.{name}.first_answer', np.median([t['first_answer'] for t in ts]),
                          f's of scenario time: the first command that answers an odometry message '
@@ -397,10 +414,13 @@ def entries(runs) -> list[dict]:
                          f'odometry messages answered by a command / sent (median of {n})'))
         if 'cpu' in ts[0]:
             for who, label in (('nodes', 'the nodes\' processes'), ('recorder', 'the recorder')):
+                if who == 'recorder' and 'recorder' not in ts[0]['cpu']:
+                    continue  # --composed: the recorder is in the nodes' process
                 out.append(entry(f'robot_loop.{name}.cpu_per_period.{who}',
                                  median_cpu(ts, who) * 1e6,
                                  f'us of CPU per 10 ms control period, {label} (median of {n})'))
-        out.append(entry(f'robot_loop.{name}.load_before', ts[0]['load'][0], '1-min load average'))
+        out.append(entry(f'robot_loop.{name}.load_before', np.median([t['load'][0] for t in ts]),
+                         f'1-min load average before the runs (median; {loads(ts)})'))
     base = runs.get('processes')
     for name in runs:
         if base and name not in ('processes', 'simulated_composed'):

@@ -86,8 +86,8 @@ def build_parser() -> argparse.ArgumentParser:
                           'down; the slowest: a DDS hop between processes per node)')
     how.add_argument('--chain', dest='composed', action='store_const', const=CHAIN,
                      help='the nodes in one process, the recorder in its own (default with '
-                          '--no-plant: the least latency for a robot, and a crash of the chain '
-                          'leaves the bag to be finalised; see README)')
+                          '--no-plant: one DDS hop from the driver to the answer instead of three; '
+                          'whatever the chain does, the recorder finalises the bag; see README)')
     p.add_argument('--out', type=Path, help='run directory (default: runs/<UTC time>_<scenario>/); '
                    'one that holds a run is refused unless --overwrite')
     p.add_argument('--overwrite', action='store_true',
@@ -250,11 +250,17 @@ def setup(args) -> Launch:
     return Launch(cfg, run_dir, graph, namespace, ros_arguments(namespace, remaps), topics, qos)
 
 
+def default_layout(args):
+    """``args`` with ``composed`` set when no option chose: in simulation every node and the
+    recorder in one process (True); with --no-plant the chain in one, the recorder apart."""
+    if args.composed is None:
+        args.composed = CHAIN if args.no_plant else True
+    return args
+
+
 def main(argv=None) -> int:
     t_begin = time.monotonic()
-    args = build_parser().parse_args(argv)
-    if args.composed is None:  # simulation: one process; a real robot: the chain, recorder apart
-        args.composed = CHAIN if args.no_plant else True
+    args = default_layout(build_parser().parse_args(argv))
     try:
         launch = setup(args)
     except (ConfigError, ArgumentError, PathError) as exc:
@@ -270,7 +276,8 @@ def main(argv=None) -> int:
     dump_config(cfg, params, extra=launch.qos)
     env = dict(launch.graph.apply(os.environ), PYTHONUNBUFFERED='1', RCUTILS_COLORIZED_OUTPUT='0')
     name = f'{cfg.scenario.trajectory}_{cfg.strategy.name}_{cfg.controller.name}'
-    how = {True: 'composed', False: 'processes', CHAIN: 'chain composed, recorder apart'}[args.composed]
+    how = {True: 'composed', False: 'processes', CHAIN: 'chain composed, recorder apart'}[
+        False if args.excite else args.composed]  # --excite: the excite node and the recorder
     print(f'bringup: {name}, mode {cfg.ros.mode}, {how}, {launch.graph.describe()}, namespace '
           f'{launch.namespace}, run directory {run_dir}', flush=True)
     procs = node_processes(cfg, args, run_dir, params, launch.ros_args, launch.topics)
