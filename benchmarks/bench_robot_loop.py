@@ -151,6 +151,7 @@ def loop_timing(odom, cmd, bag: Path, t0_ns: int, hi_ns: int) -> dict:
         'jitter': percentiles(np.abs(np.diff(got) - PERIOD_NS) * 1e-9),
         'odom_jitter': percentiles(np.abs(np.diff(o_win) - PERIOD_NS) * 1e-9),
         'commands': int(len(got)), 'matched': int(len(rows)), 'odoms': int(len(o_win)),
+        'answered': int(np.sum((o >= lo_ns - PERIOD_NS) & (o <= hi_ns - PERIOD_NS))),
         'first_answer': (first - t0_ns) * 1e-9,
         'window': ((lo_ns - t0_ns) * 1e-9, (hi_ns - t0_ns) * 1e-9),
     }
@@ -253,7 +254,7 @@ def say_run(say, name: str, t: dict, before: float, after: float) -> None:
     hops = ''.join(f', {k[4:]} {ms(t[k])}' for k in ('hop_error_transform', 'hop_controller',
                                                         'hop_receiver'))
     cpu = ', '.join(f'{n} {c * 1e6:.0f}' for n, c in sorted(t.get('cpu', {}).items()))
-    say(f'  {name}: load {before:.2f} -> {after:.2f}; {t["matched"]} of {t["odoms"]} odometry '
+    say(f'  {name}: load {before:.2f} -> {after:.2f}; {t["answered"]} of {t["odoms"]} odometry '
         f'messages answered ({t["commands"]} commands) in scenario t = {t["window"][0]:.1f}-'
         f'{t["window"][1]:.1f} s, the first at {t["first_answer"]:.2f} s; p50/p99/max [ms] latency {ms(t["latency"])}, jitter {ms(t["jitter"])}, '
         f'odom jitter {ms(t["odom_jitter"])}; hops{hops[1:]}'
@@ -349,7 +350,7 @@ def entries(runs) -> list[dict]:
         out.append(entry(f'robot_loop.{name}.first_answer', np.median([t['first_answer'] for t in ts]),
                          f's of scenario time: the first command that answers an odometry message '
                          f'(the reference starts at t = 0; median of {n})'))
-        answered = float(np.median([t['matched'] / max(t['odoms'], 1) for t in ts]))
+        answered = float(np.median([t['answered'] / max(t['odoms'], 1) for t in ts]))
         out.append(entry(f'robot_loop.{name}.answered', answered,
                          f'odometry messages answered by a command / sent (median of {n})'))
         if 'cpu' in ts[0]:
