@@ -141,11 +141,11 @@ def _stamp(msg) -> int:
 
 def bag_times(bag, topic, need_stamp=True):
     """(stamp, log time, publish time) int64 arrays of ``topic``, in log-time order."""
-    from diffbot_interception.bag.reader import deserialize, iter_raw
+    from diffbot_interception.wire.bag_messages import iter_decoded
     rows = []
-    for raw in iter_raw(bag, [topic]):
-        stamp = _stamp(deserialize(raw.type, raw.data)) if need_stamp else 0
-        rows.append((stamp, raw.log_time_ns, raw.publish_time_ns))
+    for item in iter_decoded(bag, [topic]):
+        stamp = _stamp(item.msg) if need_stamp else 0
+        rows.append((stamp, item.log_time_ns, item.publish_time_ns))
     a = np.array(rows, dtype=np.int64).reshape(-1, 3)
     return a[:, 0], a[:, 1], a[:, 2]
 

@@ -108,10 +108,10 @@ def recorder_gaps(run_dir: Path) -> dict:
 def missing_after_start(bag, topic, dt_ns) -> tuple[int, float] | None:
     """(control steps missing after the first recorded one, t of the first) for a topic
     published once per control step with the step's stamp; None for other topics."""
-    from diffbot_interception.bag.reader import deserialize, iter_raw
+    from diffbot_interception.wire.bag_messages import iter_decoded
     stamps = set()
-    for raw in iter_raw(bag, [topic], log_time_order=False):
-        msg = deserialize(raw.type, raw.data)
+    for item in iter_decoded(bag, [topic], log_time_order=False):
+        msg = item.msg
         st = getattr(getattr(msg, 'header', None), 'stamp', None) or getattr(msg, 'clock', None)
         if st is None:
             return None

@@ -35,6 +35,8 @@ from diffbot_interception.launch.rosenv import (RANGES, normalise_namespace, par
                                                 resolve_topic, ros_arguments)
 from diffbot_interception.launch.supervisor import NodeProcess, Supervisor, composed_process
 
+#: ``args.composed`` of ``--chain``: the nodes composed in one process, the recorder apart
+CHAIN = 'chain'
 #: what a run leaves in its directory; a directory holding any of them holds a run
 RUN_ENTRIES = ('params.yaml', 'logs', 'bag', 'metrics.json', 'figures')
 #: the graph's topics as the nodes name them (recorded under their resolved names)
@@ -81,8 +83,12 @@ def build_parser() -> argparse.ArgumentParser:
                      help='every node and the recorder in one process on one executor (default '
                           'in simulation: the fastest; see README)')
     how.add_argument('--processes', dest='composed', action='store_false',
-                     help='one process per node (default with --no-plant: a robot wants the '
-                          'isolation, a node that crashes hard takes only itself down)')
+                     help='one process per node (default with --no-plant: a node that crashes '
+                          'hard takes only itself down; a DDS hop between processes per node)')
+    how.add_argument('--chain', dest='composed', action='store_const', const=CHAIN,
+                     help='the nodes in one process, the recorder in its own (one DDS hop from '
+                          'the driver to the answer instead of three; whatever the chain does, '
+                          'the recorder finalises the bag; see README)')
     p.add_argument('--out', type=Path, help='run directory (default: runs/<UTC time>_<scenario>/); '
                    'one that holds a run is refused unless --overwrite')
     p.add_argument('--overwrite', action='store_true',
@@ -193,21 +199,26 @@ def node_processes(cfg, args, run_dir: Path, params: Path, ros_args, topics) -> 
         return excite.processes(args, run_dir, params, ros_args)
     sim_time = cfg.ros.mode == 'lockstep'
     names = [n for n in NODES if not (args.no_plant and n == 'plant')]
-    if args.composed:
+    if args.composed is True:
         recorded = [topics[t] for t in GRAPH_TOPICS] if ros_args else None
         return [composed_process(names, None if args.no_record else run_dir / 'bag', sim_time,
                                  params, run_dir, extra=ros_args, topics=recorded)]
-    procs = []
-    if not args.no_record:
-        extra = ['-p', f'bag_path:={run_dir / "bag"}']
-        if ros_args:  # remapped or namespaced: this graph's topics only, not another's
-            extra += ['-p', 'topics:=[' + ','.join(f"'{topics[t]}'" for t in GRAPH_TOPICS) + ']']
-        procs.append(NodeProcess('recorder', 'diffbot_interception.nodes.recorder_node',
-                                 [*ros_args, *extra], params, run_dir, False))
+    procs = [] if args.no_record else [recorder_process(run_dir, params, ros_args, topics)]
+    if args.composed == CHAIN:
+        return procs + [composed_process(names, None, sim_time, params, run_dir, extra=ros_args)]
     for name in names:
         procs.append(NodeProcess(name, f'diffbot_interception.nodes.{name}_node', list(ros_args),
                                  params, run_dir, sim_time and name != 'plant'))
     return procs
+
+
+def recorder_process(run_dir: Path, params: Path, ros_args, topics) -> NodeProcess:
+    """The recorder in a process of its own (``--processes``, ``--chain``)."""
+    extra = ['-p', f'bag_path:={run_dir / "bag"}']
+    if ros_args:  # remapped or namespaced: this graph's topics only, not another's
+        extra += ['-p', 'topics:=[' + ','.join(f"'{topics[t]}'" for t in GRAPH_TOPICS) + ']']
+    return NodeProcess('recorder', 'diffbot_interception.nodes.recorder_node',
+                       [*ros_args, *extra], params, run_dir, False)
 
 
 def _warn_without_limits(cfg) -> None:
@@ -257,11 +268,19 @@ def setup(args) -> Launch:
     return Launch(cfg, run_dir, graph, namespace, ros_arguments(namespace, remaps), topics, qos)
 
 
+def default_layout(args):
+    """``args`` with ``composed`` set when no option chose: in simulation every node and the
+    recorder in one process (True); with --no-plant one process per node (False): a robot
+    keeps the isolation until a quiet-machine benchmark shows what --chain buys it (README,
+    "The robot's loop")."""
+    if args.composed is None:
+        args.composed = not args.no_plant
+    return args
+
+
 def main(argv=None) -> int:
     t_begin = time.monotonic()
-    args = build_parser().parse_args(argv)
-    if args.composed is None:  # simulation: one process; a real robot: one per node
-        args.composed = not args.no_plant
+    args = default_layout(build_parser().parse_args(argv))
     if args.foxglove is not None and not 0 <= args.foxglove <= 65535:
         print(f'bringup: error: --foxglove {args.foxglove}: allowed port 0-65535',
               file=sys.stderr)
@@ -281,7 +300,8 @@ def main(argv=None) -> int:
     dump_config(cfg, params, extra=launch.qos)
     env = dict(launch.graph.apply(os.environ), PYTHONUNBUFFERED='1', RCUTILS_COLORIZED_OUTPUT='0')
     name = f'{cfg.scenario.trajectory}_{cfg.strategy.name}_{cfg.controller.name}'
-    how = 'composed' if args.composed else 'processes'
+    how = {True: 'composed', False: 'processes', CHAIN: 'chain composed, recorder apart'}[
+        False if args.excite else args.composed]  # --excite: the excite node and the recorder
     print(f'bringup: {name}, mode {cfg.ros.mode}, {how}, {launch.graph.describe()}, namespace '
           f'{launch.namespace}, run directory {run_dir}', flush=True)
     procs = foxglove_process(cfg, args, run_dir, params)
