@@ -25,7 +25,7 @@ JIT_OPTIONS = dict(cache=True, nogil=True, error_model='numpy')
 
 def _cache_dir() -> str:
     digest = hashlib.sha256()
-    for path in sorted(Path(__file__).parent.glob('*.py')):
+    for path in sorted(Path(__file__).parent.rglob('*.py')):  # subpackages (paths/) too
         digest.update(path.read_bytes())
     base = Path(os.environ.get('XDG_CACHE_HOME', Path.home() / '.cache'))
     for root in (base, Path(tempfile.gettempdir())):
