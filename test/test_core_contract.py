@@ -18,7 +18,8 @@ import pytest
 from hypothesis import given, settings, strategies as st
 
 from diffbot_interception.core import angles, controllers as ctl
-from diffbot_interception.core import (driver, dynamics, metrics, path, simulate as sim, trajectories,
+from diffbot_interception.core import (driver, dynamics, metrics, path, rollout, simulate as sim,
+                                       trajectories,
                                        transform, velocity_lag)
 from diffbot_interception.core.controllers import control, pack_controller
 from diffbot_interception.core.params import load_config
@@ -273,7 +274,7 @@ def test_default_row_equals_the_config_itself(paper_yaml):
 def _all_kernels():
     out = {}
     for mod in (angles, path, trajectories, transform, ctl, dynamics, driver, velocity_lag, metrics,
-                sim):
+                sim, rollout):
         for name, obj in vars(mod).items():
             jitted = isinstance(obj, numba.core.dispatcher.Dispatcher)
             if jitted and obj.py_func.__module__ == mod.__name__:
@@ -319,6 +320,13 @@ def _draws(rng, cfgs):
         + tuple(a() for _ in range(7)),
         'transform.strategy_aim': lambda: (pick(sps), pick(tps), u(0, 20))
         + tuple(a() for _ in range(6)),
+        'transform.virtual_reference_as': lambda: (int(rng.integers(2)), pick(sps), pick(tps),
+                                                   u(0, 20), a(), a(), a(), a()),
+        'transform.strategy_aim_as': lambda: (int(rng.integers(3)), int(rng.integers(2)), pick(sps),
+                                              pick(tps), u(0, 20)) + tuple(a() for _ in range(6)),
+        'transform.tracking_error_as': lambda: (int(rng.integers(3)), int(rng.integers(2)),
+                                                pick(sps), pick(tps), u(0, 20))
+        + tuple(a() for _ in range(7)),
         'controllers.sat': lambda: (a(), u(1e-3, 5)),
         'controllers.sliding_surface': lambda: tuple(a() for _ in range(6)),
         'controllers.fosmc': lambda: (pick([a(), -1 / 6]), a(), a(math.pi), a(), a(), pick(cps)),
@@ -350,6 +358,11 @@ def _draws(rng, cfgs):
                                                                           pick(pps)),
         'driver.driver_step': lambda: tuple(a() for _ in range(9)) + (u(0, 6), 1e-3, rp(), rp(),
                                                                        dps[0], qp, pick(pps)),
+        'driver.driver_step_as': lambda: (int(rng.integers(-1, 2)),) + tuple(a() for _ in range(9))
+        + (u(0, 6), 1e-3, rp(), rp(), dps[0], qp, pick(pps)),
+        'driver.torque_plant_step': lambda: tuple(a() for _ in range(9)) + (u(0, 6), 1e-3, rp(),
+                                                                             rp(), dps[0], qp),
+        'driver.delays': lambda: (pick(pps),),
     }
 
 
@@ -377,10 +390,9 @@ def test_every_kernel_equals_its_python_function(paper_yaml):
     rng = np.random.default_rng(20240601)
     draws = _draws(rng, cfgs)
     kernels = _all_kernels()
-    loops = {'metrics._itse', 'simulate._rollout', 'simulate._batch',
-             'simulate._reference_table', 'simulate._step', 'metrics.accumulate',
-             'simulate._batch_serial', 'simulate._record', 'driver.drive_interval',
-             'velocity_lag._lag_loop'}
+    loops = {'metrics._itse', 'simulate._reference_table', 'metrics.accumulate',
+             'metrics.accumulate_itse', 'rollout._record', 'driver.drive_interval',
+             'driver.drive_interval_as', 'velocity_lag._lag_loop'}
     assert set(kernels) == set(draws) | loops, 'a kernel without a py_func check'
     for name, draw in draws.items():
         fn = kernels[name]
@@ -398,6 +410,17 @@ def test_every_kernel_equals_its_python_function(paper_yaml):
                 pps[i % len(pps)])
         fn = kernels['driver.drive_interval']
         _same(fn(*s0, *args), fn.py_func(*s0, *args))
+        # the specialised interval: each model, delay read or not, equals the generic one
+        # (energy off: zeros in its place)
+        pp = pps[i % len(pps)]
+        model, delayed = int(pp[driver.P_MODEL] > 0.5), bool(driver.delays(pp))
+        spec = kernels['driver.drive_interval_as']
+        for energy in (True, False):
+            got = spec(model, delayed, energy, *s0, *args)
+            _same(got, spec.py_func(model, delayed, energy, *s0, *args))
+            want = fn(*s0, *args)
+            _same(got[:11], want[:11])
+            _same(got[11:], want[11:] if energy else (0.0,) * 4)
     t = np.sort(rng.uniform(0, 5, 300))
     err = rng.normal(size=(300, 3))
     _same(kernels['metrics._itse'](t, err, 3.0), kernels['metrics._itse'].py_func(t, err, 3.0))
@@ -425,9 +448,16 @@ def _check_batch_py_func(cfgs):
         sim._reference_table.py_func(vec['TP'], n_steps, dtc, ref_py)
         _same(ref, ref_py)
         outs = []
-        for fn in (sim._batch, sim._batch.py_func, sim._batch_serial):
+        spec = rollout.variant_of(vec, True)
+        loops = [(spec, 1, False), (spec, 2, False), (spec, 1, True), (rollout.GENERIC, 1, False),
+                 (rollout.GENERIC, 2, True)]
+        for variant, chunks, python in loops:
             args = sim.batch_arguments(vec, tm, True)
-            fn(*args)
+            if python:  # the same loop as plain Python over the compiled kernels
+                fn = rollout.rollout_kernel(variant)
+                fn.py_func(0, args[0].shape[0], *args)
+            else:
+                rollout.run_batch(variant, args, chunks)
             outs.append(list(args[10]) + [args[11]])
         for other in outs[1:]:
             for a, b in zip(outs[0], other):

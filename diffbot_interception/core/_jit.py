@@ -2,9 +2,16 @@
 
 Every equation of the core is a scalar function on floats written with ``math`` and
 decorated with :func:`kernel`.  The ROS nodes call these functions one sample at a
-time; the batch simulator calls the very same functions from compiled loops, where
-they are inlined.  With ``NUMBA_DISABLE_JIT=1`` (numba's own switch) they are plain
-Python, which the benchmark uses as the baseline.
+time; the batch simulator calls the very same functions from compiled loops.  With
+``NUMBA_DISABLE_JIT=1`` (numba's own switch) they are plain Python, which the benchmark
+uses as the baseline.
+
+A kernel is compiled once as a function of its own and marked ``forceinline`` (LLVM's
+``alwaysinline``): LLVM inlines it into every compiled caller, so the loop runs as if it
+were written out (sin/cos shared, constants folded), while numba never copies the
+kernel's IR into its callers.  ``inline='always'`` (numba's IR-level inlining, used
+before) gave the same machine code but deep-copied each callee's IR at every call site:
+the batch simulator's cold compile took 102 s of CPU, against 10 s now (issue 25).
 
 numba's on-disk cache does not notice when a kernel called by a cached function
 changes, so unless ``NUMBA_CACHE_DIR`` is set the cache lives in a directory named
@@ -45,7 +52,7 @@ if numba is not None and not os.environ.get('NUMBA_CACHE_DIR'):
 
 
 def kernel(fn):
-    """Compile ``fn`` with numba (nopython, cached, inlined into compiled callers)."""
+    """Compile ``fn`` with numba (nopython, cached; LLVM inlines it into compiled callers)."""
     if numba is None:
         return fn
-    return numba.njit(inline='always', **JIT_OPTIONS)(fn)
+    return numba.njit(forceinline=True, **JIT_OPTIONS)(fn)

@@ -37,6 +37,7 @@ from .transform import wrap_angle
 from .velocity_lag import lag_segment, saturate
 
 TORQUE, VELOCITY_LAG = 0, 1
+ANY_MODEL = -1  #: driver_step_as: the model coded in pp
 #: pp: model code, time constants tau_v, tau_w [s], delay [plant steps],
 #: saturation v_max [m/s], w_max [rad/s], a_max [m/s^2], alpha_max [rad/s^2] (NaN = none),
 #: noise std on x, y [m] and theta [rad], noise seed, odometry every N control steps,
@@ -141,17 +142,40 @@ def lag_plant_step(x, y, th, v, w, phi_r, phi_l, u_v, u_w, t, dt, rp, qp, pp):
 
 
 @kernel
+def torque_plant_step(x, y, th, v, w, p_r, p_l, u_v, u_w, t, dt, rp_nom, rp_true, dp, qp):
+    """torque: the dynamic controller's wheel torques, then one plant step of (8)-(9).
+
+    Returns the plant state, (dv, dw) applied and the wheel torques (tau_R, tau_L) [N m].
+    """
+    tau_r, tau_l = dynamic_controller(u_v, u_w, v, w, rp_nom, dp)
+    x, y, th, v, w, p_r, p_l, dv, dw = plant_step(x, y, th, v, w, p_r, p_l, tau_r, tau_l,
+                                                  t, dt, rp_true, qp)
+    return x, y, th, v, w, p_r, p_l, dv, dw, tau_r, tau_l
+
+
+@kernel
 def driver_step(x, y, th, v, w, p_r, p_l, u_v, u_w, t, dt, rp_nom, rp_true, dp, qp, pp):
     """One plant step dt [s] of the model coded in pp[P_MODEL] under command (u_v, u_w).
 
     Returns the plant state, (dv, dw) applied and the wheel torques (tau_R, tau_L) [N m].
     """
-    if pp[P_MODEL] > 0.5:
+    return driver_step_as(ANY_MODEL, x, y, th, v, w, p_r, p_l, u_v, u_w, t, dt, rp_nom, rp_true,
+                          dp, qp, pp)
+
+
+@kernel
+def driver_step_as(model, x, y, th, v, w, p_r, p_l, u_v, u_w, t, dt, rp_nom, rp_true, dp, qp, pp):
+    """:func:`driver_step` of plant ``model`` (TORQUE, VELOCITY_LAG, or ANY_MODEL: pp's); a
+    constant ``model`` in a specialised caller compiles only that model."""
+    if model == VELOCITY_LAG or (model == ANY_MODEL and pp[P_MODEL] > 0.5):
         return lag_plant_step(x, y, th, v, w, p_r, p_l, u_v, u_w, t, dt, rp_true, qp, pp)
-    tau_r, tau_l = dynamic_controller(u_v, u_w, v, w, rp_nom, dp)
-    x, y, th, v, w, p_r, p_l, dv, dw = plant_step(x, y, th, v, w, p_r, p_l, tau_r, tau_l,
-                                                  t, dt, rp_true, qp)
-    return x, y, th, v, w, p_r, p_l, dv, dw, tau_r, tau_l
+    return torque_plant_step(x, y, th, v, w, p_r, p_l, u_v, u_w, t, dt, rp_nom, rp_true, dp, qp)
+
+
+@kernel
+def delays(pp):
+    """True when ``pp`` delays the command (plant.delay or sensing.control_delay)."""
+    return pp[P_DELAY] != 0.0 or pp[P_CONTROL_DELAY] != 0.0
 
 
 @kernel
@@ -164,25 +188,43 @@ def drive_interval(x, y, th, v, w, p_r, p_l, v_c, w_c, hist, g0, count, n_sub, t
     phi_L), the first step's (tau_R, tau_L, dv, dw) and the interval's energy per wheel:
     integral of tau^2 dt (R, L) [N^2 m^2 s] and of |tau omega_wheel| dt (R, L) [J].
     """
+    return drive_interval_as(ANY_MODEL, delays(pp), True, x, y, th, v, w, p_r, p_l, v_c, w_c,
+                             hist, g0, count, n_sub, t0_ns, dtp_ns, rp_nom, rp_true, dp, qp, pp)
+
+
+@kernel
+def drive_interval_as(model, delayed, energy, x, y, th, v, w, p_r, p_l, v_c, w_c, hist, g0,
+                      count, n_sub, t0_ns, dtp_ns, rp_nom, rp_true, dp, qp, pp):
+    """:func:`drive_interval` of plant ``model`` (:func:`driver_step_as`), reading ``hist``
+    only if ``delayed`` (= :func:`delays` of pp) and integrating the energy only if
+    ``energy`` (else it is returned as zeros).  Constants in a specialised caller compile
+    only what they select: the same operations, so the same results."""
     if count <= 0:
         return x, y, th, v, w, p_r, p_l, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
     dt = dtp_ns * 1e-9
-    delayed = pp[P_DELAY] != 0.0 or pp[P_CONTROL_DELAY] != 0.0
-    u_v, u_w = delayed_command(hist, g0, n_sub, pp) if delayed else (v_c, w_c)
-    om_r, om_l = wheel_speeds(v, w, rp_true)
-    x, y, th, v, w, p_r, p_l, dv0, dw0, first_r, first_l = driver_step(
-        x, y, th, v, w, p_r, p_l, u_v, u_w, t0_ns * 1e-9, dt, rp_nom, rp_true, dp, qp, pp)
-    e2_r, e2_l = first_r * first_r * dt, first_l * first_l * dt
-    e1_r, e1_l = abs(first_r * om_r) * dt, abs(first_l * om_l) * dt
+    u_v, u_w = v_c, w_c
+    if delayed:
+        u_v, u_w = delayed_command(hist, g0, n_sub, pp)
+    om_r = om_l = 0.0
+    if energy:
+        om_r, om_l = wheel_speeds(v, w, rp_true)
+    x, y, th, v, w, p_r, p_l, dv0, dw0, first_r, first_l = driver_step_as(
+        model, x, y, th, v, w, p_r, p_l, u_v, u_w, t0_ns * 1e-9, dt, rp_nom, rp_true, dp, qp, pp)
+    e2_r = e2_l = e1_r = e1_l = 0.0
+    if energy:
+        e2_r, e2_l = first_r * first_r * dt, first_l * first_l * dt
+        e1_r, e1_l = abs(first_r * om_r) * dt, abs(first_l * om_l) * dt
     for j in range(1, count):  # the first step apart: inlined, it shares sin/cos(theta)
         if delayed:            # with the error transform of the same sample
             u_v, u_w = delayed_command(hist, g0 + j, n_sub, pp)
-        om_r, om_l = wheel_speeds(v, w, rp_true)
-        x, y, th, v, w, p_r, p_l, _, _, tau_r, tau_l = driver_step(
-            x, y, th, v, w, p_r, p_l, u_v, u_w, (t0_ns + j * dtp_ns) * 1e-9, dt,
+        if energy:
+            om_r, om_l = wheel_speeds(v, w, rp_true)
+        x, y, th, v, w, p_r, p_l, _, _, tau_r, tau_l = driver_step_as(
+            model, x, y, th, v, w, p_r, p_l, u_v, u_w, (t0_ns + j * dtp_ns) * 1e-9, dt,
             rp_nom, rp_true, dp, qp, pp)
-        e2_r += tau_r * tau_r * dt
-        e2_l += tau_l * tau_l * dt
-        e1_r += abs(tau_r * om_r) * dt
-        e1_l += abs(tau_l * om_l) * dt
+        if energy:
+            e2_r += tau_r * tau_r * dt
+            e2_l += tau_l * tau_l * dt
+            e1_r += abs(tau_r * om_r) * dt
+            e1_l += abs(tau_l * om_l) * dt
     return x, y, th, v, w, p_r, p_l, first_r, first_l, dv0, dw0, e2_r, e2_l, e1_r, e1_l

@@ -158,9 +158,8 @@ def accumulate(st, k, n_steps, t, dt, x_e, y_e, th_e, th_p, v_c, w_c, v_prev, w_
     the last sample outside the eps band before t_stop (for T_c), peaks per segment,
     peak / integral (k < n_steps) / total variation (k > 0) of the command.
     """
+    accumulate_itse(st, k, n_steps, t, dt, x_e, y_e, th_e, th_p)
     if k < n_steps:
-        st[S_J_OWN] += itse_term(t, x_e, y_e, th_e, dt)
-        st[S_J_POSE] += itse_term(t, x_e, y_e, th_p, dt)
         st[S_V_INT] += abs(v_c) * dt
         st[S_W_INT] += abs(w_c) * dt
     ax, ay, ath, athp = abs(x_e), abs(y_e), abs(th_e), abs(th_p)
@@ -179,6 +178,14 @@ def accumulate(st, k, n_steps, t, dt, x_e, y_e, th_e, th_p, v_c, w_c, v_prev, w_
     if k > 0:
         st[S_V_TV] += abs(v_c - v_prev)
         st[S_W_TV] += abs(w_c - w_prev)
+
+
+@kernel
+def accumulate_itse(st, k, n_steps, t, dt, x_e, y_e, th_e, th_p):
+    """The ITSE sums of :func:`accumulate` alone (J_own, J_pose: what a cost needs)."""
+    if k < n_steps:
+        st[S_J_OWN] += itse_term(t, x_e, y_e, th_e, dt)
+        st[S_J_POSE] += itse_term(t, x_e, y_e, th_p, dt)
 
 
 def _t_c(last_bad, last_window, dtc_ns) -> float:

@@ -46,8 +46,15 @@ def virtual_reference(sp, tp, t, x_r, y_r, th_r, v_r):
     prediction ``tangent``: x_vr = x_r + T_h v_r cos(theta_r), y_vr likewise;
     ``trajectory``: the exact future position p_r(t + T_h) of trajectory ``tp``.
     """
+    return virtual_reference_as(sp[PREDICTION], sp, tp, t, x_r, y_r, th_r, v_r)
+
+
+@kernel
+def virtual_reference_as(prediction, sp, tp, t, x_r, y_r, th_r, v_r):
+    """:func:`virtual_reference` with the prediction code given: a constant ``prediction``
+    compiles only its branch into a caller (the batch simulator's specialised loops)."""
     T_h = sp[T_H]
-    if sp[PREDICTION] == TRAJECTORY:
+    if prediction == TRAJECTORY:
         fut = reference_state(tp, t + T_h)
         return fut[0], fut[1]
     return x_r + T_h * v_r * math.cos(th_r), y_r + T_h * v_r * math.sin(th_r)
@@ -81,10 +88,17 @@ def strategy_aim(sp, tp, t, x, y, x_r, y_r, th_r, v_r):
     ``interception`` and the reference position (x_r, y_r) otherwise; theta_d is the
     desired orientation of :func:`desired_orientation`.  Viewers draw both (/markers).
     """
-    code = int(sp[STRATEGY_CODE])
+    return strategy_aim_as(int(sp[STRATEGY_CODE]), sp[PREDICTION], sp, tp, t, x, y, x_r, y_r,
+                           th_r, v_r)
+
+
+@kernel
+def strategy_aim_as(code, prediction, sp, tp, t, x, y, x_r, y_r, th_r, v_r):
+    """:func:`strategy_aim` with the strategy and prediction codes given (constants in a
+    specialised caller compile only their branch)."""
     x_vr, y_vr = x_r, y_r
     if code == INTERCEPTION:
-        x_vr, y_vr = virtual_reference(sp, tp, t, x_r, y_r, th_r, v_r)
+        x_vr, y_vr = virtual_reference_as(prediction, sp, tp, t, x_r, y_r, th_r, v_r)
     return x_vr, y_vr, desired_orientation(code, x, y, x_r, y_r, th_r, x_vr, y_vr, sp[AIM_RADIUS])
 
 
@@ -107,5 +121,14 @@ def tracking_error(sp, tp, t, x, y, th, x_r, y_r, th_r, v_r):
     Returns (x_e [m], y_e [m], theta_e [rad], theta_e_pose [rad]) where
     theta_e_pose = wrap(theta_r - theta) compares strategies on equal terms.
     """
-    x_e, y_e, th_e, th_p, _, _, _ = tracking_error_aim(sp, tp, t, x, y, th, x_r, y_r, th_r, v_r)
-    return x_e, y_e, th_e, th_p
+    return tracking_error_as(int(sp[STRATEGY_CODE]), sp[PREDICTION], sp, tp, t, x, y, th, x_r,
+                             y_r, th_r, v_r)
+
+
+@kernel
+def tracking_error_as(code, prediction, sp, tp, t, x, y, th, x_r, y_r, th_r, v_r):
+    """:func:`tracking_error` with the strategy and prediction codes given (constants in a
+    specialised caller compile only their branch)."""
+    x_vr, y_vr, th_d = strategy_aim_as(code, prediction, sp, tp, t, x, y, x_r, y_r, th_r, v_r)
+    x_e, y_e, th_e = posture_error(x, y, th, x_r, y_r, th_d)
+    return x_e, y_e, th_e, wrap_angle(th_r - th)

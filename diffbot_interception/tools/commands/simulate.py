@@ -69,9 +69,9 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
 
 def _needs_compile() -> bool:
     """True when numba's on-disk cache of the batch simulator looks absent."""
-    from ...core import simulate as sim
-    try:
-        return not Path(sim._batch._cache._cache_file._index_path).exists()
+    from ...core import rollout
+    try:  # every variant of the loop shares one index file (core.rollout)
+        return not Path(rollout.rollout_kernel(rollout.GENERIC)._cache._cache_file._index_path).exists()
     except AttributeError:  # numba internals changed, or no numba: just do not say
         return False
 
