@@ -14,6 +14,9 @@ $(STAMP): requirements.txt requirements-test.txt setup.py setup.cfg pyproject.to
 	$(BIN)/python -m pip install -q -r requirements.txt -r requirements-test.txt
 	$(BIN)/python -m pip install -q --no-deps --no-build-isolation -e .
 	$(BIN)/python -m pip check
+	# numba's cache of the default simulation (issue 25: a user's first `diffbot simulate`
+	# loads its loops instead of compiling them; keyed by the editable install's paths)
+	$(BIN)/diffbot simulate --no-figures --duration 0.01 --out $(VENV)/.warmup > /dev/null
 	touch $(STAMP)
 
 run: $(STAMP)

@@ -6,12 +6,15 @@ interception strategy), dt_plant = dt_control = 1 ms, T = 10 s, cost mode
 is measured apart, in fresh subprocesses: cold (empty ``NUMBA_CACHE_DIR``) and loading
 from numba's on-disk cache.  The baseline is the same scalar functions as plain Python
 (``NUMBA_DISABLE_JIT=1`` in a subprocess, n = 1, a shorter run, scaled per robot-step).
+What each feature costs when on (:data:`FEATURES`) is timed against the base case in
+round-robin rounds of one process, so the ratios hold under a shared machine's load.
 
 ``run()`` returns ``[{"name", "value", "unit", "target", "meets"}, ...]``; run as a
 script it prints them as a table.  Target: >= 20 million robot-steps/s at n = 300.
 """
 from __future__ import annotations
 
+import functools
 import json
 import os
 import statistics
@@ -115,6 +118,49 @@ def measure_single_thread(n: int = 300, reps: int = 3) -> float:
     return _robot_steps(cfg, n) / t
 
 
+#: what each feature costs when on: overrides of the paper scenario (cost mode unless
+#: measures='all'), timed against the base case in the same rounds
+FEATURES = {
+    'base': ({}, 'cost'),
+    'in_loop_metrics_and_energy': ({}, 'all'),
+    'sensing_noise': ({'sensing.noise_xy': 0.01, 'sensing.noise_theta': 0.01}, 'cost'),
+    'odometry_hold': ({'sensing.odom_every': 2}, 'cost'),
+    'command_delay': ({'plant.delay': 0.003}, 'cost'),
+    'velocity_lag_plant': ({'plant.model': 'velocity_lag'}, 'cost'),
+    'trajectory_prediction': ({'strategy.prediction': 'trajectory'}, 'cost'),
+}
+
+
+def measure_feature_costs(n: int = 300, duration: float = 2.0, rounds: int = 5) -> dict:
+    """{case: (robot-steps/s, ratio to base)} at n on numba's threads, medians of ``rounds``
+    round-robin rounds (every case once per round, so load changes hit all alike); the
+    case 'generic' is the base batch through the loop with every dispatch at run time."""
+    import numba
+    from diffbot_interception.core import rollout
+    from diffbot_interception.core.simulate import Timing, batch_arguments, batch_vectors, simulate_vectors
+    X = _gains(n)
+    runs = {}
+    for case, (over, measures) in FEATURES.items():
+        cfg = _config(duration).replace(**over)
+        vec, timing = batch_vectors(cfg, NAMES, X), Timing.of(cfg.scenario)
+        runs[case] = functools.partial(simulate_vectors, vec, timing, False, measures=measures)
+        if case == 'base':
+            runs['generic'] = lambda v=vec, tm=timing: rollout.run_batch(
+                rollout.GENERIC, batch_arguments(v, tm, False), numba.get_num_threads())
+    times = {case: [] for case in runs}
+    for case, fn in runs.items():
+        fn()  # compile or load every variant first
+    for _ in range(rounds):
+        for case, fn in runs.items():
+            t0 = time.perf_counter()
+            fn()
+            times[case].append(time.perf_counter() - t0)
+    steps = _robot_steps(_config(duration), n)
+    base = statistics.median(times['base'])
+    return {case: (steps / statistics.median(ts), statistics.median(ts) / base,
+                   steps / max(ts), steps / min(ts)) for case, ts in times.items()}
+
+
 def measure_compile() -> dict:
     """Cold compile and cache-load times of the first cost() call, in fresh processes."""
     over = {'scenario.duration': 10.0}
@@ -139,6 +185,7 @@ def run() -> list[dict]:
     single = measure_single_thread()
     comp = measure_compile()
     plain = measure_plain_python()
+    features = measure_feature_costs(rounds=3)
     out = [entry(f'simulator.throughput.n{n}', thr[n], 'robot-steps/s',
                  TARGET_N300 if n == 300 else None) for n in SIZES]
     out += [
@@ -153,6 +200,11 @@ def run() -> list[dict]:
         entry('simulator.import', comp['import'], 's'),
         entry('machine.load_average_1min', load, 'runnable processes at start'),
     ]
+    for case, (rate, ratio, lo, hi) in features.items():  # ratios within the same rounds
+        out.append(entry(f'simulator.feature.{case}.n300', rate,
+                         f'robot-steps/s (median of 3 rounds, range {lo:.3g}-{hi:.3g}; '
+                         f'time x{ratio:.2f} of base)'))
+    out.append(entry('machine.load_average_1min.end', os.getloadavg()[0], 'runnable processes at end'))
     return out
 
 

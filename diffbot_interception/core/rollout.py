@@ -79,8 +79,11 @@ def variant_of(vec, record: bool, measures: str = 'all') -> Variant:
     ideal = (pp[:, P_NOISE_XY] == 0.0) & (pp[:, P_NOISE_TH] == 0.0) & (pp[:, P_ODOM_EVERY] == 1.0)
     delayed = (pp[:, P_DELAY] != 0.0) | (pp[:, P_CONTROL_DELAY] != 0.0)
     full = int(measures == 'all')
-    return Variant(_shared(vec['CP'][:, CODE]), strategy, prediction, int(not ideal.all()),
-                   int(delayed.any()), _shared(pp[:, P_MODEL]), int(full or record), full)
+    controller = _shared(vec['CP'][:, CODE])
+    if record:  # a recorded run is one to look at, not a swarm: one loop for every law
+        controller = strategy = prediction = ANY  # (diffbot simulate compiles it once)
+    return Variant(controller, strategy, prediction, int(not ideal.all()), int(delayed.any()),
+                   _shared(pp[:, P_MODEL]), int(full or record), full)
 
 
 @kernel

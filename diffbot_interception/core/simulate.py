@@ -14,7 +14,6 @@ Shapes (n runs, N = duration / dt_control control steps, samples at t_0..t_N):
 """
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
