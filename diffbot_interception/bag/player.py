@@ -11,7 +11,7 @@ at once and moves bag time to it, so resuming keeps the recorded spacing from th
 import threading
 import time
 
-from .playback import PlayClock
+from diffbot_interception.bag.playback import PlayClock
 
 
 class Player:

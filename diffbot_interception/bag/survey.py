@@ -14,8 +14,8 @@ from collections import namedtuple
 from mcap.exceptions import McapError
 from mcap.reader import make_reader
 
-from .reader import mcap_files
-from .scan import BagError, ScanState, has_summary, scan_records
+from diffbot_interception.bag.reader import mcap_files
+from diffbot_interception.bag.scan import BagError, ScanState, has_summary, scan_records
 
 #: A file cut short: its readable prefix [bytes] of its size [bytes], why the scan
 #: stopped, the messages before that, and the last one's log time [ns] (None if none).

@@ -26,8 +26,8 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from rcl_interfaces.msg import ParameterEvent
 from rosgraph_msgs.msg import Clock
 
-from ..bag.msgdefs import DefinitionNotFoundError, canonical_type, full_definition, message_class
-from .params import to_foxglove
+from diffbot_interception.bag.msgdefs import DefinitionNotFoundError, canonical_type, full_definition, message_class
+from diffbot_interception.foxglove.params import to_foxglove
 
 CLOCK = '/clock'
 DEPTH = 25
