@@ -152,6 +152,10 @@ class LimitsParams:
     w_max: float  # [rad/s]
     a_max: float  # [m/s^2]
     alpha_max: float  # [rad/s^2]
+    v_reverse_max: float  # [m/s]
+    decel_max: float  # [m/s^2]
+    alpha_decel_max: float  # [rad/s^2]
+    saturation: str
 
 
 @dataclass(frozen=True)

@@ -19,8 +19,11 @@ FOSMC, HPTC, KANAYAMA = 0, 1, 2
 # layout of the packed controller vector cp
 (PHI, L1, L2, L3, G1, G2, FLOOR, SCHED, GAMMA1, GAMMA2, T_P, EPS_X, EPS_T,
  K_X, K_Y, K_TH, CODE) = range(17)
-#: layout of the packed limits vector lp (NaN = no limit)
-V_MAX, W_MAX, A_MAX, ALPHA_MAX = range(4)
+#: layout of the packed limits vector lp (NaN = no limit): the ``limits.*`` keys, then the
+#: speed limit of the ``speed_limit`` input (V_CAP, W_CAP; NaN until one comes, set by the node)
+(V_MAX, W_MAX, A_MAX, ALPHA_MAX, V_REVERSE, DECEL, ALPHA_DECEL, KEEP_CURVATURE, V_CAP,
+ W_CAP) = range(10)
+N_LIMITS = 10
 
 
 def pack_controller(cfg) -> np.ndarray:
@@ -130,11 +133,33 @@ def control(t, x_e, y_e, th_e, v_r, w_r, cp):
 
 
 def pack_limits(limits) -> np.ndarray:
-    """``lp[V_MAX [m/s], W_MAX [rad/s], A_MAX [m/s^2], ALPHA_MAX [rad/s^2]]`` (NaN = none)."""
-    lp = np.zeros(4)
+    """``lp`` (layout above) of ``limits.*``; the speed-limit slots V_CAP, W_CAP are NaN."""
+    lp = np.full(N_LIMITS, np.nan)
     lp[V_MAX], lp[W_MAX], lp[A_MAX], lp[ALPHA_MAX] = (limits.v_max, limits.w_max, limits.a_max,
                                                       limits.alpha_max)
+    lp[V_REVERSE], lp[DECEL], lp[ALPHA_DECEL] = (limits.v_reverse_max, limits.decel_max,
+                                                 limits.alpha_decel_max)
+    lp[KEEP_CURVATURE] = 1.0 if limits.saturation == 'curvature' else 0.0
     return lp
+
+
+def speed_caps(limit: float, percentage: bool, v_max: float, w_max: float) -> tuple:
+    """(V_CAP [m/s], W_CAP [rad/s]) of a Nav2 SpeedLimit (nav2_msgs/msg/SpeedLimit).
+
+    Nav2's meaning: 0 (and 100 %) is no limit; ``percentage``: ``limit`` is 0-100 % of the
+    maximum speed, applied to v_max and w_max alike (as Nav2's DWB KinematicsHandler);
+    else ``limit`` [m/s] caps |v| (with curvature kept, w follows).  An axis without a
+    maximum (NaN) is not capped by a percentage.  Raises ValueError for a negative or
+    non-finite limit or a percentage above 100.
+    """
+    if not math.isfinite(limit) or limit < 0.0 or (percentage and limit > 100.0):
+        top = '100 %' if percentage else 'inf m/s'
+        raise ValueError(f'speed_limit {limit!r} outside [0, {top}] (0: no limit)')
+    if limit == 0.0 or (percentage and limit == 100.0):
+        return math.nan, math.nan
+    if percentage:
+        return v_max * limit / 100.0, w_max * limit / 100.0
+    return limit, math.nan
 
 
 @kernel
@@ -145,15 +170,61 @@ def _clip(value, bound):
 
 
 @kernel
+def _least(a, b):
+    """The smaller of two bounds, NaN meaning none."""
+    if a != a:
+        return b
+    if b != b:
+        return a
+    return min(a, b)
+
+
+@kernel
+def _saturate(v, w, lp):
+    """The velocity bounds on (v, w): per axis, or (lp[KEEP_CURVATURE]) both scaled by one
+    factor so that w / v is kept.  A reverse limit of 0 forbids reversing: v clamped to
+    0, w kept (a turn in place: no curvature to keep)."""
+    v_hi = _least(lp[V_MAX], lp[V_CAP])
+    v_lo = _least(v_hi, lp[V_REVERSE])
+    w_hi = _least(lp[W_MAX], lp[W_CAP])
+    if lp[KEEP_CURVATURE] < 0.5:
+        if v_lo == v_hi or v_lo != v_lo:
+            return _clip(v, v_hi), _clip(w, w_hi)
+        return max(-v_lo, min(v_hi if v_hi == v_hi else v, v)), _clip(w, w_hi)
+    if v < 0.0 and v_lo == 0.0:
+        return 0.0, _clip(w, w_hi)
+    scale = 1.0
+    if v > 0.0 and v > v_hi:
+        scale = v_hi / v
+    elif v < 0.0 and -v > v_lo:
+        scale = v_lo / -v
+    if abs(w) > w_hi:
+        scale = min(scale, w_hi / abs(w))
+    if scale == 1.0:
+        return v, w
+    return v * scale, w * scale
+
+
+@kernel
+def _rate(value, prev, up, down, dt):
+    """``value`` with its change from ``prev`` limited to ``up * dt`` while |value| grows
+    (same sign) and to ``down * dt`` (NaN: ``up``) while it shrinks or changes sign."""
+    growing = abs(value) > abs(prev) and value * prev >= 0.0
+    bound = up if (growing or down != down) else down
+    return prev + _clip(value - prev, bound * dt)
+
+
+@kernel
 def limit_command(v, w, v_prev, w_prev, dt, lp):
-    """Safe command: non-finite gives (0, 0); then velocity and rate limits ``lp``.
+    """Safe command: non-finite gives (0, 0); then the velocity bounds (:func:`_saturate`)
+    and the acceleration / deceleration limits of ``lp``.
 
     Returns (v [m/s], w [rad/s], 1 if the command was not finite else 0).
     """
     if not (math.isfinite(v) and math.isfinite(w)):
         return 0.0, 0.0, 1
-    v, w = _clip(v, lp[V_MAX]), _clip(w, lp[W_MAX])
+    v, w = _saturate(v, w, lp)
     if dt > 0.0:
-        v = v_prev + _clip(v - v_prev, lp[A_MAX] * dt)
-        w = w_prev + _clip(w - w_prev, lp[ALPHA_MAX] * dt)
+        v = _rate(v, v_prev, lp[A_MAX], lp[DECEL], dt)
+        w = _rate(w, w_prev, lp[ALPHA_MAX], lp[ALPHA_DECEL], dt)
     return v, w, 0

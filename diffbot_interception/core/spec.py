@@ -166,8 +166,21 @@ SPECS: tuple[ParamSpec, ...] = (
     # command limits (NaN = none, as diff_drive_controller)
     _f('limits.v_max', NAN, 'm/s', 'limit on |v_c|', 0.0, 1e6, True, runtime=True),
     _f('limits.w_max', NAN, 'rad/s', 'limit on |w_c|', 0.0, 1e6, True, runtime=True),
-    _f('limits.a_max', NAN, 'm/s^2', 'limit on |dv_c/dt|', 0.0, 1e9, True, runtime=True),
-    _f('limits.alpha_max', NAN, 'rad/s^2', 'limit on |dw_c/dt|', 0.0, 1e9, True, runtime=True),
+    _f('limits.a_max', NAN, 'm/s^2', 'limit on |dv_c/dt| (while |v_c| shrinks too, unless decel_max)',
+       0.0, 1e9, True, runtime=True),
+    _f('limits.alpha_max', NAN, 'rad/s^2', 'limit on |dw_c/dt| (while |w_c| shrinks too, unless '
+       'alpha_decel_max)', 0.0, 1e9, True, runtime=True),
+    # safety envelope (issue 21 item 5): NaN leaves the loop as it was
+    _f('limits.v_reverse_max', NAN, 'm/s', 'limit on the reverse speed -v_c (0: never reverse: v_c '
+       'clamped to 0, w_c kept; NaN: v_max)', 0.0, 1e6, True, runtime=True),
+    _f('limits.decel_max', NAN, 'm/s^2', 'limit on |dv_c/dt| while |v_c| shrinks or changes sign '
+       '(NaN: a_max)', 0.0, 1e9, True, runtime=True),
+    _f('limits.alpha_decel_max', NAN, 'rad/s^2', 'limit on |dw_c/dt| while |w_c| shrinks or '
+       'changes sign (NaN: alpha_max)', 0.0, 1e9, True, runtime=True),
+    ParamSpec('limits.saturation', 'str', 'curvature', '-',
+              'curvature: when v_c or w_c passes its bound (v_max, v_reverse_max, w_max, the '
+              'speed_limit input), both are scaled by one factor, keeping w_c / v_c; per_axis: '
+              'each clipped alone', choices=('curvature', 'per_axis'), runtime=True),
     # dynamic controller inside the plant (Figure 2)
     _f('dynamics.k_v', 50.0, '1/s', 'velocity loop gain on v', 0.0, 1e6, runtime=True),
     _f('dynamics.k_w', 50.0, '1/s', 'velocity loop gain on w', 0.0, 1e6, runtime=True),

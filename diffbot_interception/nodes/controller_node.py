@@ -3,7 +3,8 @@
 Control law ``controller.name``: fosmc (21)-(24), hptc (25)-(26) or kanayama.
 ``cmd_vel`` is geometry_msgs/TwistStamped (ros2_control diff_drive_controller, Jazzy)
 or Twist (``ros.cmd_vel_stamped: false``).  Every command passes the core's safe-command
-limits; SIGINT/SIGTERM publish a final zero.
+limits (``limits.*`` and the latest Nav2 SpeedLimit on ``speed_limit``, :mod:`.speed_limit`);
+SIGINT/SIGTERM publish a final zero.
 realtime: a command is computed as each fresh tracking error arrives (the least
 latency); the acceleration limits use the measured time since the previous command
 (at most ``ros.input_timeout``).  Inputs are gated (:class:`.inputs.InputPolicy`); while
@@ -33,6 +34,7 @@ from diffbot_interception.wire.messages import plan_of, posture, stamp_ns, twist
 from diffbot_interception.nodes.base import ConfiguredNode
 from diffbot_interception.nodes.inputs import InputPolicy, all_finite, input_qos, qos_overrides
 from diffbot_interception.nodes.process import run_node
+from diffbot_interception.nodes.speed_limit import SpeedLimitInput
 from diffbot_interception.nodes.topics import DATA_QOS, LATCHED_QOS, WARN_PERIOD
 from diffbot_interception.nodes.diagnostics import ERROR, WARN
 
@@ -64,6 +66,7 @@ class ControllerNode(ConfiguredNode):
         self.create_subscription(Float64MultiArray, 'reference_plan', self._on_plan, LATCHED_QOS)
         self.epoch_ns = None  # the reference's t = 0 [ns]
         self.inputs = InputPolicy(self, ('error', 'reference'), 'error', self._on_sample)
+        self.speed_limit = SpeedLimitInput(self)  # Nav2's speed filter, from the next sample
         self.answers, self.answered_ns = {}, -1  # lockstep: stamp -> (v, w, delivered)
         self.readers = 1 + self.cfg.ros.wait_for_subscribers  # the plant (and a recorder)
         self.prev = (0.0, 0.0)
@@ -168,6 +171,7 @@ class ControllerNode(ConfiguredNode):
     def command(self, t, err, ref, dt):
         """The limited command (v [m/s], w [rad/s]) at scenario time t [s]; dt [s] since the last."""
         v0, w0, guarded = control(t, err[0], err[1], err[2], ref[0], ref[1], self.cp)
+        self.speed_limit.apply(self.lp)
         v, w, nonfinite = limit_command(v0, w0, self.prev[0], self.prev[1], dt, self.lp)
         if guarded:
             self.diagnostics.count(GUARDS)

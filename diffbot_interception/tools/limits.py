@@ -27,5 +27,8 @@ LIMIT_SETS = {
         'limits.w_max': 8.0,
         'limits.a_max': 8.8,
         'limits.alpha_max': 59.0,
+        # the set's documented figures were made with each axis clipped alone (before the
+        # curvature-keeping default of limits.saturation): kept so they stay reproducible
+        'limits.saturation': 'per_axis',
     },
 }

@@ -292,7 +292,9 @@ def _draws(rng, cfgs):
     t_end = path.path_end_time(pv, 0)
     sps = [pack_strategy(c.strategy) for c in cfgs]
     nan = math.nan
-    lps = [np.full(4, nan), np.array([1.0, 2.0, 3.0, 4.0])]
+    lps = [np.full(ctl.N_LIMITS, nan), np.array([1.0, 2.0, 3.0, 4.0] + [nan] * 3 + [0.0, nan, nan]),
+           np.array([1.0, 2.0, 3.0, 4.0, 0.0, 6.0, 8.0, 1.0, 0.5, nan]),
+           np.array([1.0, 2.0, 3.0, 4.0, 0.3, nan, 8.0, 0.0, nan, 1.0])]
     rp = lambda: np.array([u(0.05, 1), u(0.01, .5), u(.5, 50), u(.01, 10), u(-.5, .5), u(0, .1),
                            u(.1, 50)])
     qp = np.array([1.0, 3.0, 4.0, 4.0, 2.0, -math.pi, 3.0, 1.0, -math.pi, 0.5, 2.0])
@@ -328,6 +330,10 @@ def _draws(rng, cfgs):
         'controllers.kanayama': lambda: (a(), a(), a(3), a(), a(), pick(cps)),
         'controllers.control': lambda: (u(0, 2e-3), a(), a(), a(3), a(), a(), pick(cps)),
         'controllers._clip': lambda: (a(), pick([nan, u(0, 5)])),
+        'controllers._least': lambda: (pick([nan, u(0, 5)]), pick([nan, u(0, 5)])),
+        'controllers._saturate': lambda: (a(), a(), pick(lps)),
+        'controllers._rate': lambda: (a(), pick([a(), 0.0]), pick([nan, u(0, 5)]),
+                                      pick([nan, u(0, 5)]), pick([0.0, 1e-3])),
         'controllers.limit_command': lambda: (pick([a(), nan, math.inf]), a(), a(), a(),
                                               pick([0.0, 1e-3]), pick(lps)),
         'dynamics.perturbation': lambda: (u(0, 6), qp),
