@@ -74,6 +74,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument('--no-plant', action='store_true',
                    help='start everything but the plant: a real robot driver serves cmd_vel/odom')
     p.add_argument('--no-record', action='store_true', help='do not start the recorder')
+    p.add_argument('--sim-time', action='store_true',
+                   help='realtime: every node runs on an outside simulator\'s /clock (as Gazebo\'s '
+                        'use_sim_time; the same as --set use_sim_time=true): the reference, the '
+                        'watchdogs and the timeouts follow /clock at any rate; bringup then runs '
+                        'until Ctrl-C or a path\'s goal (the duration is sim time)')
     p.add_argument('--no-figures', action='store_true', help='write metrics.json, draw no figures')
     how = p.add_mutually_exclusive_group()
     how.add_argument('--composed', dest='composed', action='store_true', default=None,
@@ -133,15 +138,30 @@ def resolve_config(args, source: ConfigSource):
     ``ros.mode``, else lockstep (a simulation owns its time).
     """
     overrides = dict(source.overrides)
+    args.sim_time = _sim_time(args, overrides, source.file)
     for flag, key in (('mode', 'ros.mode'), ('strategy', 'strategy.name'),
                       ('controller', 'controller.name'), ('duration', 'scenario.duration')):
         if getattr(args, flag) is not None:
             overrides[key] = getattr(args, flag)
     if 'ros.mode' not in overrides:
         overrides['ros.mode'] = 'realtime' if args.no_plant else source.file.get('ros.mode', 'lockstep')
-    if overrides['ros.mode'] == 'realtime':
+    if overrides['ros.mode'] == 'lockstep' and args.sim_time:
+        raise ConfigError('use_sim_time (--sim-time) is for an outside simulator\'s /clock in '
+                          'realtime mode (--mode realtime or --no-plant); lockstep runs on the '
+                          'plant\'s /clock already')
+    if overrides['ros.mode'] == 'realtime' and not args.sim_time:  # sim time: t = /clock's
         overrides['ros.start_time'] = time.time() + args.startup_delay
-    return load_config(source.path, overrides, file_params=source.file)
+    file = {k: v for k, v in source.file.items() if k != 'use_sim_time'}
+    return load_config(source.path, overrides, file_params=file)
+
+
+def _sim_time(args, overrides: dict, file: dict) -> bool:
+    """--sim-time, or ``use_sim_time`` of --set or the config file (taken out of both:
+    rclpy's own parameter, not one of the spec's).  Raises ConfigError for a non-bool."""
+    value = overrides.pop('use_sim_time', file.get('use_sim_time', False))
+    if not isinstance(value, bool):
+        raise ConfigError(f'use_sim_time = {value!r} refused; allowed true | false')
+    return bool(getattr(args, 'sim_time', False) or value)
 
 
 def check_reference(cfg) -> None:
@@ -173,7 +193,7 @@ def prepare_run_dir(run_dir: Path, overwrite: bool) -> None:
 def node_processes(cfg, args, run_dir: Path, params: Path, ros_args, topics) -> list[NodeProcess]:
     if args.excite:
         return excite.processes(args, run_dir, params, ros_args)
-    sim_time = cfg.ros.mode == 'lockstep'
+    sim_time = cfg.ros.mode == 'lockstep' or args.sim_time
     names = [n for n in NODES if not (args.no_plant and n == 'plant')]
     if args.composed:
         recorded = [topics[t] for t in GRAPH_TOPICS] if ros_args else None
@@ -185,10 +205,10 @@ def node_processes(cfg, args, run_dir: Path, params: Path, ros_args, topics) -> 
         if ros_args:  # remapped or namespaced: this graph's topics only, not another's
             extra += ['-p', 'topics:=[' + ','.join(f"'{topics[t]}'" for t in GRAPH_TOPICS) + ']']
         procs.append(NodeProcess('recorder', 'diffbot_interception.nodes.recorder_node',
-                                 [*ros_args, *extra], params, run_dir, False))
+                                 [*ros_args, *extra], params, run_dir, args.sim_time))
     for name in names:
         procs.append(NodeProcess(name, f'diffbot_interception.nodes.{name}_node', list(ros_args),
-                                 params, run_dir, sim_time and name != 'plant'))
+                                 params, run_dir, args.sim_time or (sim_time and name != 'plant')))
     return procs
 
 
@@ -295,6 +315,8 @@ def supervise(cfg, args, procs, env):
     wall_limit = None
     if args.excite:
         end_node, wall_limit = 'excite', excite.wall_limit(args)
+    elif args.sim_time:
+        wall_limit = None  # the duration is sim time: until Ctrl-C or a path's goal
     elif args.no_plant:
         wall_limit = cfg.ros.start_time - time.time() + cfg.scenario.duration
     elif cfg.ros.mode == 'realtime':

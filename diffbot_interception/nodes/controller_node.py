@@ -8,7 +8,7 @@ SIGINT/SIGTERM publish a final zero.
 realtime: a command is computed as each fresh tracking error arrives (the least
 latency); the acceleration limits use the measured time since the previous command
 (at most ``ros.input_timeout``).  Inputs are gated (:class:`.inputs.InputPolicy`); while
-they are stale (steady clock) a watchdog sends zero at most at 20 Hz for at most
+they are stale (steady clock; /clock with ``use_sim_time``) a watchdog sends zero at most at 20 Hz for at most
 ``ros.stale_zero_duration``, then nothing until fresh inputs return (as twist_mux and
 Nav2 do), so that teleop can take over.
 lockstep: each step's stamp is answered once, with one computation; a re-sent step
@@ -32,7 +32,7 @@ from diffbot_interception.core.timebase import seconds
 from diffbot_interception.wire import cdr
 from diffbot_interception.wire.messages import plan_of, posture, stamp_ns, twist_of
 from diffbot_interception.nodes.base import ConfiguredNode
-from diffbot_interception.nodes.inputs import InputPolicy, all_finite, input_qos, qos_overrides
+from diffbot_interception.nodes.inputs import InputPolicy, all_finite, input_qos, qos_overrides, uses_sim_time
 from diffbot_interception.nodes.process import run_node
 from diffbot_interception.nodes.speed_limit import SpeedLimitInput
 from diffbot_interception.nodes.topics import DATA_QOS, LATCHED_QOS, WARN_PERIOD
@@ -70,14 +70,15 @@ class ControllerNode(ConfiguredNode):
         self.answers, self.answered_ns = {}, -1  # lockstep: stamp -> (v, w, delivered)
         self.readers = 1 + self.cfg.ros.wait_for_subscribers  # the plant (and a recorder)
         self.prev = (0.0, 0.0)
-        self.sent_at = self.stale_since = None  # steady times [s]
+        self.sent_at = self.stale_since = None  # times [s] of self.age_clock.monotonic
         self.rejected_pairs = 0  # lockstep: non-finite samples answered with zero
         self.dt = self.cfg.scenario.dt_control
         control(0.0, 0.1, 0.1, 0.1, 1.0, 0.0, self.cp)  # load the compiled kernels now, not
         limit_command(0.0, 0.0, 0.0, 0.0, self.dt, self.lp)  # on the first real sample
-        if not self.lockstep:
-            self.create_timer(max(self.dt, STALE_PERIOD), self._on_timer,
-                              clock=Clock(clock_type=ClockType.STEADY_TIME))
+        self.age_clock = self.inputs.clock  # ages: steady, or /clock with use_sim_time
+        if not self.lockstep:  # the watchdog on the clock the ages run on
+            self.create_timer(max(self.dt, STALE_PERIOD), self._on_timer, clock=None if
+                              uses_sim_time(self) else Clock(clock_type=ClockType.STEADY_TIME))
 
     def pack(self, cfg) -> dict:
         return {'cp': pack_controller(cfg), 'lp': pack_limits(cfg.limits)}
@@ -149,13 +150,13 @@ class ControllerNode(ConfiguredNode):
         """realtime: seconds [s] since the previous command, at most ros.input_timeout."""
         if self.sent_at is None:
             return self.dt
-        return min(time.monotonic() - self.sent_at, self.cfg.ros.input_timeout)
+        return min(self.age_clock.monotonic() - self.sent_at, self.cfg.ros.input_timeout)
 
     def _on_timer(self) -> None:
         """Watchdog: zero while the inputs are stale, for at most ros.stale_zero_duration."""
         if self.inputs.fresh():
             return
-        now, limit = time.monotonic(), self.cfg.ros.stale_zero_duration
+        now, limit = self.age_clock.monotonic(), self.cfg.ros.stale_zero_duration
         if self.stale_since is None:
             self.stale_since = now
         if now - self.stale_since > limit:
@@ -188,7 +189,7 @@ class ControllerNode(ConfiguredNode):
     def publish(self, t_ns: int, v: float, w: float) -> None:
         data = cdr.twist(v, w, t_ns, self.cfg.ros.base_frame) if self.stamped else cdr.twist(v, w)
         self.pub.publish(data, stamp_ns=t_ns)
-        self.sent_at = time.monotonic()
+        self.sent_at = self.age_clock.monotonic()
 
     def before_stop(self) -> None:
         """Final zero command so a real robot stops now, not after its driver's timeout."""

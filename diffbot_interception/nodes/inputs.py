@@ -6,7 +6,8 @@
   complete pair on; in realtime it keeps the latest accepted input of each kind
   (:class:`InputGate`) and hands them on when the triggering kind arrives and every
   input is fresh.  Its :class:`InputClock` is injectable: the node's ROS clock (sim time
-  with ``use_sim_time``) for stamps, a steady clock for ages.
+  with ``use_sim_time``) for stamps, a steady clock for ages (the ROS clock too with
+  ``use_sim_time`` in realtime: an outside simulator's /clock, :meth:`InputClock.of`).
 - :class:`InputGate`: the latest accepted input of one kind. Refused: non-finite
   values, a stamp further ahead of the node's clock than ``ros.stamp_tolerance``
   (refused alone: the in-order inputs after it still pass), a stamp older than the
@@ -52,6 +53,21 @@ class InputClock:
         self.now_ns = now_ns or (lambda: node.get_clock().now().nanoseconds)
         self.monotonic = monotonic
 
+    @classmethod
+    def of(cls, node) -> 'InputClock':
+        """The clocks of ``node``: with ``use_sim_time`` (an outside simulator's /clock,
+        realtime mode) ages run on the ROS clock too, so the watchdogs follow /clock at
+        any rate; else a steady clock."""
+        if not uses_sim_time(node):
+            return cls(node)
+        return cls(node, monotonic=lambda: node.get_clock().now().nanoseconds * 1e-9)
+
+
+def uses_sim_time(node) -> bool:
+    """True if ``node`` runs on /clock (its ``use_sim_time`` parameter) in realtime mode."""
+    return (node.cfg.ros.mode == 'realtime' and node.has_parameter('use_sim_time')
+            and bool(node.get_parameter('use_sim_time').value))
+
 
 def future_dated(node, t_ns: int, clock: InputClock | None = None) -> bool:
     """True if stamp ``t_ns`` [ns] lies more than ros.stamp_tolerance ahead of the node clock."""
@@ -71,7 +87,7 @@ class InputGate:
     def __init__(self, kind: str, node, clock: InputClock | None = None, *, order='not_older',
                  finite=True, future_warning=None):
         self.kind, self.node = kind, node
-        self.clock = clock or InputClock(node)
+        self.clock = clock or InputClock.of(node)
         self.order, self.finite, self.future_warning = order, finite, future_warning
         self.log = node.get_logger().get_child(kind)  # a throttle budget of its own
         self.stamp_ns = self.arrived = self.values = None
@@ -132,7 +148,7 @@ class InputPolicy:
     def __init__(self, node, kinds, trigger, on_sample, gates=None, clock=None):
         self.node, self.kinds, self.trigger, self.on_sample = node, tuple(kinds), trigger, on_sample
         self.lockstep = node.cfg.ros.mode == 'lockstep'
-        self.clock = clock or InputClock(node)
+        self.clock = clock or InputClock.of(node)
         self.pairs = StampPairs()
         self.gates = dict(gates or {k: InputGate(k, node, self.clock) for k in self.kinds})
 
