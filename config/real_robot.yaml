@@ -12,8 +12,10 @@
 # starting at rest where the circle starts:
 #   diffbot tune --config config/real_robot.yaml --strategy interception --controller fosmc \
 #       --bounds g1=0:20 g2=0:20 T_h=0.05:1.5 --seed 1
-# gave g1 = 2.654, g2 = 1.096, T_h = 1.5 (J_ITSE 0.0043, T_c 1.18 s, and still T_c 1.3 s
-# with a 60 ms latency; the paper's gains, tuned for its 4 m/s robot at 1 kHz, chatter here:
+# gave g1 = 2.025, g2 = 1.648, T_h = 1.5 (J_ITSE 0.0042, T_c 1.14 s; with a 60 ms latency
+# J 0.0062, T_c 1.22 s), retuned for the curvature-keeping saturation (limits.saturation:
+# curvature, issue 21 item 5; the former per-axis gains 2.654, 1.096 give J 0.0063 under
+# it); the paper's gains, tuned for its 4 m/s robot at 1 kHz, chatter here:
 # J 155.5, 0.38 m off the path; gains tuned without the latency chatter from 40 ms). The
 # robot and dynamics values only matter to the simulated plant (bringup without
 # --no-plant); x0, y0, theta0 are the simulated robot's start, where the circle starts too.
@@ -40,7 +42,7 @@
     controller: {name: fosmc}
     fosmc:
       gains:
-        interception: [2.653959287767516, 1.0962669483587455]
+        interception: [2.024692666552983, 1.647885861569628]
     limits: {v_max: 0.5, w_max: 2.0, a_max: 1.0, alpha_max: 4.0}
     dynamics: {k_v: 10.0, k_w: 10.0}
     plant: {delay: 0.04}

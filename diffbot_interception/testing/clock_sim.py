@@ -1,0 +1,136 @@
+"""A stand-in outside simulator (Gazebo-like) that owns /clock, at a chosen rate of real time.
+
+Its own dynamics, written from issue 21 item 6's description, not a copy of our plant: a
+unicycle whose velocities follow the last /cmd_vel through a first-order lag (``tau``),
+integrated in sim-time steps of ``dt``; each step publishes /clock (sim time) and every
+``odom_every`` steps /odom stamped with it.  ``rate`` is sim seconds per wall second (2: twice
+real time).  :func:`run_graph` starts reference, error transform and controller as processes
+with ``use_sim_time:=true`` against it, and returns the path error to the circle
+of config/real_robot.yaml (used by test/graph/test_sim_time.py and benchmarks/bench_sim_time.py).
+"""
+from __future__ import annotations
+
+import math
+import signal
+import sys
+import time
+
+import numpy as np
+from geometry_msgs.msg import TwistStamped
+from nav_msgs.msg import Odometry
+from rosgraph_msgs.msg import Clock
+
+from diffbot_interception.testing.listener import Listener
+
+START = 5.0   # [s] the simulator's sim time at its first step
+
+
+class ClockSim:
+    """The simulator, stepped by the test's own loop (:meth:`run`)."""
+
+    def __init__(self, lis: Listener, rate: float, dt=0.01, tau=0.1, odom_every=2):
+        self.lis, self.rate, self.dt, self.tau, self.odom_every = lis, rate, dt, tau, odom_every
+        self.state = np.zeros(5)   # x, y, theta, v, w
+        self.cmd = (0.0, 0.0)
+        self.moving = 0            # non-zero commands heard
+        self.t = START
+        self.trace = []            # (sim time, x, y)
+        node = lis.node
+        self.clock_pub = node.create_publisher(Clock, 'clock', 10)
+        self.odom_pub = node.create_publisher(Odometry, 'odom', 10)
+        node.create_subscription(TwistStamped, 'cmd_vel', self._on_cmd, 10)
+
+    def _on_cmd(self, msg) -> None:
+        if math.isfinite(msg.twist.linear.x) and math.isfinite(msg.twist.angular.z):
+            self.cmd = (msg.twist.linear.x, msg.twist.angular.z)
+            self.moving += self.cmd != (0.0, 0.0)
+
+    def _step(self) -> None:
+        x, y, th, v, w = self.state
+        a = self.dt / self.tau
+        v += a * (self.cmd[0] - v)
+        w += a * (self.cmd[1] - w)
+        x += v * math.cos(th + 0.5 * w * self.dt) * self.dt
+        y += v * math.sin(th + 0.5 * w * self.dt) * self.dt
+        th += w * self.dt
+        self.state[:] = (x, y, th, v, w)
+        self.t += self.dt
+
+    def _stamp(self, header_or_clock) -> None:
+        sec = int(self.t)
+        header_or_clock.sec, header_or_clock.nanosec = sec, int(round((self.t - sec) * 1e9))
+
+    def publish(self, k: int) -> None:
+        c = Clock()
+        self._stamp(c.clock)
+        self.clock_pub.publish(c)
+        if k % self.odom_every == 0:
+            x, y, th, v, w = self.state
+            m = Odometry()
+            self._stamp(m.header.stamp)
+            m.header.frame_id, m.child_frame_id = 'odom', 'base_link'
+            m.pose.pose.position.x, m.pose.pose.position.y = x, y
+            m.pose.pose.orientation.z, m.pose.pose.orientation.w = math.sin(th / 2), math.cos(th / 2)
+            m.twist.twist.linear.x, m.twist.twist.angular.z = v, w
+            self.odom_pub.publish(m)
+            self.trace.append((self.t, x, y))
+
+    def run(self, sim_seconds: float, until=None) -> None:
+        """Advance ``sim_seconds`` of sim time at ``rate`` x real time (wall deadlines)."""
+        wall0, t0 = time.monotonic(), self.t
+        k = 0
+        while self.t - t0 < sim_seconds:
+            self.publish(k)
+            deadline = wall0 + (self.t + self.dt - t0) / self.rate
+            while True:
+                left = deadline - time.monotonic()
+                self.lis.executor.spin_once(timeout_sec=max(0.0, min(left, 0.005)))
+                if left <= 0.0:
+                    break
+            self._step()
+            k += 1
+            if until is not None and until():
+                return
+
+
+def path_error(trace, t_from: float, centre=(0.0, 0.5), radius=0.5) -> float:
+    """Mean distance [m] of the robot from the circle (real_robot.yaml's: anchored at the
+    start pose (0, 0, 0), bending left, radius v_d / w_d = 0.5 m) after sim time t_from."""
+    pts = np.array([(x, y) for t, x, y in trace if t >= t_from])
+    if not len(pts):
+        return math.inf
+    return float(np.mean(np.abs(np.hypot(pts[:, 0] - centre[0], pts[:, 1] - centre[1]) - radius)))
+
+
+def run_graph(spawn, tmp_path, domain: int, rate: float, sim_seconds: float = 8.0,
+              tag: str = '') -> float:
+    """One run of reference, error transform and controller (processes, use_sim_time) against
+    the simulator at ``rate``; the path error after 1 s of following (sim time)."""
+    from diffbot_interception.core.params import dump_config, load_config
+    cfg = load_config('config/real_robot.yaml', {'ros.mode': 'realtime', 'ros.start_time': 0.0})
+    params = tmp_path / f'params{tag}.yaml'
+    dump_config(cfg, params)
+    lis = Listener(domain, 'clock_sim')
+    sim = ClockSim(lis, rate)
+    procs = []
+    try:
+        for name in ('reference', 'error_transform', 'controller'):
+            procs.append(spawn(f'{name}{tag}', [sys.executable, '-m', f'diffbot_interception.nodes.'
+                                                f'{name}_node', '--ros-args', '--params-file',
+                                                str(params), '-p', 'use_sim_time:=true'], domain))
+        node = lis.node
+        matched = lambda: (node.count_subscribers('/odom') >= 2 and node.count_subscribers('/clock') >= 3
+                           and node.count_publishers('/cmd_vel') >= 1
+                           and node.count_subscribers('/reference') >= 2)
+        lis.spin_for(90.0, until=matched)   # the nodes up and matched: then time starts
+        assert matched(), '\n'.join(p.log_path.read_text() for p in procs)
+        t_start = sim.t
+        sim.run(sim_seconds)
+        assert sim.moving, '\n'.join(p.log_path.read_text() for p in procs)
+        return path_error(sim.trace, t_start + 1.0)
+    finally:
+        for p in procs:
+            p.send_signal(signal.SIGINT)
+        for p in procs:
+            p.wait(timeout=20)
+        lis.close()
