@@ -33,6 +33,7 @@ class ClockSim:
         self.state = np.zeros(5)   # x, y, theta, v, w
         self.cmd = (0.0, 0.0)
         self.moving = 0            # non-zero commands heard
+        self.lags = []             # sim time [s] from a command's stamp to its arrival
         self.t = START
         self.trace = []            # (sim time, x, y)
         node = lis.node
@@ -44,6 +45,7 @@ class ClockSim:
         if math.isfinite(msg.twist.linear.x) and math.isfinite(msg.twist.angular.z):
             self.cmd = (msg.twist.linear.x, msg.twist.angular.z)
             self.moving += self.cmd != (0.0, 0.0)
+            self.lags.append(self.t - (msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9))
 
     def _step(self) -> None:
         x, y, th, v, w = self.state
@@ -75,22 +77,26 @@ class ClockSim:
             self.odom_pub.publish(m)
             self.trace.append((self.t, x, y))
 
-    def run(self, sim_seconds: float, until=None) -> None:
-        """Advance ``sim_seconds`` of sim time at ``rate`` x real time (wall deadlines)."""
-        wall0, t0 = time.monotonic(), self.t
-        k = 0
+    def run(self, sim_seconds: float) -> float:
+        """Advance ``sim_seconds`` of sim time at ``rate`` x real time, spinning (commands
+        heard) between steps; returns the rate achieved.  A step that comes late is not
+        caught up in a burst: the schedule restarts from it (as a simulator's real-time
+        factor drops when it cannot keep up), so the commands keep their latency."""
+        wall0, t0, k = time.monotonic(), self.t, 0
+        start, period = wall0, self.dt / self.rate
         while self.t - t0 < sim_seconds:
             self.publish(k)
-            deadline = wall0 + (self.t + self.dt - t0) / self.rate
+            deadline = wall0 + (k + 1) * period
             while True:
                 left = deadline - time.monotonic()
                 self.lis.executor.spin_once(timeout_sec=max(0.0, min(left, 0.005)))
                 if left <= 0.0:
                     break
+            if -left > period:   # late by more than a step: restart the schedule here
+                wall0, k = time.monotonic() - (k + 1) * period, k
             self._step()
             k += 1
-            if until is not None and until():
-                return
+        return (self.t - t0) / (time.monotonic() - start)
 
 
 def path_error(trace, t_from: float, centre=(0.0, 0.5), radius=0.5) -> float:
@@ -103,9 +109,10 @@ def path_error(trace, t_from: float, centre=(0.0, 0.5), radius=0.5) -> float:
 
 
 def run_graph(spawn, tmp_path, domain: int, rate: float, sim_seconds: float = 8.0,
-              tag: str = '') -> float:
+              tag: str = '') -> dict:
     """One run of reference, error transform and controller (processes, use_sim_time) against
-    the simulator at ``rate``; the path error after 1 s of following (sim time)."""
+    the simulator at ``rate``: ``path_error`` [m] (mean, after 1 s of sim time), ``achieved``
+    (sim s per wall s), ``commands`` (non-zero commands heard per sim second)."""
     from diffbot_interception.core.params import dump_config, load_config
     cfg = load_config('config/real_robot.yaml', {'ros.mode': 'realtime', 'ros.start_time': 0.0})
     params = tmp_path / f'params{tag}.yaml'
@@ -125,9 +132,10 @@ def run_graph(spawn, tmp_path, domain: int, rate: float, sim_seconds: float = 8.
         lis.spin_for(90.0, until=matched)   # the nodes up and matched: then time starts
         assert matched(), '\n'.join(p.log_path.read_text() for p in procs)
         t_start = sim.t
-        sim.run(sim_seconds)
+        achieved = sim.run(sim_seconds)
         assert sim.moving, '\n'.join(p.log_path.read_text() for p in procs)
-        return path_error(sim.trace, t_start + 1.0)
+        return {'rate': rate, 'achieved': achieved, 'commands': sim.moving / sim_seconds,
+                'path_error': path_error(sim.trace, t_start + 1.0)}
     finally:
         for p in procs:
             p.send_signal(signal.SIGINT)
