@@ -14,6 +14,7 @@ import math
 import signal
 import sys
 import time
+from pathlib import Path
 
 import numpy as np
 from geometry_msgs.msg import TwistStamped
@@ -114,7 +115,8 @@ def run_graph(spawn, tmp_path, domain: int, rate: float, sim_seconds: float = 8.
     the simulator at ``rate``: ``path_error`` [m] (mean, after 1 s of sim time), ``achieved``
     (sim s per wall s), ``commands`` (non-zero commands heard per sim second)."""
     from diffbot_interception.core.params import dump_config, load_config
-    cfg = load_config('config/real_robot.yaml', {'ros.mode': 'realtime', 'ros.start_time': 0.0})
+    profile = Path(__file__).resolve().parents[2] / 'config' / 'real_robot.yaml'
+    cfg = load_config(profile, {'ros.mode': 'realtime', 'ros.start_time': 0.0})
     params = tmp_path / f'params{tag}.yaml'
     dump_config(cfg, params)
     lis = Listener(domain, 'clock_sim')
