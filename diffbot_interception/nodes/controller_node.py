@@ -8,8 +8,8 @@ SIGINT/SIGTERM publish a final zero.
 realtime: a command is computed as each fresh tracking error arrives (the least
 latency); the acceleration limits use the measured time since the previous command
 (at most ``ros.input_timeout``).  Inputs are gated (:class:`.inputs.InputPolicy`); while
-they are stale (steady clock; /clock with ``use_sim_time``) a watchdog sends zero at most at 20 Hz for at most
-``ros.stale_zero_duration``, then nothing until fresh inputs return (as twist_mux and
+they are stale (steady clock; /clock with ``use_sim_time``) a watchdog sends zero at
+most at 20 Hz for at most ``ros.stale_zero_duration``, then nothing until fresh inputs return (as twist_mux and
 Nav2 do), so that teleop can take over.
 lockstep: each step's stamp is answered once, with one computation; a re-sent step
 gets the same answer again if TwistStamped (the plant tells steps apart by stamp), or

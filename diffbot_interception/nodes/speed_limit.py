@@ -18,9 +18,11 @@ from diffbot_interception import nav2_interfaces
 from diffbot_interception.core.controllers import V_CAP, V_MAX, W_CAP, W_MAX, speed_caps
 from diffbot_interception.nodes.topics import WARN_PERIOD
 
-#: as Nav2's speed filter publishes it: reliable, transient local (latched)
-SPEED_LIMIT_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
-                             durability=DurabilityPolicy.TRANSIENT_LOCAL)
+#: reliable, volatile: matches Nav2's speed filter (rclcpp::QoS(10): reliable, volatile) and a
+#: latched (transient local) publisher alike (a transient-local subscription would not match
+#: a volatile publisher)
+SPEED_LIMIT_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
+                             durability=DurabilityPolicy.VOLATILE)
 
 
 class SpeedLimitInput:

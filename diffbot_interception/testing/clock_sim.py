@@ -24,6 +24,7 @@ from rosgraph_msgs.msg import Clock
 from diffbot_interception.testing.listener import Listener
 
 START = 5.0   # [s] the simulator's sim time at its first step
+YIELD = 0.002  # [s] the shortest wait for messages per step (wall)
 
 
 class ClockSim:
@@ -88,9 +89,9 @@ class ClockSim:
         while self.t - t0 < sim_seconds:
             self.publish(k)
             deadline = wall0 + (k + 1) * period
-            while True:
-                left = deadline - time.monotonic()
-                self.lis.executor.spin_once(timeout_sec=max(0.0, min(left, 0.005)))
+            while True:   # at least one wait of YIELD: a late simulator must not starve
+                left = deadline - time.monotonic()   # the nodes it waits for
+                self.lis.executor.spin_once(timeout_sec=max(YIELD, min(left, 0.005)))
                 if left <= 0.0:
                     break
             if -left > period:   # late by more than a step: restart the schedule here
@@ -110,13 +111,14 @@ def path_error(trace, t_from: float, centre=(0.0, 0.5), radius=0.5) -> float:
 
 
 def run_graph(spawn, tmp_path, domain: int, rate: float, sim_seconds: float = 8.0,
-              tag: str = '') -> dict:
+              tag: str = '', overrides=None) -> dict:
     """One run of reference, error transform and controller (processes, use_sim_time) against
     the simulator at ``rate``: ``path_error`` [m] (mean, after 1 s of sim time), ``achieved``
     (sim s per wall s), ``commands`` (non-zero commands heard per sim second)."""
     from diffbot_interception.core.params import dump_config, load_config
     profile = Path(__file__).resolve().parents[2] / 'config' / 'real_robot.yaml'
-    cfg = load_config(profile, {'ros.mode': 'realtime', 'ros.start_time': 0.0})
+    cfg = load_config(profile, {'ros.mode': 'realtime', 'ros.start_time': 0.0,
+                                    **(overrides or {})})
     params = tmp_path / f'params{tag}.yaml'
     dump_config(cfg, params)
     lis = Listener(domain, 'clock_sim')
