@@ -148,7 +148,7 @@ def test_rate_topics_remap_and_clock(spawn, tmp_path):
     # check through the recorder, whose first message can come tens of ms late under load
     # (seen: 0.1997 s); test_replay_parity times a 10 s bag to 2 %
     assert 0.15 <= span <= 0.35
-    stamps = [reader.deserialize('rosgraph_msgs/msg/Clock', d).clock for d, _ in got['/clock']]
+    stamps = [deserialize('rosgraph_msgs/msg/Clock', d).clock for d, _ in got['/clock']]
     ns = [s.sec * 10**9 + s.nanosec for s in stamps]
     assert len(ns) >= 5 and ns == sorted(ns) and T0 <= ns[0] and ns[-1] <= T0 + 490_000_000
 
@@ -168,7 +168,7 @@ def test_split_bag_replays_whole_and_in_order(spawn, tmp_path):
     play = spawn('replay', REPLAY + [str(source), '--wait-for-subscribers', '15'], domain)
     assert 'published 200 messages' in finish(play)
     interrupt(rec)
-    xs = [reader.deserialize('nav_msgs/msg/Odometry', d).pose.pose.position.x
+    xs = [deserialize('nav_msgs/msg/Odometry', d).pose.pose.position.x
           for d, _ in per_topic(out)['/odom']]
     assert xs == [float(i) for i in range(200)]
 

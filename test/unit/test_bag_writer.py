@@ -17,6 +17,7 @@ from rosgraph_msgs.msg import Clock
 from diffbot_interception.bag import msgdefs, qos, reader, repair
 from diffbot_interception.bag.qos import qos_profiles_yaml
 from diffbot_interception.bag.writer import BagWriter
+from diffbot_interception.wire.bag_messages import iter_decoded
 
 T0 = 1_700_000_000_000_000_000  # [ns]
 
@@ -237,8 +238,8 @@ def test_reader_helpers(tmp_path):
     write_sample(tmp_path / 'bag', n=20)
     raw = list(reader.iter_raw(str(tmp_path / 'bag'), topics=['/odom']))
     assert len(raw) == 20 and raw[0].type == 'nav_msgs/msg/Odometry'
-    msgs = list(reader.iter_messages(str(tmp_path / 'bag' / 'bag_0.mcap'), topics=['/cmd_vel']))
-    assert msgs[3][1].angular.z == -0.75
+    msgs = list(iter_decoded(str(tmp_path / 'bag' / 'bag_0.mcap'), topics=['/cmd_vel']))
+    assert msgs[3].msg.angular.z == -0.75
     info = reader.topic_info(str(tmp_path / 'bag'))
     assert info['/clock'].type == 'rosgraph_msgs/msg/Clock' and info['/clock'].message_count == 20
     with pytest.raises(reader.BagError):

@@ -14,6 +14,7 @@ from diffbot_interception.bag.qos import adapt_request_qos, request_refuses
 from diffbot_interception.bag.recording import Recording
 from diffbot_interception.bag.sequences import PublisherSequences
 from diffbot_interception.bag.space import RESERVE_NAME, free_bytes
+from diffbot_interception.wire.bag_messages import deserialize
 
 T0 = 1_700_000_000_000_000_000  # [ns]
 
@@ -128,7 +129,7 @@ def test_total_size_cap_closes_the_bag_and_reports_once(tmp_path):
     assert sum(p.stat().st_size for p in bag.glob('*.mcap')) <= 150_000 + 4 * 4096
     assert not (bag / RESERVE_NAME).exists()
     n = sum(reader.topic_counts(str(bag)).values())
-    xs = [reader.deserialize('nav_msgs/msg/Odometry', m.data).pose.pose.position.x
+    xs = [deserialize('nav_msgs/msg/Odometry', m.data).pose.pose.position.x
           for m in reader.iter_raw(str(bag))]
     assert xs == [float(i) for i in range(n)] and 100 < n < 2000
     assert rec.close()[-1].startswith('bag closed early (the bag reached')
