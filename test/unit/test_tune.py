@@ -179,7 +179,7 @@ def test_cli_same_seed_same_yaml(cli_tune):
 
 
 def test_tuned_yaml_round_trips_and_bringup_accepts_it(cli_tune, short_yaml):
-    from diffbot_interception.launch.bringup import build_parser, resolve_config
+    from diffbot_interception.launch.bringup import ConfigSource, build_parser, resolve_config
     out, proc, _, _ = cli_tune
     cfg = load_config(out)
     assert (cfg.strategy.name, cfg.controller.name) == ('interception', 'fosmc')
@@ -190,7 +190,8 @@ def test_tuned_yaml_round_trips_and_bringup_accepts_it(cli_tune, short_yaml):
     again = out.with_name('again.yaml')
     dump_config(cfg, again)
     assert not changed_keys(load_config(again).flat(), cfg.flat())
-    via_bringup = resolve_config(build_parser().parse_args(['--config', str(out)]))
+    args = build_parser().parse_args(['--config', str(out)])
+    via_bringup = resolve_config(args, ConfigSource.read(args))
     assert not changed_keys(via_bringup.flat(), cfg.flat())
     # the file's values give the printed J (tuned without the perturbation, file keeps it on)
     assert cfg.perturbation.enabled is True
