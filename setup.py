@@ -50,6 +50,7 @@ EXECUTABLES = {
     'plant_node': 'diffbot_interception.nodes.plant_node:main',
     'recorder_node': 'diffbot_interception.nodes.recorder_node:main',
     'excite_node': 'diffbot_interception.nodes.excite_node:main',
+    'follow_path_node': 'diffbot_interception.nodes.follow_path_node:main',
     'mcap_replay': 'diffbot_interception.nodes.replay:main',
 }
 

@@ -83,6 +83,20 @@ class PathParams:
 
 
 @dataclass(frozen=True)
+class NavigationParams:
+    """Parameters ``navigation.*``."""
+
+    standing: bool
+    log_file: str
+    xy_goal_tolerance: float  # [m]
+    yaw_goal_tolerance: float  # [rad]
+    required_movement_radius: float  # [m]
+    movement_time_allowance: float  # [s]
+    max_tracking_error: float  # [m]
+    feedback_rate: float  # [Hz]
+
+
+@dataclass(frozen=True)
 class StrategyParams:
     """Parameters ``strategy.*``."""
 
@@ -224,4 +238,4 @@ class RecorderParams:
 
 
 #: section name -> its class, in spec order
-SECTION_TYPES = {'robot': RobotParams, 'plant': PlantParams, 'sensing': SensingParams, 'scenario': ScenarioParams, 'path': PathParams, 'strategy': StrategyParams, 'controller': ControllerParams, 'fosmc': FosmcParams, 'hptc': HptcParams, 'kanayama': KanayamaParams, 'limits': LimitsParams, 'dynamics': DynamicsParams, 'perturbation': PerturbationParams, 'metrics': MetricsParams, 'ros': RosParams, 'recorder': RecorderParams}
+SECTION_TYPES = {'robot': RobotParams, 'plant': PlantParams, 'sensing': SensingParams, 'scenario': ScenarioParams, 'path': PathParams, 'navigation': NavigationParams, 'strategy': StrategyParams, 'controller': ControllerParams, 'fosmc': FosmcParams, 'hptc': HptcParams, 'kanayama': KanayamaParams, 'limits': LimitsParams, 'dynamics': DynamicsParams, 'perturbation': PerturbationParams, 'metrics': MetricsParams, 'ros': RosParams, 'recorder': RecorderParams}

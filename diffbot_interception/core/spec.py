@@ -131,6 +131,25 @@ SPECS: tuple[ParamSpec, ...] = (
     _f('path.max_accel', 0.5, 'm/s^2', 'ramp up from rest and down to the end at this acceleration', 1e-6, 1e3),
     _f('path.max_yaw_rate', 2.0, 'rad/s', 'speed cap on tight turns and hairpins: v <= w_max / curvature', 1e-6, 1e3, True),
     _f('path.goal_tolerance', 0.05, 'm', 'the run ends once the robot is this close to the held end', 1e-6, 1e3),
+    # standing controller and Nav2's follow_path action (issue 21; docs/standing.md)
+    ParamSpec('navigation.standing', 'bool', False, '-', 'reference, realtime, a path on '
+              'path.topic: a reached goal or an ended navigation idles (no /reference until the '
+              'next plan) instead of ending the run (bringup --standing sets it)'),
+    ParamSpec('navigation.log_file', 'str', '', '-', 'reference, standing: append one JSON line '
+              'per navigation (result, duration, tracking error) to this file (empty: none; '
+              'bringup --standing: <run>/navigations.jsonl)'),
+    _f('navigation.xy_goal_tolerance', 0.1, 'm', 'follow_path: goal reached within this distance '
+       'of the last pose (Nav2 SimpleGoalChecker; its default 0.25)', 1e-4, 1e3),
+    _f('navigation.yaw_goal_tolerance', 0.25, 'rad', 'follow_path: and within this heading of '
+       'the last pose (Nav2 default 0.25)', 1e-4, 10.0),
+    _f('navigation.required_movement_radius', 0.5, 'm', 'follow_path: the robot must move this '
+       'far within navigation.movement_time_allowance (Nav2 SimpleProgressChecker)', 0.0, 1e3),
+    _f('navigation.movement_time_allowance', 10.0, 's', 'follow_path: a robot that moved less '
+       'than navigation.required_movement_radius for this long: FAILED_TO_MAKE_PROGRESS', 0.1, 3600.0),
+    _f('navigation.max_tracking_error', 1.0, 'm', 'follow_path: the robot further than this from '
+       'the reference aborts the goal with NO_VALID_CONTROL', 1e-3, 1e3),
+    _f('navigation.feedback_rate', 10.0, 'Hz', 'follow_path: feedback (distance_to_goal, speed) '
+       'and goal checks this often', 1.0, 100.0),
     # error transform, section 3.1
     _s('strategy.name', 'interception', STRATEGIES, 'desired-orientation strategy theta_d1/2/3'),
     _f('strategy.horizon', 0.3, 's', 'interception horizon T_h', 0.0, 100.0, runtime=True),

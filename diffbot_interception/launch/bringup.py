@@ -22,6 +22,7 @@ from datetime import datetime, timezone
 from pathlib import Path
 
 from diffbot_interception.launch import excite as excite
+from diffbot_interception.launch import standing
 from diffbot_interception.core.params import (ConfigError, default_config_path, dump_config, load_config,
                           parse_overrides, read_params, ros_settings)
 
@@ -40,7 +41,7 @@ RUN_ENTRIES = ('params.yaml', 'logs', 'bag', 'metrics.json', 'figures')
 #: the graph's topics as the nodes name them (recorded under their resolved names)
 GRAPH_TOPICS = ('odom', 'reference', 'reference_path', 'reference_plan', 'tracking_error',
                 'cmd_vel', 'wheel_states', 'perturbation', 'clock', 'markers', 'diagnostics',
-                'parameter_events')
+                'parameter_events', 'plan', 'navigation_end')
 REPORT_TOPICS = ('odom', 'reference', 'tracking_error', 'cmd_vel', 'wheel_states',
                  'reference_path', 'reference_plan')
 LIMITS = ('limits.v_max', 'limits.w_max', 'limits.a_max', 'limits.alpha_max')
@@ -53,6 +54,9 @@ EPILOG = '''examples:
           --remap odom:=/diffbot_base_controller/odom     a ros2_control driver's names
   bringup --no-plant --namespace robot2     a second robot in the same ROS domain
   bringup --no-plant --excite --duration 60 record the bag `diffbot identify` fits
+  bringup --no-plant --standing --set scenario.trajectory=path
+                                            a standing controller: plans on `plan` and Nav2's
+                                            follow_path action, until Ctrl-C (docs/standing.md)
 
 ROS domain: --domain-id, else ROS_DOMAIN_ID, else (lockstep simulation only) a private one.
 
@@ -100,6 +104,10 @@ def build_parser() -> argparse.ArgumentParser:
                    help='override parameters (names as in the README table), e.g. '
                         '--set scenario.dt_control=0.01 limits.v_max=2.0')
     excite.add_arguments(p)
+    p.add_argument('--standing', action='store_true',
+                   help='with --no-plant and a path on path.topic: run until Ctrl-C/SIGTERM, '
+                        'following each plan (topic plan, action follow_path) and idling between '
+                        'them; one line per navigation, navigations.jsonl in the run directory')
     p.add_argument('--startup-delay', type=float, default=6.0,
                    help='realtime: seconds from start to scenario t = 0, for the nodes to start '
                         'and discover each other (default: 6)')
@@ -222,6 +230,8 @@ def setup(args) -> Launch:
     cfg = resolve_config(args, source)
     if args.excite:
         excite.check(args)
+    if args.standing:
+        standing.check(args, source.file, source.overrides)
     check_reference(cfg)
     namespace = normalise_namespace(args.namespace)
     remaps = [parse_remap(item) for item in args.remap]
@@ -255,6 +265,8 @@ def main(argv=None) -> int:
     (run_dir / 'logs').mkdir(parents=True, exist_ok=True)
     if args.no_record is False:
         cfg = cfg.replace(**{'ros.wait_for_subscribers': max(cfg.ros.wait_for_subscribers, 1)})
+    if args.standing:
+        cfg = cfg.replace(**standing.overrides(run_dir))
     params = run_dir / 'params.yaml'
     dump_config(cfg, params, extra=launch.qos)
     env = dict(launch.graph.apply(os.environ), PYTHONUNBUFFERED='1', RCUTILS_COLORIZED_OUTPUT='0')
@@ -263,12 +275,17 @@ def main(argv=None) -> int:
     print(f'bringup: {name}, mode {cfg.ros.mode}, {how}, {launch.graph.describe()}, namespace '
           f'{launch.namespace}, run directory {run_dir}', flush=True)
     procs = node_processes(cfg, args, run_dir, params, launch.ros_args, launch.topics)
+    if args.standing:
+        procs.append(standing.follow_path_process(launch.ros_args, params, run_dir))
     status = supervise(cfg, args, procs, env)
     _report_stop(status.stop_times)
     if status.failed:
         print(f'bringup: {status.message}', file=sys.stderr)
         return 1
     t_graph = time.monotonic()
+    if args.standing:   # a session, not a timed experiment: its report is per navigation
+        print(standing.summary(run_dir), flush=True)
+        return 130 if status.interrupted else 0
     code = finish_run(cfg, run_dir, args, launch.topics)
     print(f'bringup: wall {time.monotonic() - t_begin:.1f} s: graph {t_graph - t_begin:.1f} s '
           f'(start, scenario, stop), report {time.monotonic() - t_graph:.1f} s', flush=True)
@@ -295,6 +312,8 @@ def supervise(cfg, args, procs, env):
     wall_limit = None
     if args.excite:
         end_node, wall_limit = 'excite', excite.wall_limit(args)
+    elif args.standing:
+        wall_limit = None   # until Ctrl-C/SIGTERM
     elif args.no_plant:
         wall_limit = cfg.ros.start_time - time.time() + cfg.scenario.duration
     elif cfg.ros.mode == 'realtime':
@@ -307,11 +326,15 @@ def supervise(cfg, args, procs, env):
                            start_grace=0.4 * len(procs) + 10.0)
     # realtime on a path: the reference node ends the run at the goal (also with a real robot)
     also_end = ()
-    if cfg.ros.mode == 'realtime' and cfg.scenario.trajectory == 'path':
+    if cfg.ros.mode == 'realtime' and cfg.scenario.trajectory == 'path' and not args.standing:
         also_end = ('composed',) if args.composed else ('reference',)
     try:
+        watch = None
+        if args.standing:
+            member = 'composed' if args.composed else 'reference'
+            watch = standing.NavigationLines(next(p for p in procs if p.name == member).log_path)
         return Supervisor(procs, env, end_node=end_node, wall_limit=wall_limit, stall=stall,
-                          also_end=also_end).run()
+                          also_end=also_end, watch=watch).run()
     finally:
         if progress_dir is not None:
             shutil.rmtree(progress_dir, ignore_errors=True)

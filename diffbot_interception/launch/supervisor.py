@@ -101,11 +101,12 @@ class Supervisor:
     passes, a signal, or (with a ``stall`` watch) a lockstep stall."""
 
     def __init__(self, procs, env, end_node=None, wall_limit=None, startup_gap=0.4, stall=None,
-                 also_end=()):
+                 also_end=(), watch=None):
         self.procs, self.env = procs, env
         self.end_node, self.wall_limit, self.startup_gap = end_node, wall_limit, startup_gap
         self.stall, self._stall_at = stall, 0.0
         self.also_end = tuple(also_end)
+        self.watch = watch   # called at each poll (bringup --standing: the navigation lines)
         self.signal = None
         self._last_progress = 0.0
         self.status_log = StatusLog({p.name: p.log_path for p in procs})
@@ -146,6 +147,8 @@ class Supervisor:
                     return Status(finished=True, message=f'{p.name} finished the scenario')
                 return Status(failed=True, message=p.exit_message(code))
             self._progress()
+            if self.watch is not None:
+                self.watch()
             stalled = self._stalled()
             if stalled is not None:
                 return stalled

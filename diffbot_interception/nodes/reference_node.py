@@ -21,7 +21,7 @@ from nav_msgs.msg import Odometry, Path
 from rclpy.clock import Clock, ClockType
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock as ClockMsg
-from std_msgs.msg import Float64MultiArray
+from std_msgs.msg import Float64MultiArray, String
 
 from diffbot_interception.core.params import ConfigError
 from diffbot_interception.core.paths.timed import PathError
@@ -32,6 +32,7 @@ from diffbot_interception.wire import cdr
 from diffbot_interception.wire.messages import fill_path, fill_plan, path_points, pose_twist, stamp_ns
 from diffbot_interception.nodes.base import ConfiguredNode
 from diffbot_interception.nodes.inputs import all_finite
+from diffbot_interception.nodes.navigations import NavigationLog
 from diffbot_interception.nodes.process import run_node
 from diffbot_interception.nodes.topics import DATA_QOS, LATCHED_QOS
 
@@ -40,7 +41,7 @@ PATH_DURABILITY = (DurabilityPolicy.TRANSIENT_LOCAL, DurabilityPolicy.VOLATILE)
 
 
 class ReferenceNode(ConfiguredNode):
-    SECTIONS = ('scenario', 'path')
+    SECTIONS = ('scenario', 'path', 'navigation')
 
     def __init__(self, node_name: str = 'reference', **kwargs):
         super().__init__(node_name, **kwargs)
@@ -61,6 +62,11 @@ class ReferenceNode(ConfiguredNode):
                 self.get_logger().warn(f'scenario.anchor robot: a path on {cfg.path.topic} is in '
                                        f'{cfg.ros.odom_frame} already and is followed as it is')
         self.finished = False  # realtime: a path's goal reached (run_node then exits 0)
+        # standing (docs/standing.md): a goal reached or ended idles until the next plan
+        self.standing = cfg.navigation.standing and self.from_topic and not self.lockstep
+        if self.standing:
+            self.navigations = NavigationLog(self.get_logger(), cfg.navigation.log_file)
+            self.subscription(String, 'navigation_end', self._on_navigation_end, DATA_QOS)
         if self.from_topic or (not self.lockstep and (sc.anchor == 'robot' or sc.trajectory == 'path')):
             self.subscription(Odometry, 'odom', self._on_odom, DATA_QOS)
         if not self.from_topic:  # realtime anchored at the robot: built once /odom is in
@@ -135,6 +141,8 @@ class ReferenceNode(ConfiguredNode):
             self.get_logger().warn(f'path of {len(msg.poses)} poses refused: {exc}')
             return
         self._follow(ref)
+        if self.standing:
+            self.navigations.plan(t_now, len(msg.poses))
         if self.pending_ns is not None:  # lockstep: the tick that waited for a reference
             self._on_clock_ns(self.pending_ns)
 
@@ -166,7 +174,10 @@ class ReferenceNode(ConfiguredNode):
             self._follow(build_reference(self.cfg, anchor_pose=self.odom[1]))
         if self.ref is not None:
             self.publish(now)
-            self.finished = self._at_goal(now)
+            if not self.standing:
+                self.finished = self._at_goal(now)
+            elif self._at_goal(now):
+                self._idle('reached')
 
     def _at_goal(self, now: int) -> bool:
         """realtime: the reference holds a path's end and the last /odom is within
@@ -178,6 +189,16 @@ class ReferenceNode(ConfiguredNode):
         self.get_logger().info('goal reached: robot within path.goal_tolerance of the end')
         return True
 
+    def _on_navigation_end(self, msg) -> None:
+        """standing: follow_path_node ended the goal (its result's name): idle."""
+        if self.ref is not None:
+            self._idle(msg.data)
+
+    def _idle(self, result: str) -> None:
+        """standing: no reference until the next plan (the controller sends its zero)."""
+        self.ref = None
+        self.navigations.end(seconds(self.get_clock().now().nanoseconds - self.epoch_ns), result)
+
     def publish(self, t_ns: int) -> None:
         x, y, th, v, w, _, _ = reference_state(self.ref.tp, seconds(t_ns - self.epoch_ns))
         if not all_finite(x, y, th, v, w):
@@ -185,6 +206,8 @@ class ReferenceNode(ConfiguredNode):
             return
         self.pub.publish(cdr.odometry(t_ns, self.cfg.ros.odom_frame, 'reference', x, y, th, v, w),
                          stamp_ns=t_ns)
+        if self.standing and self.odom is not None:
+            self.navigations.sample(self.odom[1][:2], (x, y))
 
 
 def main(argv=None):
