@@ -68,6 +68,7 @@ class Config:
     plant: ct.PlantParams
     scenario: ct.ScenarioParams
     path: ct.PathParams
+    navigation: ct.NavigationParams
     strategy: ct.StrategyParams
     controller: ct.ControllerParams
     fosmc: ct.FosmcParams

@@ -53,10 +53,11 @@ class FollowPathNode(ConfiguredNode):
         self.zero_ns = -1   # steady time of the latest zero command seen on cmd_vel
         self.plan_pub = self.create_publisher(Path, 'plan', LATCHED_QOS)
         self.end_pub = self.create_publisher(String, 'navigation_end', DATA_QOS)
-        self.subscription(Odometry, 'odom', self._on_odom, DATA_QOS)
-        self.subscription(Odometry, 'reference', self._on_reference, DATA_QOS)
+        # inputs not counted on /diagnostics: idle between goals is this node's normal state
+        self.create_subscription(Odometry, 'odom', self._on_odom, DATA_QOS)
+        self.create_subscription(Odometry, 'reference', self._on_reference, DATA_QOS)
         cmd = TwistStamped if self.cfg.ros.cmd_vel_stamped else Twist
-        self.subscription(cmd, 'cmd_vel', self._on_cmd, DATA_QOS)
+        self.create_subscription(cmd, 'cmd_vel', self._on_cmd, DATA_QOS)
         interface = follow_path()
         if not interface:
             self.get_logger().error(off_line('follow_path action', interface))

@@ -37,6 +37,7 @@ from diffbot_interception.nodes.process import run_node
 from diffbot_interception.nodes.topics import DATA_QOS, LATCHED_QOS
 
 DISCOVERY_PERIOD = 0.5  #: [s] (steady clock) how often path.topic's publishers are looked at
+WARM_UP = ((0.0, 0.0), (0.5, 0.0), (1.0, 0.2))  #: [m] a path timed once at start, standing
 PATH_DURABILITY = (DurabilityPolicy.TRANSIENT_LOCAL, DurabilityPolicy.VOLATILE)
 
 
@@ -66,7 +67,9 @@ class ReferenceNode(ConfiguredNode):
         self.standing = cfg.navigation.standing and self.from_topic and not self.lockstep
         if self.standing:
             self.navigations = NavigationLog(self.get_logger(), cfg.navigation.log_file)
-            self.subscription(String, 'navigation_end', self._on_navigation_end, DATA_QOS)
+            self.create_subscription(String, 'navigation_end', self._on_navigation_end, DATA_QOS)
+            # compile (or load) the path kernels now, not when the first plan comes
+            reference_state(replan_reference(cfg, None, WARM_UP, 0.0).tp, 0.5)
         if self.from_topic or (not self.lockstep and (sc.anchor == 'robot' or sc.trajectory == 'path')):
             self.subscription(Odometry, 'odom', self._on_odom, DATA_QOS)
         if not self.from_topic:  # realtime anchored at the robot: built once /odom is in

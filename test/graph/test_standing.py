@@ -1,0 +1,215 @@
+"""bringup --no-plant --standing under a stand-in navigator playing Nav2's bt_navigator.
+
+The navigator (this test's ActionClient on ``follow_path``, nav2_msgs/action/FollowPath)
+sends, watches feedback, cancels, preempts and reads the error codes; the driver is a
+stand-in of this file: a unicycle whose v and omega follow the command through a first-order
+lag of its own (TAU, limits, a command older than 0.5 s counts as zero), odometry at 50 Hz.
+Real processes over Fast DDS, each test in a domain of its own.
+"""
+import json
+import math
+import signal
+import time
+
+import pytest
+
+from diffbot_interception.nav2_interfaces import follow_path
+from diffbot_interception.testing.domains import next_domain
+from diffbot_interception.testing.rosgraph import Listener, start_bringup
+
+FP = follow_path()
+pytestmark = pytest.mark.skipif(not FP, reason=FP.reason)
+STANDING = ('--no-plant', '--standing', '--startup-delay', '1', '--controller', 'kanayama',
+            '--strategy', 'reference', '--set', 'scenario.trajectory=path',
+            'scenario.dt_control=0.02', 'limits.v_max=0.8', 'limits.w_max=2.5',
+            'limits.a_max=2.0', 'limits.alpha_max=8.0')
+
+
+class Driver:
+    """The stand-in driver: cmd_vel (TwistStamped) in, odom out; ``frozen``: never moves."""
+
+    TAU, V_MAX, W_MAX, RATE = 0.15, 0.9, 3.0, 50.0
+
+    def __init__(self, node, frozen=False):
+        from geometry_msgs.msg import TwistStamped
+        from nav_msgs.msg import Odometry
+        self.Odometry, self.frozen = Odometry, frozen
+        self.s = [0.0, 0.0, 0.0, 0.0, 0.0]
+        self.cmd, self.cmd_at, self.commands = (0.0, 0.0), -1.0, []   # (monotonic, v, w)
+        self.pub = node.create_publisher(Odometry, 'odom', 100)
+        node.create_subscription(TwistStamped, 'cmd_vel', self._on_cmd, 100)
+        node.create_timer(1.0 / self.RATE, self._step)
+
+    def _on_cmd(self, msg):
+        self.cmd, self.cmd_at = (msg.twist.linear.x, msg.twist.angular.z), time.monotonic()
+        self.commands.append((self.cmd_at, *self.cmd))
+
+    def _step(self):
+        dt = 1.0 / self.RATE
+        v_c, w_c = self.cmd if time.monotonic() - self.cmd_at < 0.5 else (0.0, 0.0)
+        x, y, th, v, w = self.s
+        if not self.frozen:
+            v += (max(-self.V_MAX, min(self.V_MAX, v_c)) - v) * dt / self.TAU
+            w += (max(-self.W_MAX, min(self.W_MAX, w_c)) - w) * dt / self.TAU
+            x, y, th = x + v * math.cos(th) * dt, y + v * math.sin(th) * dt, th + w * dt
+        self.s = [x, y, th, v, w]
+        msg = self.Odometry()
+        msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(time.time_ns(), 10**9)
+        msg.header.frame_id, msg.child_frame_id = 'odom', 'base_link'
+        msg.pose.pose.position.x, msg.pose.pose.position.y = x, y
+        msg.pose.pose.orientation.z, msg.pose.pose.orientation.w = math.sin(th / 2), math.cos(th / 2)
+        msg.twist.twist.linear.x, msg.twist.twist.angular.z = v, w
+        self.pub.publish(msg)
+
+    def zero_between(self, t0, t1) -> bool:
+        return any(t0 <= t <= t1 and v == 0.0 and w == 0.0 for t, v, w in self.commands)
+
+    def stopped_before(self, t_from, t_end) -> bool:
+        """The last command before ``t_end`` is a zero sent after ``t_from``, and a command
+        that moved the robot came before it (the zero stopped a motion)."""
+        sent = [c for c in self.commands if c[0] <= t_end]
+        moving = [c for c in sent if c[1] != 0.0 or c[2] != 0.0]
+        return (bool(sent) and bool(moving) and sent[-1][1:] == (0.0, 0.0)
+                and sent[-1][0] >= t_from and sent[-1][0] > moving[-1][0])
+
+
+class Navigator:
+    """bt_navigator's part: send a goal, keep its feedback, cancel, read the result."""
+
+    def __init__(self, lis):
+        from rclpy.action import ActionClient
+        self.lis, self.client = lis, ActionClient(lis.node, FP.cls, 'follow_path')
+        assert lis.spin_for(60.0, lambda: self.client.server_is_ready()), 'no follow_path server'
+
+    def goal(self, points, frame='odom', controller_id=''):
+        from geometry_msgs.msg import PoseStamped
+        goal = FP.cls.Goal(controller_id=controller_id)
+        goal.path.header.frame_id = frame
+        for k, (x, y) in enumerate(points):
+            nx, ny = points[min(k + 1, len(points) - 1)]
+            px, py = points[max(k - 1, 0)]
+            yaw = math.atan2(ny - py, nx - px)
+            pose = PoseStamped()
+            pose.header.frame_id = frame
+            pose.pose.position.x, pose.pose.position.y = float(x), float(y)
+            pose.pose.orientation.z, pose.pose.orientation.w = math.sin(yaw / 2), math.cos(yaw / 2)
+            goal.path.poses.append(pose)
+        return goal
+
+    def send(self, goal) -> dict:
+        g = {'feedback': [], 'sent': time.monotonic()}
+        future = self.client.send_goal_async(goal, feedback_callback=lambda m: g['feedback'].append(
+            (time.monotonic(), m.feedback.distance_to_goal, m.feedback.speed)))
+        assert self.lis.spin_for(30.0, future.done), 'goal not answered'
+        g['handle'] = future.result()
+        assert g['handle'].accepted
+        g['result'] = g['handle'].get_result_async()
+        return g
+
+    def wait(self, g, timeout=40.0) -> dict:
+        assert self.lis.spin_for(timeout, g['result'].done), 'no result in time'
+        answer = g['result'].result()
+        g.update(status=answer.status, code=answer.result.error_code,
+                 msg=answer.result.error_msg, ended=time.monotonic())
+        return g
+
+    def cancel(self, g) -> None:
+        future = g['handle'].cancel_goal_async()
+        assert self.lis.spin_for(20.0, future.done), 'cancel not answered'
+
+
+def line(x0, y0, x1, y1, n=21):
+    return [(x0 + (x1 - x0) * k / (n - 1), y0 + (y1 - y0) * k / (n - 1)) for k in range(n)]
+
+
+def stop(proc, lis):
+    if proc.poll() is None:
+        proc.send_signal(signal.SIGINT)
+    out, err = proc.communicate(timeout=60)
+    lis.close()
+    return out, err
+
+
+def test_standing_session_under_a_navigator(tmp_path):
+    from action_msgs.msg import GoalStatus
+    R = FP.cls.Result
+    domain, run = next_domain(), tmp_path / 'run'
+    lis = Listener(domain, 'stand_in_navigator')
+    driver = Driver(lis.node)
+    proc = start_bringup(run, *STANDING, domain=domain)
+    try:
+        nav = Navigator(lis)
+        # 1. success: feedback at >= 5 Hz, distance shrinking, NONE, the robot at the end
+        first = nav.wait(nav.send(nav.goal(line(0.0, 0.0, 1.2, 0.0))))
+        assert (first['status'], first['code']) == (GoalStatus.STATUS_SUCCEEDED, R.NONE), first['msg']
+        fb = first['feedback']
+        assert len(fb) >= 5 and fb[0][1] > fb[-1][1] + 0.5
+        gaps = [b[0] - a[0] for a, b in zip(fb, fb[1:])]
+        assert sorted(gaps)[len(gaps) // 2] <= 0.2, 'feedback slower than 5 Hz'
+        assert max(s for _, _, s in fb) > 0.1
+        assert math.hypot(driver.s[0] - 1.2, driver.s[1]) < 0.25
+        assert driver.stopped_before(first['sent'], first['ended']), 'no zero before the result'
+        # 2. the session goes on: a second goal, back along y
+        second = nav.wait(nav.send(nav.goal(line(1.2, 0.0, 1.2, 1.0))))
+        assert (second['status'], second['code']) == (GoalStatus.STATUS_SUCCEEDED, R.NONE), second['msg']
+        # 3. refusals: one pose, a path in map (both remedies named), a controller not ours
+        one = nav.wait(nav.send(nav.goal([(2.0, 2.0)])))
+        assert (one['status'], one['code']) == (GoalStatus.STATUS_ABORTED, R.INVALID_PATH)
+        in_map = nav.wait(nav.send(nav.goal(line(1.2, 1.0, 2.0, 1.0), frame='map')))
+        assert (in_map['status'], in_map['code']) == (GoalStatus.STATUS_ABORTED, R.INVALID_PATH)
+        assert 'global_frame: odom' in in_map['msg'] and 'amcl_pose' in in_map['msg']
+        other = nav.wait(nav.send(nav.goal(line(1.2, 1.0, 2.0, 1.0), controller_id='MPPI')))
+        assert (other['status'], other['code']) == (GoalStatus.STATUS_ABORTED, R.INVALID_CONTROLLER)
+        # 4. preemption: the old goal ends, the robot does not stop between them
+        old = nav.send(nav.goal(line(1.2, 1.0, 1.2, 3.0, 41)))
+        assert lis.spin_for(20.0, lambda: driver.s[3] > 0.3), 'the robot did not start'
+        t_switch = time.monotonic()
+        new = nav.send(nav.goal(line(driver.s[0], driver.s[1], 0.4, 2.4)))
+        nav.wait(old)
+        assert old['status'] == GoalStatus.STATUS_ABORTED and 'preempted' in old['msg']
+        lis.spin_for(1.0)
+        assert not driver.zero_between(t_switch, time.monotonic()), 'stopped at the preemption'
+        nav.wait(new)
+        assert (new['status'], new['code']) == (GoalStatus.STATUS_SUCCEEDED, R.NONE), new['msg']
+        # 5. cancel: a zero command, then CANCELED
+        far = nav.send(nav.goal(line(0.4, 2.4, 0.4, 0.0, 41)))
+        assert lis.spin_for(20.0, lambda: driver.s[3] > 0.3), 'the robot did not start'
+        t_cancel = time.monotonic()
+        nav.cancel(far)
+        nav.wait(far)
+        assert far['status'] == GoalStatus.STATUS_CANCELED
+        assert driver.stopped_before(t_cancel, far['ended']), 'no zero command before CANCELED'
+        lis.spin_for(2.0)
+        assert abs(driver.s[3]) < 0.05, 'the robot still moves after the cancel'
+    finally:
+        out, err = stop(proc, lis)
+    assert proc.returncode == 130, err + out
+    records = [json.loads(x) for x in (run / 'navigations.jsonl').read_text().splitlines()]
+    assert [r['result'] for r in records] == ['succeeded', 'succeeded', 'succeeded', 'canceled']
+    assert records[2]['plans'] == 2   # the preempted goal and its successor: one navigation
+    assert all(r['tracking_error_mean_m'] is not None and r['duration_s'] > 0.5 for r in records)
+    assert out.count('bringup: navigation ') == 4, out
+    assert 'standing session ended: 4 navigation(s)' in out
+    assert 'scenario time elapsed' not in out + err
+
+
+def test_a_robot_that_does_not_move_fails_to_make_progress(tmp_path):
+    from action_msgs.msg import GoalStatus
+    domain, run = next_domain(), tmp_path / 'run'
+    lis = Listener(domain, 'stand_in_navigator')
+    driver = Driver(lis.node, frozen=True)
+    proc = start_bringup(run, *STANDING, 'navigation.movement_time_allowance=3.0',
+                         'navigation.max_tracking_error=50.0', domain=domain)
+    try:
+        nav = Navigator(lis)
+        g = nav.wait(nav.send(nav.goal(line(0.0, 0.0, 3.0, 0.0))), timeout=30.0)
+        assert (g['status'], g['code']) == (GoalStatus.STATUS_ABORTED,
+                                            FP.cls.Result.FAILED_TO_MAKE_PROGRESS), g['msg']
+        assert 'required_movement_radius' in g['msg']
+        assert 2.5 < g['ended'] - g['sent'] < 15.0
+        assert driver.stopped_before(g['sent'], g['ended'])
+    finally:
+        out, err = stop(proc, lis)
+    assert proc.returncode == 130, err + out
+    records = [json.loads(x) for x in (run / 'navigations.jsonl').read_text().splitlines()]
+    assert [r['result'] for r in records] == ['failed_to_make_progress']
