@@ -60,8 +60,8 @@ class NavigationLines:
         end = data.rfind(b'\n') + 1
         self.offset += end
         for line in data[:end].decode(errors='replace').splitlines():
-            if '] navigation ' in line:
-                print('bringup: navigation ' + line.split('] navigation ', 1)[1], flush=True)
+            if ']: navigation ' in line:
+                print('bringup: navigation ' + line.split(']: navigation ', 1)[1], flush=True)
 
 
 def summary(run_dir: Path) -> str:
