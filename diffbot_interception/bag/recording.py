@@ -43,6 +43,9 @@ class Recording:
         Uncompressed chunk size [bytes].
     max_bag_size, max_bag_duration : int, float
         Split a file at this size [bytes] or duration [s]; 0: never.
+    max_files : int
+        Rotation: keep the newest this many files of a split bag, deleting the oldest
+        first (0: keep all).
     max_total_size, min_free_space : int
         Stop writing when the bag reaches this size, or the free space of its
         filesystem falls below this [bytes]; 0: no such limit.
@@ -52,7 +55,7 @@ class Recording:
 
     def __init__(self, bag_path, on_error, *, compression='zstd', chunk_size=DEFAULT_CHUNK_SIZE,
                  max_bag_size=0, max_bag_duration=0.0, max_total_size=0, min_free_space=0,
-                 publisher_count=None):
+                 publisher_count=None, max_files=0):
         self.bag_path, self._on_error = bag_path, on_error
         self.counts, self.gaps, self.other_types = {}, {}, {}
         self._sequences, self._seen = {}, {}
@@ -67,7 +70,8 @@ class Recording:
             self._reserve = SpaceReserve(bag_path)
             self.writer = BagWriter(bag_path, compression, chunk_size,
                                     max_file_size=max_bag_size,
-                                    max_file_duration=max_bag_duration)
+                                    max_file_duration=max_bag_duration,
+                                    max_files=max_files)
         except (OSError, ValueError) as exc:
             self._fail(exc)
             return

@@ -18,6 +18,11 @@ written plus the open chunk uncompressed, so a file never ends above the limit b
 more than one message and its summary. ``metadata.yaml`` is written on close (the
 reader finds the files of a bag without it).
 
+Rotation (a standing session that runs for days): with ``max_files`` > 0, once a split
+leaves more than ``max_files`` files, the oldest are deleted first; the bag's size and
+metadata (files, message counts) then count the files kept, so ``max_total_size`` caps
+what is kept, not what was ever written.  File names keep counting up (``bag_7.mcap``...).
+
 Crash safety: every finished chunk goes to the operating system in one ``os.write``
 as soon as it fills (no user-space buffering), so a SIGKILL loses at most the chunk
 being filled, i.e. ``chunk_size`` bytes of uncompressed messages; call
@@ -80,20 +85,22 @@ class BagWriter:
 
     def __init__(self, path, compression='zstd', chunk_size=DEFAULT_CHUNK_SIZE,
                  fsync=False, file_name=BAG_FILE_NAME, *, max_file_size=0,
-                 max_file_duration=0.0, write_metadata_file=True):
+                 max_file_duration=0.0, write_metadata_file=True, max_files=0):
         if compression not in COMPRESSIONS:
             raise ValueError(f'compression must be one of {sorted(COMPRESSIONS)}, '
                              f'not {compression!r}')
         if int(chunk_size) < 1:
             raise ValueError(f'chunk_size must be >= 1 byte, not {chunk_size}')
-        if max_file_size < 0 or max_file_duration < 0:
-            raise ValueError('max_file_size and max_file_duration must be >= 0')
+        if max_file_size < 0 or max_file_duration < 0 or max_files < 0:
+            raise ValueError('max_file_size, max_file_duration and max_files must be >= 0')
         self.path = os.fspath(path)
         self._options = (COMPRESSIONS[compression], int(chunk_size), fsync)
         self.max_file_size = int(max_file_size)
         self._max_duration_ns = int(round(max_file_duration * 1e9))
         self._write_metadata = write_metadata_file
         self._topics, self._files, self._done_bytes = {}, [], 0
+        self.max_files, self._opened, self._file_counts = int(max_files), 0, []
+        self.deleted_files = []   #: names of the files rotation deleted, oldest first
         self.closed = False
         os.makedirs(self.path, exist_ok=True)
         self._open(file_name)
@@ -104,6 +111,8 @@ class BagWriter:
         self.mcap_path = os.path.join(self.path, file_name)
         self._file = McapFile(self.mcap_path, *self._options)
         self._files.append(self._file.stats)
+        self._file_counts.append({})
+        self._opened += 1
         for info in self._topics.values():
             self._file.register(info)
 
@@ -134,7 +143,7 @@ class BagWriter:
                 'offers': offered_profiles(qos),  # parsed once, for every metadata()
                 'type_description_hash': msgdefs.type_hash(type_str) if type_hash is None
                 else type_hash,
-                'message_count': 0,
+                'message_count': 0, 'deleted': 0,
                 'definition': msgdefs.full_definition(type_str) if definition is None
                 else definition}
         self._file.register(info)
@@ -171,6 +180,8 @@ class BagWriter:
                        int(log_time_ns if publish_time_ns is None else publish_time_ns),
                        info['message_count'] + 1 if sequence is None else int(sequence))
         info['message_count'] += 1
+        counts = self._file_counts[-1]
+        counts[topic] = counts.get(topic, 0) + 1
 
     def write_msg(self, topic, msg, log_time_ns, publish_time_ns=None, sequence=None):
         """Serialize a message object and :meth:`write` it (adds the topic if new)."""
@@ -193,10 +204,25 @@ class BagWriter:
         """Finish the open file and open the next one (``bag_<i>.mcap``)."""
         self._finish_or_seal()
         try:
-            self._open(SPLIT_FILE_NAME.format(len(self._files)))
+            self._open(SPLIT_FILE_NAME.format(self._opened))
         except BaseException:
             self.closed = True  # nothing is open any more
             raise
+        while self.max_files and len(self._files) > self.max_files:
+            self._delete_oldest()
+
+    def _delete_oldest(self):
+        """Rotation: delete the oldest finished file; size and metadata forget it."""
+        stats, counts = self._files.pop(0), self._file_counts.pop(0)
+        path = os.path.join(self.path, stats['path'])
+        try:
+            self._done_bytes -= os.path.getsize(path)
+            os.remove(path)
+        except FileNotFoundError:
+            pass
+        for topic, n in counts.items():
+            self._topics[topic]['deleted'] += n
+        self.deleted_files.append(stats['path'])
 
     def _finish_or_seal(self):
         """Finish the open file (see :meth:`.mcapfile.McapFile.finish`)."""
@@ -239,7 +265,9 @@ class BagWriter:
 
     def metadata(self):
         """Return the ``metadata.yaml`` mapping of what has been written so far."""
-        topics = [dict(t, offered_qos_profiles=t['offers']) for t in self._topics.values()]
+        topics = [dict(t, offered_qos_profiles=t['offers'],
+                       message_count=t['message_count'] - t['deleted'])
+                  for t in self._topics.values()]
         return build_metadata(self._files, topics)
 
     def close(self):

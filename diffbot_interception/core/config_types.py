@@ -231,6 +231,7 @@ class RecorderParams:
     chunk_size: int  # [bytes]
     max_bag_size: int  # [bytes]
     max_bag_duration: float  # [s]
+    max_files: int
     max_total_size: int  # [bytes]
     min_free_space: int  # [bytes]
     flush_period: float  # [s]

@@ -242,6 +242,10 @@ SPECS: tuple[ParamSpec, ...] = (
               '(0: no split)', 0, 1e15),
     _f('recorder.max_bag_duration', 0.0, 's', 'split when a file spans this long, as rosbag2 '
        '--max-bag-duration (0: no split)', 0.0, 1e7),
+    ParamSpec('recorder.max_files', 'int', 0, '-',
+              'rotation: keep the newest this many files of a split bag (max_bag_size or '
+              'max_bag_duration), deleting the oldest first, so a standing session can run '
+              'for days (0: keep all)', 0, 1e9),
     ParamSpec('recorder.max_total_size', 'int', 16 * 2**30, 'bytes',
               'stop writing (bag closed, one report) at this total size (0: no cap); 16 GiB is '
               'about 16 h of the whole graph at 1 kHz (0.3 MB/s, zstd): only a forgotten '

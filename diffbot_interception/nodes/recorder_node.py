@@ -106,7 +106,8 @@ class RecorderNode(GraphNode, Node):
             self.get_parameter('bag_path').value, self.get_logger().error,
             compression=s.compression, chunk_size=s.chunk_size, max_bag_size=s.max_bag_size,
             max_bag_duration=s.max_bag_duration, max_total_size=s.max_total_size,
-            min_free_space=s.min_free_space, publisher_count=self.count_publishers)
+            min_free_space=s.min_free_space, publisher_count=self.count_publishers,
+            max_files=s.max_files)
         self._discover()
         wall = Clock(clock_type=ClockType.STEADY_TIME)  # runs even when sim time stands still
         self.create_timer(s.discovery_period, self._discover, clock=wall)
