@@ -213,3 +213,47 @@ def test_a_robot_that_does_not_move_fails_to_make_progress(tmp_path):
     assert proc.returncode == 130, err + out
     records = [json.loads(x) for x in (run / 'navigations.jsonl').read_text().splitlines()]
     assert [r['result'] for r in records] == ['failed_to_make_progress']
+
+
+def test_plans_on_the_topic_are_followed_one_after_another(tmp_path):
+    """Without the action: a nav_msgs/Path on ``plan`` is followed to its end (result
+    'reached', path.goal_tolerance), the controller's zero follows, and the next plan on the
+    same topic starts the next navigation of the same session."""
+    from nav_msgs.msg import Path
+    from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+    domain, run = next_domain(), tmp_path / 'run'
+    lis = Listener(domain, 'stand_in_planner')
+    driver = Driver(lis.node)
+    qos = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                     durability=DurabilityPolicy.TRANSIENT_LOCAL)
+    planner = lis.node.create_publisher(Path, 'plan', qos)
+    proc = start_bringup(run, *STANDING, 'path.goal_tolerance=0.08', domain=domain)
+    log = run / 'navigations.jsonl'
+    results = lambda: log.read_text().splitlines() if log.exists() else []  # noqa: E731
+    try:
+        nav = Navigator(lis)   # the graph is up once follow_path is (it starts last)
+        for k, points in enumerate((line(0.0, 0.0, 1.0, 0.0), line(1.0, 0.0, 1.0, 0.8))):
+            planner.publish(nav.goal(points).path)
+            assert lis.spin_for(40.0, lambda: len(results()) > k), f'plan {k} not ended'
+            end = points[-1]
+            assert math.hypot(driver.s[0] - end[0], driver.s[1] - end[1]) < 0.1
+            lis.spin_for(1.0)
+            assert driver.commands[-1][1:] == (0.0, 0.0), 'no zero after the goal'
+    finally:
+        out, err = stop(proc, lis)
+    assert proc.returncode == 130, err + out
+    assert [json.loads(x)['result'] for x in results()] == ['reached', 'reached']
+    assert out.count('bringup: navigation ') == 2, out
+
+
+@pytest.mark.parametrize('extra, says', [
+    (('--standing', '--set', 'scenario.trajectory=path'), 'needs --no-plant'),
+    (('--standing', '--no-plant', '--duration', '5', '--set', 'scenario.trajectory=path'),
+     'leave out --duration'),
+    (('--standing', '--no-plant'), 'scenario.trajectory'),
+])
+def test_bringup_refuses_what_a_standing_session_cannot_be(tmp_path, extra, says):
+    from diffbot_interception.testing.rosgraph import run_bringup
+    proc = run_bringup(tmp_path / 'run', *extra, timeout=60.0)
+    assert proc.returncode == 2 and says in proc.stderr, proc.stderr
+    assert not (tmp_path / 'run' / 'params.yaml').exists()

@@ -26,7 +26,7 @@ from packaging.utils import canonicalize_name
 REPO = Path(__file__).resolve().parents[2]
 PKG = 'diffbot_interception'
 EXECUTABLES = ('bringup', 'diffbot', 'reference_node', 'error_transform_node', 'controller_node',
-               'plant_node', 'recorder_node', 'mcap_replay', 'excite_node')
+               'plant_node', 'recorder_node', 'mcap_replay', 'excite_node', 'follow_path_node')
 SHARE_FILES = ('package.xml', 'config/paper_circle.yaml', 'config/foxglove/diffbot.json')
 #: rosdep keys (ros/rosdistro rosdep/python.yaml) of the non-ROS Python modules we import;
 #: None: no key exists, the package says so in an XML comment and pip installs it.
