@@ -193,26 +193,34 @@ def test_standing_session_under_a_navigator(tmp_path):
     assert 'scenario time elapsed' not in out + err
 
 
-def test_a_robot_that_does_not_move_fails_to_make_progress(tmp_path):
+@pytest.mark.parametrize('settings, code, says, result', [
+    (('navigation.movement_time_allowance=3.0', 'navigation.max_tracking_error=50.0'),
+     'FAILED_TO_MAKE_PROGRESS', 'required_movement_radius', 'failed_to_make_progress'),
+    (('navigation.max_tracking_error=0.3',), 'NO_VALID_CONTROL', 'max_tracking_error',
+     'no_valid_control'),
+])
+def test_a_robot_that_does_not_move(tmp_path, settings, code, says, result):
+    """A driver that never moves: the progress checker (allowance 3 s) or, sooner, the
+    tracking error (the reference leaves the robot behind) ends the goal."""
     from action_msgs.msg import GoalStatus
     domain, run = next_domain(), tmp_path / 'run'
     lis = Listener(domain, 'stand_in_navigator')
     driver = Driver(lis.node, frozen=True)
-    proc = start_bringup(run, *STANDING, 'navigation.movement_time_allowance=3.0',
-                         'navigation.max_tracking_error=50.0', domain=domain)
+    proc = start_bringup(run, *STANDING, *settings, domain=domain)
     try:
         nav = Navigator(lis)
         g = nav.wait(nav.send(nav.goal(line(0.0, 0.0, 3.0, 0.0))), timeout=30.0)
         assert (g['status'], g['code']) == (GoalStatus.STATUS_ABORTED,
-                                            FP.cls.Result.FAILED_TO_MAKE_PROGRESS), g['msg']
-        assert 'required_movement_radius' in g['msg']
-        assert 2.5 < g['ended'] - g['sent'] < 15.0
+                                            getattr(FP.cls.Result, code)), g['msg']
+        assert says in g['msg']
+        if code == 'FAILED_TO_MAKE_PROGRESS':
+            assert 2.5 < g['ended'] - g['sent'] < 15.0
         assert driver.stopped_before(g['sent'], g['ended'])
     finally:
         out, err = stop(proc, lis)
     assert proc.returncode == 130, err + out
     records = [json.loads(x) for x in (run / 'navigations.jsonl').read_text().splitlines()]
-    assert [r['result'] for r in records] == ['failed_to_make_progress']
+    assert [r['result'] for r in records] == [result]
 
 
 def test_plans_on_the_topic_are_followed_one_after_another(tmp_path):
