@@ -85,6 +85,20 @@ class PathParams:
 
 
 @dataclass(frozen=True)
+class NavigationParams:
+    """Parameters ``navigation.*``."""
+
+    standing: bool
+    log_file: str
+    xy_goal_tolerance: float  # [m]
+    yaw_goal_tolerance: float  # [rad]
+    required_movement_radius: float  # [m]
+    movement_time_allowance: float  # [s]
+    max_tracking_error: float  # [m]
+    feedback_rate: float  # [Hz]
+
+
+@dataclass(frozen=True)
 class StrategyParams:
     """Parameters ``strategy.*``."""
 
@@ -215,6 +229,7 @@ class RecorderParams:
     chunk_size: int  # [bytes]
     max_bag_size: int  # [bytes]
     max_bag_duration: float  # [s]
+    max_files: int
     max_total_size: int  # [bytes]
     min_free_space: int  # [bytes]
     flush_period: float  # [s]
@@ -222,4 +237,4 @@ class RecorderParams:
 
 
 #: section name -> its class, in spec order
-SECTION_TYPES = {'robot': RobotParams, 'plant': PlantParams, 'sensing': SensingParams, 'scenario': ScenarioParams, 'path': PathParams, 'strategy': StrategyParams, 'controller': ControllerParams, 'fosmc': FosmcParams, 'hptc': HptcParams, 'kanayama': KanayamaParams, 'limits': LimitsParams, 'dynamics': DynamicsParams, 'perturbation': PerturbationParams, 'metrics': MetricsParams, 'ros': RosParams, 'recorder': RecorderParams}
+SECTION_TYPES = {'robot': RobotParams, 'plant': PlantParams, 'sensing': SensingParams, 'scenario': ScenarioParams, 'path': PathParams, 'navigation': NavigationParams, 'strategy': StrategyParams, 'controller': ControllerParams, 'fosmc': FosmcParams, 'hptc': HptcParams, 'kanayama': KanayamaParams, 'limits': LimitsParams, 'dynamics': DynamicsParams, 'perturbation': PerturbationParams, 'metrics': MetricsParams, 'ros': RosParams, 'recorder': RecorderParams}

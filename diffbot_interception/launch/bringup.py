@@ -22,6 +22,7 @@ from datetime import datetime, timezone
 from pathlib import Path
 
 from diffbot_interception.launch import excite as excite
+from diffbot_interception.launch import standing
 from diffbot_interception.core.params import (ConfigError, default_config_path, dump_config, load_config,
                           parse_overrides, read_params, ros_settings)
 
@@ -42,7 +43,7 @@ RUN_ENTRIES = ('params.yaml', 'logs', 'bag', 'metrics.json', 'figures')
 #: the graph's topics as the nodes name them (recorded under their resolved names)
 GRAPH_TOPICS = ('odom', 'reference', 'reference_path', 'reference_plan', 'tracking_error',
                 'cmd_vel', 'wheel_states', 'perturbation', 'clock', 'markers', 'diagnostics',
-                'parameter_events')
+                'parameter_events', 'plan', 'navigation_end')
 REPORT_TOPICS = ('odom', 'reference', 'tracking_error', 'cmd_vel', 'wheel_states',
                  'reference_path', 'reference_plan')
 LIMITS = ('limits.v_max', 'limits.w_max', 'limits.a_max', 'limits.alpha_max')
@@ -56,6 +57,9 @@ EPILOG = '''examples:
   bringup --no-plant --namespace robot2     a second robot in the same ROS domain
   bringup --no-plant --excite --duration 60 record the bag `diffbot identify` fits
   bringup --mode realtime --foxglove        watch it live in Foxglove on ws://127.0.0.1:8765
+  bringup --no-plant --standing --set scenario.trajectory=path
+                                            a standing controller: plans on `plan` and Nav2's
+                                            follow_path action, until Ctrl-C (docs/standing.md)
 
 ROS domain: --domain-id, else ROS_DOMAIN_ID, else (lockstep simulation only) a private one.
 
@@ -118,6 +122,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument('--foxglove-address', default='127.0.0.1', metavar='ADDRESS',
                    help="with --foxglove: the address to listen on (default 127.0.0.1, this "
                         "machine only, as foxglove_bridge's address; 0.0.0.0: every interface)")
+    p.add_argument('--standing', action='store_true',
+                   help='with --no-plant and a path on path.topic: run until Ctrl-C/SIGTERM, '
+                        'following each plan (topic plan, action follow_path) and idling between '
+                        'them; one line per navigation, navigations.jsonl in the run directory')
     p.add_argument('--startup-delay', type=float, default=6.0,
                    help='realtime: seconds from start to scenario t = 0, for the nodes to start '
                         'and discover each other (default: 6)')
@@ -273,6 +281,8 @@ def setup(args) -> Launch:
     cfg = resolve_config(args, source)
     if args.excite:
         excite.check(args)
+    if args.standing:
+        standing.check(args, source.file, source.overrides)
     check_reference(cfg)
     namespace = normalise_namespace(args.namespace)
     remaps = [parse_remap(item) for item in args.remap]
@@ -318,6 +328,8 @@ def main(argv=None) -> int:
     (run_dir / 'logs').mkdir(parents=True, exist_ok=True)
     if args.no_record is False:
         cfg = cfg.replace(**{'ros.wait_for_subscribers': max(cfg.ros.wait_for_subscribers, 1)})
+    if args.standing:
+        cfg = cfg.replace(**standing.overrides(run_dir))
     params = run_dir / 'params.yaml'
     dump_config(cfg, params, extra=launch.qos)
     env = dict(launch.graph.apply(os.environ), PYTHONUNBUFFERED='1', RCUTILS_COLORIZED_OUTPUT='0')
@@ -328,12 +340,17 @@ def main(argv=None) -> int:
           f'{launch.namespace}, run directory {run_dir}', flush=True)
     procs = foxglove_process(cfg, args, run_dir, params)
     procs += node_processes(cfg, args, run_dir, params, launch.ros_args, launch.topics)
+    if args.standing:
+        procs.append(standing.follow_path_process(launch.ros_args, params, run_dir))
     status = supervise(cfg, args, procs, env)
     _report_stop(status.stop_times)
     if status.failed:
         print(f'bringup: {status.message}', file=sys.stderr)
         return 1
     t_graph = time.monotonic()
+    if args.standing:   # a session, not a timed experiment: its report is per navigation
+        print(standing.summary(run_dir), flush=True)
+        return 130 if status.interrupted else 0
     code = finish_run(cfg, run_dir, args, launch.topics)
     print(f'bringup: wall {time.monotonic() - t_begin:.1f} s: graph {t_graph - t_begin:.1f} s '
           f'(start, scenario, stop), report {time.monotonic() - t_graph:.1f} s', flush=True)
@@ -360,8 +377,8 @@ def supervise(cfg, args, procs, env):
     wall_limit = None
     if args.excite:
         end_node, wall_limit = 'excite', excite.wall_limit(args)
-    elif args.sim_time:
-        wall_limit = None  # the duration is sim time: until Ctrl-C or a path's goal
+    elif args.sim_time or args.standing:
+        wall_limit = None  # sim time: the duration is /clock's; standing: until Ctrl-C/SIGTERM
     elif args.no_plant:
         wall_limit = cfg.ros.start_time - time.time() + cfg.scenario.duration
     elif cfg.ros.mode == 'realtime':
@@ -374,11 +391,15 @@ def supervise(cfg, args, procs, env):
                            start_grace=0.4 * len(procs) + 10.0)
     # realtime on a path: the reference node ends the run at the goal (also with a real robot)
     also_end = ()
-    if cfg.ros.mode == 'realtime' and cfg.scenario.trajectory == 'path':
+    if cfg.ros.mode == 'realtime' and cfg.scenario.trajectory == 'path' and not args.standing:
         also_end = ('composed',) if args.composed else ('reference',)
     try:
+        watch = None
+        if args.standing:
+            member = 'composed' if args.composed else 'reference'
+            watch = standing.NavigationLines(next(p for p in procs if p.name == member).log_path)
         return Supervisor(procs, env, end_node=end_node, wall_limit=wall_limit, stall=stall,
-                          also_end=also_end).run()
+                          also_end=also_end, watch=watch).run()
     finally:
         if progress_dir is not None:
             shutil.rmtree(progress_dir, ignore_errors=True)
