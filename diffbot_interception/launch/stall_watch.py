@@ -2,9 +2,10 @@
 
 Reads the progress files every node writes (:mod:`diffbot_interception.contract`): when
 the plant's /odom stamp has not moved for ``timeout`` seconds it names the node whose
-output stopped: one that no longer beats, else the first of the chain reference ->
-error_transform -> controller that has not answered the plant's current step, else the
-plant itself.
+output stopped: one that no longer beats (of several, the first that has not answered the
+plant's current step, else the one silent longest: a node waiting on a stopped one may stop
+beating too), else the first of the chain reference -> error_transform -> controller that
+has not answered the plant's current step, else the plant itself.
 """
 from __future__ import annotations
 
@@ -47,15 +48,42 @@ class StallWatch:
             self.moved_at = max(self.moved_at, self.plant_seen_at + START_GATE + 1.0)
         if now - self.moved_at < self.timeout:
             return None
-        for name, age in ages.items():
-            if age >= SILENT:
-                return name, f'it has not responded for {age:.1f} s (stopped or hung)'
+        behind = self._behind(infos, step)
+        silent = {n: age for n, age in ages.items() if age >= SILENT}
+        if silent:
+            name = self._culprit(silent, behind)
+            return name, f'it has not responded for {silent[name]:.1f} s (stopped or hung)'
         if step is None:
             return 'plant', 'it never published /odom'
+        if behind:
+            name, latest = behind[0]
+            last = 'nothing' if latest is None else f'stamp {latest * 1e-9:.3f} s'
+            return name, (f'its /{dict(CHAIN)[name]} stopped (last: {last}) while the plant '
+                          f'waits at {step * 1e-9:.3f} s')
+        return 'plant', f'its /odom stopped at {step * 1e-9:.3f} s although the step was answered'
+
+    @staticmethod
+    def _behind(infos, step) -> list:
+        """``[(node, latest stamp)]`` of the chain nodes that have not answered ``step``, in order."""
+        if step is None:
+            return []
+        out = []
         for name, topic in CHAIN:
             latest = ((infos[name] or {}).get('stamps') or {}).get(topic)
             if latest is None or latest < step:
-                last = 'nothing' if latest is None else f'stamp {latest * 1e-9:.3f} s'
-                return name, (f'its /{topic} stopped (last: {last}) while the plant waits '
-                              f'at {step * 1e-9:.3f} s')
-        return 'plant', f'its /odom stopped at {step * 1e-9:.3f} s although the step was answered'
+                out.append((name, latest))
+        return out
+
+    @staticmethod
+    def _culprit(silent: dict, behind: list) -> str:
+        """Of several silent nodes, the one that stopped the step, not one that waits on it.
+
+        A node stopped mid-step leaves the plant waiting, and a node that waits can stop
+        beating too (on a loaded machine, or blocked sending to the stopped one): so the
+        first silent chain node that has not answered the plant's step is named; else the
+        node silent longest (it stopped first).
+        """
+        for name, _ in behind:
+            if name in silent:
+                return name
+        return max(silent, key=silent.get)

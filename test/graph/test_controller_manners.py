@@ -94,7 +94,8 @@ def test_stale_inputs_give_zero_at_most_20_hz_for_a_while_then_silence(spawn, tm
     feeder.feed(0.6)                  # fresh inputs: tracking resumes
     t_end = time.monotonic()
     proc.send_signal(signal.SIGINT)
-    feeder.lis.spin_for(5.0, until=lambda: proc.poll() is not None)
+    assert feeder.lis.spin_for(5.0, until=lambda: proc.poll() is not None), \
+        'the controller did not end on SIGINT'
     feeder.lis.spin_for(0.3)
     assert proc.wait(timeout=10) == 0
     stale = feeder.window(t_stop + 0.1, t_back)
@@ -162,7 +163,8 @@ def test_best_effort_odometry_is_heard_and_qos_overrides_are_accepted(spawn, tmp
             feeder.ref.publish(_odom(t, 0.1, 0.0, 0.0, 0.3, 0.6))
             odom_pub.publish(_odom(t + ahead))
             lis.spin_for(0.02)
-    lis.spin_for(20.0, until=lambda: _sub_reliability(lis, '/odom') is not None)
+    assert lis.spin_for(20.0, until=lambda: _sub_reliability(lis, '/odom') is not None), \
+        'the error transform never subscribed /odom'
     feed(0.2, ahead=HOUR)                       # a future-dated odometry: dropped...
     feed(2.0)                                   # ...and the best-effort ones after it heard
     assert errors, 'best-effort odometry was never heard:\n' + proc.log_path.read_text()
@@ -174,7 +176,8 @@ def test_best_effort_odometry_is_heard_and_qos_overrides_are_accepted(spawn, tmp
     # the standard override parameter is accepted and applied
     over = _start(spawn, tmp_path, 'error_transform_node', {}, domain,
                   '-p', 'qos_overrides./odom.subscription.reliability:=reliable')
-    lis.spin_for(20.0, until=lambda: _sub_reliability(lis, '/odom') is not None)
+    assert lis.spin_for(20.0, until=lambda: _sub_reliability(lis, '/odom') is not None), \
+        'the error transform never subscribed /odom'
     assert _sub_reliability(lis, '/odom') == ReliabilityPolicy.RELIABLE, over.log_path.read_text()
     over.send_signal(signal.SIGINT)
     assert over.wait(timeout=10) == 0
@@ -200,7 +203,8 @@ def test_bringup_passes_qos_overrides_to_the_nodes(tmp_path, spawn, feeder):
     assert "no topic /odm in this graph" in bad.log_path.read_text()
     proc = spawn('bringup', bringup + ['qos_overrides./odom.subscription.reliability=reliable'],
                  feeder.domain)
-    lis.spin_for(40.0, until=lambda: _sub_reliability(lis, '/odom') is not None)
+    assert lis.spin_for(40.0, until=lambda: _sub_reliability(lis, '/odom') is not None), \
+        'bringup\'s error transform never subscribed /odom'
     assert _sub_reliability(lis, '/odom') == ReliabilityPolicy.RELIABLE, proc.log_path.read_text()
     proc.send_signal(signal.SIGINT)
     assert proc.wait(timeout=30) == 130

@@ -132,7 +132,8 @@ def test_rate_gate_throttles_by_message_time():
 
 
 def test_tf_import_guard_without_tf2_msgs(make):
-    assert importlib.util.find_spec('tf2_msgs') is None, 'tf2_msgs is installed here: test the guard elsewhere'
+    if importlib.util.find_spec('tf2_msgs') is not None:  # a full ROS install has it
+        pytest.skip('tf2_msgs is installed here: the guard for its absence cannot be tested')
     assert viz.tf_message_class() is None
     plant = make(PlantNode, **{'ros.mode': 'realtime'})
     assert plant.tf is None

@@ -59,7 +59,7 @@ def controller(tmp_path):
             (time.monotonic(), m.twist.linear.x, m.twist.angular.z)), QOS)
         lis.err_pub = lis.node.create_publisher(PoseStamped, 'tracking_error', QOS)
         lis.ref_pub = lis.node.create_publisher(Odometry, 'reference', QOS)
-        lis.spin_for(15.0, until=lambda: len(cmds) > 5)
+        assert lis.spin_for(15.0, until=lambda: len(cmds) > 5), f'fewer than 6 commands: {log.read_text()}'
         assert cmds, f'controller never published: {log.read_text()}'
         yield lis, proc, cmds, log
     finally:
@@ -134,7 +134,7 @@ def test_sigint_sends_a_final_zero(controller):
     assert cmds[-1][1] != 0.0
     t_sig = time.monotonic()
     proc.send_signal(signal.SIGINT)
-    lis.spin_for(5.0, until=lambda: proc.poll() is not None)
+    assert lis.spin_for(5.0, until=lambda: proc.poll() is not None), 'the controller did not end on SIGINT'
     lis.spin_for(0.5)
     assert proc.returncode == 0
     after = [c for c in cmds if c[0] >= t_sig]
@@ -229,7 +229,7 @@ def test_no_plant_real_driver_closes_the_loop_and_survives_odometry_loss(tmp_pat
             lis.spin_for(1.0)                                # the driver is dead for 1 s
             driver.paused = False
             t_resume = time.time()
-            lis.spin_for(60.0, until=lambda: proc.poll() is not None)
+            assert lis.spin_for(60.0, until=lambda: proc.poll() is not None), 'bringup did not end'
             _, err = proc.communicate(timeout=30)
             assert proc.returncode == 0, err
     converged = [abs(x) + abs(y) for t, x, y in driver.errors if t0 + 4.0 <= t < t_pause]
@@ -360,7 +360,8 @@ def test_plant_drops_malformed_cmd_vel_and_brakes_when_it_stops(tmp_path):
             m.twist.linear.x, m.twist.angular.z = v, w
             pub.publish(m)
     try:
-        lis.spin_for(20.0, until=lambda: len(odom) > 20)
+        assert lis.spin_for(20.0, until=lambda: len(odom) > 20), \
+            f'fewer than 21 odometry messages: {log.read_text()}'
         assert odom, log.read_text()
         phases = [(1.0, 0.5, None, 1), (math.nan, 0.0, None, 1), (0.0, math.inf, None, 1),
                   (-math.inf, math.nan, None, 1), (1.0, 0.5, 0.0, 1), (1.0, 0.5, None, 10),

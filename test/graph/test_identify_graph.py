@@ -2,12 +2,12 @@
 
 The stand-in (standin.py) is its own robot: a queue delay, a velocity limit on v,
 an acceleration limit on omega and a ZOH first-order lag on a 1 ms grid, 100 Hz odometry
-with noise, over Fast DDS in a ROS domain of its own (one of 40-59 found quiet).  bringup
+with noise, over Fast DDS in a ROS domain of its own (claimed by this test process through
+``diffbot_interception.testing.domains``, a lock file per id, and found quiet).  bringup
 records the excitation; the bag is read back with mcap_ros2 (an independent decoder) and
 fitted by ``diffbot identify`` as a subprocess; the acceptance test of issue 13 runs the
 ``diffbot tune`` command identify prints and deploys the result on the stand-in with
-``bringup --no-plant --config tuned.yaml``, beside the paper's gains.  Run under
-``flock /tmp/diffbot-graph.lock``.
+``bringup --no-plant --config tuned.yaml``, beside the paper's gains.
 """
 import math
 import shlex
@@ -202,7 +202,8 @@ def test_excite_node_alone_twist_and_a_zero_on_sigterm(tmp_path):
                              '--ros-args', '-p', 'ros.cmd_vel_stamped:=false'],
                             env=graph_env(domain), stdout=log, stderr=subprocess.STDOUT)
     try:
-        lis.spin_for(20.0, until=lambda: sum(m.linear.x != 0.0 for m in got) >= 5)
+        assert lis.spin_for(20.0, until=lambda: sum(m.linear.x != 0.0 for m in got) >= 5), \
+            'fewer than 5 non-zero commands reached the stand-in'
         proc.send_signal(signal.SIGTERM)
         code = proc.wait(timeout=10)
         lis.spin_for(1.0)

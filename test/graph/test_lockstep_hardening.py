@@ -199,7 +199,8 @@ def test_stop_under_cpu_load_gives_the_recorder_the_time_it_needs(tmp_path, targ
             os.killpg(proc.pid, signal.SIGINT)
         else:
             proc.send_signal(signal.SIGINT)
-        lis.spin_for(60.0, until=lambda: proc.poll() is not None)  # the driver goes on
+        assert lis.spin_for(60.0, until=lambda: proc.poll() is not None), \
+            'bringup did not end after SIGINT'  # the driver goes on
         stdout, err = proc.communicate(timeout=30)
         took = time.monotonic() - t_sig
     finally:

@@ -18,7 +18,9 @@ executables or ``make``).  Each falls in a class or the test fails naming it:
   run from within the tests;
 - **external** (``readme_commands.EXTERNAL``): not run, with the reason beside it.
 
-Graph parts: run under ``flock /tmp/diffbot-graph.lock``.
+Graph parts: each graph runs in a ROS domain this test process claimed
+(``diffbot_interception.testing.domains``: a lock file per id), so other test processes
+(xdist workers, other checkouts) never share it.
 """
 from __future__ import annotations
 

@@ -36,9 +36,8 @@ def test_two_publishers_on_one_topic_give_no_false_gaps(spawn, tmp_path):
     domain = next_domain()
     bag = tmp_path / 'bag'
     recorder = spawn('recorder', recorder_args(bag, DATA_ONLY), domain)
-    first = spawn('first', publisher_args(400, 200, ['/odom']), domain)
-    wait_for_log(first, 'PUBLISHING')
-    time.sleep(1.0)  # the first is at ~200 when the second starts at 1
+    first = spawn('first', publisher_args(400, 200, ['/odom'], '--hold-at', '200'), domain)
+    wait_for_log(first, 'HOLDING')  # the first is at 200 (and waits) when the second starts at 1
     second = spawn('second', publisher_args(200, 200, ['/odom'], '--offset', '10000'), domain)
     assert wait_exit(first) == 0 and wait_exit(second) == 0
     assert stop(recorder) == 0
@@ -54,9 +53,8 @@ def test_best_effort_publisher_joining_a_reliable_one_is_heard(spawn, tmp_path):
     domain = next_domain()
     bag = tmp_path / 'bag'
     recorder = spawn('recorder', recorder_args(bag, DATA_ONLY), domain)
-    reliable = spawn('reliable', publisher_args(600, 200, ['/odom']), domain)
-    wait_for_log(reliable, 'PUBLISHING')
-    time.sleep(0.5)
+    reliable = spawn('reliable', publisher_args(600, 200, ['/odom'], '--hold-at', '100'), domain)
+    wait_for_log(reliable, 'HOLDING')  # the reliable one is publishing when the other joins
     best = spawn('best_effort', publisher_args(200, 200, ['/odom'], '--offset', '10000',
                                                '--best-effort'), domain)
     assert wait_exit(reliable) == 0 and wait_exit(best) == 0, best.log_path.read_text()

@@ -5,8 +5,10 @@ publish COUNT RATE [TOPIC ...]`` waits until every topic has a subscriber, publi
 COUNT messages per topic at RATE [Hz], waits for their acknowledgement and exits.
 Options: ``--best-effort`` (QoS), ``--offset K`` (payloads K, K+1, ... to tell two
 publishers apart), ``--twist`` (geometry_msgs/Twist on every topic), ``--no-wait``
-(publish without waiting for a subscriber). Each test claims its own domain (next_domain),
-64-69 to test_recorder_edges.py.
+(publish without waiting for a subscriber), ``--hold-at K`` (after K messages per topic
+print HOLDING and wait until another publisher is on every topic).  It prints LATCHED
+once the latched ``/reference_path`` is out, PUBLISHING when it starts the count.  Each
+test claims its own domain (next_domain).
 """
 import os
 import signal
@@ -64,6 +66,16 @@ def wait_for_log(proc, text, timeout=15):
     pytest.fail(f'{text!r} not in log of {proc.args}:\n{proc.log_path.read_text()}')
 
 
+def wait_for_size(path, size, timeout=30):
+    """Wait until the file ``path`` holds at least ``size`` bytes."""
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        if path.exists() and path.stat().st_size >= size:
+            return
+        time.sleep(0.02)
+    pytest.fail(f'{path} did not reach {size} bytes in {timeout} s')
+
+
 def independent_messages(mcap_path):
     """All messages in file order, decoded by mcap_ros2 from our schema text (not rclpy)."""
     from types import SimpleNamespace
@@ -82,7 +94,7 @@ def test_recorded_counts_equal_sent(spawn, tmp_path):
     bag = tmp_path / 'bag'
     publisher = spawn('publisher', publisher_args(150, 200, [*TOPIC_TYPES, '/reference_path']),
                       domain)
-    time.sleep(0.5)  # the latched path is out before the recorder starts
+    wait_for_log(publisher, 'LATCHED')  # the latched path is out before the recorder starts
     recorder = spawn('recorder', recorder_args(bag, DATA_ONLY), domain)
     assert wait_exit(publisher) == 0, publisher.log_path.read_text()
     assert stop(recorder) == 0, recorder.log_path.read_text()
@@ -120,7 +132,7 @@ def test_sigkill_then_repair_keeps_complete_chunks(spawn, tmp_path):
                      domain)
     publisher = spawn('publisher', publisher_args(5000, 500, ['/odom']), domain)
     wait_for_log(publisher, 'PUBLISHING')
-    time.sleep(1.5)
+    wait_for_size(bag / 'bag_0.mcap', 4 * 4096)  # a few chunks are written (~0.5 s of data)
     recorder.kill()
     recorder.wait(timeout=10)
     publisher.kill()
@@ -216,7 +228,19 @@ def _publisher_options(argv):
     parser.add_argument('--offset', type=int, default=0)
     parser.add_argument('--twist', action='store_true')
     parser.add_argument('--no-wait', action='store_true')
+    parser.add_argument('--hold-at', type=int, default=None)
     return parser.parse_args(argv)
+
+
+def _hold(node, pubs) -> float:
+    """``--hold-at``: wait until another publisher is on every topic; the seconds it took."""
+    print('HOLDING', flush=True)
+    t0 = time.monotonic()
+    while any(node.count_publishers(t) < 2 for t in pubs):
+        if time.monotonic() > t0 + 30:
+            raise SystemExit('no second publisher')
+        time.sleep(0.01)
+    return time.monotonic() - t0
 
 
 def _publish(argv):
@@ -249,6 +273,7 @@ def _publish(argv):
         latched = node.create_publisher(Path, '/reference_path', QoSProfile(
             depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL))
         latched.publish(Path(poses=[PoseStamped() for _ in range(5)]))
+        print('LATCHED', flush=True)
     qos = QoSProfile(depth=1000, reliability=ReliabilityPolicy.BEST_EFFORT
                      if args.best_effort else ReliabilityPolicy.RELIABLE)
     classes = {'/cmd_vel': Twist, '/wheel_states': JointState}
@@ -262,6 +287,8 @@ def _publish(argv):
     print('PUBLISHING', flush=True)
     start = time.monotonic()
     for i in range(args.count):
+        if i == args.hold_at:
+            start += _hold(node, pubs)
         for topic, pub in pubs.items():
             pub.publish(make(topic, i))
         time.sleep(max(0.0, start + (i + 1) / args.rate - time.monotonic()))

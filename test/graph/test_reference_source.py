@@ -74,8 +74,8 @@ def external(tmp_path):
     lis.odom = lis.node.create_publisher(Odometry, 'odom', 100)
     lis.ref = lis.node.create_publisher(Odometry, 'reference', 100)
     lis.plan = lis.node.create_publisher(Float64MultiArray, 'reference_plan', LATCHED)
-    lis.spin_for(30.0, until=lambda: lis.ref.get_subscription_count() >= 2 and
-                 lis.odom.get_subscription_count() >= 1)
+    assert lis.spin_for(30.0, until=lambda: lis.ref.get_subscription_count() >= 2 and
+                        lis.odom.get_subscription_count() >= 1), 'the nodes never subscribed the fed topics'
     try:
         yield lis, cfg, errors, commands, procs
     finally:
@@ -101,7 +101,7 @@ def send(lis, k, tp, errors):
         set_stamp(msg.header, t_ns, 'odom')
         fill_pose_twist(msg, *pose, *twist)
         pub.publish(msg)
-    lis.spin_for(5.0, until=lambda: t_ns in errors)
+    assert lis.spin_for(5.0, until=lambda: t_ns in errors), f'no tracking error for stamp {t_ns}'
     return t_ns, robot, (x, y, th, v, w)
 
 
@@ -116,7 +116,8 @@ def test_prediction_and_hptc_time_follow_an_external_reference(external):
     lis.plan.publish(plan)
     lis.spin_for(2.0)
     sent += [send(lis, k, tp, errors) for k in range(20, 40)]
-    lis.spin_for(3.0, until=lambda: all(s[0] in commands for s in sent))
+    assert lis.spin_for(3.0, until=lambda: all(s[0] in commands for s in sent)), \
+        'not every sent step was answered by a command'
     for k, (t_ns, robot, ref) in enumerate(sent):
         t = k * DT * 1e-9
         sp[PREDICTION] = TANGENT if k < 20 else TRAJECTORY

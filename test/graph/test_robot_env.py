@@ -125,7 +125,8 @@ def test_bringup_and_a_node_alone_honour_the_exported_domain(tmp_path, spawn):
                              '--duration', '3', '--startup-delay', '4', '--strategy', 'reference',
                              '--set', 'scenario.dt_control=0.01'], domain)
     try:
-        lis.spin_for(60.0, until=lambda: proc.poll() is not None)
+        assert lis.spin_for(60.0, until=lambda: proc.poll() is not None), \
+            'bringup did not end: ' + proc.log_path.read_text()
         assert proc.wait(timeout=30) == 0, proc.log_path.read_text()
         text = proc.log_path.read_text()
         assert f'ROS_DOMAIN_ID={domain} (from the environment)' in text, text
@@ -141,7 +142,8 @@ def test_bringup_and_a_node_alone_honour_the_exported_domain(tmp_path, spawn):
         node = spawn('controller', [sys.executable, '-m',
                                     'diffbot_interception.nodes.controller_node', '--ros-args',
                                     '-p', 'ros.stale_zero_duration:=30.0'], domain)
-        lis.spin_for(30.0, until=lambda: len(cmds) >= 3)
+        assert lis.spin_for(30.0, until=lambda: len(cmds) >= 3), \
+            'fewer than 3 commands: ' + node.log_path.read_text()
         assert cmds, node.log_path.read_text()
         assert 'controller: realtime mode' in node.log_path.read_text()
         node.send_signal(signal.SIGINT)
@@ -178,7 +180,8 @@ def test_two_robots_in_one_domain_remapped_and_namespaced(tmp_path, repo_root):
         assert count('/diffbot_base_controller/cmd_vel') == 1 and count('/robot2/cmd_vel') == 1
         assert count('/cmd_vel') == 0 and count('/tracking_error') == 1
         assert count('/reference') == 1 and count('/robot2/reference') == 1
-        lis.spin_for(60.0, until=lambda: pa.poll() is not None and pb.poll() is not None)
+        assert lis.spin_for(60.0, until=lambda: pa.poll() is not None and pb.poll() is not None), \
+            'the two bringups did not end'
         ra, rb = pa.communicate(timeout=60), pb.communicate(timeout=60)
     finally:
         for p in (pa, pb):

@@ -51,3 +51,61 @@ def test_a_silent_node_is_named_once_the_steps_stop(tmp_path):
         if found is not None:
             break
     assert found is not None and found[0] == 'controller' and 'not responded' in found[1]
+
+
+def test_a_node_stopped_mid_step_is_named_though_the_waiting_plant_stops_beating_too(tmp_path):
+    """The loaded case (issue 25): error_transform is stopped (SIGSTOP) mid-step; the plant,
+    waiting for its answer, stops beating as well (starved by a loaded machine, or blocked
+    sending to the stopped reader), here even before error_transform's last beat.  Both are
+    silent at the timeout; the plant's beat used to be looked at first, so the plant was
+    blamed.  The one that has not answered the plant's step is the one that stopped it."""
+    watch = StallWatch(tmp_path, timeout=2.0, start_grace=1.0)
+    t = time.monotonic()
+    for n in range(1, 9):  # two seconds of steps, every node beating
+        beat(tmp_path, 'plant', n, odom=n)
+        beat(tmp_path, 'reference', n, reference=n)
+        beat(tmp_path, 'error_transform', n, tracking_error=n)
+        beat(tmp_path, 'controller', n, cmd_vel=n)
+        assert watch.check(t) is None
+        t += 0.25
+    # step 9: the plant publishes /odom 9 and, waiting for the answer, stops beating (its
+    # loop starved or blocked); the reference answers; error_transform beats once more
+    # (its last write before it was stopped, still at step 8) and is silent from then on
+    beat(tmp_path, 'plant', 9, odom=9)
+    beat(tmp_path, 'reference', 9, reference=9)
+    beat(tmp_path, 'error_transform', 9, tracking_error=8)
+    found = None
+    for k in range(1, 40):
+        beat(tmp_path, 'reference', 9 + k, reference=9)
+        beat(tmp_path, 'controller', 9 + k, cmd_vel=8)
+        found = watch.check(t)
+        t += 0.5  # bringup's STALL_CHECK
+        if found is not None:
+            break
+    assert found is not None
+    assert found[0] == 'error_transform' and 'not responded' in found[1], found
+
+
+def test_of_silent_nodes_that_all_answered_the_one_silent_longest_is_named(tmp_path):
+    """The plant itself stopped after its step was answered; a chain node that then blocks
+    (sending to the stopped plant) is silent for less time: the plant is named."""
+    watch = StallWatch(tmp_path, timeout=2.0, start_grace=1.0)
+    t = time.monotonic()
+    for n in range(1, 9):
+        beat(tmp_path, 'plant', n, odom=n)
+        beat(tmp_path, 'reference', n, reference=n)
+        beat(tmp_path, 'error_transform', n, tracking_error=n)
+        beat(tmp_path, 'controller', n, cmd_vel=n)
+        assert watch.check(t) is None
+        t += 0.25
+    found = None
+    for k in range(1, 40):  # the plant is silent from here; the controller 1 s later
+        beat(tmp_path, 'reference', 8 + k, reference=8)
+        beat(tmp_path, 'error_transform', 8 + k, tracking_error=8)
+        if k <= 2:
+            beat(tmp_path, 'controller', 8 + k, cmd_vel=8)
+        found = watch.check(t)
+        t += 0.5
+        if found is not None:
+            break
+    assert found is not None and found[0] == 'plant' and 'not responded' in found[1], found
