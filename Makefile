@@ -6,7 +6,13 @@ VENV   ?= .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 
-.PHONY: run test bench soak clean
+# `make test`: ruff, then the whole suite on both cores (pytest-xdist; the timing-sensitive
+# graph files in one serial group, see test/conftest.py), under 8 minutes on a 2-core machine.
+# `make check`: ruff and the unit tests (no ROS graph), the edit loop, under 2 minutes.
+JOBS   ?= 2
+XDIST  := -n $(JOBS) --dist loadgroup
+
+.PHONY: run test check lint bench soak clean
 
 $(STAMP): requirements.txt requirements-test.txt setup.py setup.cfg pyproject.toml package.xml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -19,8 +25,14 @@ $(STAMP): requirements.txt requirements-test.txt setup.py setup.cfg pyproject.to
 run: $(STAMP)
 	$(BIN)/bringup --config config/paper_circle.yaml
 
-test: $(STAMP)
-	$(BIN)/python -m pytest -q --durations=25 test
+lint: $(STAMP)
+	$(BIN)/ruff check .
+
+test: lint
+	$(BIN)/python -m pytest -q $(XDIST) --durations=25 test
+
+check: lint
+	$(BIN)/python -m pytest -q $(XDIST) --durations=10 test/unit
 
 bench: $(STAMP)
 	$(BIN)/python benchmarks/run_all.py

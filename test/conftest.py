@@ -3,6 +3,12 @@
 
 The plugin ``diffbot_interception.testing.leaks`` (loaded by pyproject's addopts) fails
 any test that leaves a process running.
+
+Under pytest-xdist (``make test``: ``-n 2 --dist loadgroup``) the controller compiles the
+numba kernels once before the workers start (testing/warm.py); every test file is one
+xdist group (its module fixtures run once), except the timing-sensitive files of
+:data:`SERIAL`, which share the group ``serial`` (one worker, one after another) and are
+handed out first, then the other graph files, then the unit tests (longest first).
 """
 import subprocess
 from pathlib import Path
@@ -13,6 +19,42 @@ from diffbot_interception.testing.graph import GraphProcess
 
 REPO = Path(__file__).resolve().parents[1]
 PAPER_YAML = REPO / 'config' / 'paper_circle.yaml'
+
+#: files whose assertions time a real graph (latency, periods, seconds to stop, CPU load):
+#: under xdist they run one after another on one worker (the other runs the rest)
+SERIAL = ('test_lockstep_hardening.py', 'test_live_realtime.py', 'test_graph.py',
+          'test_faults.py', 'test_controller_manners.py', 'test_identify_graph.py',
+          'test_reference_source.py', 'test_composed.py', 'test_live_graph.py')
+
+
+def _xdist_workers(config) -> int:
+    try:
+        n = config.getoption('numprocesses')
+    except ValueError:  # pytest-xdist is not installed
+        return 0
+    return int(n or 0) if not isinstance(n, str) else 2
+
+
+def pytest_configure(config):
+    """On the xdist controller only: compile the numba kernels before the workers start."""
+    if hasattr(config, 'workerinput') or _xdist_workers(config) == 0:
+        return
+    from diffbot_interception.testing.warm import warm
+    took = warm()
+    print(f'\nnumba kernels ready in {took:.1f} s (before the xdist workers)', flush=True)
+
+
+def pytest_collection_modifyitems(config, items):
+    """xdist groups (see the module docstring) and their order: serial, graph, unit."""
+    def rank(item):
+        path = Path(str(item.fspath))
+        return 0 if path.name in SERIAL else (1 if path.parent.name == 'graph' else 2)
+
+    for item in items:
+        path = Path(str(item.fspath))
+        group = 'serial' if path.name in SERIAL else f'{path.parent.name}/{path.name}'
+        item.add_marker(pytest.mark.xdist_group(group))
+    items.sort(key=rank)  # stable: the order within a file is kept
 
 
 @pytest.fixture(scope='session')

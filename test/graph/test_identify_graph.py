@@ -20,11 +20,12 @@ import numpy as np
 import pytest
 
 from diffbot_interception.testing import standin
-from diffbot_interception.bag.reader import iter_messages
+from diffbot_interception.bag.reader import iter_raw
 from diffbot_interception.bag.writer import BagWriter
 from diffbot_interception.core.params import load_config
 from diffbot_interception.identification.profile import read_identified
 from diffbot_interception.testing.robotgraph import decoded, diffbot, path_error_after, quiet_domain, start_standin, stop
+from diffbot_interception.wire.bag_messages import deserialize
 from diffbot_interception.testing.rosgraph import Listener, graph_env, run_bringup
 DURATION, V_MAX, W_MAX, RATE = 20.0, 0.5, 1.5, 50.0  # the excitation [s, m/s, rad/s, Hz]
 DEPLOY, SETTLE = 8.0, 4.0  # the deployed runs' duration, the path error from then on [s]
@@ -151,8 +152,10 @@ def test_tuned_for_the_identified_robot_it_tracks_where_the_papers_gains_do_not(
 def rewrite(src, dst, cmd_of):
     """A copy of a bag whose /cmd_vel messages are ``cmd_of(msg)`` (same log times)."""
     with BagWriter(dst) as writer:
-        for topic, msg, log_ns, pub_ns in iter_messages(src, ('/cmd_vel', '/odom')):
-            writer.write_msg(topic, cmd_of(msg) if topic == '/cmd_vel' else msg, log_ns, pub_ns)
+        for raw in iter_raw(src, ('/cmd_vel', '/odom')):
+            msg = deserialize(raw.type, raw.data)  # rclpy's message objects: the writer's input
+            writer.write_msg(raw.topic, cmd_of(msg) if raw.topic == '/cmd_vel' else msg,
+                             raw.log_time_ns, raw.publish_time_ns)
     return dst
 
 
