@@ -27,6 +27,9 @@ GRACE = 1.2  # [s] for the nodes to stop; a crash ends bringup within 3 s
 #: [s] for the recorder to drain its queue (at most 2 s) and finalise the bag, bounded
 RECORDER_GRACE = 10.0
 STALL_CHECK = 0.5  # [s] between reads of the nodes' progress
+#: [s] between starting two processes: only their order matters (the recorder and the
+#: listeners first); lockstep waits for subscribers, realtime starts at ros.start_time
+STARTUP_GAP = 0.1
 SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
 
 
@@ -100,7 +103,7 @@ class Supervisor:
     """Run ``procs`` until ``end_node`` (or one of ``also_end``) exits 0, ``wall_limit`` [s]
     passes, a signal, or (with a ``stall`` watch) a lockstep stall."""
 
-    def __init__(self, procs, env, end_node=None, wall_limit=None, startup_gap=0.4, stall=None,
+    def __init__(self, procs, env, end_node=None, wall_limit=None, startup_gap=STARTUP_GAP, stall=None,
                  also_end=()):
         self.procs, self.env = procs, env
         self.end_node, self.wall_limit, self.startup_gap = end_node, wall_limit, startup_gap

@@ -141,20 +141,39 @@ def test_sigint_sends_a_final_zero(controller):
     assert after and after[-1][1:] == (0.0, 0.0)
 
 
-@pytest.mark.parametrize('body, key', [
-    ('fosmc: {phi: -1.0}', 'fosmc.phi'),
-    ('fosmc: {typo_gain: 3.0}', 'fosmc.typo_gain'),
-    ('strategy: {name: pursuit}', 'strategy.name'),
-    ('fosmc: {gains: {reference: [1.0]}}', 'fosmc.gains.reference'),
-])
-def test_node_refuses_bad_params_at_start(tmp_path, body, key):
+def test_node_refuses_bad_params_at_start(tmp_path):
+    """The command line path: a params file, exit 2 with one message naming the key."""
     params = tmp_path / 'bad.yaml'
-    params.write_text('/**:\n  ros__parameters:\n    ' + body + '\n')
+    params.write_text('/**:\n  ros__parameters:\n    fosmc: {typo_gain: 3.0}\n')
     proc = subprocess.run([sys.executable, '-m', 'diffbot_interception.nodes.controller_node',
                            '--ros-args', '--params-file', str(params)], capture_output=True,
                           text=True, timeout=60, env=graph_env(next_domain()))
     assert proc.returncode == 2, proc.stdout + proc.stderr
-    assert key in proc.stderr and 'Traceback' not in proc.stderr
+    assert 'fosmc.typo_gain' in proc.stderr and 'Traceback' not in proc.stderr
+
+
+@pytest.mark.parametrize('key, value', [
+    ('fosmc.phi', -1.0),
+    ('fosmc.typo_gain', 3.0),
+    ('strategy.name', 'pursuit'),
+    ('fosmc.gains.reference', [1.0]),
+])
+def test_node_refuses_bad_params_in_process(key, value):
+    """What rclpy hands a node from a params file (its parameter overrides), in process:
+    the node refuses to start, naming the key (the loader's checks: test_params.py)."""
+    import rclpy
+    from rclpy.parameter import Parameter
+
+    from diffbot_interception.core.params import ConfigError
+    from diffbot_interception.nodes.controller_node import ControllerNode
+    context = rclpy.Context()
+    rclpy.init(context=context, domain_id=next_domain())
+    try:
+        with pytest.raises(ConfigError) as info:
+            ControllerNode(context=context, parameter_overrides=[Parameter(key, value=value)])
+        assert key in str(info.value) and '\n' not in str(info.value), str(info.value)
+    finally:
+        rclpy.try_shutdown(context=context)
 
 
 def test_params_file_the_nodes_read_is_what_the_loader_reads(tmp_path):

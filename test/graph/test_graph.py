@@ -15,7 +15,14 @@ from mcap_ros2.reader import read_ros2_messages
 from diffbot_interception.core.metrics import run_metrics
 from diffbot_interception.core.params import load_config
 from diffbot_interception.core.simulate import simulate
-from diffbot_interception.testing.rosgraph import gone, run_bringup, start_bringup, wait_for_logs
+from diffbot_interception.testing.rosgraph import (
+    gone,
+    run_bringup,
+    start_bringup,
+    wait_for_logs,
+    wait_for_text,
+    wait_until,
+)
 
 # each test runs a real graph: seconds alone, several times that on a loaded 2-core machine
 pytestmark = pytest.mark.timeout(150)
@@ -107,7 +114,7 @@ def test_killed_node_stops_the_run(tmp_path):
     out = tmp_path / 'run'
     with start_bringup(out, '--processes', '--duration', '60') as proc:
         wait_for_logs(out, ['plant'])
-        time.sleep(2.0)
+        wait_for_text(out / 'logs' / 'plant.log', 'progress: t = ', timeout=60)  # stepping
         children = proc.nodes()
         assert {'controller', 'plant', 'recorder'} <= set(children)
         children['controller'].kill()
@@ -124,7 +131,8 @@ def test_sigint_leaves_no_process(tmp_path):
     out = tmp_path / 'run'
     with start_bringup(out, '--processes', '--duration', '60') as proc:
         wait_for_logs(out, ['plant'])
-        time.sleep(1.5)
+        wait_for_text(out / 'logs' / 'plant.log', 'progress: t = ', timeout=60)  # stepping
+        wait_until(lambda: len(proc.nodes()) == 5, 30, 'the five processes of the graph')
         children = proc.nodes()
         assert len(children) == 5
         proc.send_signal(signal.SIGINT)

@@ -19,14 +19,22 @@ import time
 import numpy as np
 import pytest
 
-from diffbot_interception.testing import standin
 from diffbot_interception.bag.reader import iter_raw
 from diffbot_interception.bag.writer import BagWriter
 from diffbot_interception.core.params import load_config
 from diffbot_interception.identification.profile import read_identified
-from diffbot_interception.testing.robotgraph import decoded, diffbot, path_error_after, quiet_domain, start_standin, stop
-from diffbot_interception.wire.bag_messages import deserialize
+from diffbot_interception.testing import standin
+from diffbot_interception.testing.robotgraph import (
+    decoded,
+    diffbot,
+    path_error_after,
+    quiet_domain,
+    start_standin,
+    stop,
+)
 from diffbot_interception.testing.rosgraph import Listener, graph_env, run_bringup
+from diffbot_interception.wire.bag_messages import deserialize
+
 DURATION, V_MAX, W_MAX, RATE = 20.0, 0.5, 1.5, 50.0  # the excitation [s, m/s, rad/s, Hz]
 DEPLOY, SETTLE = 8.0, 4.0  # the deployed runs' duration, the path error from then on [s]
 PNG_MAGIC = b'\x89PNG\r\n\x1a\n'
@@ -232,7 +240,7 @@ def test_excite_node_without_a_driver_fails_saying_so(tmp_path):
 
 
 def test_ctrl_c_stops_the_excitation_with_a_zero_and_keeps_the_bag(tmp_path):
-    from diffbot_interception.testing.rosgraph import start_bringup, wait_for_logs
+    from diffbot_interception.testing.rosgraph import start_bringup, wait_for_logs, wait_for_text
     domain = quiet_domain()
     driver = start_standin(tmp_path, domain)
     out = tmp_path / 'run'
@@ -246,7 +254,8 @@ def test_ctrl_c_stops_the_excitation_with_a_zero_and_keeps_the_bag(tmp_path):
         while time.monotonic() < deadline and not (
                 'excitation started' in log.read_text() and 'recording /odom' in rec.read_text()):
             time.sleep(0.1)
-        time.sleep(1.5)  # into the first v steps
+        # into the first v steps: the excitation's own first progress line (2 s in)
+        wait_for_text(log, 'progress: excitation 2 of', timeout=30)
         proc.send_signal(signal.SIGINT)
         stdout, stderr = proc.communicate(timeout=30)
     finally:

@@ -1,8 +1,8 @@
 """Params files fuzzed with hypothesis: every rejection names the key, nothing starts;
 every file that loads gives exactly the values it holds (and the defaults elsewhere)."""
+import contextlib
+import io
 import math
-import subprocess
-import sys
 from pathlib import Path
 
 import yaml
@@ -11,7 +11,7 @@ from hypothesis import strategies as st
 
 from diffbot_interception.core.params import ConfigError, dump_config, flatten, load_config
 from diffbot_interception.core.spec import SPEC_BY_NAME, SPECS, defaults
-from diffbot_interception.testing.rosgraph import graph_env, next_domain
+from diffbot_interception.launch import bringup
 
 NAMES = [s.name for s in SPECS]
 VALUES = st.one_of(st.none(), st.booleans(), st.integers(-10**6, 10**6),
@@ -165,9 +165,11 @@ def test_bringup_refuses_fuzzed_files_before_any_node(tmp_path_factory, spec, ho
     path = tmp / 'p.yaml'
     path.write_text(yaml.safe_dump({'/**': {'ros__parameters': {section: {rest: value}}}}))
     out = tmp / 'run'
-    proc = subprocess.run([sys.executable, '-m', 'diffbot_interception.launch.bringup', '--config',
-                           str(path), '--out', str(out)], capture_output=True, text=True,
-                          timeout=60, env=graph_env(next_domain()))
-    assert proc.returncode == 2
-    assert spec.name in proc.stderr and 'Traceback' not in proc.stderr
+    # bringup's main in process (its command line as a subprocess, exit 2 and the message:
+    # test_graph.py::test_bad_params_stop_bringup_before_any_node)
+    err = io.StringIO()
+    with contextlib.redirect_stderr(err):
+        code = bringup.main(['--config', str(path), '--out', str(out)])
+    assert code == 2
+    assert spec.name in err.getvalue() and 'Traceback' not in err.getvalue()
     assert not (out / 'logs').exists()
