@@ -217,6 +217,7 @@ def test_the_graph_publishes_every_layout_topic_with_its_type(tmp_path):
     # realtime, long enough to be seen: a lockstep graph without a recorder runs its 4 s in
     # under 3 s, and may be gone before a new listener has discovered it
     with start_bringup(tmp_path / 'run', '--mode', 'realtime', '--duration', '60', '--no-record',
+                       '--startup-delay', '1',
                        domain=domain), \
             Listener(domain, 'layout_probe') as lis:
         names = []

@@ -31,7 +31,7 @@ def realtime_live(tmp_path_factory):
     proc = start_bringup(out, '--processes', '--mode', 'realtime', '--duration', '4', '--strategy',
                          'reference',
                          '--set', 'scenario.dt_control=0.005', 'perturbation.enabled=false',
-                         domain=domain)
+                         '--startup-delay', '3', domain=domain)
     lis = Listener(domain)
     try:
         client = AsyncParameterClient(lis.node, 'controller')
