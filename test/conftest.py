@@ -44,6 +44,7 @@ def pytest_configure(config):
     print(f'\nnumba kernels ready in {took:.1f} s (before the xdist workers)', flush=True)
 
 
+@pytest.hookimpl(tryfirst=True)  # before xdist's worker hook reads the groups
 def pytest_collection_modifyitems(config, items):
     """xdist groups (see the module docstring) and their order: serial, graph, unit."""
     def rank(item):

@@ -33,7 +33,7 @@ from diffbot_interception.launch.stall_watch import StallWatch
 from diffbot_interception.contract import ArgumentError, check_qos_override
 from diffbot_interception.launch.rosenv import (RANGES, normalise_namespace, parse_remap, resolve_environment,
                                                 resolve_topic, ros_arguments)
-from diffbot_interception.launch.supervisor import STARTUP_GAP, NodeProcess, Supervisor, composed_process
+from diffbot_interception.launch.supervisor import NodeProcess, Supervisor, composed_process
 
 #: what a run leaves in its directory; a directory holding any of them holds a run
 RUN_ENTRIES = ('params.yaml', 'logs', 'bag', 'metrics.json', 'figures')
@@ -304,7 +304,7 @@ def supervise(cfg, args, procs, env):
         progress_dir = tempfile.mkdtemp(prefix='diffbot-progress-')
         env = dict(env, **{PROGRESS_ENV: progress_dir})
         stall = StallWatch(progress_dir, cfg.ros.lockstep_stall_timeout,
-                           start_grace=STARTUP_GAP * len(procs) + 10.0)
+                           start_grace=0.4 * len(procs) + 10.0)
     # realtime on a path: the reference node ends the run at the goal (also with a real robot)
     also_end = ()
     if cfg.ros.mode == 'realtime' and cfg.scenario.trajectory == 'path':

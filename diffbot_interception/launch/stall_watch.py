@@ -2,10 +2,10 @@
 
 Reads the progress files every node writes (:mod:`diffbot_interception.contract`): when
 the plant's /odom stamp has not moved for ``timeout`` seconds it names the node whose
-output stopped: one that no longer beats (of several, the first that has not answered the
-plant's current step, else the one silent longest: a node waiting on a stopped one may stop
-beating too), else the first of the chain reference -> error_transform -> controller that
-has not answered the plant's current step, else the plant itself.
+output stopped: the first of the chain reference -> error_transform -> controller that has
+not answered the plant's current step (silent or not: the plant, waiting for it, may stop
+beating too on a loaded machine, or blocked sending to a stopped reader), else the node
+silent longest (it stopped first), else the plant itself.
 """
 from __future__ import annotations
 
@@ -50,16 +50,18 @@ class StallWatch:
             return None
         behind = self._behind(infos, step)
         silent = {n: age for n, age in ages.items() if age >= SILENT}
-        if silent:
-            name = self._culprit(silent, behind)
-            return name, f'it has not responded for {silent[name]:.1f} s (stopped or hung)'
-        if step is None:
-            return 'plant', 'it never published /odom'
-        if behind:
+        if behind:  # the first chain node that has not answered the step stopped it
             name, latest = behind[0]
+            if name in silent:
+                return name, f'it has not responded for {silent[name]:.1f} s (stopped or hung)'
             last = 'nothing' if latest is None else f'stamp {latest * 1e-9:.3f} s'
             return name, (f'its /{dict(CHAIN)[name]} stopped (last: {last}) while the plant '
                           f'waits at {step * 1e-9:.3f} s')
+        if silent:  # the node silent longest stopped first
+            name = max(silent, key=silent.get)
+            return name, f'it has not responded for {silent[name]:.1f} s (stopped or hung)'
+        if step is None:
+            return 'plant', 'it never published /odom'
         return 'plant', f'its /odom stopped at {step * 1e-9:.3f} s although the step was answered'
 
     @staticmethod
@@ -73,17 +75,3 @@ class StallWatch:
             if latest is None or latest < step:
                 out.append((name, latest))
         return out
-
-    @staticmethod
-    def _culprit(silent: dict, behind: list) -> str:
-        """Of several silent nodes, the one that stopped the step, not one that waits on it.
-
-        A node stopped mid-step leaves the plant waiting, and a node that waits can stop
-        beating too (on a loaded machine, or blocked sending to the stopped one): so the
-        first silent chain node that has not answered the plant's step is named; else the
-        node silent longest (it stopped first).
-        """
-        for name, _ in behind:
-            if name in silent:
-                return name
-        return max(silent, key=silent.get)

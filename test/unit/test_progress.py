@@ -109,3 +109,29 @@ def test_of_silent_nodes_that_all_answered_the_one_silent_longest_is_named(tmp_p
         if found is not None:
             break
     assert found is not None and found[0] == 'plant' and 'not responded' in found[1], found
+
+
+def test_a_live_node_that_stopped_answering_is_named_though_the_plant_is_silent(tmp_path):
+    """The controller still beats (its process is alive: an exception in a callback) but no
+    longer answers; the plant, waiting on a loaded machine, has stopped beating too."""
+    watch = StallWatch(tmp_path, timeout=2.0, start_grace=1.0)
+    t = time.monotonic()
+    for n in range(1, 9):
+        beat(tmp_path, 'plant', n, odom=n)
+        beat(tmp_path, 'reference', n, reference=n)
+        beat(tmp_path, 'error_transform', n, tracking_error=n)
+        beat(tmp_path, 'controller', n, cmd_vel=n)
+        assert watch.check(t) is None
+        t += 0.25
+    beat(tmp_path, 'plant', 9, odom=9)
+    found = None
+    for k in range(1, 40):
+        beat(tmp_path, 'reference', 9 + k, reference=9)
+        beat(tmp_path, 'error_transform', 9 + k, tracking_error=9)
+        beat(tmp_path, 'controller', 9 + k, cmd_vel=8)
+        found = watch.check(t)
+        t += 0.5
+        if found is not None:
+            break
+    assert found is not None and found[0] == 'controller', found
+    assert 'its /cmd_vel stopped' in found[1], found
