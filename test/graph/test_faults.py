@@ -238,7 +238,6 @@ def test_no_plant_real_driver_closes_the_loop_and_survives_odometry_loss(tmp_pat
     with Listener(domain) as lis:
         driver = StandInDriver(lis)
         with start_bringup(out, '--no-plant', '--duration', '9', '--strategy', 'reference',
-                           '--startup-delay', '3',
                            '--set', 'scenario.dt_control=0.01', domain=domain) as proc:
             while not (out / 'params.yaml').exists():
                 lis.spin_for(0.1)

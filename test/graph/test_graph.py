@@ -87,7 +87,6 @@ def test_realtime_graph_converges(tmp_path):
     100 Hz it chatters even offline), so this runs the controller at 200 Hz."""
     out = tmp_path / 'rt'
     proc = run_bringup(out, '--mode', 'realtime', '--duration', '3', '--strategy', 'reference',
-                       '--startup-delay', '4',
                        '--set', 'scenario.dt_control=0.005',
                        'perturbation.enabled=false')
     assert proc.returncode == 0, proc.stderr + proc.stdout
