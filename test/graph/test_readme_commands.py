@@ -38,6 +38,7 @@ COMMANDS = readme_commands()
 MAKE_TARGETS = {
     'run': (('bringup',), True),  # "the paper scenario as a ROS graph (bringup)"
     'test': (('-m', 'pytest', 'test'), False),  # "the test suite"; not from within it
+    'check': (('-m', 'pytest', 'test/unit'), False),  # "the fast tier"; not from within it
     'bench': (('benchmarks/run_all.py',), False),  # "runs the benchmarks (writes bench.json)"
     'soak': (('benchmarks/soak.py',), False),  # "the 10-minute lockstep soak"
 }
