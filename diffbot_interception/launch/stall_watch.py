@@ -2,9 +2,10 @@
 
 Reads the progress files every node writes (:mod:`diffbot_interception.contract`): when
 the plant's /odom stamp has not moved for ``timeout`` seconds it names the node whose
-output stopped: one that no longer beats, else the first of the chain reference ->
-error_transform -> controller that has not answered the plant's current step, else the
-plant itself.
+output stopped: the first of the chain reference -> error_transform -> controller that has
+not answered the plant's current step (silent or not: the plant, waiting for it, may stop
+beating too on a loaded machine, or blocked sending to a stopped reader), else the node
+silent longest (it stopped first), else the plant itself.
 """
 from __future__ import annotations
 
@@ -47,15 +48,30 @@ class StallWatch:
             self.moved_at = max(self.moved_at, self.plant_seen_at + START_GATE + 1.0)
         if now - self.moved_at < self.timeout:
             return None
-        for name, age in ages.items():
-            if age >= SILENT:
-                return name, f'it has not responded for {age:.1f} s (stopped or hung)'
+        behind = self._behind(infos, step)
+        silent = {n: age for n, age in ages.items() if age >= SILENT}
+        if behind:  # the first chain node that has not answered the step stopped it
+            name, latest = behind[0]
+            if name in silent:
+                return name, f'it has not responded for {silent[name]:.1f} s (stopped or hung)'
+            last = 'nothing' if latest is None else f'stamp {latest * 1e-9:.3f} s'
+            return name, (f'its /{dict(CHAIN)[name]} stopped (last: {last}) while the plant '
+                          f'waits at {step * 1e-9:.3f} s')
+        if silent:  # the node silent longest stopped first
+            name = max(silent, key=silent.get)
+            return name, f'it has not responded for {silent[name]:.1f} s (stopped or hung)'
         if step is None:
             return 'plant', 'it never published /odom'
+        return 'plant', f'its /odom stopped at {step * 1e-9:.3f} s although the step was answered'
+
+    @staticmethod
+    def _behind(infos, step) -> list:
+        """``[(node, latest stamp)]`` of the chain nodes that have not answered ``step``, in order."""
+        if step is None:
+            return []
+        out = []
         for name, topic in CHAIN:
             latest = ((infos[name] or {}).get('stamps') or {}).get(topic)
             if latest is None or latest < step:
-                last = 'nothing' if latest is None else f'stamp {latest * 1e-9:.3f} s'
-                return name, (f'its /{topic} stopped (last: {last}) while the plant waits '
-                              f'at {step * 1e-9:.3f} s')
-        return 'plant', f'its /odom stopped at {step * 1e-9:.3f} s although the step was answered'
+                out.append((name, latest))
+        return out

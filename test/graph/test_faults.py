@@ -59,7 +59,7 @@ def controller(tmp_path):
             (time.monotonic(), m.twist.linear.x, m.twist.angular.z)), QOS)
         lis.err_pub = lis.node.create_publisher(PoseStamped, 'tracking_error', QOS)
         lis.ref_pub = lis.node.create_publisher(Odometry, 'reference', QOS)
-        lis.spin_for(15.0, until=lambda: len(cmds) > 5)
+        assert lis.spin_for(15.0, until=lambda: len(cmds) > 5), f'fewer than 6 commands: {log.read_text()}'
         assert cmds, f'controller never published: {log.read_text()}'
         yield lis, proc, cmds, log
     finally:
@@ -134,27 +134,46 @@ def test_sigint_sends_a_final_zero(controller):
     assert cmds[-1][1] != 0.0
     t_sig = time.monotonic()
     proc.send_signal(signal.SIGINT)
-    lis.spin_for(5.0, until=lambda: proc.poll() is not None)
+    assert lis.spin_for(5.0, until=lambda: proc.poll() is not None), 'the controller did not end on SIGINT'
     lis.spin_for(0.5)
     assert proc.returncode == 0
     after = [c for c in cmds if c[0] >= t_sig]
     assert after and after[-1][1:] == (0.0, 0.0)
 
 
-@pytest.mark.parametrize('body, key', [
-    ('fosmc: {phi: -1.0}', 'fosmc.phi'),
-    ('fosmc: {typo_gain: 3.0}', 'fosmc.typo_gain'),
-    ('strategy: {name: pursuit}', 'strategy.name'),
-    ('fosmc: {gains: {reference: [1.0]}}', 'fosmc.gains.reference'),
-])
-def test_node_refuses_bad_params_at_start(tmp_path, body, key):
+def test_node_refuses_bad_params_at_start(tmp_path):
+    """The command line path: a params file, exit 2 with one message naming the key."""
     params = tmp_path / 'bad.yaml'
-    params.write_text('/**:\n  ros__parameters:\n    ' + body + '\n')
+    params.write_text('/**:\n  ros__parameters:\n    fosmc: {typo_gain: 3.0}\n')
     proc = subprocess.run([sys.executable, '-m', 'diffbot_interception.nodes.controller_node',
                            '--ros-args', '--params-file', str(params)], capture_output=True,
                           text=True, timeout=60, env=graph_env(next_domain()))
     assert proc.returncode == 2, proc.stdout + proc.stderr
-    assert key in proc.stderr and 'Traceback' not in proc.stderr
+    assert 'fosmc.typo_gain' in proc.stderr and 'Traceback' not in proc.stderr
+
+
+@pytest.mark.parametrize('key, value', [
+    ('fosmc.phi', -1.0),
+    ('fosmc.typo_gain', 3.0),
+    ('strategy.name', 'pursuit'),
+    ('fosmc.gains.reference', [1.0]),
+])
+def test_node_refuses_bad_params_in_process(key, value):
+    """What rclpy hands a node from a params file (its parameter overrides), in process:
+    the node refuses to start, naming the key (the loader's checks: test_params.py)."""
+    import rclpy
+    from rclpy.parameter import Parameter
+
+    from diffbot_interception.core.params import ConfigError
+    from diffbot_interception.nodes.controller_node import ControllerNode
+    context = rclpy.Context()
+    rclpy.init(context=context, domain_id=next_domain())
+    try:
+        with pytest.raises(ConfigError) as info:
+            ControllerNode(context=context, parameter_overrides=[Parameter(key, value=value)])
+        assert key in str(info.value) and '\n' not in str(info.value), str(info.value)
+    finally:
+        rclpy.try_shutdown(context=context)
 
 
 def test_params_file_the_nodes_read_is_what_the_loader_reads(tmp_path):
@@ -229,7 +248,7 @@ def test_no_plant_real_driver_closes_the_loop_and_survives_odometry_loss(tmp_pat
             lis.spin_for(1.0)                                # the driver is dead for 1 s
             driver.paused = False
             t_resume = time.time()
-            lis.spin_for(60.0, until=lambda: proc.poll() is not None)
+            assert lis.spin_for(60.0, until=lambda: proc.poll() is not None), 'bringup did not end'
             _, err = proc.communicate(timeout=30)
             assert proc.returncode == 0, err
     converged = [abs(x) + abs(y) for t, x, y in driver.errors if t0 + 4.0 <= t < t_pause]
@@ -360,7 +379,8 @@ def test_plant_drops_malformed_cmd_vel_and_brakes_when_it_stops(tmp_path):
             m.twist.linear.x, m.twist.angular.z = v, w
             pub.publish(m)
     try:
-        lis.spin_for(20.0, until=lambda: len(odom) > 20)
+        assert lis.spin_for(20.0, until=lambda: len(odom) > 20), \
+            f'fewer than 21 odometry messages: {log.read_text()}'
         assert odom, log.read_text()
         phases = [(1.0, 0.5, None, 1), (math.nan, 0.0, None, 1), (0.0, math.inf, None, 1),
                   (-math.inf, math.nan, None, 1), (1.0, 0.5, 0.0, 1), (1.0, 0.5, None, 10),

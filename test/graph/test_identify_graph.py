@@ -2,12 +2,12 @@
 
 The stand-in (standin.py) is its own robot: a queue delay, a velocity limit on v,
 an acceleration limit on omega and a ZOH first-order lag on a 1 ms grid, 100 Hz odometry
-with noise, over Fast DDS in a ROS domain of its own (one of 40-59 found quiet).  bringup
+with noise, over Fast DDS in a ROS domain of its own (claimed by this test process through
+``diffbot_interception.testing.domains``, a lock file per id, and found quiet).  bringup
 records the excitation; the bag is read back with mcap_ros2 (an independent decoder) and
 fitted by ``diffbot identify`` as a subprocess; the acceptance test of issue 13 runs the
 ``diffbot tune`` command identify prints and deploys the result on the stand-in with
-``bringup --no-plant --config tuned.yaml``, beside the paper's gains.  Run under
-``flock /tmp/diffbot-graph.lock``.
+``bringup --no-plant --config tuned.yaml``, beside the paper's gains.
 """
 import math
 import shlex
@@ -19,13 +19,22 @@ import time
 import numpy as np
 import pytest
 
-from diffbot_interception.testing import standin
-from diffbot_interception.bag.reader import iter_messages
+from diffbot_interception.bag.reader import iter_raw
 from diffbot_interception.bag.writer import BagWriter
 from diffbot_interception.core.params import load_config
 from diffbot_interception.identification.profile import read_identified
-from diffbot_interception.testing.robotgraph import decoded, diffbot, path_error_after, quiet_domain, start_standin, stop
+from diffbot_interception.testing import standin
+from diffbot_interception.testing.robotgraph import (
+    decoded,
+    diffbot,
+    path_error_after,
+    quiet_domain,
+    start_standin,
+    stop,
+)
 from diffbot_interception.testing.rosgraph import Listener, graph_env, run_bringup
+from diffbot_interception.wire.bag_messages import deserialize
+
 DURATION, V_MAX, W_MAX, RATE = 20.0, 0.5, 1.5, 50.0  # the excitation [s, m/s, rad/s, Hz]
 DEPLOY, SETTLE = 8.0, 4.0  # the deployed runs' duration, the path error from then on [s]
 PNG_MAGIC = b'\x89PNG\r\n\x1a\n'
@@ -151,8 +160,10 @@ def test_tuned_for_the_identified_robot_it_tracks_where_the_papers_gains_do_not(
 def rewrite(src, dst, cmd_of):
     """A copy of a bag whose /cmd_vel messages are ``cmd_of(msg)`` (same log times)."""
     with BagWriter(dst) as writer:
-        for topic, msg, log_ns, pub_ns in iter_messages(src, ('/cmd_vel', '/odom')):
-            writer.write_msg(topic, cmd_of(msg) if topic == '/cmd_vel' else msg, log_ns, pub_ns)
+        for raw in iter_raw(src, ('/cmd_vel', '/odom')):
+            msg = deserialize(raw.type, raw.data)  # rclpy's message objects: the writer's input
+            writer.write_msg(raw.topic, cmd_of(msg) if raw.topic == '/cmd_vel' else msg,
+                             raw.log_time_ns, raw.publish_time_ns)
     return dst
 
 
@@ -202,7 +213,8 @@ def test_excite_node_alone_twist_and_a_zero_on_sigterm(tmp_path):
                              '--ros-args', '-p', 'ros.cmd_vel_stamped:=false'],
                             env=graph_env(domain), stdout=log, stderr=subprocess.STDOUT)
     try:
-        lis.spin_for(20.0, until=lambda: sum(m.linear.x != 0.0 for m in got) >= 5)
+        assert lis.spin_for(20.0, until=lambda: sum(m.linear.x != 0.0 for m in got) >= 5), \
+            'fewer than 5 non-zero commands reached the stand-in'
         proc.send_signal(signal.SIGTERM)
         code = proc.wait(timeout=10)
         lis.spin_for(1.0)
@@ -228,7 +240,7 @@ def test_excite_node_without_a_driver_fails_saying_so(tmp_path):
 
 
 def test_ctrl_c_stops_the_excitation_with_a_zero_and_keeps_the_bag(tmp_path):
-    from diffbot_interception.testing.rosgraph import start_bringup, wait_for_logs
+    from diffbot_interception.testing.rosgraph import start_bringup, wait_for_logs, wait_for_text
     domain = quiet_domain()
     driver = start_standin(tmp_path, domain)
     out = tmp_path / 'run'
@@ -242,7 +254,8 @@ def test_ctrl_c_stops_the_excitation_with_a_zero_and_keeps_the_bag(tmp_path):
         while time.monotonic() < deadline and not (
                 'excitation started' in log.read_text() and 'recording /odom' in rec.read_text()):
             time.sleep(0.1)
-        time.sleep(1.5)  # into the first v steps
+        # into the first v steps: the excitation's own first progress line (2 s in)
+        wait_for_text(log, 'progress: excitation 2 of', timeout=30)
         proc.send_signal(signal.SIGINT)
         stdout, stderr = proc.communicate(timeout=30)
     finally:

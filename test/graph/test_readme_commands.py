@@ -18,7 +18,9 @@ executables or ``make``).  Each falls in a class or the test fails naming it:
   run from within the tests;
 - **external** (``readme_commands.EXTERNAL``): not run, with the reason beside it.
 
-Graph parts: run under ``flock /tmp/diffbot-graph.lock``.
+Graph parts: each graph runs in a ROS domain this test process claimed
+(``diffbot_interception.testing.domains``: a lock file per id), so other test processes
+(xdist workers, other checkouts) never share it.
 """
 from __future__ import annotations
 
@@ -36,6 +38,7 @@ COMMANDS = readme_commands()
 MAKE_TARGETS = {
     'run': (('bringup',), True),  # "the paper scenario as a ROS graph (bringup)"
     'test': (('-m', 'pytest', 'test'), False),  # "the test suite"; not from within it
+    'check': (('-m', 'pytest', 'test/unit'), False),  # "the fast tier"; not from within it
     'bench': (('benchmarks/run_all.py',), False),  # "runs the benchmarks (writes bench.json)"
     'soak': (('benchmarks/soak.py',), False),  # "the 10-minute lockstep soak"
 }
