@@ -210,6 +210,7 @@ def run_config(run_dir: Path):
 def recording_losses(run_dir: Path) -> dict:
     """{topic: (published, in the bag)} where the bag holds fewer than the nodes sent."""
     import re
+
     from diffbot_interception.bag.reader import topic_counts
     published = {}
     for log in (run_dir / 'logs').glob('*.log'):

@@ -64,6 +64,7 @@ def write_bag(path, bag, t0_ns=1_765_000_000_000_000_000) -> None:
     """A bag directory of a synthetic_bag: TwistStamped /cmd_vel, Odometry /odom (epoch stamps)."""
     from geometry_msgs.msg import TwistStamped
     from nav_msgs.msg import Odometry
+
     from diffbot_interception.bag.writer import BagWriter
     from diffbot_interception.wire.messages import fill_pose_twist, set_stamp
     t_cmd, v_cmd, w_cmd, t_odom, *odom = bag

@@ -17,7 +17,13 @@ import numpy as np
 
 from diffbot_interception.core.paths.curve import PathCurve
 from diffbot_interception.core.paths.timed import (
-    build_timed_path, lemniscate, pack_path, path_error, path_state, rounded_rectangle)
+    build_timed_path,
+    lemniscate,
+    pack_path,
+    path_error,
+    path_state,
+    rounded_rectangle,
+)
 
 BIG_TARGET = 3.0      # [s]
 SHAPE_TARGET = 0.5    # [s]
@@ -88,6 +94,7 @@ def bench_message() -> list:
     from geometry_msgs.msg import PoseStamped
     from nav_msgs.msg import Path
     from std_msgs.msg import Float64MultiArray
+
     from diffbot_interception.core.params import load_config
     from diffbot_interception.core.reference import build_reference, path_samples
     from diffbot_interception.wire.messages import fill_plan, path_points, plan_of

@@ -140,6 +140,7 @@ def idle_cpu_percent(root: Path, executor: str, seconds: float = 3.0) -> float:
     """CPU [%] of one node process (the controller, lockstep, no inputs) idling ``seconds``:
     does the executor busy-loop with nothing to do?"""
     import psutil
+
     from diffbot_interception.core.params import dump_config, load_config
     from diffbot_interception.testing.graph import start_node, wait_for_text
     params, log = root / f'idle_{executor}.yaml', root / f'idle_{executor}.log'

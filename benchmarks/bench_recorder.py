@@ -145,8 +145,9 @@ def _graph_messages(k, dt):
 
 def measure_bag_size(compression, sim_s=SIM_S, dt=1e-3, max_file_size=0):
     """(bytes per simulated second, messages written per wall second) offline."""
-    from diffbot_interception.bag.writer import BagWriter
     from rclpy.serialization import serialize_message
+
+    from diffbot_interception.bag.writer import BagWriter
     steps = int(round(sim_s / dt))
     encoded = []
     for k in range(steps):

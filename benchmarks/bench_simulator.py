@@ -107,6 +107,7 @@ def measure_throughput(reps=None) -> dict:
 def measure_single_thread(n: int = 300, reps: int = 3) -> float:
     """Throughput at n with numba's pool limited to one thread (the parallel speed-up)."""
     import numba
+
     from diffbot_interception.core.simulate import cost
     cfg, X = _config(), _gains(n)
     before = numba.get_num_threads()
@@ -136,6 +137,7 @@ def measure_feature_costs(n: int = 300, duration: float = 2.0, rounds: int = 5) 
     round-robin rounds (every case once per round, so load changes hit all alike); the
     case 'generic' is the base batch through the loop with every dispatch at run time."""
     import numba
+
     from diffbot_interception.core import rollout
     from diffbot_interception.core.simulate import Timing, batch_arguments, batch_vectors, simulate_vectors
     X = _gains(n)

@@ -82,8 +82,8 @@ def _cluster(n):
 
 
 def run() -> list:
-    from diffbot_interception.studies.run import chunks, run_chunk
     from diffbot_interception.studies.design import load_spec
+    from diffbot_interception.studies.run import chunks, run_chunk
     with tempfile.TemporaryDirectory() as tmp:
         path = Path(tmp) / 'bench.yaml'
         path.write_text(SPEC)

@@ -19,8 +19,8 @@ from typing import Optional, Sequence
 import matplotlib
 
 matplotlib.use('Agg')
-from matplotlib.figure import Figure  # noqa: E402  (after the backend is chosen)
 import numpy as np  # noqa: E402
+from matplotlib.figure import Figure  # noqa: E402  (after the backend is chosen)
 
 DPI = 110
 ZOOM = (0.0, 1.5)  # [s] time window of Figure 8 and of the right column of Figure 9

@@ -10,6 +10,13 @@ after a crash or a full disk (import it from there; it also runs as
 :mod:`.recording` does a live recorder's bookkeeping (with :mod:`.sequences` for
 missed messages and :mod:`.space` for disk space).
 """
-from diffbot_interception.bag.reader import (BagError, RawMessage, TopicInfo,  # noqa: F401
-                     iter_raw, read_metadata, topic_counts, topic_info)
+from diffbot_interception.bag.reader import (  # noqa: F401
+                     BagError,
+                     RawMessage,
+                     TopicInfo,
+                     iter_raw,
+                     read_metadata,
+                     topic_counts,
+                     topic_info,
+)
 from diffbot_interception.bag.writer import DEFAULT_CHUNK_SIZE, BagWriter  # noqa: F401

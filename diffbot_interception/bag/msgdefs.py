@@ -22,8 +22,7 @@ if not os.environ.get('AMENT_PREFIX_PATH'):
     # install has AMENT_PREFIX_PATH set already (DESIGN.md section 5).
     os.environ['AMENT_PREFIX_PATH'] = sys.prefix
 
-from ament_index_python.packages import (  # noqa: E402  (needs the variable above)
-    PackageNotFoundError, get_package_share_directory)
+from ament_index_python.packages import PackageNotFoundError, get_package_share_directory  # noqa: E402  (needs the variable above)
 
 #: The line rosbag2 puts between two definitions (80 ``=``).
 SEPARATOR = '=' * 80

@@ -97,8 +97,7 @@ def load_overrides(path):
 def to_profile(override):
     """Return the ``rclpy.qos.QoSProfile`` of one checked override (rclpy defaults elsewhere)."""
     from rclpy.duration import Duration
-    from rclpy.qos import (DurabilityPolicy, HistoryPolicy, LivelinessPolicy, QoSProfile,
-                           ReliabilityPolicy)
+    from rclpy.qos import DurabilityPolicy, HistoryPolicy, LivelinessPolicy, QoSProfile, ReliabilityPolicy
     enums = {'history': HistoryPolicy, 'reliability': ReliabilityPolicy,
              'durability': DurabilityPolicy, 'liveliness': LivelinessPolicy}
     kwargs = {}

@@ -28,6 +28,7 @@ from diffbot_interception.core.config_gen import field_name
 from diffbot_interception.core.config_types import SECTION_TYPES
 from diffbot_interception.core.spec import SPEC_BY_NAME, SPECS, ParamSpec, defaults
 
+
 class _RosYamlLoader(yaml.SafeLoader):
     """PyYAML's safe loader reading numbers as ROS's params parser does: ``1e-3`` is a float
     (YAML 1.1 wants a dot in it and would make it a string)."""

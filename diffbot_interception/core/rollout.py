@@ -24,11 +24,41 @@ from typing import NamedTuple
 import numpy as np
 
 from diffbot_interception.core._jit import JIT_OPTIONS, kernel, numba
-from diffbot_interception.core.controllers import CODE, FOSMC, HPTC, KANAYAMA, control, fosmc, hptc, kanayama, limit_command
-from diffbot_interception.core.driver import (P_CONTROL_DELAY, P_DELAY, P_MODEL, P_NOISE_TH, P_NOISE_XY, P_ODOM_EVERY,
-                     drive_interval_as, delays, ideal_sensing, odometry)
-from diffbot_interception.core.metrics import (S_DIVERGED, S_E1_L, S_E1_R, S_E2_L, S_E2_R, S_GUARDS, S_N_VALID,
-                      S_NONFINITE, accumulate, accumulate_itse)
+from diffbot_interception.core.controllers import (
+    CODE,
+    FOSMC,
+    HPTC,
+    KANAYAMA,
+    control,
+    fosmc,
+    hptc,
+    kanayama,
+    limit_command,
+)
+from diffbot_interception.core.driver import (
+    P_CONTROL_DELAY,
+    P_DELAY,
+    P_MODEL,
+    P_NOISE_TH,
+    P_NOISE_XY,
+    P_ODOM_EVERY,
+    delays,
+    drive_interval_as,
+    ideal_sensing,
+    odometry,
+)
+from diffbot_interception.core.metrics import (
+    S_DIVERGED,
+    S_E1_L,
+    S_E1_R,
+    S_E2_L,
+    S_E2_R,
+    S_GUARDS,
+    S_N_VALID,
+    S_NONFINITE,
+    accumulate,
+    accumulate_itse,
+)
 from diffbot_interception.core.transform import PREDICTION, STRATEGY_CODE, tracking_error, tracking_error_as
 
 ANY = -1  #: a code the runs of a batch do not share: dispatched per run and step

@@ -20,8 +20,17 @@ import numpy as np
 
 from diffbot_interception.core._jit import numba
 from diffbot_interception.core.driver import history_length
-from diffbot_interception.core.metrics import (N_STATS, S_DIVERGED, S_GUARDS, S_J_OWN, S_J_POSE, S_N_VALID,
-                                               S_NONFINITE, init_stats, stats_metrics)
+from diffbot_interception.core.metrics import (
+    N_STATS,
+    S_DIVERGED,
+    S_GUARDS,
+    S_J_OWN,
+    S_J_POSE,
+    S_N_VALID,
+    S_NONFINITE,
+    init_stats,
+    stats_metrics,
+)
 from diffbot_interception.core.packing import VECTOR_OF, VECTORS, batch_vectors, config_vectors  # noqa: F401
 from diffbot_interception.core.rollout import DIVERGED, NS, run_batch, variant_of  # noqa: F401 (re-export)
 from diffbot_interception.core.timebase import Timing

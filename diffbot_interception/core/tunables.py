@@ -22,6 +22,7 @@ from diffbot_interception.core import dynamics as dyn
 from diffbot_interception.core import transform as tf
 from diffbot_interception.core.spec import CONTROLLERS, SPEC_BY_NAME, STRATEGIES, ParamSpec
 
+
 def _keys(key: str, controllers=CONTROLLERS) -> Mapping[str, str]:
     return {c: key for c in controllers}
 

@@ -21,12 +21,17 @@ import struct
 import time
 
 import foxglove
+from rcl_interfaces.msg import ParameterEvent
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
-from rcl_interfaces.msg import ParameterEvent
 from rosgraph_msgs.msg import Clock
 
-from diffbot_interception.bag.msgdefs import DefinitionNotFoundError, canonical_type, full_definition, message_class
+from diffbot_interception.bag.msgdefs import (
+    DefinitionNotFoundError,
+    canonical_type,
+    full_definition,
+    message_class,
+)
 from diffbot_interception.foxglove.params import to_foxglove
 
 CLOCK = '/clock'

@@ -99,10 +99,10 @@ def main(argv=None) -> int:
         os.nice(args.nice)
     import foxglove
 
-    from diffbot_interception.nodes._common import apply_discovery_defaults, make_executor
-    from diffbot_interception.nodes._lifeline import tie_to_supervisor
     from diffbot_interception.foxglove.bridge import Bridge, Listener
     from diffbot_interception.foxglove.params import ParameterGateway
+    from diffbot_interception.nodes._common import apply_discovery_defaults, make_executor
+    from diffbot_interception.nodes._lifeline import tie_to_supervisor
     apply_discovery_defaults()
     rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
     stop = {'signal': None}

@@ -33,11 +33,11 @@ from rclpy.clock import Clock, ClockType
 from rclpy.parameter import Parameter
 from rclpy.signals import SignalHandlerOptions
 
-from diffbot_interception.core.params import ConfigError
 from diffbot_interception.contract import END_MARK, NODES, ProgressWriter
 from diffbot_interception.contract import PERIOD as PROGRESS_PERIOD
-from diffbot_interception.nodes.process import apply_discovery_defaults, make_executor
+from diffbot_interception.core.params import ConfigError
 from diffbot_interception.nodes.lifeline import tie_to_supervisor
+from diffbot_interception.nodes.process import apply_discovery_defaults, make_executor
 
 SPIN_SLICE = 0.05  # [s] the loop looks at signals, a finished plant and stopped nodes this often
 DRAIN_QUIET, DRAIN_LIMIT = 0.05, 0.5  # [s] the recorder drains until idle this long, at most

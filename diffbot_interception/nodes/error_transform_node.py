@@ -25,17 +25,31 @@ from visualization_msgs.msg import MarkerArray
 
 from diffbot_interception.core.timebase import seconds
 from diffbot_interception.core.trajectories import PATH_START, unicycle_arc
-from diffbot_interception.core.transform import INTERCEPTION, PREDICTION, STRATEGY_CODE, T_H, TANGENT, TRAJECTORY
-from diffbot_interception.core.transform import pack_strategy, tracking_error_aim
-from diffbot_interception.wire import cdr
-from diffbot_interception.wire.messages import plan_of, pose_twist, stamp_ns
+from diffbot_interception.core.transform import (
+    INTERCEPTION,
+    PREDICTION,
+    STRATEGY_CODE,
+    T_H,
+    TANGENT,
+    TRAJECTORY,
+    pack_strategy,
+    tracking_error_aim,
+)
 from diffbot_interception.nodes.base import ConfiguredNode
-from diffbot_interception.nodes.inputs import (STALE, InputGate, InputPolicy, all_finite, input_qos,
-                                               qos_overrides)
+from diffbot_interception.nodes.diagnostics import WARN
+from diffbot_interception.nodes.inputs import (
+    STALE,
+    InputGate,
+    InputPolicy,
+    all_finite,
+    input_qos,
+    qos_overrides,
+)
 from diffbot_interception.nodes.process import run_node
 from diffbot_interception.nodes.topics import DATA_QOS, LATCHED_QOS, WARN_PERIOD
-from diffbot_interception.nodes.diagnostics import WARN
 from diffbot_interception.nodes.viz import RateGate, marker_array
+from diffbot_interception.wire import cdr
+from diffbot_interception.wire.messages import plan_of, pose_twist, stamp_ns
 
 PLAN_WAIT = 2.0  #: [s] (steady clock) lockstep: how long trajectory prediction waits for a plan
 

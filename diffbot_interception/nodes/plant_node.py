@@ -21,20 +21,25 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
-from diffbot_interception.core.driver import drive_interval, history_length, ideal_sensing, odometry, pack_driver
+from diffbot_interception.core.driver import (
+    drive_interval,
+    history_length,
+    ideal_sensing,
+    odometry,
+    pack_driver,
+)
 from diffbot_interception.core.dynamics import pack_dynamics, pack_perturbation, pack_robot, wheel_speeds
 from diffbot_interception.core.timebase import NS_PER_S, Timing, seconds
 from diffbot_interception.core.trajectories import goal_reached, reference_end
-from diffbot_interception.wire import cdr
-from diffbot_interception.wire.messages import plan_of, stamp_ns, twist_of
 from diffbot_interception.nodes.base import ConfiguredNode
-from diffbot_interception.nodes.start_gate import StartGate
+from diffbot_interception.nodes.diagnostics import WARN
 from diffbot_interception.nodes.inputs import all_finite
 from diffbot_interception.nodes.process import run_node
+from diffbot_interception.nodes.start_gate import StartGate
 from diffbot_interception.nodes.topics import DATA_QOS, LATCHED_QOS, WARN_PERIOD
-from diffbot_interception.nodes.diagnostics import WARN
 from diffbot_interception.nodes.viz import OdomTf
-
+from diffbot_interception.wire import cdr
+from diffbot_interception.wire.messages import plan_of, stamp_ns, twist_of
 
 WHEELS = ('right_wheel_joint', 'left_wheel_joint')  # /wheel_states joint names
 PROGRESS_NS = NS_PER_S  # log the scenario time every simulated second

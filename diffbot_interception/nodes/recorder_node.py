@@ -37,9 +37,9 @@ from diffbot_interception.bag.qos import adapt_request_qos, request_refuses
 from diffbot_interception.bag.recording import Recording
 from diffbot_interception.core.params import ConfigError, config_from_flat
 from diffbot_interception.core.spec import SPEC_BY_NAME, SPECS
+from diffbot_interception.nodes import recorder_diagnostics
 from diffbot_interception.nodes.base import GraphNode, _descriptor
 from diffbot_interception.nodes.process import run_node
-from diffbot_interception.nodes import recorder_diagnostics
 
 QUEUE_DEPTH = 1000
 #: Further queued messages taken per callback: rclpy's executor costs ~0.1 ms per

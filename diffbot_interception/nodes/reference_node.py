@@ -25,16 +25,21 @@ from std_msgs.msg import Float64MultiArray, String
 
 from diffbot_interception.core.params import ConfigError
 from diffbot_interception.core.paths.timed import PathError
-from diffbot_interception.core.reference import build_reference, offline_anchor, path_samples, replan_reference
+from diffbot_interception.core.reference import (
+    build_reference,
+    offline_anchor,
+    path_samples,
+    replan_reference,
+)
 from diffbot_interception.core.timebase import ns, seconds
 from diffbot_interception.core.trajectories import goal_reached, reference_end, reference_state
-from diffbot_interception.wire import cdr
-from diffbot_interception.wire.messages import fill_path, fill_plan, path_points, pose_twist, stamp_ns
 from diffbot_interception.nodes.base import ConfiguredNode
 from diffbot_interception.nodes.inputs import all_finite
 from diffbot_interception.nodes.navigations import NavigationLog
 from diffbot_interception.nodes.process import run_node
 from diffbot_interception.nodes.topics import DATA_QOS, LATCHED_QOS
+from diffbot_interception.wire import cdr
+from diffbot_interception.wire.messages import fill_path, fill_plan, path_points, pose_twist, stamp_ns
 
 DISCOVERY_PERIOD = 0.5  #: [s] (steady clock) how often path.topic's publishers are looked at
 WARM_UP = ((0.0, 0.0), (0.5, 0.0), (1.0, 0.2))  #: [m] a path timed once at start, standing

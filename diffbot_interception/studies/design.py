@@ -35,10 +35,10 @@ from typing import Any
 import numpy as np
 import yaml
 
-from diffbot_interception.core.params import ConfigError, check_value, config_from_flat, load_config
-from diffbot_interception.core.spec import CONTROLLERS, SPEC_BY_NAME, STRATEGIES
 from diffbot_interception.core.combos import combo_key
 from diffbot_interception.core.errors import UsageError
+from diffbot_interception.core.params import ConfigError, check_value, config_from_flat, load_config
+from diffbot_interception.core.spec import CONTROLLERS, SPEC_BY_NAME, STRATEGIES
 
 DISTRIBUTIONS = ('uniform', 'normal', 'choice', 'grid')
 TOP_KEYS = ('base', 'combos', 'samples', 'seed', 'vary', 'set', 'design', 'chunk')

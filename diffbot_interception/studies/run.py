@@ -18,12 +18,12 @@ from typing import Callable, Iterable
 
 import numpy as np
 
+from diffbot_interception.core.errors import UsageError
 from diffbot_interception.core.metrics import CHANNELS, SEGMENTS
-from diffbot_interception.core.params import ConfigError
 from diffbot_interception.core.packing import VECTORS, config_vectors
+from diffbot_interception.core.params import ConfigError
 from diffbot_interception.core.simulate import simulate_vectors
 from diffbot_interception.core.timebase import Timing
-from diffbot_interception.core.errors import UsageError
 
 #: the measures of a row, in samples.csv order
 MEASURES = (('J_itse_own', 'J_itse_pose', 'T_c', 'T_c_pose')

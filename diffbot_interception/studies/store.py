@@ -18,8 +18,8 @@ import time
 from pathlib import Path
 
 from diffbot_interception.core.errors import UsageError
-from diffbot_interception.studies.run import MEASURES
 from diffbot_interception.studies.design import NOISE_SEED
+from diffbot_interception.studies.run import MEASURES
 
 HEAD = ('row', 'sample', 'grid_point', 'combo')
 

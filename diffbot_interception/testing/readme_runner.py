@@ -215,8 +215,8 @@ def plan_for(cmd: Command, exe: str, args: list, parsed, ws: Workspace):
     if cmd.argv[:2] == ('ros2', 'run'):
         return short.ParseOnly('ros2 run needs the ros2 CLI of a full ROS 2 install')
     if exe == 'bringup':
-        from diffbot_interception.launch.bringup import ConfigSource, resolve_config
         from diffbot_interception.core.params import ConfigError
+        from diffbot_interception.launch.bringup import ConfigSource, resolve_config
         with contextlib.chdir(ws.root):
             try:
                 cfg = resolve_config(parsed, ConfigSource.read(parsed))

@@ -3,11 +3,22 @@
 Everything lives in ``diffbot_interception.testing`` (shared with the benchmarks); see
 its ``graph`` module for the domains each test file uses and how processes are stopped.
 """
-from diffbot_interception.testing.graph import (GraphProcess, bringup_cmd, claim, gone, graph_env,  # noqa: F401
-                                                next_domain, node_cmd, node_log, run_bringup,
-                                                start_bringup,
-                                                start_node, wait_for_logs, wait_for_text,
-                                                wait_until)
+from diffbot_interception.testing.graph import (  # noqa: F401
+    GraphProcess,
+    bringup_cmd,
+    claim,
+    gone,
+    graph_env,
+    next_domain,
+    node_cmd,
+    node_log,
+    run_bringup,
+    start_bringup,
+    start_node,
+    wait_for_logs,
+    wait_for_text,
+    wait_until,
+)
 from diffbot_interception.testing.listener import Listener  # noqa: F401
 
 #: recorder parameter for tests that count a publisher's data: the graph's own bookkeeping

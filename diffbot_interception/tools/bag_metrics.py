@@ -16,15 +16,15 @@ from pathlib import Path
 
 import numpy as np
 
-from diffbot_interception.wire.bag_messages import iter_decoded
 from diffbot_interception.core.controllers import control, pack_controller
 from diffbot_interception.core.metrics import energy_of_samples, final_stop_time, run_metrics
 from diffbot_interception.core.paths.timed import path_error
 from diffbot_interception.core.timebase import ns, scenario_start_ns, seconds
 from diffbot_interception.core.trajectories import PATH_START, goal_step, reference_end, unicycle_arc
 from diffbot_interception.core.transform import PREDICTION, TANGENT, pack_strategy, tracking_error, wrap_angle
-from diffbot_interception.wire.messages import path_points, plan_of, pose_twist, posture, stamp_ns, twist_of
 from diffbot_interception.tools.simulation import goal_entry
+from diffbot_interception.wire.bag_messages import iter_decoded
+from diffbot_interception.wire.messages import path_points, plan_of, pose_twist, posture, stamp_ns, twist_of
 
 TOPICS = ('/odom', '/reference', '/tracking_error', '/cmd_vel', '/wheel_states')
 #: latched: the reference's path (figures, path error) and plan (future, end of a path)

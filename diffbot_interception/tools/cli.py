@@ -11,9 +11,9 @@ import argparse
 import importlib
 import sys
 
+from diffbot_interception.core.errors import UsageError
 from diffbot_interception.core.params import ConfigError
 from diffbot_interception.core.paths.timed import PathError
-from diffbot_interception.core.errors import UsageError
 
 COMMANDS = tuple(f'diffbot_interception.tools.commands.{name}'
                  for name in ('simulate', 'tune', 'reproduce', 'study', 'report', 'repair',

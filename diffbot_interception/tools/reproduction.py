@@ -18,9 +18,10 @@ from pathlib import Path
 
 import numpy as np
 
+from diffbot_interception.core.combos import HPTC, KEYS, LOS, NAMES, REF, TVR
+from diffbot_interception.core.combos import PAPER_COMBOS as COMBOS
 from diffbot_interception.tools import paper_values as paper
 from diffbot_interception.tools import tuning
-from diffbot_interception.core.combos import HPTC, KEYS, LOS, NAMES, PAPER_COMBOS as COMBOS, REF, TVR
 from diffbot_interception.tools.limits import LIMIT_SETS
 
 TRANSIENT = 2.0  # [s] end of the transient window of the smoothness claim

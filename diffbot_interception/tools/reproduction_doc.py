@@ -7,8 +7,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from diffbot_interception.tools import paper_values as paper
 from diffbot_interception.core.combos import HPTC, KEYS, LOS, NAMES, REF, TVR
+from diffbot_interception.tools import paper_values as paper
 from diffbot_interception.tools.reproduction import TRANSIENT, fmt_value
 
 # --- text output ---------------------------------------------------------------------------

@@ -21,10 +21,11 @@ from typing import Optional, Sequence
 import numpy as np
 
 from diffbot_interception.core import tunables
+from diffbot_interception.core.errors import UsageError
 from diffbot_interception.core.params import dump_config
 from diffbot_interception.core.pso import PSOOptions, PSOResult, particleswarm
 from diffbot_interception.core.simulate import VECTOR_OF, batch_vectors, cost
-from diffbot_interception.core.errors import UsageError
+
 
 @dataclass(frozen=True)
 class Bounds:

@@ -11,13 +11,12 @@ import time
 
 import pytest
 from mcap_ros2.reader import read_ros2_messages
+from test_composed import fault_env
 
 from diffbot_interception.core.params import load_config
 from diffbot_interception.testing.listener import Listener
 from diffbot_interception.testing.rosgraph import gone, next_domain, start_bringup
 from diffbot_interception.testing.standin import LagDriver
-
-from test_composed import fault_env
 
 pytestmark = pytest.mark.timeout(150)
 #: a core function the error transform calls on each /odom (realtime), bound at import

@@ -111,8 +111,9 @@ def test_a_busy_composed_graph_keeps_beating_for_the_stall_watch(tmp_path):
     must still reach bringup's stall watch while it steps (before the fix the beats stopped
     for as long as the chain ran: the 60-minute soak was ended as stalled after 20 s)."""
     import json
-    from diffbot_interception.core.params import dump_config, load_config
+
     from diffbot_interception.contract import ENV
+    from diffbot_interception.core.params import dump_config, load_config
     from diffbot_interception.testing.rosgraph import GraphProcess, next_domain
     params, beats = tmp_path / 'params.yaml', tmp_path / 'progress'
     beats.mkdir()

@@ -12,14 +12,14 @@ from nav_msgs.msg import Odometry
 from rclpy.parameter import Parameter
 from visualization_msgs.msg import Marker
 
-from diffbot_interception.wire.messages import quaternion_from_yaw, set_stamp, yaw_from_quaternion
+from diffbot_interception.launch.status_log import StatusLog
 from diffbot_interception.nodes import viz
 from diffbot_interception.nodes.controller_node import ControllerNode
 from diffbot_interception.nodes.diagnostics import ERROR, OK, WARN
 from diffbot_interception.nodes.plant_node import PlantNode
 from diffbot_interception.nodes.recorder_node import RecorderNode
-from diffbot_interception.launch.status_log import StatusLog
 from diffbot_interception.testing.rosgraph import next_domain
+from diffbot_interception.wire.messages import quaternion_from_yaw, set_stamp, yaw_from_quaternion
 
 
 @pytest.fixture

@@ -262,6 +262,7 @@ def test_no_plant_real_driver_closes_the_loop_and_survives_odometry_loss(tmp_pat
 
 def test_killed_recorder_stops_the_run_and_its_bag_is_repairable(tmp_path):
     from mcap_ros2.reader import read_ros2_messages
+
     from diffbot_interception.testing.rosgraph import gone, start_bringup, wait_for_logs, wait_until
     out = tmp_path / 'run'
     mcap = out / 'bag' / 'bag_0.mcap'
@@ -300,8 +301,9 @@ def test_unwritable_bag_path_keeps_the_control_loop_going(tmp_path):
 
 def test_singular_scenarios_give_finite_commands_and_count_guards(tmp_path):
     import json
-    from diffbot_interception.testing.rosgraph import run_bringup
+
     from diffbot_interception.core.simulate import simulate
+    from diffbot_interception.testing.rosgraph import run_bringup
     # FOSMC with Table 2's lambdas crosses x_e = -lambda3/lambda2 near t = 0.13 s
     cfg = load_config(None, {'strategy.name': 'reference'})
     sim = simulate(cfg)
@@ -323,8 +325,9 @@ def test_singular_scenarios_give_finite_commands_and_count_guards(tmp_path):
 
 def test_command_limits_clip_the_fosmc_singular_spikes(tmp_path):
     from mcap_ros2.reader import read_ros2_messages
-    from diffbot_interception.testing.rosgraph import run_bringup
+
     from diffbot_interception.core.simulate import simulate
+    from diffbot_interception.testing.rosgraph import run_bringup
     limits = {'limits.v_max': 6.0, 'limits.w_max': 20.0, 'limits.a_max': 400.0,
               'limits.alpha_max': 4000.0}
     free = simulate(load_config(None, {'strategy.name': 'reference', 'scenario.duration': 1.0}))

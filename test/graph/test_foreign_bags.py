@@ -17,8 +17,8 @@ from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.typesys import Stores, get_typestore
 
 from diffbot_interception.bag import reader
-from diffbot_interception.wire.bag_messages import iter_decoded
 from diffbot_interception.testing.rosgraph import Listener, next_domain
+from diffbot_interception.wire.bag_messages import iter_decoded
 
 pytestmark = pytest.mark.timeout(120)
 REPLAY = [sys.executable, '-m', 'diffbot_interception.nodes.replay']

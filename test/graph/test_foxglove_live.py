@@ -11,7 +11,6 @@ protocol's time from /clock.
 import math
 import threading
 import time
-
 from pathlib import Path
 
 import pytest
@@ -19,11 +18,11 @@ import yaml
 from mcap.reader import make_reader
 from rclpy.parameter import Parameter
 from rclpy.parameter_client import AsyncParameterClient
+from test_foxglove_layout import GRAPH_TOPICS
 
 from diffbot_interception.bag.msgdefs import full_definition
 from diffbot_interception.testing.foxglove_node import ensure_client, run_client, wait_for_bridge
 from diffbot_interception.testing.rosgraph import Listener, next_domain, start_bringup
-from test_foxglove_layout import GRAPH_TOPICS
 
 DT_CONTROL = 0.01  # [s] 100 Hz: /odom (ros.odom_rate 0), /tracking_error, /cmd_vel
 VIZ_RATE = 20.0  # [Hz] /markers (ros.viz_rate)

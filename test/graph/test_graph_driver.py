@@ -5,11 +5,11 @@ offline simulator to 1e-9 on every state at every step, with every new model ena
 The bag is read back with mcap_ros2 (an independent decoder).
 """
 import numpy as np
+from test_graph import _odom
 
 from diffbot_interception.core.params import load_config
 from diffbot_interception.core.simulate import simulate
 from diffbot_interception.testing.rosgraph import run_bringup
-from test_graph import _odom
 
 REALISTIC = ('plant.model=velocity_lag', 'plant.tau_v=0.05', 'plant.tau_w=0.03',
              'plant.delay=0.003', 'plant.v_max=6.0', 'plant.a_max=30.0', 'plant.alpha_max=60.0',

@@ -16,8 +16,6 @@ import time
 from pathlib import Path
 
 import numpy as np
-
-from diffbot_interception.testing import standin_planner
 import pytest
 from mcap_ros2.reader import read_ros2_messages
 
@@ -26,6 +24,7 @@ from diffbot_interception.core.paths.timed import lemniscate, rounded_rectangle
 from diffbot_interception.core.reference import build_reference
 from diffbot_interception.core.simulate import simulate
 from diffbot_interception.core.trajectories import goal_step, reference_end
+from diffbot_interception.testing import standin_planner
 from diffbot_interception.testing.rosgraph import graph_env, next_domain, node_log, run_bringup
 
 PLANNER = Path(standin_planner.__file__)

@@ -24,11 +24,10 @@ from diffbot_interception.core.params import load_config
 from diffbot_interception.core.simulate import simulate
 from diffbot_interception.core.timebase import Timing
 from diffbot_interception.core.trajectories import pack_trajectory
-from diffbot_interception.core.transform import (
-    pack_strategy, strategy_aim, tracking_error, wrap_angle)
-from diffbot_interception.wire.messages import pose_twist, posture, stamp_ns, twist_of, yaw_from_quaternion
+from diffbot_interception.core.transform import pack_strategy, strategy_aim, tracking_error, wrap_angle
 from diffbot_interception.testing.livegraph import NEW_GAINS, call, event_stamp, series, statuses, switch_time
 from diffbot_interception.testing.rosgraph import Listener, next_domain, start_bringup
+from diffbot_interception.wire.messages import pose_twist, posture, stamp_ns, twist_of, yaw_from_quaternion
 
 NODES = ('controller', 'error_transform', 'plant', 'reference', 'recorder')
 BEST_EFFORT = QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT)

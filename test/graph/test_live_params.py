@@ -11,12 +11,12 @@ from rclpy.parameter import Parameter
 
 from diffbot_interception.core.controllers import control, pack_controller
 from diffbot_interception.core.spec import SPECS
-from diffbot_interception.wire.messages import quaternion_from_yaw, set_stamp
 from diffbot_interception.nodes.controller_node import ControllerNode
 from diffbot_interception.nodes.error_transform_node import ErrorTransformNode
 from diffbot_interception.nodes.plant_node import PlantNode
 from diffbot_interception.nodes.reference_node import ReferenceNode
 from diffbot_interception.testing.rosgraph import next_domain
+from diffbot_interception.wire.messages import quaternion_from_yaw, set_stamp
 
 CLASSES = (ReferenceNode, ErrorTransformNode, ControllerNode, PlantNode)
 

@@ -18,9 +18,9 @@ from rclpy.parameter_client import AsyncParameterClient
 
 from diffbot_interception.core.controllers import control, pack_controller
 from diffbot_interception.core.params import load_config
-from diffbot_interception.wire.messages import posture, stamp_ns, twist_of
 from diffbot_interception.testing.livegraph import NEW_GAINS, call, series, statuses, switch_time
 from diffbot_interception.testing.rosgraph import Listener, next_domain, start_bringup
+from diffbot_interception.wire.messages import posture, stamp_ns, twist_of
 
 
 @pytest.fixture(scope='module')

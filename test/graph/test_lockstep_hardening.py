@@ -21,8 +21,17 @@ from mcap_ros2.reader import read_ros2_messages
 from diffbot_interception.core.params import load_config
 from diffbot_interception.core.simulate import simulate
 from diffbot_interception.launch.supervisor import RECORDER_GRACE
-from diffbot_interception.testing.rosgraph import (Listener, bringup_cmd, gone, graph_env, next_domain, node_pids, run_bringup,
-                      start_bringup, wait_for_logs)
+from diffbot_interception.testing.rosgraph import (
+    Listener,
+    bringup_cmd,
+    gone,
+    graph_env,
+    next_domain,
+    node_pids,
+    run_bringup,
+    start_bringup,
+    wait_for_logs,
+)
 from diffbot_interception.testing.standin import LagDriver
 
 LIMITS = ('limits.v_max=6.0', 'limits.w_max=20.0', 'limits.a_max=400.0', 'limits.alpha_max=4000.0')

@@ -5,8 +5,8 @@ from pathlib import Path
 import pytest
 
 from diffbot_interception.core.spec import SPECS
-from diffbot_interception.tools.readme_table import END, START, param_table
 from diffbot_interception.testing.rosgraph import next_domain
+from diffbot_interception.tools.readme_table import END, START, param_table
 
 REPO = Path(__file__).resolve().parents[2]
 README = (REPO / 'README.md').read_text()

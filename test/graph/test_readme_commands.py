@@ -28,8 +28,16 @@ import re
 
 import pytest
 
-from diffbot_interception.testing.readme_commands import (EXTERNAL, REPO, Command, classify, fenced_commands, inline_commands,
-                             program_name, readme_commands)
+from diffbot_interception.testing.readme_commands import (
+    EXTERNAL,
+    REPO,
+    Command,
+    classify,
+    fenced_commands,
+    inline_commands,
+    program_name,
+    readme_commands,
+)
 from diffbot_interception.testing.readme_runner import Workspace, names_exist, parse, run_ours
 
 pytestmark = pytest.mark.timeout(150)

@@ -15,15 +15,15 @@ import sys
 import pytest
 import yaml
 from mcap_ros2.reader import read_ros2_messages
+from test_recorder_graph import recorder_args, stop
 
 from diffbot_interception.bag.reader import has_summary
 from diffbot_interception.bag.space import free_bytes
 from diffbot_interception.core.metrics import run_metrics
 from diffbot_interception.core.params import load_config
 from diffbot_interception.core.simulate import simulate
+from diffbot_interception.testing.rosgraph import next_domain, node_log, run_bringup
 from diffbot_interception.tools.bag_metrics import report_bag
-from diffbot_interception.testing.rosgraph import node_log, run_bringup, next_domain
-from test_recorder_graph import recorder_args, stop
 
 
 def odom_steps(files):

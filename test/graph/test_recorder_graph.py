@@ -122,8 +122,8 @@ def test_recorded_counts_equal_sent(spawn, tmp_path):
 
 def test_sigkill_then_repair_keeps_complete_chunks(spawn, tmp_path):
     domain = next_domain()
-    from mcap.stream_reader import StreamReader
     from mcap.records import Message
+    from mcap.stream_reader import StreamReader
 
     from diffbot_interception.bag.repair import repair_bag
     bag = tmp_path / 'bag'

@@ -20,12 +20,17 @@ from std_msgs.msg import Float64MultiArray
 from diffbot_interception.core.controllers import control, pack_controller
 from diffbot_interception.core.params import dump_config, load_config
 from diffbot_interception.core.reference import build_reference
-from diffbot_interception.core.trajectories import (ANCHOR_THETA, ANCHOR_X, ANCHOR_Y, PATH_START,
-                                                    anchor_motion, reference_state)
-from diffbot_interception.core.transform import (PREDICTION, TANGENT, TRAJECTORY, pack_strategy,
-                                                 tracking_error)
-from diffbot_interception.wire.messages import fill_plan, fill_pose_twist, plan_of, posture, set_stamp
+from diffbot_interception.core.trajectories import (
+    ANCHOR_THETA,
+    ANCHOR_X,
+    ANCHOR_Y,
+    PATH_START,
+    anchor_motion,
+    reference_state,
+)
+from diffbot_interception.core.transform import PREDICTION, TANGENT, TRAJECTORY, pack_strategy, tracking_error
 from diffbot_interception.testing.rosgraph import Listener, graph_env, next_domain
+from diffbot_interception.wire.messages import fill_plan, fill_pose_twist, plan_of, posture, set_stamp
 
 LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                      durability=DurabilityPolicy.TRANSIENT_LOCAL)

@@ -20,8 +20,8 @@ from rosgraph_msgs.msg import Clock
 from diffbot_interception.bag import msgdefs, qos, reader
 from diffbot_interception.bag.writer import BagWriter
 from diffbot_interception.nodes import replay
-from diffbot_interception.wire.bag_messages import deserialize, iter_decoded
 from diffbot_interception.testing.rosgraph import DATA_ONLY, next_domain
+from diffbot_interception.wire.bag_messages import deserialize, iter_decoded
 
 PUBLISHER = str(Path(__file__).with_name('test_recorder_graph.py'))
 # graph tests: a few seconds alone; a hang fails the test, not the run

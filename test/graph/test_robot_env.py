@@ -17,10 +17,15 @@ import pytest
 from geometry_msgs.msg import TwistStamped
 from mcap_ros2.reader import read_ros2_messages
 
-from diffbot_interception.core.params import load_config
 from diffbot_interception.contract import ArgumentError, check_qos_override
-from diffbot_interception.launch.rosenv import (normalise_namespace, parse_remap, resolve_environment,
-                                                resolve_topic, ros_arguments)
+from diffbot_interception.core.params import load_config
+from diffbot_interception.launch.rosenv import (
+    normalise_namespace,
+    parse_remap,
+    resolve_environment,
+    resolve_topic,
+    ros_arguments,
+)
 from diffbot_interception.testing.rosgraph import Listener, graph_env, next_domain, node_pids, start_bringup
 from diffbot_interception.testing.standin import LagDriver
 

@@ -3,10 +3,10 @@ first, metadata and size counting what is kept; read back with mcap_ros2."""
 import os
 
 import pytest
+from test_bag_split import T0, decoded, metadata, odom
 
 from diffbot_interception.bag import reader
 from diffbot_interception.bag.writer import BagWriter
-from test_bag_split import T0, decoded, metadata, odom
 
 
 def write(bag, **kwargs):

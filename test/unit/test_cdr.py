@@ -105,6 +105,7 @@ def test_joint_state_view_equals_rclpy():
 
 def _encoded_cases():
     from sensor_msgs.msg import JointState
+
     from diffbot_interception.wire import cdr
     from diffbot_interception.wire.messages import fill_pose_twist, quaternion_from_yaw, set_stamp, set_time
     rng = random.Random(3)

@@ -15,14 +15,24 @@ import sys
 import numba
 import numpy as np
 import pytest
-from hypothesis import given, settings, strategies as st
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
-from diffbot_interception.core import angles, controllers as ctl
-from diffbot_interception.core import (driver, dynamics, metrics, rollout, simulate as sim, trajectories,
-                                       transform, velocity_lag)
-from diffbot_interception.core.paths import timed as path
+from diffbot_interception.core import (
+    angles,
+    driver,
+    dynamics,
+    metrics,
+    rollout,
+    trajectories,
+    transform,
+    velocity_lag,
+)
+from diffbot_interception.core import controllers as ctl
+from diffbot_interception.core import simulate as sim
 from diffbot_interception.core.controllers import control, pack_controller
 from diffbot_interception.core.params import load_config
+from diffbot_interception.core.paths import timed as path
 from diffbot_interception.core.simulate import simulate
 from diffbot_interception.core.timebase import Timing
 from diffbot_interception.core.trajectories import pack_trajectory, reference_state

@@ -14,16 +14,24 @@ import numpy as np
 import pytest
 from geometry_msgs.msg import Twist, TwistStamped
 from nav_msgs.msg import Odometry
+from test_sysid import LIMITED, NOISE, PNG_MAGIC, profile, standin
 
 from diffbot_interception.bag.writer import BagWriter
 from diffbot_interception.core.params import ConfigError, load_config
+from diffbot_interception.identification.bag_data import (
+    HEADER,
+    LOG,
+    BagContentError,
+    identify_recording,
+    read_recording,
+)
+from diffbot_interception.identification.profile import (
+    identified_params_file,
+    read_identified,
+    robot_scenario,
+)
 from diffbot_interception.identification.sysid import identify
 from diffbot_interception.wire.messages import fill_pose_twist, set_stamp
-from diffbot_interception.identification.bag_data import (
-    HEADER, LOG, BagContentError, identify_recording, read_recording)
-from diffbot_interception.identification.profile import (
-    identified_params_file, read_identified, robot_scenario)
-from test_sysid import LIMITED, NOISE, PNG_MAGIC, profile, standin
 
 T0 = 1_765_000_000_000_000_000  # [ns] epoch stamps, as a robot's wall clock gives
 CMD_LAG, ODOM_LAG = 1_000_000, 2_000_000  # [ns] from stamp to the recorder's receive time

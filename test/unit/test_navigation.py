@@ -3,8 +3,13 @@ import math
 
 import numpy as np
 
-from diffbot_interception.core.navigation import (GoalChecker, NavigationStats, ProgressChecker,
-                                                  check_path, remaining_length)
+from diffbot_interception.core.navigation import (
+    GoalChecker,
+    NavigationStats,
+    ProgressChecker,
+    check_path,
+    remaining_length,
+)
 
 LINE = [[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [2.0, 0.0, 0.0]]
 

@@ -6,10 +6,10 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from hypothesis import given, settings, strategies as st
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
-from diffbot_interception.core.params import (
-    Config, ConfigError, config_from_flat, dump_config, load_config)
+from diffbot_interception.core.params import Config, ConfigError, config_from_flat, dump_config, load_config
 from diffbot_interception.core.spec import SPEC_BY_NAME, SPECS, defaults
 
 

@@ -11,10 +11,18 @@ import math
 import numba
 import numpy as np
 import pytest
-from hypothesis import given, settings, strategies as st
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from diffbot_interception.core.paths.timed import (
-    build_timed_path, lemniscate, pack_path, path_error, path_state, replan, rounded_rectangle)
+    build_timed_path,
+    lemniscate,
+    pack_path,
+    path_error,
+    path_state,
+    replan,
+    rounded_rectangle,
+)
 from diffbot_interception.core.paths.timing import speed_profile
 
 A_LAT, A_MAX, W_MAX = 1.0, 0.5, 2.0

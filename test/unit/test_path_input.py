@@ -4,12 +4,19 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import given, settings, strategies as st
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from diffbot_interception.core.paths.timed import (
-    PathError, build_timed_path, clean_waypoints, lemniscate, pack_path, path_error, read_waypoints,
-    rounded_rectangle)
-
+    PathError,
+    build_timed_path,
+    clean_waypoints,
+    lemniscate,
+    pack_path,
+    path_error,
+    read_waypoints,
+    rounded_rectangle,
+)
 
 # --- bad input -----------------------------------------------------------------------------
 

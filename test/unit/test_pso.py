@@ -3,11 +3,18 @@ import time
 
 import numpy as np
 import pytest
-from hypothesis import given, settings, strategies as st
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from diffbot_interception.core.pso import (
-    STOP_REASONS, PSOOptions, PSOResult, _neighbourhood_best, enforce_bounds,
-    particleswarm, velocity_update)
+    STOP_REASONS,
+    PSOOptions,
+    PSOResult,
+    _neighbourhood_best,
+    enforce_bounds,
+    particleswarm,
+    velocity_update,
+)
 
 
 def sphere(X):

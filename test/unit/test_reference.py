@@ -14,13 +14,30 @@ import pytest
 
 from diffbot_interception.core.metrics import final_stop_time
 from diffbot_interception.core.params import load_config
-from diffbot_interception.core.paths.timed import (build_timed_path, lemniscate, pack_path, path_state,
-                                            rounded_rectangle)
-from diffbot_interception.core.reference import (build_reference, offline_anchor, path_samples,
-                                                 reference_polyline, replan_reference)
+from diffbot_interception.core.paths.timed import (
+    build_timed_path,
+    lemniscate,
+    pack_path,
+    path_state,
+    rounded_rectangle,
+)
+from diffbot_interception.core.reference import (
+    build_reference,
+    offline_anchor,
+    path_samples,
+    reference_polyline,
+    replan_reference,
+)
 from diffbot_interception.core.simulate import simulate
-from diffbot_interception.core.trajectories import (ANCHORED, PATH_START, goal_reached, goal_step,
-                                                    reference_end, reference_state, unicycle_arc)
+from diffbot_interception.core.trajectories import (
+    ANCHORED,
+    PATH_START,
+    goal_reached,
+    goal_step,
+    reference_end,
+    reference_state,
+    unicycle_arc,
+)
 from diffbot_interception.core.transform import desired_orientation
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -123,6 +140,7 @@ def test_replan_continues_the_speed_and_restarts_nearest_the_robot():
 
 def test_plan_message_round_trip():
     from std_msgs.msg import Float64MultiArray
+
     from diffbot_interception.wire.messages import fill_plan, plan_of
     tp = build_reference(path_cfg(), lemniscate(2.0, 100)).tp
     msg = Float64MultiArray()

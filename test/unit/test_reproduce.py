@@ -13,7 +13,8 @@ import pytest
 
 from diffbot_interception.core.params import load_config
 from diffbot_interception.core.simulate import simulate
-from diffbot_interception.tools import paper_values, reproduction as rc, tuning
+from diffbot_interception.tools import paper_values, tuning
+from diffbot_interception.tools import reproduction as rc
 
 ROOT = Path(__file__).resolve().parents[2]
 CONFIG = ROOT / 'config' / 'paper_circle.yaml'

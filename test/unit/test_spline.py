@@ -5,8 +5,8 @@ import math
 import numpy as np
 import pytest
 
-from diffbot_interception.core.paths.timed import lemniscate
 from diffbot_interception.core.paths.spline import curvature, curvature_rate, fit_spline, spline_eval
+from diffbot_interception.core.paths.timed import lemniscate
 
 
 def dense_not_a_knot(u, y):

@@ -15,11 +15,17 @@ import numpy as np
 import pytest
 
 from diffbot_interception.identification import excitation as exc
+from diffbot_interception.identification.figure import write_identification_figure
 from diffbot_interception.identification.lagfit import nelder_mead
 from diffbot_interception.identification.sysid import (
-    InsufficientExcitation, excitation_ok, excitation_profile, identification_params,
-    identify, odometry_stats, simulate_lag)
-from diffbot_interception.identification.figure import write_identification_figure
+    InsufficientExcitation,
+    excitation_ok,
+    excitation_profile,
+    identification_params,
+    identify,
+    odometry_stats,
+    simulate_lag,
+)
 
 H = 1e-3  # [s] stand-in grid
 ODOM_DT = 0.01  # [s] 100 Hz odometry

@@ -11,11 +11,11 @@ import numpy as np
 import pytest
 
 from diffbot_interception.core import tunables
+from diffbot_interception.core.errors import UsageError
 from diffbot_interception.core.params import dump_config, load_config
 from diffbot_interception.core.simulate import cost, simulate
 from diffbot_interception.core.spec import SPEC_BY_NAME
 from diffbot_interception.tools import tuning
-from diffbot_interception.core.errors import UsageError
 
 ROOT = Path(__file__).resolve().parents[2]
 CONFIG = ROOT / 'config' / 'paper_circle.yaml'
@@ -225,8 +225,9 @@ def robot_yaml(tmp_path_factory):
     """An identified robot's params file as ``diffbot identify`` writes it without --config
     (the fit of test_sysid's stand-in: 50/80 ms lags, 0.4 m/s, 4 rad/s^2, 100 Hz odometry)."""
     from test_sysid import LIMITED, NOISE, profile, standin
-    from diffbot_interception.identification.sysid import identify
+
     from diffbot_interception.identification.profile import identified_params_file
+    from diffbot_interception.identification.sysid import identify
     cmd = profile(20.0)
     odom = standin(*cmd, LIMITED, NOISE, seed=5)
     ident = identify(*cmd, *(odom[k] for k in ('t', 'x', 'y', 'theta', 'v', 'w')))

@@ -42,20 +42,80 @@ import math
 import numpy as np
 
 from diffbot_interception.core._jit import JIT_OPTIONS, kernel, numba
-from diffbot_interception.core.followers.mppi_critics import (furthest_reached, goal_cost, path_align_cost, path_angle_cost,
-                           path_follow_cost, pose_point_angle)
-from diffbot_interception.core.followers.mppi_params import (A_CALLS, A_GOAL_XY, A_INDEX, A_NOISE_READY, A_RNG_HI, A_RNG_LO,
-                          A_SENT, AL_ENABLED, AL_OFFSET, AL_ORIENTATIONS, AL_POWER, AL_STEP,
-                          AL_THRESHOLD, AL_WEIGHT, BATCH_SIZE, N_AUX, S_STRIDED, TIME_STEPS, AX_MAX, AX_MIN, AZ_MAX, G_POWER, G_THRESHOLD, G_WEIGHT, GAMMA,
-                          ITERATION_COUNT, MAX_SEARCH_DIST, MODEL_DELAY, MODEL_DT, MODEL_TAU_V,
-                          MODEL_TAU_W, PA_MAX_ANGLE, PA_MODE, PA_OFFSET, PA_POWER, PA_THRESHOLD,
-                          PA_WEIGHT, PF_OFFSET, PF_POWER, PF_THRESHOLD, PF_WEIGHT, PRUNE_DISTANCE,
-                          REGENERATE_NOISES, SENT_LEN, SHIFT, TEMPERATURE, VX_MAX, VX_MIN,
-                          VX_STD, WZ_MAX, WZ_STD, XY_GOAL_TOL, YAW_GOAL_TOL)
+from diffbot_interception.core.followers.mppi_critics import (
+    furthest_reached,
+    goal_cost,
+    path_align_cost,
+    path_angle_cost,
+    path_follow_cost,
+    pose_point_angle,
+)
+from diffbot_interception.core.followers.mppi_params import (
+    A_CALLS,
+    A_GOAL_XY,
+    A_INDEX,
+    A_NOISE_READY,
+    A_RNG_HI,
+    A_RNG_LO,
+    A_SENT,
+    AL_ENABLED,
+    AL_OFFSET,
+    AL_ORIENTATIONS,
+    AL_POWER,
+    AL_STEP,
+    AL_THRESHOLD,
+    AL_WEIGHT,
+    AX_MAX,
+    AX_MIN,
+    AZ_MAX,
+    BATCH_SIZE,
+    G_POWER,
+    G_THRESHOLD,
+    G_WEIGHT,
+    GAMMA,
+    ITERATION_COUNT,
+    MAX_SEARCH_DIST,
+    MODEL_DELAY,
+    MODEL_DT,
+    MODEL_TAU_V,
+    MODEL_TAU_W,
+    N_AUX,
+    PA_MAX_ANGLE,
+    PA_MODE,
+    PA_OFFSET,
+    PA_POWER,
+    PA_THRESHOLD,
+    PA_WEIGHT,
+    PF_OFFSET,
+    PF_POWER,
+    PF_THRESHOLD,
+    PF_WEIGHT,
+    PRUNE_DISTANCE,
+    REGENERATE_NOISES,
+    S_STRIDED,
+    SENT_LEN,
+    SHIFT,
+    TEMPERATURE,
+    TIME_STEPS,
+    VX_MAX,
+    VX_MIN,
+    VX_STD,
+    WZ_MAX,
+    WZ_STD,
+    XY_GOAL_TOL,
+    YAW_GOAL_TOL,
+    mppi_scratch,
+    mppi_state,
+)
 from diffbot_interception.core.followers.mppi_rollout import rollout_lag, rollout_nav2, savitzky_golay
-from diffbot_interception.core.followers.mppi_params import mppi_scratch, mppi_state
-from diffbot_interception.core.followers.path_follow import (FOLLOWING, GOAL_REACHED, NO_VALID_CONTROL, closest_index,
-                          first_after_distance, goal_check)
+from diffbot_interception.core.followers.path_follow import (
+    FOLLOWING,
+    GOAL_REACHED,
+    NO_VALID_CONTROL,
+    closest_index,
+    first_after_distance,
+    goal_check,
+)
 
 
 def _njit(fn):

@@ -15,8 +15,20 @@ from __future__ import annotations
 import math
 
 from diffbot_interception.core._jit import JIT_OPTIONS, kernel, numba
-from diffbot_interception.core.followers.mppi_params import (A_HIST, A_SENT, AL_STEP, AX_MAX, AX_MIN, AZ_MAX, MODEL_DELAY,
-                          MODEL_DT, MODEL_TAU_V, MODEL_TAU_W, S_STRIDED, SENT_LEN)
+from diffbot_interception.core.followers.mppi_params import (
+    A_HIST,
+    A_SENT,
+    AL_STEP,
+    AX_MAX,
+    AX_MIN,
+    AZ_MAX,
+    MODEL_DELAY,
+    MODEL_DT,
+    MODEL_TAU_V,
+    MODEL_TAU_W,
+    S_STRIDED,
+    SENT_LEN,
+)
 from diffbot_interception.core.velocity_lag import lag_segment
 
 NAN = math.nan

@@ -22,8 +22,8 @@ import math
 
 import numpy as np
 
-from diffbot_interception.core.paths.timing import MAX_FINE, arc_length, curvature_speed_cap, fine_parameters
 from diffbot_interception.core.paths.spline import PlanarSpline, curvature, fit_spline, spline_eval
+from diffbot_interception.core.paths.timing import MAX_FINE, arc_length, curvature_speed_cap, fine_parameters
 
 MAX_TURN = 0.01    #: grid intervals turning more than this [rad] are split (up to REFINE_ROUNDS)
 REFINE_ROUNDS = 8  #: each splits an interval in 8: 8^8 covers hairpins down to ~1e-9 of a step

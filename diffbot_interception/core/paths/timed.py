@@ -22,12 +22,18 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from diffbot_interception.core._jit import kernel
-from diffbot_interception.core.paths.curve import PathCurve
-from diffbot_interception.core.paths.timing import sample_profile, speed_profile
-from diffbot_interception.core.paths.spline import curvature, curvature_rate, tangent_heading
 from diffbot_interception.core.angles import wrap_angle
+from diffbot_interception.core.paths.curve import PathCurve
+from diffbot_interception.core.paths.spline import curvature, curvature_rate, tangent_heading
+from diffbot_interception.core.paths.timing import sample_profile, speed_profile
 from diffbot_interception.core.paths.waypoints import (  # noqa: F401  (re-exported: the path API is this module)
-    PathError, clean_waypoints, lemniscate, read_waypoints, rounded_rectangle, thin_waypoints)
+    PathError,
+    clean_waypoints,
+    lemniscate,
+    read_waypoints,
+    rounded_rectangle,
+    thin_waypoints,
+)
 
 MAX_LATERAL_ACCEL = 1.0  #: default ``path.max_lateral_accel`` [m/s^2]
 MAX_ACCEL = 0.5          #: default ``path.max_accel`` [m/s^2]

@@ -3,8 +3,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from diffbot_interception.core.params import default_config_path, load_config
 from diffbot_interception.core.errors import UsageError
+from diffbot_interception.core.params import default_config_path, load_config
 
 
 def add_parser(sub) -> None:

@@ -11,14 +11,14 @@ import time
 from datetime import datetime, timezone
 from pathlib import Path
 
-from diffbot_interception.core.params import default_config_path, load_config
-from diffbot_interception.tools import reproduction as rp
 from diffbot_interception.core.combos import KEYS
 from diffbot_interception.core.errors import UsageError
+from diffbot_interception.core.params import default_config_path, load_config
+from diffbot_interception.tools import reproduction as rp
 from diffbot_interception.tools.limits import LIMIT_SETS
+from diffbot_interception.tools.reproduction import QUICK
 from diffbot_interception.tools.reproduction_doc import reproduction_markdown, summary_text
 from diffbot_interception.tools.results import format_table, to_json_value, write_metrics
-from diffbot_interception.tools.reproduction import QUICK
 from diffbot_interception.tools.simulation import path_overrides
 
 DESCRIPTION = """\

@@ -102,11 +102,11 @@ def _missing(spec, failed, all_chunks) -> str:
 
 def run(args) -> int:
     """Entry of ``diffbot study``; returns the exit code."""
-    from diffbot_interception.studies.figures import write_figures
-    from diffbot_interception.studies.summary import build_summary, study_markdown
-    from diffbot_interception.studies.run import chunks, run_dask, run_local
     from diffbot_interception.studies.design import load_spec
-    from diffbot_interception.studies.store import StudyProgress, StudyDir
+    from diffbot_interception.studies.figures import write_figures
+    from diffbot_interception.studies.run import chunks, run_dask, run_local
+    from diffbot_interception.studies.store import StudyDir, StudyProgress
+    from diffbot_interception.studies.summary import build_summary, study_markdown
     spec = load_spec(args.spec)
     stamp = datetime.now(timezone.utc)
     out = args.out or Path('runs') / f'{stamp:%Y%m%dT%H%M%SZ}_study_{args.spec.stem}'
