@@ -305,7 +305,7 @@ def supervise(cfg, args, procs, env):
 def finish_run(cfg, run_dir: Path, args, topics=None) -> int:
     """Report on the bag: metrics.json, figures, the printed table."""
     if args.excite:
-        return excite.finish(run_dir, args)
+        return excite.finish(run_dir, args, topics)
     if args.no_record:
         print(f'bringup: done (no recording); run directory {run_dir}')
         return 0

@@ -42,7 +42,8 @@ def node_args(args) -> list[str]:
     """The excite node's own flags (after the ROS arguments' end, ``--``)."""
     return ['--', '--duration', repr(duration(args)), '--v-max', repr(float(args.v_max)),
             '--w-max', repr(float(args.w_max)), '--rate', repr(RATE), '--wait-subscribers',
-            '1' if args.no_record else '2', '--wait-timeout', repr(WAIT_TIMEOUT)]
+            '1' if args.no_record else '2', '--wait-odom', '0' if args.no_record else '1',
+            '--wait-timeout', repr(WAIT_TIMEOUT)]
 
 
 def check(args) -> None:
@@ -73,25 +74,39 @@ def wall_limit(args) -> float:
     return WAIT_TIMEOUT + duration(args) + 30.0
 
 
-def finish(run_dir: Path, args) -> int:
-    """Say where the bag is and what to run next; 1 if it lacks /cmd_vel or /odom."""
+def finish(run_dir: Path, args, topics=None) -> int:
+    """Say where the bag is and what to run next; 1 if it lacks the driver's command or
+    odometry topic.  ``topics``: ``{name as the nodes give it: resolved name}`` (bringup's
+    namespace and remaps); the bag holds the resolved names, and the printed ``next:``
+    line names them when they are not /cmd_vel and /odom."""
     print(f'bringup: excitation: {duration(args):g} s of steps and chirps, |v| <= '
           f'{args.v_max:g} m/s, |omega| <= {args.w_max:g} rad/s')
     if args.no_record:
         print(f'bringup: done (no recording); run directory {run_dir}')
         return 0
     from .bag.reader import BagError, topic_counts
+    from .tools.driver_topics import DEFAULTS
+    names = {ours: (topics or {}).get(ours, full) for ours, full in DEFAULTS.items()}
     bag = run_dir / 'bag'
     try:
         counts = topic_counts(bag)
     except BagError as exc:
         print(f'bringup: no bag was recorded: {exc}', file=sys.stderr)
         return 1
-    cmd, odom = counts.get('/cmd_vel', 0), counts.get('/odom', 0)
-    print(f'bringup: bag {bag} (/cmd_vel {cmd} messages, /odom {odom} messages)')
+    cmd_topic, odom_topic = names['cmd_vel'], names['odom']
+    cmd, odom = counts.get(cmd_topic, 0), counts.get(odom_topic, 0)
+    print(f'bringup: bag {bag} ({cmd_topic} {cmd} messages, {odom_topic} {odom} messages)')
     if cmd == 0 or odom == 0:
-        print(f'bringup: the bag lacks {"/cmd_vel" if cmd == 0 else "/odom"}: is the driver '
+        print(f'bringup: the bag lacks {cmd_topic if cmd == 0 else odom_topic}: is the driver '
               'running in this ROS domain, on these topics?', file=sys.stderr)
         return 1
-    print(f'bringup: next: diffbot identify {bag} --out robot.yaml')
+    print(f'bringup: next: diffbot identify {bag} --out robot.yaml{identify_flags(names)}')
     return 0
+
+
+def identify_flags(names) -> str:
+    """``--cmd-topic``/``--odom-topic`` for identify when the driver's names are not ours (the
+    recorder keeps every topic it discovers, so the bag may hold others of the same types)."""
+    return ''.join(f' {flag} {names[ours]}' for ours, flag in
+                   (('cmd_vel', '--cmd-topic'), ('odom', '--odom-topic'))
+                   if names[ours] != f'/{ours}')

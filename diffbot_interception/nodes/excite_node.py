@@ -4,8 +4,11 @@ Publishes :func:`~diffbot_interception.core.excitation.excitation_profile` (step
 chirps in v and omega, never both at once, within ``--v-max`` and ``--w-max``, ending
 where it started) at ``--rate`` on ``cmd_vel`` (TwistStamped, or Twist with
 ``ros.cmd_vel_stamped: false``), each sample at its time on the steady clock.  It starts
-once ``--wait-subscribers`` subscriptions (the driver; plus a recorder) have matched, and
-fails (exit 1) if they have not within ``--wait-timeout``.  Zero at the end of the profile
+once ``--wait-subscribers`` subscriptions (the driver; plus a recorder) have matched and,
+with ``--wait-odom N``, once the driver's ``odom`` reaches this node and N other readers
+(bringup's recorder) subscribe to it, ODOM_SETTLE seconds later (so the bag holds odometry
+from before the first step on); it fails (exit 1) if they have not within
+``--wait-timeout``.  Zero at the end of the profile
 (then exit 0) and on SIGINT/SIGTERM.  ``bringup --no-plant --excite`` runs it with a
 recorder; ``diffbot identify`` fits the bag.
 """
@@ -16,6 +19,8 @@ import sys
 import time
 
 from geometry_msgs.msg import Twist, TwistStamped
+from nav_msgs.msg import Odometry
+from rclpy.qos import qos_profile_sensor_data
 
 from ..core.excitation import recorded_profile
 from ..messages import set_stamp
@@ -23,6 +28,7 @@ from ._common import DATA_QOS, ConfiguredNode, run_node
 
 PROGRESS_PERIOD = 2.0  # [s] between 'progress:' log lines (bringup prints one per 3 s)
 RATE_RANGE = (10.0, 1000.0)  # [Hz] command rates offered (the profile's dt is <= 0.1 s)
+ODOM_SETTLE = 0.5  # [s] from seeing the recorder's odom subscription to the first command
 
 
 class ExciteNode(ConfiguredNode):
@@ -37,6 +43,9 @@ class ExciteNode(ConfiguredNode):
         Matched cmd_vel subscriptions needed before sample 0 is sent.
     wait_timeout : float
         [s] to wait for them; then the node finishes with ``exit_code`` 1.
+    wait_odom : int or None
+        None: do not wait for odometry; N: wait until ``odom`` has reached this node and
+        N further subscriptions (recorders) are on it, then ODOM_SETTLE seconds.
     node_name, **kwargs
         As rclpy.node.Node (``namespace``, ``context``, ``parameter_overrides``...).
     """
@@ -44,13 +53,17 @@ class ExciteNode(ConfiguredNode):
     SECTIONS = ()
 
     def __init__(self, profile, wait_subscribers: int = 1, wait_timeout: float = 30.0,
-                 node_name: str = 'excite', **kwargs):
+                 wait_odom: int | None = None, node_name: str = 'excite', **kwargs):
         super().__init__(node_name, **kwargs)
         self.t, self.v, self.w = profile
         self.dt = float(self.t[1] - self.t[0])
         self.wait_subscribers, self.wait_timeout = int(wait_subscribers), float(wait_timeout)
         self.stamped = self.cfg.ros.cmd_vel_stamped
         self.pub = self.publisher(TwistStamped if self.stamped else Twist, 'cmd_vel', DATA_QOS)
+        self.wait_odom, self.odom_seen, self.odom_ready = wait_odom, 0, None
+        if wait_odom is not None:
+            self.odom_sub = self.create_subscription(Odometry, 'odom', self._on_odom,
+                                                     qos_profile_sensor_data)  # any driver's
         self.created = time.monotonic()
         self.start = None  # steady time [s] of sample 0
         self.sent = -1  # last sample index published
@@ -60,16 +73,36 @@ class ExciteNode(ConfiguredNode):
         self.get_logger().info(f'waiting for {self.wait_subscribers} subscriber(s) on '
                                f'{self.pub.pub.topic_name} (the driver, and a recorder)')
 
+    def _on_odom(self, _msg) -> None:
+        self.odom_seen += 1
+
+    def _odom_ready(self) -> bool:
+        """Odometry arrives and the recorder(s) subscribe to it, ODOM_SETTLE s ago."""
+        if self.wait_odom is None:
+            return True
+        readers = self.count_subscribers(self.odom_sub.topic_name) - 1
+        if self.odom_seen == 0 or readers < self.wait_odom:
+            self.odom_ready = None
+            return False
+        if self.odom_ready is None:
+            self.odom_ready = time.monotonic()
+        return time.monotonic() - self.odom_ready >= ODOM_SETTLE
+
     def _ready(self) -> bool:
-        """Whether the subscribers are there; fail after wait_timeout."""
+        """Whether the subscribers (and odometry) are there; fail after wait_timeout."""
         count = self.pub.get_subscription_count()
-        if count >= self.wait_subscribers:
+        if count >= self.wait_subscribers and self._odom_ready():
             return True
         if time.monotonic() - self.created > self.wait_timeout:
-            self.get_logger().error(
-                f'only {count} of {self.wait_subscribers} subscriber(s) on '
-                f'{self.pub.pub.topic_name} after {self.wait_timeout:g} s: is the driver '
-                'running in this ROS domain?')
+            if count < self.wait_subscribers:
+                why = (f'only {count} of {self.wait_subscribers} subscriber(s) on '
+                       f'{self.pub.pub.topic_name}')
+            else:
+                topic = self.odom_sub.topic_name
+                why = (f'no odometry on {topic}' if self.odom_seen == 0 else
+                       f'no recorder on {topic}')
+            self.get_logger().error(f'{why} after {self.wait_timeout:g} s: is the driver '
+                                    'running in this ROS domain, on these topics?')
             self.finished, self.exit_code = True, 1
         return False
 
@@ -127,6 +160,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help='command rate [Hz], in [10, 1000] (default: %(default)s)')
     p.add_argument('--wait-subscribers', type=int, default=1, metavar='N',
                    help='start once N subscriptions match on cmd_vel (default: %(default)s)')
+    p.add_argument('--wait-odom', type=int, default=None, metavar='N',
+                   help='also wait for odometry on odom and N recorders subscribed to it '
+                        '(default: do not wait for odometry)')
     p.add_argument('--wait-timeout', type=float, default=30.0, metavar='S',
                    help='fail if they have not within S seconds (default: %(default)s)')
     return p
@@ -154,7 +190,7 @@ def main(argv=None):
         print(f'excite_node: error: {exc}', file=sys.stderr)
         raise SystemExit(2) from None
     raise SystemExit(run_node(lambda: ExciteNode(profile, args.wait_subscribers,
-                                                 args.wait_timeout), argv))
+                                                 args.wait_timeout, args.wait_odom), argv))
 
 
 if __name__ == '__main__':

@@ -21,9 +21,8 @@ import numpy as np
 from ..bag.reader import iter_messages, topic_info
 from ..core.sysid import Identification, identify
 from ..messages import pose_twist, stamp_ns, twist_of
+from .driver_topics import CMD_TYPES, ODOM_TYPE, TopicChoiceError, find_topics
 
-CMD_TYPES = ('geometry_msgs/msg/Twist', 'geometry_msgs/msg/TwistStamped')
-ODOM_TYPE = 'nav_msgs/msg/Odometry'
 HEADER, LOG = 'header stamps', "log time (the recorder's receive time)"
 CLOCK_REFUSE = 1.0  # [s] offsets between the topics' clocks beyond this: not one clock
 CLOCK_WARN = 0.05  # [s] ... beyond this: said, as it adds to (or takes from) the delay
@@ -53,6 +52,8 @@ class Recording:
         Median (odom time - log time) minus median (command time - log time) [s].
     notes : tuple of str
         What was noticed while reading (unset stamps, dropped samples, clock offset).
+    cmd_topic, odom_topic : str
+        The topics read (given, or found by type: :func:`.driver_topics.find_topics`).
     """
 
     t_cmd: np.ndarray
@@ -70,6 +71,8 @@ class Recording:
     odom_clock: str
     clock_gap: float
     notes: tuple
+    cmd_topic: str = '/cmd_vel'
+    odom_topic: str = '/odom'
 
     @property
     def stamped(self) -> bool:
@@ -141,21 +144,33 @@ def _clock_gap(cmd, odom, cmd_topic, odom_topic, notes) -> float:
     return gap
 
 
-def read_recording(bag, cmd_topic: str = '/cmd_vel', odom_topic: str = '/odom') -> Recording:
+def read_recording(bag, cmd_topic: str | None = None, odom_topic: str | None = None) -> Recording:
     """Commands and odometry of a bag, on one clock.
+
+    ``cmd_topic`` / ``odom_topic`` None: found by type (:func:`.driver_topics.find_topics`).
 
     Raises
     ------
     BagContentError
-        A topic missing, of the wrong type or empty; the two topics on different clocks.
+        A topic missing, of the wrong type or empty, or several candidates; the two
+        topics on different clocks.
     BagError
         The path is not a readable bag.
     """
     info = topic_info(bag)
+    given = (cmd_topic, odom_topic)
+    try:
+        cmd_topic, odom_topic = find_topics(info, cmd_topic, odom_topic)
+    except TopicChoiceError as exc:
+        raise BagContentError(str(exc)) from None
+    found = [f'{name} ({what})' for name, what, flag in
+             ((cmd_topic, 'commands', given[0]), (odom_topic, 'odometry', given[1]))
+             if flag is None]
     cmd_type = _topic_type(info, cmd_topic, CMD_TYPES, '--cmd-topic')
     _topic_type(info, odom_topic, (ODOM_TYPE,), '--odom-topic')
     rows = _read(bag, cmd_topic, odom_topic)
-    notes = []
+    notes = [f'found by type: {", ".join(found)}; --cmd-topic/--odom-topic choose others'] \
+        if found and (cmd_topic, odom_topic) != ('/cmd_vel', '/odom') else []
     streams = {}
     for topic, stamped in ((cmd_topic, cmd_type.endswith('TwistStamped')), (odom_topic, True)):
         stamps, logs, values = rows[topic]
@@ -170,7 +185,8 @@ def read_recording(bag, cmd_topic: str = '/cmd_vel', odom_topic: str = '/odom') 
     return Recording(t_cmd=(tc - origin) * 1e-9, v_cmd=cmd[:, 0], w_cmd=cmd[:, 1],
                      t_odom=(to - origin) * 1e-9, x=odom[:, 0], y=odom[:, 1], theta=odom[:, 2],
                      v_odom=odom[:, 3], w_odom=odom[:, 4], origin_ns=origin, cmd_type=cmd_type,
-                     cmd_clock=clock_c, odom_clock=clock_o, clock_gap=gap, notes=tuple(notes))
+                     cmd_clock=clock_c, odom_clock=clock_o, clock_gap=gap, notes=tuple(notes),
+                     cmd_topic=cmd_topic, odom_topic=odom_topic)
 
 
 def identify_recording(rec: Recording, cmd_timeout=None) -> Identification:
@@ -186,9 +202,10 @@ def _limit(value, unit) -> str:
     return 'not seen' if math.isnan(value) else f'{value:.4g} {unit}'
 
 
-def summary_lines(rec: Recording, ident: Identification, cmd_topic='/cmd_vel',
-                  odom_topic='/odom') -> list[str]:
+def summary_lines(rec: Recording, ident: Identification, cmd_topic=None,
+                  odom_topic=None) -> list[str]:
     """The printed fit: sources and clocks, the odometry as a sensor, one row per channel."""
+    cmd_topic, odom_topic = cmd_topic or rec.cmd_topic, odom_topic or rec.odom_topic
     odo = ident.odometry
     span = float(ident.t[-1] - ident.t[0])
     lines = [f'{cmd_topic}: {rec.t_cmd.size} messages [{rec.cmd_type}], times from the '

@@ -58,8 +58,12 @@ def add_parser(sub) -> argparse.ArgumentParser:
     p.add_argument('--margin', type=float, default=0.9,
                    help='limits.* = margin x the fitted saturation, in (0, 1] (default: '
                         '%(default)s)')
-    p.add_argument('--cmd-topic', default='/cmd_vel', help='command topic (default: %(default)s)')
-    p.add_argument('--odom-topic', default='/odom', help='odometry topic (default: %(default)s)')
+    p.add_argument('--cmd-topic', default=None,
+                   help='command topic (default: the bag\'s Twist/TwistStamped topic; of '
+                        'several, the one named .../cmd_vel)')
+    p.add_argument('--odom-topic', default=None,
+                   help='odometry topic (default: the bag\'s Odometry topic; of several, the '
+                        'one named .../odom)')
     p.set_defaults(func=run)
     return p
 
@@ -93,10 +97,12 @@ def _fit(args):
     return rec, ident, time.perf_counter() - start
 
 
-def _header(args, ident) -> list[str]:
+def _header(args, rec, ident) -> list[str]:
+    from ..driver_topics import remap_comment
     v, w = ident.v, ident.w
     return [f'Identified by `diffbot identify {args.bag}` from {ident.t[-1] - ident.t[0]:.1f} s '
-            f'of {args.cmd_topic} and {args.odom_topic}.',
+            f'of {rec.cmd_topic} and {rec.odom_topic}.',
+            remap_comment(rec.cmd_topic, rec.odom_topic),
             f'v: tau {v.tau * 1e3:.1f} ms, delay {v.delay * 1e3:.1f} ms, R^2 {v.r2:.3f}; '
             f'omega: tau {w.tau * 1e3:.1f} ms, delay {w.delay * 1e3:.1f} ms, R^2 {w.r2:.3f}.',
             f'limits.* are {args.margin:g} x the fitted saturations (or the range driven).']
@@ -113,7 +119,7 @@ def run(args) -> int:
     rec, ident, seconds = _fit(args)
     for note in rec.notes:
         print(f'diffbot identify: note: {note}')
-    print('\n'.join(summary_lines(rec, ident, args.cmd_topic, args.odom_topic)))
+    print('\n'.join(summary_lines(rec, ident)))
     print(f'(fitted in {seconds:.1f} s)')
     for warning in ident.warnings:
         print(f'diffbot identify: warning: {warning}')
@@ -123,7 +129,7 @@ def run(args) -> int:
     if args.cmd_timeout is not None:
         overrides['ros.cmd_vel_timeout'] = args.cmd_timeout
     out = identified_params_file(ident, base, args.out, margin=args.margin, overrides=overrides,
-                                 scenario=args.config is None, header=_header(args, ident))
+                                 scenario=args.config is None, header=_header(args, rec, ident))
     lim = out.cfg.limits
     print(f'\nfigure: {figure}')
     print(f'params: {out.path} (plant.model velocity_lag; scenario.dt_control '

@@ -134,17 +134,19 @@ def _report(outcome, cfg, config_path) -> tuple[str, dict]:
     return '\n'.join(lines), tuned
 
 
-def _run_hint(path, cfg) -> str:
-    """How to run the written file: on the robot too when it is a realtime config."""
+def _run_hint(path, cfg, remaps='') -> str:
+    """How to run the written file: on the robot too when it is a realtime config, with the
+    driver's ``--remap`` flags the input's header names (:mod:`..driver_topics`)."""
     sim = f'simulated: bringup --config {path}'
     if cfg.ros.mode != 'realtime':
         return f'run it: bringup --config {path}'
-    return f'on the robot: bringup --no-plant --config {path}; {sim}'
+    return f'on the robot: bringup --no-plant --config {path}{remaps}; {sim}'
 
 
 def run(args) -> int:
     """Entry of ``diffbot tune``; returns the exit code."""
     from ...core.params import load_config
+    from ..driver_topics import read_remaps, remap_comment_of
     base = load_config(args.config, path_overrides(args.path))
     strategy = args.strategy or base.strategy.name
     controller = args.controller or base.controller.name
@@ -156,6 +158,7 @@ def run(args) -> int:
     outcome = tuning.run_tune(cfg, bounds, variant=args.cost, seed=args.seed, options=options,
                               progress_label=f'tune {strategy}+{controller}')
     text, entry = _report(outcome, cfg, args.config)
+    remaps = read_remaps(args.config)
     print(text)
     final = tuning.apply_values(tuning.combo_config(base, strategy, controller),
                                 bounds.names, outcome.x)
@@ -167,7 +170,10 @@ def run(args) -> int:
               f'{"the perturbed" if args.perturb else "the unperturbed"} scenario: '
               f'J_own = {entry["J_itse_own"]:.6g}, J_pose = {entry["J_itse_pose"]:.6g}.',
               'Tuned values: ' + ', '.join(f'{n} = {v:.6g}' for n, v in outcome.values.items()),
-              'The rest is the input config (plant, sensing, limits, scenario); ' + _run_hint('<this file>', final)]
+              'The rest is the input config (plant, sensing, limits, scenario); '
+              + _run_hint('<this file>', final, remaps)]
+    if remaps:
+        header.append(remap_comment_of(remaps))
     path = tuning.write_params(final, out, header)
-    print(f'\nwritten: {path}  ({_run_hint(path, final)})')
+    print(f'\nwritten: {path}  ({_run_hint(path, final, remaps)})')
     return 0
