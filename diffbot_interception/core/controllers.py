@@ -19,8 +19,9 @@ FOSMC, HPTC, KANAYAMA = 0, 1, 2
 # layout of the packed controller vector cp
 (PHI, L1, L2, L3, G1, G2, FLOOR, SCHED, GAMMA1, GAMMA2, T_P, EPS_X, EPS_T,
  K_X, K_Y, K_TH, CODE) = range(17)
-#: layout of the packed limits vector lp (NaN = no limit)
-V_MAX, W_MAX, A_MAX, ALPHA_MAX = range(4)
+#: layout of the packed limits vector lp (NaN = no limit); GAIN_V, GAIN_W: the driver's
+#: static gains the commands are divided by before the limits (1: no compensation)
+V_MAX, W_MAX, A_MAX, ALPHA_MAX, GAIN_V, GAIN_W = range(6)
 
 
 def pack_controller(cfg) -> np.ndarray:
@@ -130,10 +131,12 @@ def control(t, x_e, y_e, th_e, v_r, w_r, cp):
 
 
 def pack_limits(limits) -> np.ndarray:
-    """``lp[V_MAX [m/s], W_MAX [rad/s], A_MAX [m/s^2], ALPHA_MAX [rad/s^2]]`` (NaN = none)."""
-    lp = np.zeros(4)
+    """``lp[V_MAX [m/s], W_MAX [rad/s], A_MAX [m/s^2], ALPHA_MAX [rad/s^2]]`` (NaN = none)
+    and ``lp[GAIN_V, GAIN_W]`` [-] (``limits.gain_v``/``gain_w``)."""
+    lp = np.zeros(6)
     lp[V_MAX], lp[W_MAX], lp[A_MAX], lp[ALPHA_MAX] = (limits.v_max, limits.w_max, limits.a_max,
                                                       limits.alpha_max)
+    lp[GAIN_V], lp[GAIN_W] = limits.gain_v, limits.gain_w
     return lp
 
 
@@ -146,10 +149,15 @@ def _clip(value, bound):
 
 @kernel
 def limit_command(v, w, v_prev, w_prev, dt, lp):
-    """Safe command: non-finite gives (0, 0); then velocity and rate limits ``lp``.
+    """The command pipeline's last two stages: gain compensation, then the safety envelope.
 
+    The control law's (v, w) (plus any steady-error term) is divided by the driver's static
+    gains ``lp[GAIN_V]``, ``lp[GAIN_W]`` (a driver achieving k u of a command u gets u / k,
+    so it achieves u; 1: unchanged); then a non-finite command gives (0, 0); then the
+    velocity and rate limits of ``lp``, in command space (what the driver receives).
     Returns (v [m/s], w [rad/s], 1 if the command was not finite else 0).
     """
+    v, w = v / lp[GAIN_V], w / lp[GAIN_W]
     if not (math.isfinite(v) and math.isfinite(w)):
         return 0.0, 0.0, 1
     v, w = _clip(v, lp[V_MAX]), _clip(w, lp[W_MAX])

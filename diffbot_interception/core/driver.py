@@ -5,7 +5,7 @@ Two plant models stand behind the same ``cmd_vel`` in, ``odom`` out contract:
 - ``torque`` (the paper's): the dynamic controller computes wheel torques by inverse
   dynamics of (8) and the plant integrates (8)-(9) (:mod:`.dynamics`);
 - ``velocity_lag`` (a real driver's velocity loop): per channel y in (v, w),
-  ``tau dy/dt = sat(u(t - delay)) - y`` with ``|dy/dt|`` limited, integrated exactly
+  ``tau dy/dt = sat(k u(t - delay)) - y`` (static gain k) with ``|dy/dt|`` limited, integrated exactly
   over each plant step (zero-order hold of the input) by the one implementation of this
   model, :func:`.velocity_lag.lag_segment` (also what ``diffbot identify`` fits); the
   robot then moves by (9).
@@ -40,15 +40,15 @@ TORQUE, VELOCITY_LAG = 0, 1
 #: pp: model code, time constants tau_v, tau_w [s], delay [plant steps],
 #: saturation v_max [m/s], w_max [rad/s], a_max [m/s^2], alpha_max [rad/s^2] (NaN = none),
 #: noise std on x, y [m] and theta [rad], noise seed, odometry every N control steps,
-#: control delay [control steps]
+#: control delay [control steps], static gains k_v, k_w [-] (achieved per commanded)
 (P_MODEL, P_TAU_V, P_TAU_W, P_DELAY, P_V_MAX, P_W_MAX, P_A_MAX, P_ALPHA_MAX, P_NOISE_XY,
- P_NOISE_TH, P_SEED, P_ODOM_EVERY, P_CONTROL_DELAY) = range(13)
+ P_NOISE_TH, P_SEED, P_ODOM_EVERY, P_CONTROL_DELAY, P_K_V, P_K_W) = range(15)
 _M32 = 0xFFFFFFFF
 
 
 def pack_driver(plant, sensing, dt_plant) -> np.ndarray:
     """``pp`` of ``cfg.plant`` and ``cfg.sensing`` at plant step ``dt_plant`` [s]."""
-    pp = np.zeros(13)
+    pp = np.zeros(15)
     pp[P_MODEL] = PLANT_MODELS.index(plant.model)
     pp[P_TAU_V], pp[P_TAU_W] = plant.tau_v, plant.tau_w
     pp[P_DELAY] = round(plant.delay / dt_plant)
@@ -56,6 +56,7 @@ def pack_driver(plant, sensing, dt_plant) -> np.ndarray:
     pp[P_A_MAX], pp[P_ALPHA_MAX] = plant.a_max, plant.alpha_max
     pp[P_NOISE_XY], pp[P_NOISE_TH], pp[P_SEED] = sensing.noise_xy, sensing.noise_theta, sensing.seed
     pp[P_ODOM_EVERY], pp[P_CONTROL_DELAY] = sensing.odom_every, sensing.control_delay
+    pp[P_K_V], pp[P_K_W] = plant.k_v, plant.k_w
     return pp
 
 
@@ -131,8 +132,9 @@ def lag_plant_step(x, y, th, v, w, phi_r, phi_l, u_v, u_w, t, dt, rp, qp, pp):
     dw) applied and the wheel torques (tau_R, tau_L) [N m] the true robot needs.
     """
     dv_p, dw_p, _ = perturbation(t, qp)
-    v_new = lag_segment(v, saturate(u_v, pp[P_V_MAX]), pp[P_TAU_V], pp[P_A_MAX], dt)
-    w_new = lag_segment(w, saturate(u_w, pp[P_W_MAX]), pp[P_TAU_W], pp[P_ALPHA_MAX], dt)
+    v_new = lag_segment(v, saturate(pp[P_K_V] * u_v, pp[P_V_MAX]), pp[P_TAU_V], pp[P_A_MAX], dt)
+    w_new = lag_segment(w, saturate(pp[P_K_W] * u_w, pp[P_W_MAX]), pp[P_TAU_W], pp[P_ALPHA_MAX],
+                        dt)
     tau_r, tau_l = inverse_dynamics((v_new - v) / dt, (w_new - w) / dt, v, w, rp)
     v_a, w_a = v + dv_p, w + dw_p
     rate_r, rate_l = wheel_speeds(v, w, rp)

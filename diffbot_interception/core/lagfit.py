@@ -9,9 +9,13 @@ which is unbiased under measurement noise, unlike one-step (equation-error) fits
 3. the same refinement with a velocity saturation, a rate saturation and both, started at
    the best point of a coarse grid below what the data show (the largest smoothed |y|
    reached, the largest smoothed |dy/dt| seen), each grid point with its own tau;
-4. a limit is kept only if it lowers the sum of squared errors by LIMIT_GAIN or more and
-   actually limits the model (removing it changes the modelled output by more than
-   BIND_FRACTION of the output's peak); otherwise it is reported as NaN: not seen.
+4. every step is done twice, without and with a static gain k (achieved per commanded,
+   r = sat(k u(t - d)); a robot turning at 0.3 x its command has k 0.3, not a saturation);
+5. the structures are fitted on the record without every HOLD_EVERY-th block of HOLD_BLOCK
+   seconds and scored on those (held-out R^2); the lowest held-out error wins, each gain
+   or limit costing LIMIT_GAIN, and a part is kept only if it acts (removing it changes
+   the modelled output by more than BIND_FRACTION of the output's peak); the chosen
+   structure is refitted on the whole record.  Limits not kept are NaN: not seen.
 
 Reference: issue 13; L. Ljung, "System Identification", 2nd ed., section 7.3 (output error).
 """
@@ -36,6 +40,11 @@ LOG_LIMIT = 30.0  # |log| of a saturation searched (a limit drifting off stays f
 U_START = np.array([1.0, 0.9, 0.8, 0.7])  # velocity-saturation starts, times the peak |y|
 A_START = 2.0 ** -np.arange(5)  # rate-saturation starts, times the peak |dy/dt| seen
 GOLDEN = (math.sqrt(5.0) - 1.0) / 2.0
+K_RANGE = (0.02, 50.0)  # static gains searched (achieved per commanded)
+HOLD_BLOCK, HOLD_EVERY = 1.0, 3  # [s], -: every third second is held out for the selection
+KINDS = ('', 'u', 'a', 'ua', 'k', 'ku', 'ka', 'kua')  # the structures tried (see _params)
+PART_NAMES = {'k': 'gain', 'u': 'saturation', 'a': 'rate limit'}
+PART_SLOT = {'u': 2, 'a': 3, 'k': 4}  # where each part sits in (tau, delay, u_max, a_max, k)
 
 
 @dataclass(frozen=True)
@@ -67,6 +76,18 @@ class ChannelFit:
         Largest |dy/dt| of the fitted model between measured samples [unit/s].
     noise : float
         White-noise std of the measured output [unit].
+    k : float
+        Static gain (achieved per commanded) [-]; exactly 1 when the fit did not need one.
+    r2_holdout : float
+        R^2 on the held-out samples of the model fitted without them (the selection's score).
+    model : str
+        The chosen structure: any of 'k' (gain), 'u' (saturation), 'a' (rate limit); '' the
+        plain delayed lag.
+    reason : str
+        One line on why this structure was chosen.
+    candidates : tuple
+        (model, (tau, delay, u_max, a_max, k) fitted on the fitting part, held-out R^2) of
+        every structure tried, best first.
     """
 
     tau: float
@@ -80,6 +101,11 @@ class ChannelFit:
     y_peak: float
     rate_peak: float
     noise: float
+    k: float = 1.0
+    r2_holdout: float = math.nan
+    model: str = ''
+    reason: str = ''
+    candidates: tuple = ()
 
 
 def nelder_mead(f, x0, step, max_iter=None, xatol=1e-5, fatol=1e-12):
@@ -151,81 +177,108 @@ if numba is not None:
 
 
 class _Problem:
-    """The data of one channel and the model's sum of squared errors on it."""
+    """The data of one channel and the model's sum of squared errors on it.
 
-    def __init__(self, t, u, y, y0):
+    ``mask`` (n,) bool, optional: only these samples count (the fitting part of a split);
+    the model is always simulated over the whole record, from its first command on.
+    """
+
+    def __init__(self, t, u, y, y0, mask=None):
         self.t, self.u = t, u
-        self.idx = np.flatnonzero(np.isfinite(y))
+        keep = np.isfinite(y) if mask is None else np.isfinite(y) & mask
+        self.idx = np.flatnonzero(keep)
         self.y = np.ascontiguousarray(y[self.idx])
         self.y0 = y0
         self._out = np.empty_like(t)
+        self._k, self._uk = 1.0, u
 
-    def simulate(self, tau, delay, u_max=math.nan, a_max=math.nan):
-        _lag_loop(self.t, self.u, tau, delay, u_max, a_max, self.y0, self._out)
+    def _scaled(self, k):
+        if k != self._k:
+            self._k, self._uk = k, self.u * k
+        return self._uk
+
+    def simulate(self, tau, delay, u_max=math.nan, a_max=math.nan, k=1.0):
+        _lag_loop(self.t, self._scaled(k), tau, delay, u_max, a_max, self.y0, self._out)
         return self._out[self.idx]
 
-    def sse(self, tau, delay, u_max=math.nan, a_max=math.nan):
-        _lag_loop(self.t, self.u, tau, delay, u_max, a_max, self.y0, self._out)
+    def sse(self, tau, delay, u_max=math.nan, a_max=math.nan, k=1.0):
+        _lag_loop(self.t, self._scaled(k), tau, delay, u_max, a_max, self.y0, self._out)
         return _squared_error(self._out, self.idx, self.y)
+
+    def sse_best_gain(self, tau, delay):
+        """(sse, k) of the unlimited lag with its least-squares static gain k (> 0).
+
+        Exact while y0 is zero (the output is then linear in k); a start otherwise."""
+        s = self.simulate(tau, delay)
+        ss = float(s @ s)
+        k = min(max(float(s @ self.y) / ss, K_RANGE[0]), K_RANGE[1]) if ss > 0 else 1.0
+        return self.sse(tau, delay, k=k), k
 
 
 def _params(p, kind, dt, max_delay):
-    """(tau, delay, u_max, a_max) from the search vector of model ``kind`` ('', 'u', 'a', 'ua')."""
+    """(tau, delay, u_max, a_max, k) from the search vector of model ``kind``: any of
+    'k' (static gain), 'u' (velocity saturation), 'a' (rate saturation), in that order."""
     tau = min(max(math.exp(min(p[0], 10.0)), TAU_RANGE[0]), TAU_RANGE[1])
     delay = min(max(p[1] * dt, 0.0), max_delay)
     rest = iter(np.clip(p[2:], -LOG_LIMIT, LOG_LIMIT))
+    k = min(max(math.exp(next(rest)), K_RANGE[0]), K_RANGE[1]) if 'k' in kind else 1.0
     u_max = math.exp(next(rest)) if 'u' in kind else math.nan
     a_max = math.exp(next(rest)) if 'a' in kind else math.nan
-    return tau, delay, u_max, a_max
+    return tau, delay, u_max, a_max, k
 
 
 def _start(prob, kind, base, y_peak, rate_peak):
-    """Best (tau, delay, u_max, a_max) of a coarse grid of the limits in ``kind``.
+    """Best (tau, delay, u_max, a_max, k) of a coarse grid of the limits in ``kind``.
 
     A limit started where it does not bind leaves the error flat in it, and a base fit
     that mimics a rate limit by a longer tau may sit far from the limited optimum: so
-    each grid point gets its own tau (golden section, delay of the base fit).
+    each grid point gets its own tau (golden section, delay and gain of the base fit).
     """
     u_grid = y_peak * U_START if 'u' in kind else [math.nan]
     a_grid = rate_peak * A_START if 'a' in kind else [math.nan]
     lo, hi = math.log(TAU_RANGE[0]), math.log(TAU_RANGE[1])
     best = (math.inf, None)
+    k = base[4]
     for u_max in u_grid:
         for a_max in a_grid:
             log_tau, sse = golden_min(
-                lambda x: prob.sse(math.exp(x), base[1], u_max, a_max), lo, hi, iters=25)
-            best = min(best, (sse, (math.exp(log_tau), base[1], u_max, a_max)),
+                lambda x: prob.sse(math.exp(x), base[1], u_max, a_max, k), lo, hi, iters=25)
+            best = min(best, (sse, (math.exp(log_tau), base[1], u_max, a_max, k)),
                        key=lambda b: b[0])
     return best[1]
 
 
 def _fit_kind(prob, kind, start, dt, max_delay):
-    """Nelder-Mead of model ``kind`` from ``start`` (tau, delay, u_max, a_max)."""
-    tau, delay, u_max, a_max = start
-    x0 = [math.log(tau), delay / dt] + ([math.log(u_max)] if 'u' in kind else []) + (
-        [math.log(a_max)] if 'a' in kind else [])
+    """Nelder-Mead of model ``kind`` from ``start`` (tau, delay, u_max, a_max, k)."""
+    tau, delay, u_max, a_max, k = start
+    x0 = [math.log(tau), delay / dt] + ([math.log(k)] if 'k' in kind else []) + (
+        [math.log(u_max)] if 'u' in kind else []) + ([math.log(a_max)] if 'a' in kind else [])
     step = [0.2, 0.5] + [0.1] * len(kind)
     x, sse = nelder_mead(lambda p: prob.sse(*_params(p, kind, dt, max_delay)), x0, step)
     return _params(x, kind, dt, max_delay), sse
 
 
 def _binds(prob, params, which, y_peak):
-    """Whether limit ``which`` (2: u_max, 3: a_max) changes the modelled output visibly."""
+    """Whether part ``which`` (2: u_max, 3: a_max, 4: the gain k) changes the modelled
+    output visibly (by more than BIND_FRACTION of the peak)."""
     free = list(params)
-    free[which] = math.nan
+    free[which] = 1.0 if which == 4 else math.nan
     diff = np.abs(prob.simulate(*params) - prob.simulate(*free))
     return float(diff.max()) > BIND_FRACTION * y_peak
 
 
-def _delay_grid(prob, dt, max_delay):
-    """(tau, delay) of the best model without limits with delay on the grid k dt <= max_delay."""
+def _delay_grid(prob, dt, max_delay, gain=False):
+    """(tau, delay, k) of the best model without limits, delay on the grid k dt <= max_delay;
+    with ``gain`` each tau with its least-squares static gain, else k = 1."""
     lo, hi = math.log(TAU_RANGE[0]), math.log(TAU_RANGE[1])
     grid = []
     for k in range(int(max_delay / dt) + 1):
-        log_tau, sse = golden_min(lambda x: prob.sse(math.exp(x), k * dt), lo, hi, iters=25)
+        def cost(x, d=k * dt):
+            return prob.sse_best_gain(math.exp(x), d)[0] if gain else prob.sse(math.exp(x), d)
+        log_tau, sse = golden_min(cost, lo, hi, iters=25)
         grid.append((sse, math.exp(log_tau), k * dt))
     _, tau, delay = min(grid)
-    return tau, delay
+    return tau, delay, (prob.sse_best_gain(tau, delay)[1] if gain else 1.0)
 
 
 def _check(t, u, y):
@@ -243,8 +296,54 @@ def _check(t, u, y):
     return t, u, y
 
 
+def model_label(kind: str) -> str:
+    """Readable name of a structure ('kua' -> 'lag + gain + saturation + rate limit')."""
+    return ' + '.join(['lag'] + [PART_NAMES[c] for c in kind])
+
+
+def holdout_mask(t) -> np.ndarray:
+    """True on the held-out samples: every HOLD_EVERY-th block of HOLD_BLOCK seconds."""
+    block = np.floor((t - t[0]) / HOLD_BLOCK).astype(np.int64)
+    return block % HOLD_EVERY == HOLD_EVERY - 1
+
+
+def _candidates(prob, dt, max_delay, grid_delay, y_peak, rate_peak):
+    """{kind: params} of every structure of KINDS fitted on ``prob``."""
+    out = {}
+    for gain in ('', 'k'):
+        tau0, delay0, k0 = _delay_grid(prob, dt, grid_delay, gain == 'k')
+        base, _ = _fit_kind(prob, gain, (tau0, delay0, math.nan, math.nan, k0), dt, max_delay)
+        out[gain] = base
+        for lim in ('u', 'a', 'ua'):
+            start = _start(prob, gain + lim, base, y_peak, rate_peak)
+            out[gain + lim] = _fit_kind(prob, gain + lim, start, dt, max_delay)[0]
+    return out
+
+
+def _select(full, test, fits, y_peak):
+    """(kind, reason, candidates): the lowest held-out error, each part costing LIMIT_GAIN,
+    among the structures whose every part visibly acts (:func:`_binds`)."""
+    sst = float(np.sum((test.y - test.y.mean()) ** 2)) or math.inf
+    r2 = {kind: 1.0 - test.sse(*p) / sst for kind, p in fits.items()}
+    ranked = sorted(fits, key=lambda kd: (1.0 - r2[kd]) * (1.0 + LIMIT_GAIN) ** len(kd))
+    chosen = ''
+    for kind in ranked:
+        if all(_binds(full, fits[kind], PART_SLOT[c], y_peak) for c in kind):
+            chosen = kind
+            break
+    without = [f'without the {PART_NAMES[c]} {r2[chosen.replace(c, "")]:.3f}' for c in chosen]
+    reason = (f'{model_label(chosen)}: held-out R^2 {r2[chosen]:.3f} (one {HOLD_BLOCK:g} s block in '
+              f'{HOLD_EVERY} held out, fitted on the rest), the best of {len(fits)} '
+              'structures' + (f'; {", ".join(without)}' if without else
+                              '; no gain or limit lowers the held-out error enough'))
+    return chosen, reason, tuple((kd, fits[kd], r2[kd]) for kd in ranked)
+
+
 def fit_channel(t, u, y, max_delay: float = MAX_DELAY) -> ChannelFit:
-    """Fit delay, time constant and saturations of one channel of the velocity loop.
+    """Fit delay, time constant, static gain and saturations of one channel.
+
+    Every structure of KINDS is fitted on the record without its held-out blocks
+    (:func:`holdout_mask`) and scored on them; the chosen one is refitted on the whole.
 
     Parameters
     ----------
@@ -269,27 +368,23 @@ def fit_channel(t, u, y, max_delay: float = MAX_DELAY) -> ChannelFit:
     dt = float(np.median(np.diff(tm)))
     ys, _ = local_poly(tm, ym, VEL_HALF, VEL_DEGREE)
     dys, _ = local_poly(tm, ym, VEL_HALF, VEL_DEGREE, deriv=1)
-    prob = _Problem(t, u, y, float(np.median(ym[:Y0_SAMPLES])))
-    tau0, delay0 = _delay_grid(prob, dt, min(max_delay, 0.25 * (tm[-1] - tm[0])))
-    base, sse0 = _fit_kind(prob, '', (tau0, delay0, math.nan, math.nan), dt, max_delay)
-    fits = [(sse0, '', base)]
-    for kind in ('u', 'a', 'ua'):
-        start = _start(prob, kind, base, max(np.max(np.abs(ys)), 1e-9),
-                       max(np.max(np.abs(dys)), 1e-9))
-        p, sse = _fit_kind(prob, kind, start, dt, max_delay)
-        fits.append((sse, kind, p))
-    chosen = base
-    for sse, kind, p in sorted(fits, key=lambda f: f[0] * (1.0 + LIMIT_GAIN) ** len(f[1])):
-        if all(_binds(prob, p, 2 if c == 'u' else 3, np.max(np.abs(ys))) for c in kind):
-            chosen = p
-            break
-    model = prob.simulate(*chosen)
+    y0 = float(np.median(ym[:Y0_SAMPLES]))
+    held = holdout_mask(t)
+    full, train, test = (_Problem(t, u, y, y0, mask) for mask in (None, ~held, held))
+    y_peak, rate_peak = max(np.max(np.abs(ys)), 1e-9), max(np.max(np.abs(dys)), 1e-9)
+    grid_delay = min(max_delay, 0.25 * (tm[-1] - tm[0]))
+    fits = _candidates(train, dt, max_delay, grid_delay, y_peak, rate_peak)
+    kind, reason, ranked = _select(full, test, fits, np.max(np.abs(ys)))
+    chosen, _ = _fit_kind(full, kind, fits[kind], dt, max_delay)
+    model = full.simulate(*chosen)
     resid = model - ym
     sst = float(np.sum((ym - ym.mean()) ** 2))
-    tau, delay, u_max, a_max = (float(x) for x in chosen)
+    tau, delay, u_max, a_max, k = (float(x) for x in chosen)
     return ChannelFit(tau=tau, delay=delay, u_max=u_max, a_max=a_max,
                       r2=1.0 - float(resid @ resid) / sst if sst > 0 else math.nan,
-                      rms=float(np.sqrt(np.mean(resid ** 2))), n=int(ym.size), y0=prob.y0,
+                      rms=float(np.sqrt(np.mean(resid ** 2))), n=int(ym.size), y0=y0,
                       y_peak=float(np.max(np.abs(model))),
                       rate_peak=float(np.max(np.abs(np.diff(model) / np.diff(tm)))),
-                      noise=noise_std(tm, ym))
+                      noise=noise_std(tm, ym), k=k,
+                      r2_holdout=next(r for kd, _, r in ranked if kd == kind), model=kind,
+                      reason=reason, candidates=ranked)

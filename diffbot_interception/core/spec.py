@@ -88,9 +88,11 @@ SPECS: tuple[ParamSpec, ...] = (
     _f('plant.inertia_scale', 1.0, '-', 'true I and I_w = nominal times this', 0.01, 100.0),
     # the driver: torque (dynamic controller + (8)) or a first-order velocity loop
     _s('plant.model', 'torque', PLANT_MODELS,
-       'torque: dynamic controller + model (8); velocity_lag: tau dy/dt = sat(u(t - delay)) - y per channel'),
+       'torque: dynamic controller + model (8); velocity_lag: tau dy/dt = sat(k u(t - delay)) - y per channel'),
     _f('plant.tau_v', 0.05, 's', 'velocity_lag: time constant of v (0: none)', 0.0, 10.0),
     _f('plant.tau_w', 0.05, 's', 'velocity_lag: time constant of w (0: none)', 0.0, 10.0),
+    _f('plant.k_v', 1.0, '-', 'velocity_lag: static gain of v (achieved per commanded v)', 0.02, 50.0),
+    _f('plant.k_w', 1.0, '-', 'velocity_lag: static gain of w (achieved per commanded w)', 0.02, 50.0),
     _f('plant.delay', 0.0, 's', 'pure delay of the command in the driver (both models), whole dt_plant steps', 0.0, 1.0),
     _f('plant.v_max', NAN, 'm/s', 'velocity_lag: saturation of v', 0.0, 1e6, True),
     _f('plant.w_max', NAN, 'rad/s', 'velocity_lag: saturation of w', 0.0, 1e6, True),
@@ -168,6 +170,8 @@ SPECS: tuple[ParamSpec, ...] = (
     _f('limits.w_max', NAN, 'rad/s', 'limit on |w_c|', 0.0, 1e6, True, runtime=True),
     _f('limits.a_max', NAN, 'm/s^2', 'limit on |dv_c/dt|', 0.0, 1e9, True, runtime=True),
     _f('limits.alpha_max', NAN, 'rad/s^2', 'limit on |dw_c/dt|', 0.0, 1e9, True, runtime=True),
+    _f('limits.gain_v', 1.0, '-', "gain compensation: v_c divided by the driver's static gain on v, before the limits", 0.02, 50.0, runtime=True),
+    _f('limits.gain_w', 1.0, '-', "gain compensation: w_c divided by the driver's static gain on w, before the limits", 0.02, 50.0, runtime=True),
     # dynamic controller inside the plant (Figure 2)
     _f('dynamics.k_v', 50.0, '1/s', 'velocity loop gain on v', 0.0, 1e6, runtime=True),
     _f('dynamics.k_w', 50.0, '1/s', 'velocity loop gain on w', 0.0, 1e6, runtime=True),

@@ -25,9 +25,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .excitation import excitation_ok, excitation_profile
+from .excitation import V_STEP_MIN, W_STEP_MIN, excitation_ok, excitation_profile
 from .lagfit import MAX_DELAY, ChannelFit, fit_channel
-from .odometry import NOISE_HALF, OdometryStats, local_poly, odometry_stats
+from .odometry import NOISE_HALF, OdometryStats, local_poly, noise_std, odometry_stats
 from .velocity_lag import simulate_lag
 
 __all__ = ['ChannelFit', 'Identification', 'InsufficientExcitation', 'excitation_ok',
@@ -35,7 +35,8 @@ __all__ = ['ChannelFit', 'Identification', 'InsufficientExcitation', 'excitation
            'odometry_stats', 'simulate_lag']
 
 CHANNELS = (('v', 'm/s', 'm/s^2'), ('omega', 'rad/s', 'rad/s^2'))
-RESPONSE_MIN = 0.2  # the odometry must move by this fraction of the command's excursion
+RESPONSE_MIN = 0.2  # the odometry must move by this fraction of the least excursion needed
+NOISE_MOVES = 6.0  # ... and by this many times its own noise std
 MIN_ODOM_SAMPLES = 50  # odometry samples needed inside the commanded window
 GAP_WARN = 0.5  # [s] command pauses longer than this after motion are pointed out
 R2_WARN = 0.9  # below this R^2 the first-order lag is said to explain the channel poorly
@@ -82,8 +83,14 @@ class Identification:
     def model_response(self) -> np.ndarray:
         """The fitted model's (v, omega) on ``t``, shape (n, 2), by :func:`simulate_lag`."""
         return np.column_stack([
-            simulate_lag(self.t, self.u[:, c], f.tau, f.delay, f.u_max, f.a_max, f.y0)
+            simulate_lag(self.t, f.k * self.u[:, c], f.tau, f.delay, f.u_max, f.a_max, f.y0)
             for c, f in enumerate((self.v, self.w))])
+
+    def candidate_responses(self, c: int) -> list:
+        """[(model, held-out R^2, response on ``t``)] of every structure tried on channel c."""
+        f = (self.v, self.w)[c]
+        return [(kind, r2, simulate_lag(self.t, k * self.u[:, c], tau, delay, u_max, a_max, f.y0))
+                for kind, (tau, delay, u_max, a_max, k), r2 in f.candidates]
 
 
 def _array(name: str, a, n=None, optional=False):
@@ -146,23 +153,27 @@ def _measured(given, from_pose, name, warnings):
     return from_pose, 'pose'
 
 
-def _check_response(cmd, meas, t_odom, name, unit):
-    """Refuse a channel whose odometry did not follow the command at all."""
+def _check_response(cmd, meas, t_odom, name, unit, least):
+    """Refuse a channel whose robot did not move: its smoothed odometry varies by less than
+    RESPONSE_MIN x ``least`` (the smallest excursion that identifies it) or NOISE_MOVES
+    times its noise.  A robot moving
+    far less than commanded (a saturation, a gain) is fitted, not refused."""
     smooth, _ = local_poly(t_odom, meas, NOISE_HALF, 2)
     moved, asked = float(np.ptp(smooth)), float(np.ptp(cmd))
-    if moved < RESPONSE_MIN * asked:
+    if moved < max(RESPONSE_MIN * min(least, asked), NOISE_MOVES * noise_std(t_odom, meas)):
         raise InsufficientExcitation(
-            f'no motion: the odometry {name} varies by {moved:.3g} {unit} while its command '
-            f'varies by {asked:.3g} {unit}; is the driver enabled, and are /cmd_vel and '
-            '/odom the same robot\'s topics?')
+            f'no motion: the odometry {name} varies by only {moved:.3g} {unit} while its '
+            f'command varies by {asked:.3g} {unit}; is the driver enabled, and are the '
+            'command and odometry topics the same robot\'s?')
 
 
 def _notes(fits, stats, warnings):
     for (name, unit, rate_unit), f in zip(CHANNELS, fits):
-        if f.r2 < R2_WARN:
-            warnings.append(f'{name}: R^2 = {f.r2:.3f} < {R2_WARN}: a first-order lag '
-                            'explains this channel poorly, or its measurement is noisy '
-                            f'(residual RMS {f.rms:.3g} {unit}, noise about {f.noise:.3g})')
+        if min(f.r2, f.r2_holdout) < R2_WARN:
+            warnings.append(f'{name}: R^2 = {f.r2:.3f} (held-out {f.r2_holdout:.3f}) < '
+                            f'{R2_WARN}: a first-order lag explains this channel poorly, or '
+                            f'its measurement is noisy (residual RMS {f.rms:.3g} {unit}, noise '
+                            f'about {f.noise:.3g})')
         if f.delay >= MAX_DELAY - 0.5 * stats.period:
             warnings.append(f'{name}: the delay reached the search limit {MAX_DELAY} s')
         if math.isnan(f.u_max):
@@ -235,8 +246,9 @@ def identify(t_cmd, v_cmd, w_cmd, t_odom, x, y, theta, v_odom=None, w_odom=None,
     (v_meas, v_src), (w_meas, w_src) = (
         _measured(given, pose, name, warnings)
         for given, pose, name in ((vo, stats.v, 'v'), (wo, stats.w, 'omega')))
-    for (name, unit, _), cmd, meas in zip(CHANNELS, (v_cmd, w_cmd), (v_meas, w_meas)):
-        _check_response(cmd, meas, t_o, name, unit)
+    for (name, unit, _), cmd, meas, least in zip(CHANNELS, (v_cmd, w_cmd), (v_meas, w_meas),
+                                                 (V_STEP_MIN, W_STEP_MIN)):
+        _check_response(cmd, meas, t_o, name, unit, least)
     grid = np.union1d(t_cmd, t_o)
     u = np.column_stack([v_cmd, w_cmd])[np.searchsorted(t_cmd, grid, side='right') - 1]
     meas = np.full((grid.size, 2), np.nan)
@@ -251,11 +263,15 @@ def identification_params(ident: Identification, margin: float = 0.9,
                           dt_plant: float = 1e-3) -> dict:
     """Dotted parameter names and values for a params file of the identified robot.
 
-    ``plant.*`` hold the fitted model (saturations NaN where not seen); ``plant.delay``
+    ``plant.*`` hold the fitted model (static gains ``k_v``/``k_w``; saturations NaN
+    where not seen, in achieved units); ``plant.delay``
     is the larger of the two channels' delays (one /cmd_vel message carries both);
     ``scenario.dt_control`` is the odometry period rounded to a whole multiple of
-    ``dt_plant`` [s]; ``limits.*`` are ``margin`` times the fitted saturation, or, where
-    none was seen, times the largest value the robot was seen to reach (the tested range);
+    ``dt_plant`` [s]; ``limits.*`` are in command space (what the driver receives):
+    ``margin`` times the fitted saturation, or, where none was seen, times the largest
+    value the robot was seen to reach (the tested range), both achieved values, divided by
+    the channel's static gain (the command that achieves them; the acceleration limits too),
+    and ``limits.gain_v``/``gain_w`` compensate the gains (commands divided by them);
     ``sensing.noise_xy`` [m] and ``sensing.noise_theta`` [rad] are the odometry noise.
     """
     margin, dt_plant = float(margin), float(dt_plant)
@@ -267,17 +283,18 @@ def identification_params(ident: Identification, margin: float = 0.9,
     v, w = ident.v, ident.w
     steps = max(1, round(ident.odometry.period / dt_plant))
 
-    def limit(fitted, seen):
-        return margin * (seen if math.isnan(fitted) else fitted)
+    def limit(fitted, seen, k):
+        return margin * (seen if math.isnan(fitted) else fitted) / k
 
     params = {
         'plant.model': 'velocity_lag', 'plant.tau_v': v.tau, 'plant.tau_w': w.tau,
+        'plant.k_v': v.k, 'plant.k_w': w.k, 'limits.gain_v': v.k, 'limits.gain_w': w.k,
         'plant.delay': max(v.delay, w.delay), 'plant.v_max': v.u_max, 'plant.w_max': w.u_max,
         'plant.a_max': v.a_max, 'plant.alpha_max': w.a_max,
         'scenario.dt_control': round(steps * dt_plant, 12),
-        'limits.v_max': limit(v.u_max, v.y_peak), 'limits.w_max': limit(w.u_max, w.y_peak),
-        'limits.a_max': limit(v.a_max, v.rate_peak),
-        'limits.alpha_max': limit(w.a_max, w.rate_peak),
+        'limits.v_max': limit(v.u_max, v.y_peak, v.k), 'limits.w_max': limit(w.u_max, w.y_peak, w.k),
+        'limits.a_max': limit(v.a_max, v.rate_peak, v.k),
+        'limits.alpha_max': limit(w.a_max, w.rate_peak, w.k),
         'sensing.noise_xy': ident.odometry.noise_xy,
         'sensing.noise_theta': ident.odometry.noise_theta}
     return {key: x if isinstance(x, str) else float(x) for key, x in params.items()}

@@ -26,6 +26,7 @@ from .driver_topics import CMD_TYPES, ODOM_TYPE, TopicChoiceError, find_topics
 HEADER, LOG = 'header stamps', "log time (the recorder's receive time)"
 CLOCK_REFUSE = 1.0  # [s] offsets between the topics' clocks beyond this: not one clock
 CLOCK_WARN = 0.05  # [s] ... beyond this: said, as it adds to (or takes from) the delay
+R2_REFUSE = 0.9  # a channel whose held-out R^2 is below this is refused (exit 2)
 
 
 class BagContentError(ValueError):
@@ -219,11 +220,29 @@ def summary_lines(rec: Recording, ident: Identification, cmd_topic=None,
              f'{odo.noise_y * 1e3:.3g} mm, theta {odo.noise_theta * 1e3:.3g} mrad; velocities '
              f'from the {"/".join(ident.velocity_source)} (v/omega)',
              '',
-             f'{"channel":<8}{"tau [ms]":>10}{"delay [ms]":>12}{"saturation":>16}'
-             f'{"rate limit":>18}{"R^2":>8}{"residual RMS":>16}']
+             f'{"channel":<8}{"tau [ms]":>10}{"delay [ms]":>12}{"gain":>8}{"saturation":>16}'
+             f'{"rate limit":>18}{"held-out R^2":>14}{"R^2":>8}{"residual RMS":>16}']
     for name, fit, unit, rate_unit in (('v', ident.v, 'm/s', 'm/s^2'),
                                        ('omega', ident.w, 'rad/s', 'rad/s^2')):
-        lines.append(f'{name:<8}{fit.tau * 1e3:>10.1f}{fit.delay * 1e3:>12.1f}'
+        lines.append(f'{name:<8}{fit.tau * 1e3:>10.1f}{fit.delay * 1e3:>12.1f}{fit.k:>8.3f}'
                      f'{_limit(fit.u_max, unit):>16}{_limit(fit.a_max, rate_unit):>18}'
-                     f'{fit.r2:>8.3f}{f"{fit.rms:.3g} {unit}":>16}')
+                     f'{fit.r2_holdout:>14.3f}{fit.r2:>8.3f}{f"{fit.rms:.3g} {unit}":>16}')
+    lines.append('(gain: achieved per commanded; saturation and rate limit: achieved values)')
+    for name, fit in (('v', ident.v), ('omega', ident.w)):
+        lines.append(f'model {name}: {fit.reason}')
     return lines
+
+
+def poor_channels(ident: Identification, least: float = R2_REFUSE) -> list[str]:
+    """One line per channel whose held-out R^2 is below ``least``, saying what to try."""
+    out = []
+    for name, fit in (('v', ident.v), ('omega', ident.w)):
+        if not fit.r2_holdout >= least:  # NaN too
+            out.append(f'{name}: held-out R^2 {fit.r2_holdout:.3f} < {least:g}')
+    return out
+
+
+REFUSE_HINT = ('the model does not predict this robot: try a longer excitation '
+               '(--duration 60) within what the robot can do (--v-max/--w-max), --cmd-timeout '
+               'if the driver stops on a command timeout, check that the command and odometry '
+               'topics are the same robot\'s (--cmd-topic/--odom-topic), and look at the figure')

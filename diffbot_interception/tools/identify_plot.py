@@ -2,7 +2,8 @@
 
 Rows are the channels (v, omega); the left column shows the whole record, the right one
 ZOOM seconds around the largest command change of that channel.  Each axis shows the
-command, the measured velocity and the fitted model's response
+command, the measured velocity, every candidate structure's response (thin, with its
+held-out R^2) and the chosen model's response
 (:meth:`~diffbot_interception.core.sysid.Identification.model_response`, i.e. the one
 :func:`~diffbot_interception.core.velocity_lag.simulate_lag`); the legend gives the fitted
 values.  Built on the Agg backend as a :class:`matplotlib.figure.Figure` never registered
@@ -19,6 +20,8 @@ matplotlib.use('Agg')
 from matplotlib.figure import Figure  # noqa: E402  (after the backend is chosen)
 import numpy as np  # noqa: E402
 
+from ..core.lagfit import model_label  # noqa: E402
+
 DPI = 110
 ZOOM = 2.0  # [s] span of the right column, around the largest command change
 NAMES = ((r'$v$', 'm/s', r'$v_{max}$', r'$a_{max}$', 'm/s$^2$'),
@@ -32,10 +35,12 @@ def _limit_text(value, unit):
 def fit_label(fit, names) -> str:
     """Legend text of one channel's fit: tau, delay, saturations, R^2 and residual RMS."""
     _, unit, u_name, a_name, a_unit = names
-    return (rf'model: $\tau$ = {1e3 * fit.tau:.1f} ms, delay = {1e3 * fit.delay:.1f} ms, '
+    return (rf'chosen {model_label(fit.model)}: $\tau$ = {1e3 * fit.tau:.1f} ms, delay = '
+            f'{1e3 * fit.delay:.1f} ms, gain {fit.k:.3g}, '
             f'{u_name} = {_limit_text(fit.u_max, unit)}, '
             f'{a_name} = {_limit_text(fit.a_max, a_unit)}\n'
-            f'$R^2$ = {fit.r2:.3f}, residual RMS = {fit.rms:.3g} {unit}, n = {fit.n}')
+            f'$R^2$ = {fit.r2:.3f} (held-out {fit.r2_holdout:.3f}), residual RMS = '
+            f'{fit.rms:.3g} {unit}, n = {fit.n}')
 
 
 def _zoom_window(t, u):
@@ -45,9 +50,12 @@ def _zoom_window(t, u):
     return start, min(t[-1], start + ZOOM)
 
 
-def _draw(ax, t, u, y, model, m, label):
+def _draw(ax, t, u, y, model, m, label, others=()):
     ax.step(t, u, where='post', color='0.55', lw=1.0, ls='--', label='command')
     ax.plot(t[m], y[m], '.', color='C0', ms=2.5, alpha=0.6, label='measured (/odom)')
+    for i, (kind, r2, response) in enumerate(others):  # every structure tried, thin
+        ax.plot(t[m], response[m], color=f'C{4 + i % 6}', lw=0.7, alpha=0.7,
+                label=f'candidate {model_label(kind)}: held-out $R^2$ {r2:.3f}')
     ax.plot(t[m], model[m], color='C3', lw=1.3, label=label)
     ax.grid(True, alpha=0.4)
 
@@ -60,8 +68,9 @@ def identification_figure(ident, title: str = '') -> Figure:
     for c, (fit, names) in enumerate(zip((ident.v, ident.w), NAMES)):
         u, y = ident.u[:, c], ident.y[:, c]
         m = np.isfinite(y)
+        others = [x for x in ident.candidate_responses(c) if x[0] != fit.model]
         for col in range(2):
-            _draw(axes[c, col], ident.t, u, y, model[:, c], m, fit_label(fit, names))
+            _draw(axes[c, col], ident.t, u, y, model[:, c], m, fit_label(fit, names), others)
         lo, hi = _zoom_window(ident.t, u)
         axes[c, 1].set_xlim(lo, hi)
         inside = m & (ident.t >= lo) & (ident.t <= hi)
@@ -70,7 +79,7 @@ def identification_figure(ident, title: str = '') -> Figure:
             pad = 0.08 * max(float(np.ptp(span)), 1e-6)
             axes[c, 1].set_ylim(span.min() - pad, span.max() + pad)
         axes[c, 0].set_ylabel(f'{names[0]} [{names[1]}] (source: {ident.velocity_source[c]})')
-        axes[c, 0].legend(loc='upper right', fontsize=8)
+        axes[c, 0].legend(loc='upper right', fontsize=6)
         axes[c, 1].set_title(f'zoom on the largest step of {names[0]}', fontsize=9)
     for col in range(2):
         axes[1, col].set_xlabel('t [s]')

@@ -8,9 +8,12 @@ from pathlib import Path
 
 DESCRIPTION = """\
 Fit the velocity loop of a robot's driver from any bag holding its commands (/cmd_vel,
-geometry_msgs/Twist or TwistStamped) and its odometry (/odom, nav_msgs/Odometry): per
-channel (v, omega) a pure delay, a velocity saturation and a rate-limited first-order lag
-(time constant tau), plus the odometry's rate and noise.  Prints the fit (values, R^2 and
+geometry_msgs/Twist or TwistStamped) and its odometry (/odom, nav_msgs/Odometry; other
+names are found by type): per channel (v, omega) a pure delay, a static gain, a velocity
+saturation and a rate-limited first-order lag (time constant tau), plus the odometry's
+rate and noise.  The structure (with or without gain and limits) is chosen on held-out
+data (one second in three, fitted on the rest); a channel whose held-out R^2 is under 0.9
+is refused (exit 2, the figure is still written).  Prints the fit (values, R^2 and
 residual RMS per channel), writes a figure of measured against modelled response, and
 writes a params YAML: the base config with plant.model velocity_lag and the fitted values,
 scenario.dt_control at the odometry period, limits.* at the fitted saturations times
@@ -36,7 +39,7 @@ examples:
   bringup --no-plant --config tuned.yaml
   diffbot identify teleop_bag --cmd-topic /diff_drive_controller/cmd_vel --cmd-timeout 0.5
 
-exit codes: 0 fitted, 2 bad input or too little excitation"""
+exit codes: 0 fitted, 2 bad input, too little excitation, or a held-out R^2 under 0.9"""
 
 
 def add_parser(sub) -> argparse.ArgumentParser:
@@ -111,7 +114,7 @@ def _header(args, rec, ident) -> list[str]:
 def run(args) -> int:
     """Entry of ``diffbot identify``; returns the exit code."""
     from ...core.params import default_config_path, load_config
-    from ..identification import summary_lines
+    from ..identification import REFUSE_HINT, poor_channels, summary_lines
     from ..identified_params import identified_params_file, limit_warnings, scenario_text, tune_command
     from ..identify_plot import write_identification_figure
     _check_args(args)
@@ -125,6 +128,12 @@ def run(args) -> int:
         print(f'diffbot identify: warning: {warning}')
     figure = args.figure or args.out.with_name(args.out.stem + '_fit.png')
     write_identification_figure(ident, figure, title=str(args.bag))
+    poor = poor_channels(ident)
+    if poor:
+        from ..errors import UsageError
+        print(f'\nfigure: {figure}')
+        raise UsageError(f'{args.bag}: {"; ".join(poor)}: {REFUSE_HINT}; no params file '
+                         'written')
     overrides = {'ros.cmd_vel_stamped': rec.stamped}
     if args.cmd_timeout is not None:
         overrides['ros.cmd_vel_timeout'] = args.cmd_timeout

@@ -101,8 +101,9 @@ def _row(label, names, values, entry) -> str:
 def _setting(cfg) -> str:
     """One line on what the swarm simulates: the plant, the control rate and the limits."""
     pl, lim, dt = cfg.plant, cfg.limits, cfg.scenario.dt_control
+    gains = f', gains k_v {pl.k_v:.3g}, k_w {pl.k_w:.3g}' if (pl.k_v, pl.k_w) != (1.0, 1.0) else ''
     plant = (f'velocity_lag (tau_v {pl.tau_v * 1e3:.1f} ms, tau_w {pl.tau_w * 1e3:.1f} ms, '
-             f'delay {pl.delay * 1e3:.1f} ms)' if pl.model == 'velocity_lag' else pl.model)
+             f'delay {pl.delay * 1e3:.1f} ms{gains})' if pl.model == 'velocity_lag' else pl.model)
     bounds = [f'{name} {value:.3g} {unit}' for name, value, unit in (
         ('v', lim.v_max, 'm/s'), ('omega', lim.w_max, 'rad/s'), ('a', lim.a_max, 'm/s^2'),
         ('alpha', lim.alpha_max, 'rad/s^2')) if math.isfinite(value)]

@@ -1,0 +1,128 @@
+"""Issue 22 item 4: the README's four steps, as printed, on two stand-in bases unlike our models.
+
+standin_bases.py runs as a process (its own side-by-side dynamics, 50 Hz odometry): the
+skid-steer with slip, an effective track width and a left/right asymmetry, under /husky
+names; the differential robot with static gains 0.7 / 0.5 and a deadband, under our names.
+Each: ``bringup --no-plant --excite`` -> the ``next:`` identify line -> a circle set here at
+60 % of what the robot achieved (not identify's choice) -> the ``next:`` tune line -> deploy
+with ``bringup --no-plant --config tuned.yaml`` and the remaps tune prints, beside the
+profile's gains on the same file; path error from the bags (mcap_ros2), largest over the
+last half.
+"""
+import shlex
+import time
+
+import numpy as np
+import pytest
+
+import standin_bases
+from diffbot_interception.core.params import default_config_path, dump_config, load_config
+from diffbot_interception.core.path import path_error
+from robotgraph import decoded, diffbot, quiet_domain, stop
+from rosgraph import graph_env, run_bringup
+
+EXCITE = {'skid': ('0.6', '1.2'), 'gain': ('0.5', '1.5')}  # --v-max, --w-max
+NAMES = {'skid': ('/husky/cmd_vel', '/husky/odom'), 'gain': ('/cmd_vel', '/odom')}
+SHARE, RUN = 0.6, 12.0  # the circle asks SHARE of what the robot achieved; its length [s]
+
+
+def start_base(run_dir, domain, kind, *args):
+    import subprocess
+    import sys
+    log = open(run_dir / f'{kind}.log', 'w')
+    proc = subprocess.Popen([sys.executable, str(standin_bases.__file__), kind, *args],
+                            env=graph_env(domain), stdout=log, stderr=subprocess.STDOUT)
+    return proc, log
+
+
+def remap_args(kind):
+    cmd, odom = NAMES[kind]
+    if cmd == '/cmd_vel':
+        return []
+    return ['--ros-args', '-r', f'cmd_vel:={cmd}', '-r', f'odom:={odom}']
+
+
+def printed(out, prefix):
+    line = next(ln for ln in out.splitlines() if prefix in ln)
+    return shlex.split(line[line.index(prefix) + len(prefix):].split(';')[0])
+
+
+def path_error_last_half(bag, odom_topic):
+    def poses(topic):
+        return np.array([(m.header.stamp.sec + 1e-9 * m.header.stamp.nanosec,
+                          m.pose.pose.position.x, m.pose.pose.position.y)
+                         for _, m in decoded(bag, topic)])
+    ref, odom = poses('/reference'), poses(odom_topic)
+    half = 0.5 * (ref[0, 0] + ref[-1, 0])
+    sel = (odom[:, 0] >= half) & (odom[:, 0] <= ref[-1, 0])
+    assert np.count_nonzero(sel) > 100
+    return path_error(ref[:, 1:], odom[sel, 1:])
+
+
+def circle_config(robot, out):
+    """robot.yaml with a circle at SHARE of what the robot achieved (limits.* are 0.9 x the
+    achieved values / the gain, in command space), its header kept."""
+    cfg = load_config(robot)
+    v_ach = cfg.limits.v_max * cfg.limits.gain_v / 0.9
+    w_ach = cfg.limits.w_max * cfg.limits.gain_w / 0.9
+    v_d, w_d = SHARE * v_ach, SHARE * w_ach
+    cfg = cfg.replace(**{'scenario.v_d': v_d, 'scenario.w_d': w_d, 'scenario.duration': RUN})
+    dump_config(cfg, out)
+    header = ''.join(ln + '\n' for ln in robot.read_text().splitlines() if ln.startswith('#'))
+    out.write_text(header + out.read_text())
+    return v_d, w_d, v_ach, w_ach
+
+
+@pytest.mark.parametrize('kind', ['skid', 'gain'])
+def test_the_readme_steps_on_a_base_unlike_our_models(tmp_path, kind):
+    domain = quiet_domain()
+    remaps = [a for pair in zip(['--remap'] * 2, [f'cmd_vel:={NAMES[kind][0]}',
+                                                  f'odom:={NAMES[kind][1]}']) for a in pair] \
+        if remap_args(kind) else []
+    base = start_base(tmp_path, domain, kind, '--seed', '1', *remap_args(kind))
+    try:
+        v_max, w_max = EXCITE[kind]
+        rec = run_bringup(tmp_path / 'excite', '--no-plant', '--excite', '--duration', '20',
+                          '--v-max', v_max, '--w-max', w_max, *remaps, domain=domain,
+                          timeout=150)
+        assert rec.returncode == 0, rec.stdout + rec.stderr
+        ident_args = printed(rec.stdout, 'bringup: next: ')
+        robot = tmp_path / 'robot.yaml'
+        ident_args[ident_args.index('--out') + 1] = str(robot)
+        start = time.perf_counter()
+        ident, _ = diffbot(*ident_args[1:])
+        assert ident.returncode == 0, ident.stdout + ident.stderr
+        rows = {ln.split()[0]: ln.split() for ln in ident.stdout.splitlines()
+                if ln.startswith(('v ', 'omega '))}
+        assert float(rows['v'][-4]) >= 0.9 and float(rows['omega'][-4]) >= 0.9  # held-out
+        circle = tmp_path / 'circle.yaml'
+        v_d, w_d, v_ach, w_ach = circle_config(robot, circle)
+        tune_args = printed(ident.stdout, 'next: ')
+        tune_args[tune_args.index('--config') + 1] = str(circle)
+        tuned = tmp_path / 'tuned.yaml'
+        tune_args[tune_args.index('--out') + 1] = str(tuned)
+        tune, _ = diffbot(*tune_args[1:])
+        wall = time.perf_counter() - start
+        print(f'\n{kind}: achieved v {v_ach:.3g} m/s, omega {w_ach:.3g} rad/s; circle '
+              f'{v_d:.3g} m/s, radius {v_d / w_d:.3g} m; identify + tune {wall:.1f} s wall')
+        print(ident.stdout + tune.stdout)
+        assert tune.returncode == 0, tune.stdout + tune.stderr
+        deploy = printed(tune.stdout, 'on the robot: ')
+        assert deploy[:4] == ['bringup', '--no-plant', '--config', str(tuned)]
+        profile = load_config(default_config_path('real_robot.yaml'))
+        g1, g2 = profile.fosmc.gains_interception
+        runs = {'tuned': (), 'profile': ('--set', f'fosmc.gains.interception=[{g1},{g2}]',
+                                         f'strategy.horizon={profile.strategy.horizon}')}
+        errors = {}
+        for name, extra in runs.items():
+            run = run_bringup(tmp_path / name, *deploy[1:], '--startup-delay', '3',
+                              '--no-figures', *extra, domain=domain, timeout=120)
+            assert run.returncode == 0, run.stdout + run.stderr
+            errors[name] = path_error_last_half(tmp_path / name / 'bag', NAMES[kind][1])
+    finally:
+        stop(*base)
+    print(f'{kind}: path error over the last half [m]: ' + '; '.join(
+        f'{n} max {e.max():.4f} mean {e.mean():.4f}' for n, e in errors.items()))
+    assert errors['tuned'].max() < 0.025
+    assert errors['tuned'].max() < errors['profile'].max()
+    assert wall < 60.0
