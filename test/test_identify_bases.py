@@ -37,7 +37,7 @@ def test_a_gain_is_a_gain_not_a_saturation(gain):
     assert ident.v.k == pytest.approx(0.7, rel=0.03) and ident.w.k == pytest.approx(0.5, rel=0.03)
     assert math.isnan(ident.v.u_max) and math.isnan(ident.w.u_max)
     assert ident.v.r2_holdout >= 0.9 and ident.w.r2_holdout >= 0.9
-    assert 'gain' in ident.v.model and 'held-out R^2' in ident.w.reason
+    assert ident.v.model == 'k' and ident.w.reason.startswith('lag + gain: held-out R^2')
     p = identification_params(ident, margin=0.9)
     # limits in command space: 0.9 x what the robot achieved, divided by the gain
     assert p['limits.w_max'] == pytest.approx(0.9 * ident.w.y_peak / ident.w.k)
