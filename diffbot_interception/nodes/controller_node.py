@@ -26,7 +26,8 @@ from nav_msgs.msg import Odometry
 from rclpy.clock import Clock, ClockType
 from std_msgs.msg import Float64MultiArray
 
-from ..core.controllers import control, limit_command, pack_controller, pack_limits
+from ..core.controllers import (GAIN_V, GAIN_W, control, limit_command, pack_controller,
+                                pack_limits)
 from ..core.timebase import seconds
 from .. import cdr
 from ..messages import plan_of, posture, stamp_ns, twist_of
@@ -179,7 +180,8 @@ class ControllerNode(ConfiguredNode):
             self.diagnostics.count(GUARDS)
         if nonfinite:
             self.diagnostics.count(NONFINITE)
-        elif abs(v - v0) + abs(w - w0) > SATURATION_TOL * (1.0 + abs(v0) + abs(w0)):
+        elif abs(v - v0 / self.lp[GAIN_V]) + abs(w - w0 / self.lp[GAIN_W]) > \
+                SATURATION_TOL * (1.0 + abs(v0) + abs(w0)):  # gain compensation is no limit
             self.diagnostics.count(SATURATED)  # a limit acted (not the rate limit's round-off)
         if nonfinite:
             self.get_logger().warn('control law gave a non-finite command: zero sent',
