@@ -26,7 +26,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from .excitation import V_STEP_MIN, W_STEP_MIN, excitation_ok, excitation_profile
-from .lagfit import MAX_DELAY, ChannelFit, fit_channel
+from .lagfit import MAX_DELAY, ChannelFit
+from .lagselect import fit_channel
 from .odometry import NOISE_HALF, OdometryStats, local_poly, noise_std, odometry_stats
 from .velocity_lag import simulate_lag
 

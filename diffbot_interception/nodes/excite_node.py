@@ -6,7 +6,7 @@ where it started) at ``--rate`` on ``cmd_vel`` (TwistStamped, or Twist with
 ``ros.cmd_vel_stamped: false``), each sample at its time on the steady clock.  It starts
 once ``--wait-subscribers`` subscriptions (the driver; plus a recorder) have matched and,
 with ``--wait-odom N``, once the driver's ``odom`` reaches this node and N other readers
-(bringup's recorder) subscribe to it, ODOM_SETTLE seconds later (so the bag holds odometry
+(bringup's recorder) subscribe to it (:mod:`._odom_wait`: the bag then holds odometry
 from before the first step on); it fails (exit 1) if they have not within
 ``--wait-timeout``.  Zero at the end of the profile
 (then exit 0) and on SIGINT/SIGTERM.  ``bringup --no-plant --excite`` runs it with a
@@ -19,16 +19,14 @@ import sys
 import time
 
 from geometry_msgs.msg import Twist, TwistStamped
-from nav_msgs.msg import Odometry
-from rclpy.qos import qos_profile_sensor_data
 
 from ..core.excitation import recorded_profile
 from ..messages import set_stamp
 from ._common import DATA_QOS, ConfiguredNode, run_node
+from ._odom_wait import OdomWait
 
 PROGRESS_PERIOD = 2.0  # [s] between 'progress:' log lines (bringup prints one per 3 s)
 RATE_RANGE = (10.0, 1000.0)  # [Hz] command rates offered (the profile's dt is <= 0.1 s)
-ODOM_SETTLE = 0.5  # [s] from seeing the recorder's odom subscription to the first command
 
 
 class ExciteNode(ConfiguredNode):
@@ -45,7 +43,7 @@ class ExciteNode(ConfiguredNode):
         [s] to wait for them; then the node finishes with ``exit_code`` 1.
     wait_odom : int or None
         None: do not wait for odometry; N: wait until ``odom`` has reached this node and
-        N further subscriptions (recorders) are on it, then ODOM_SETTLE seconds.
+        N further subscriptions (recorders) are on it (:class:`._odom_wait.OdomWait`).
     node_name, **kwargs
         As rclpy.node.Node (``namespace``, ``context``, ``parameter_overrides``...).
     """
@@ -60,10 +58,7 @@ class ExciteNode(ConfiguredNode):
         self.wait_subscribers, self.wait_timeout = int(wait_subscribers), float(wait_timeout)
         self.stamped = self.cfg.ros.cmd_vel_stamped
         self.pub = self.publisher(TwistStamped if self.stamped else Twist, 'cmd_vel', DATA_QOS)
-        self.wait_odom, self.odom_seen, self.odom_ready = wait_odom, 0, None
-        if wait_odom is not None:
-            self.odom_sub = self.create_subscription(Odometry, 'odom', self._on_odom,
-                                                     qos_profile_sensor_data)  # any driver's
+        self.odom = None if wait_odom is None else OdomWait(self, wait_odom)
         self.created = time.monotonic()
         self.start = None  # steady time [s] of sample 0
         self.sent = -1  # last sample index published
@@ -73,34 +68,17 @@ class ExciteNode(ConfiguredNode):
         self.get_logger().info(f'waiting for {self.wait_subscribers} subscriber(s) on '
                                f'{self.pub.pub.topic_name} (the driver, and a recorder)')
 
-    def _on_odom(self, _msg) -> None:
-        self.odom_seen += 1
-
-    def _odom_ready(self) -> bool:
-        """Odometry arrives and the recorder(s) subscribe to it, ODOM_SETTLE s ago."""
-        if self.wait_odom is None:
-            return True
-        readers = self.count_subscribers(self.odom_sub.topic_name) - 1
-        if self.odom_seen == 0 or readers < self.wait_odom:
-            self.odom_ready = None
-            return False
-        if self.odom_ready is None:
-            self.odom_ready = time.monotonic()
-        return time.monotonic() - self.odom_ready >= ODOM_SETTLE
-
     def _ready(self) -> bool:
         """Whether the subscribers (and odometry) are there; fail after wait_timeout."""
         count = self.pub.get_subscription_count()
-        if count >= self.wait_subscribers and self._odom_ready():
+        if count >= self.wait_subscribers and (self.odom is None or self.odom.ready()):
             return True
         if time.monotonic() - self.created > self.wait_timeout:
             if count < self.wait_subscribers:
                 why = (f'only {count} of {self.wait_subscribers} subscriber(s) on '
                        f'{self.pub.pub.topic_name}')
             else:
-                topic = self.odom_sub.topic_name
-                why = (f'no odometry on {topic}' if self.odom_seen == 0 else
-                       f'no recorder on {topic}')
+                why = self.odom.why_not()
             self.get_logger().error(f'{why} after {self.wait_timeout:g} s: is the driver '
                                     'running in this ROS domain, on these topics?')
             self.finished, self.exit_code = True, 1

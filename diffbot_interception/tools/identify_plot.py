@@ -20,7 +20,7 @@ matplotlib.use('Agg')
 from matplotlib.figure import Figure  # noqa: E402  (after the backend is chosen)
 import numpy as np  # noqa: E402
 
-from ..core.lagfit import model_label  # noqa: E402
+from ..core.lagselect import model_label  # noqa: E402
 
 DPI = 110
 ZOOM = 2.0  # [s] span of the right column, around the largest command change
