@@ -34,6 +34,8 @@ class PlantParams:
     model: str
     tau_v: float  # [s]
     tau_w: float  # [s]
+    k_v: float
+    k_w: float
     delay: float  # [s]
     v_max: float  # [m/s]
     w_max: float  # [rad/s]
@@ -164,6 +166,8 @@ class LimitsParams:
     decel_max: float  # [m/s^2]
     alpha_decel_max: float  # [rad/s^2]
     saturation: str
+    gain_v: float
+    gain_w: float
 
 
 @dataclass(frozen=True)

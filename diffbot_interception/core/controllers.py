@@ -20,10 +20,12 @@ FOSMC, HPTC, KANAYAMA = 0, 1, 2
 (PHI, L1, L2, L3, G1, G2, FLOOR, SCHED, GAMMA1, GAMMA2, T_P, EPS_X, EPS_T,
  K_X, K_Y, K_TH, CODE) = range(17)
 #: layout of the packed limits vector lp (NaN = no limit): the ``limits.*`` keys, then the
-#: speed limit of the ``speed_limit`` input (V_CAP, W_CAP; NaN until one comes, set by the node)
+#: speed limit of the ``speed_limit`` input (V_CAP, W_CAP; NaN until one comes, set by the node),
+#: then GAIN_V, GAIN_W: the driver's static gains the commands are divided by before the
+#: limits (1: no compensation)
 (V_MAX, W_MAX, A_MAX, ALPHA_MAX, V_REVERSE, DECEL, ALPHA_DECEL, KEEP_CURVATURE, V_CAP,
- W_CAP) = range(10)
-N_LIMITS = 10
+ W_CAP, GAIN_V, GAIN_W) = range(12)
+N_LIMITS = 12
 
 
 def pack_controller(cfg) -> np.ndarray:
@@ -140,6 +142,7 @@ def pack_limits(limits) -> np.ndarray:
     lp[V_REVERSE], lp[DECEL], lp[ALPHA_DECEL] = (limits.v_reverse_max, limits.decel_max,
                                                  limits.alpha_decel_max)
     lp[KEEP_CURVATURE] = 1.0 if limits.saturation == 'curvature' else 0.0
+    lp[GAIN_V], lp[GAIN_W] = limits.gain_v, limits.gain_w
     return lp
 
 
@@ -216,11 +219,16 @@ def _rate(value, prev, up, down, dt):
 
 @kernel
 def limit_command(v, w, v_prev, w_prev, dt, lp):
-    """Safe command: non-finite gives (0, 0); then the velocity bounds (:func:`_saturate`)
-    and the acceleration / deceleration limits of ``lp``.
+    """The command pipeline's last two stages: gain compensation, then the safety envelope
+    (the velocity bounds of :func:`_saturate`, the acceleration / deceleration limits).
 
+    The control law's (v, w) (plus any steady-error term) is divided by the driver's static
+    gains ``lp[GAIN_V]``, ``lp[GAIN_W]`` (a driver achieving k u of a command u gets u / k,
+    so it achieves u; 1: unchanged); then a non-finite command gives (0, 0); then the
+    velocity and rate limits of ``lp``, in command space (what the driver receives).
     Returns (v [m/s], w [rad/s], 1 if the command was not finite else 0).
     """
+    v, w = v / lp[GAIN_V], w / lp[GAIN_W]
     if not (math.isfinite(v) and math.isfinite(w)):
         return 0.0, 0.0, 1
     v, w = _saturate(v, w, lp)

@@ -19,15 +19,20 @@ from dataclasses import dataclass
 import numpy as np
 
 from diffbot_interception.bag.reader import topic_info
-from diffbot_interception.wire.bag_messages import iter_decoded
+from diffbot_interception.identification.driver_topics import (
+    CMD_TYPES,
+    ODOM_TYPE,
+    TopicChoiceError,
+    find_topics,
+)
 from diffbot_interception.identification.sysid import Identification, identify
+from diffbot_interception.wire.bag_messages import iter_decoded
 from diffbot_interception.wire.messages import pose_twist, stamp_ns, twist_of
 
-CMD_TYPES = ('geometry_msgs/msg/Twist', 'geometry_msgs/msg/TwistStamped')
-ODOM_TYPE = 'nav_msgs/msg/Odometry'
 HEADER, LOG = 'header stamps', "log time (the recorder's receive time)"
 CLOCK_REFUSE = 1.0  # [s] offsets between the topics' clocks beyond this: not one clock
 CLOCK_WARN = 0.05  # [s] ... beyond this: said, as it adds to (or takes from) the delay
+R2_REFUSE = 0.9  # a channel whose held-out R^2 is below this is refused (exit 2)
 
 
 class BagContentError(ValueError):
@@ -54,6 +59,8 @@ class Recording:
         Median (odom time - log time) minus median (command time - log time) [s].
     notes : tuple of str
         What was noticed while reading (unset stamps, dropped samples, clock offset).
+    cmd_topic, odom_topic : str
+        The topics read (given, or found by type: :func:`.driver_topics.find_topics`).
     """
 
     t_cmd: np.ndarray
@@ -71,6 +78,8 @@ class Recording:
     odom_clock: str
     clock_gap: float
     notes: tuple
+    cmd_topic: str = '/cmd_vel'
+    odom_topic: str = '/odom'
 
     @property
     def stamped(self) -> bool:
@@ -142,21 +151,33 @@ def _clock_gap(cmd, odom, cmd_topic, odom_topic, notes) -> float:
     return gap
 
 
-def read_recording(bag, cmd_topic: str = '/cmd_vel', odom_topic: str = '/odom') -> Recording:
+def read_recording(bag, cmd_topic: str | None = None, odom_topic: str | None = None) -> Recording:
     """Commands and odometry of a bag, on one clock.
+
+    ``cmd_topic`` / ``odom_topic`` None: found by type (:func:`.driver_topics.find_topics`).
 
     Raises
     ------
     BagContentError
-        A topic missing, of the wrong type or empty; the two topics on different clocks.
+        A topic missing, of the wrong type or empty, or several candidates; the two
+        topics on different clocks.
     BagError
         The path is not a readable bag.
     """
     info = topic_info(bag)
+    given = (cmd_topic, odom_topic)
+    try:
+        cmd_topic, odom_topic = find_topics(info, cmd_topic, odom_topic)
+    except TopicChoiceError as exc:
+        raise BagContentError(str(exc)) from None
+    found = [f'{name} ({what})' for name, what, flag in
+             ((cmd_topic, 'commands', given[0]), (odom_topic, 'odometry', given[1]))
+             if flag is None]
     cmd_type = _topic_type(info, cmd_topic, CMD_TYPES, '--cmd-topic')
     _topic_type(info, odom_topic, (ODOM_TYPE,), '--odom-topic')
     rows = _read(bag, cmd_topic, odom_topic)
-    notes = []
+    notes = [f'found by type: {", ".join(found)}; --cmd-topic/--odom-topic choose others'] \
+        if found and (cmd_topic, odom_topic) != ('/cmd_vel', '/odom') else []
     streams = {}
     for topic, stamped in ((cmd_topic, cmd_type.endswith('TwistStamped')), (odom_topic, True)):
         stamps, logs, values = rows[topic]
@@ -171,7 +192,8 @@ def read_recording(bag, cmd_topic: str = '/cmd_vel', odom_topic: str = '/odom') 
     return Recording(t_cmd=(tc - origin) * 1e-9, v_cmd=cmd[:, 0], w_cmd=cmd[:, 1],
                      t_odom=(to - origin) * 1e-9, x=odom[:, 0], y=odom[:, 1], theta=odom[:, 2],
                      v_odom=odom[:, 3], w_odom=odom[:, 4], origin_ns=origin, cmd_type=cmd_type,
-                     cmd_clock=clock_c, odom_clock=clock_o, clock_gap=gap, notes=tuple(notes))
+                     cmd_clock=clock_c, odom_clock=clock_o, clock_gap=gap, notes=tuple(notes),
+                     cmd_topic=cmd_topic, odom_topic=odom_topic)
 
 
 def identify_recording(rec: Recording, cmd_timeout=None) -> Identification:
@@ -187,9 +209,10 @@ def _limit(value, unit) -> str:
     return 'not seen' if math.isnan(value) else f'{value:.4g} {unit}'
 
 
-def summary_lines(rec: Recording, ident: Identification, cmd_topic='/cmd_vel',
-                  odom_topic='/odom') -> list[str]:
+def summary_lines(rec: Recording, ident: Identification, cmd_topic=None,
+                  odom_topic=None) -> list[str]:
     """The printed fit: sources and clocks, the odometry as a sensor, one row per channel."""
+    cmd_topic, odom_topic = cmd_topic or rec.cmd_topic, odom_topic or rec.odom_topic
     odo = ident.odometry
     span = float(ident.t[-1] - ident.t[0])
     lines = [f'{cmd_topic}: {rec.t_cmd.size} messages [{rec.cmd_type}], times from the '
@@ -203,11 +226,29 @@ def summary_lines(rec: Recording, ident: Identification, cmd_topic='/cmd_vel',
              f'{odo.noise_y * 1e3:.3g} mm, theta {odo.noise_theta * 1e3:.3g} mrad; velocities '
              f'from the {"/".join(ident.velocity_source)} (v/omega)',
              '',
-             f'{"channel":<8}{"tau [ms]":>10}{"delay [ms]":>12}{"saturation":>16}'
-             f'{"rate limit":>18}{"R^2":>8}{"residual RMS":>16}']
+             f'{"channel":<8}{"tau [ms]":>10}{"delay [ms]":>12}{"gain":>8}{"saturation":>16}'
+             f'{"rate limit":>18}{"held-out R^2":>14}{"R^2":>8}{"residual RMS":>16}']
     for name, fit, unit, rate_unit in (('v', ident.v, 'm/s', 'm/s^2'),
                                        ('omega', ident.w, 'rad/s', 'rad/s^2')):
-        lines.append(f'{name:<8}{fit.tau * 1e3:>10.1f}{fit.delay * 1e3:>12.1f}'
+        lines.append(f'{name:<8}{fit.tau * 1e3:>10.1f}{fit.delay * 1e3:>12.1f}{fit.k:>8.3f}'
                      f'{_limit(fit.u_max, unit):>16}{_limit(fit.a_max, rate_unit):>18}'
-                     f'{fit.r2:>8.3f}{f"{fit.rms:.3g} {unit}":>16}')
+                     f'{fit.r2_holdout:>14.3f}{fit.r2:>8.3f}{f"{fit.rms:.3g} {unit}":>16}')
+    lines.append('(gain: achieved per commanded; saturation and rate limit: achieved values)')
+    for name, fit in (('v', ident.v), ('omega', ident.w)):
+        lines.append(f'model {name}: {fit.reason}')
     return lines
+
+
+def poor_channels(ident: Identification, least: float = R2_REFUSE) -> list[str]:
+    """One line per channel whose held-out R^2 is below ``least``, saying what to try."""
+    out = []
+    for name, fit in (('v', ident.v), ('omega', ident.w)):
+        if not fit.r2_holdout >= least:  # NaN too
+            out.append(f'{name}: held-out R^2 {fit.r2_holdout:.3f} < {least:g}')
+    return out
+
+
+REFUSE_HINT = ('the model does not predict this robot: try a longer excitation '
+               '(--duration 60) within what the robot can do (--v-max/--w-max), --cmd-timeout '
+               'if the driver stops on a command timeout, check that the command and odometry '
+               'topics are the same robot\'s (--cmd-topic/--odom-topic), and look at the figure')

@@ -21,19 +21,30 @@ from dataclasses import dataclass
 from datetime import datetime, timezone
 from pathlib import Path
 
-from diffbot_interception.launch import excite as excite
-from diffbot_interception.launch import standing
-from diffbot_interception.core.params import (ConfigError, default_config_path, dump_config, load_config,
-                          parse_overrides, read_params, ros_settings)
-
+from diffbot_interception.contract import ENV as PROGRESS_ENV
+from diffbot_interception.contract import NODES, ArgumentError, check_qos_override
+from diffbot_interception.core.params import (
+    ConfigError,
+    default_config_path,
+    dump_config,
+    load_config,
+    parse_overrides,
+    read_params,
+    ros_settings,
+)
 from diffbot_interception.core.paths.timed import PathError
 from diffbot_interception.core.spec import CONTROLLERS, STRATEGIES
-from diffbot_interception.contract import ENV as PROGRESS_ENV
-from diffbot_interception.contract import NODES
+from diffbot_interception.launch import excite as excite
+from diffbot_interception.launch import standing
+from diffbot_interception.launch.rosenv import (
+    RANGES,
+    normalise_namespace,
+    parse_remap,
+    resolve_environment,
+    resolve_topic,
+    ros_arguments,
+)
 from diffbot_interception.launch.stall_watch import StallWatch
-from diffbot_interception.contract import ArgumentError, check_qos_override
-from diffbot_interception.launch.rosenv import (RANGES, normalise_namespace, parse_remap, resolve_environment,
-                                                resolve_topic, ros_arguments)
 from diffbot_interception.launch.supervisor import NodeProcess, Supervisor, composed_process
 
 #: ``args.composed`` of ``--chain``: the nodes composed in one process, the recorder apart
@@ -408,7 +419,7 @@ def supervise(cfg, args, procs, env):
 def finish_run(cfg, run_dir: Path, args, topics=None) -> int:
     """Report on the bag: metrics.json, figures, the printed table."""
     if args.excite:
-        return excite.finish(run_dir, args)
+        return excite.finish(run_dir, args, topics)
     if args.no_record:
         print(f'bringup: done (no recording); run directory {run_dir}')
         return 0

@@ -27,16 +27,23 @@ from nav_msgs.msg import Odometry
 from rclpy.clock import Clock, ClockType
 from std_msgs.msg import Float64MultiArray
 
-from diffbot_interception.core.controllers import control, limit_command, pack_controller, pack_limits
+from diffbot_interception.core.controllers import (
+    GAIN_V,
+    GAIN_W,
+    control,
+    limit_command,
+    pack_controller,
+    pack_limits,
+)
 from diffbot_interception.core.timebase import seconds
-from diffbot_interception.wire import cdr
-from diffbot_interception.wire.messages import plan_of, posture, stamp_ns, twist_of
 from diffbot_interception.nodes.base import ConfiguredNode
+from diffbot_interception.nodes.diagnostics import ERROR, WARN
 from diffbot_interception.nodes.inputs import InputPolicy, all_finite, input_qos, qos_overrides, uses_sim_time
 from diffbot_interception.nodes.process import run_node
 from diffbot_interception.nodes.speed_limit import SpeedLimitInput
 from diffbot_interception.nodes.topics import DATA_QOS, LATCHED_QOS, WARN_PERIOD
-from diffbot_interception.nodes.diagnostics import ERROR, WARN
+from diffbot_interception.wire import cdr
+from diffbot_interception.wire.messages import plan_of, posture, stamp_ns, twist_of
 
 #: the controller's events counted for /diagnostics
 REJECTED, STALE, GUARDS, SATURATED, NONFINITE = EVENTS = (
@@ -178,7 +185,8 @@ class ControllerNode(ConfiguredNode):
             self.diagnostics.count(GUARDS)
         if nonfinite:
             self.diagnostics.count(NONFINITE)
-        elif abs(v - v0) + abs(w - w0) > SATURATION_TOL * (1.0 + abs(v0) + abs(w0)):
+        elif abs(v - v0 / self.lp[GAIN_V]) + abs(w - w0 / self.lp[GAIN_W]) > \
+                SATURATION_TOL * (1.0 + abs(v0) + abs(w0)):  # gain compensation is no limit
             self.diagnostics.count(SATURATED)  # a limit acted (not the rate limit's round-off)
         if nonfinite:
             self.get_logger().warn('control law gave a non-finite command: zero sent',

@@ -13,11 +13,11 @@ from rcl_interfaces.msg import ParameterType, ParameterValue
 from rclpy.node import Node
 from std_msgs.msg import String
 
-from diffbot_interception import bringup
 from diffbot_interception.bag.msgdefs import full_definition
 from diffbot_interception.foxglove import cli
 from diffbot_interception.foxglove.bridge import Bridge, clock_ns
 from diffbot_interception.foxglove.params import ParameterError, split_name, to_foxglove, to_ros
+from diffbot_interception.launch import bringup
 from diffbot_interception.testing.rosgraph import next_domain
 
 

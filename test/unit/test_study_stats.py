@@ -11,9 +11,9 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
+from diffbot_interception.core.combos import HPTC, LOS, REF, TVR
 from diffbot_interception.studies.stats import bootstrap_ci, describe, paired, verdict, wilson
 from diffbot_interception.studies.summary import judge_claims
-from diffbot_interception.tools.combos import HPTC, LOS, REF, TVR
 
 Z = 1.959963984540054
 

@@ -8,9 +8,12 @@ from pathlib import Path
 
 DESCRIPTION = """\
 Fit the velocity loop of a robot's driver from any bag holding its commands (/cmd_vel,
-geometry_msgs/Twist or TwistStamped) and its odometry (/odom, nav_msgs/Odometry): per
-channel (v, omega) a pure delay, a velocity saturation and a rate-limited first-order lag
-(time constant tau), plus the odometry's rate and noise.  Prints the fit (values, R^2 and
+geometry_msgs/Twist or TwistStamped) and its odometry (/odom, nav_msgs/Odometry; other
+names are found by type): per channel (v, omega) a pure delay, a static gain, a velocity
+saturation and a rate-limited first-order lag (time constant tau), plus the odometry's
+rate and noise.  The structure (with or without gain and limits) is chosen on held-out
+data (one second in three, fitted on the rest); a channel whose held-out R^2 is under 0.9
+is refused (exit 2, the figure is still written).  Prints the fit (values, R^2 and
 residual RMS per channel), writes a figure of measured against modelled response, and
 writes a params YAML: the base config with plant.model velocity_lag and the fitted values,
 scenario.dt_control at the odometry period, limits.* at the fitted saturations times
@@ -36,7 +39,7 @@ examples:
   bringup --no-plant --config tuned.yaml
   diffbot identify teleop_bag --cmd-topic /diff_drive_controller/cmd_vel --cmd-timeout 0.5
 
-exit codes: 0 fitted, 2 bad input or too little excitation"""
+exit codes: 0 fitted, 2 bad input, too little excitation, or a held-out R^2 under 0.9"""
 
 
 def add_parser(sub) -> argparse.ArgumentParser:
@@ -58,8 +61,12 @@ def add_parser(sub) -> argparse.ArgumentParser:
     p.add_argument('--margin', type=float, default=0.9,
                    help='limits.* = margin x the fitted saturation, in (0, 1] (default: '
                         '%(default)s)')
-    p.add_argument('--cmd-topic', default='/cmd_vel', help='command topic (default: %(default)s)')
-    p.add_argument('--odom-topic', default='/odom', help='odometry topic (default: %(default)s)')
+    p.add_argument('--cmd-topic', default=None,
+                   help='command topic (default: the bag\'s Twist/TwistStamped topic; of '
+                        'several, the one named .../cmd_vel)')
+    p.add_argument('--odom-topic', default=None,
+                   help='odometry topic (default: the bag\'s Odometry topic; of several, the '
+                        'one named .../odom)')
     p.set_defaults(func=run)
     return p
 
@@ -78,9 +85,13 @@ def _check_args(args) -> None:
 def _fit(args):
     """(Recording, Identification, wall time [s]); bad bags and refusals as UsageError."""
     from diffbot_interception.bag.reader import BagError
-    from diffbot_interception.identification.sysid import InsufficientExcitation
     from diffbot_interception.core.errors import UsageError
-    from diffbot_interception.identification.bag_data import BagContentError, identify_recording, read_recording
+    from diffbot_interception.identification.bag_data import (
+        BagContentError,
+        identify_recording,
+        read_recording,
+    )
+    from diffbot_interception.identification.sysid import InsufficientExcitation
     try:
         rec = read_recording(args.bag, args.cmd_topic, args.odom_topic)
     except (BagError, BagContentError) as exc:
@@ -93,10 +104,12 @@ def _fit(args):
     return rec, ident, time.perf_counter() - start
 
 
-def _header(args, ident) -> list[str]:
+def _header(args, rec, ident) -> list[str]:
+    from diffbot_interception.identification.driver_topics import remap_comment
     v, w = ident.v, ident.w
     return [f'Identified by `diffbot identify {args.bag}` from {ident.t[-1] - ident.t[0]:.1f} s '
-            f'of {args.cmd_topic} and {args.odom_topic}.',
+            f'of {rec.cmd_topic} and {rec.odom_topic}.',
+            remap_comment(rec.cmd_topic, rec.odom_topic),
             f'v: tau {v.tau * 1e3:.1f} ms, delay {v.delay * 1e3:.1f} ms, R^2 {v.r2:.3f}; '
             f'omega: tau {w.tau * 1e3:.1f} ms, delay {w.delay * 1e3:.1f} ms, R^2 {w.r2:.3f}.',
             f'limits.* are {args.margin:g} x the fitted saturations (or the range driven).']
@@ -105,25 +118,36 @@ def _header(args, ident) -> list[str]:
 def run(args) -> int:
     """Entry of ``diffbot identify``; returns the exit code."""
     from diffbot_interception.core.params import default_config_path, load_config
-    from diffbot_interception.identification.bag_data import summary_lines
-    from diffbot_interception.identification.profile import identified_params_file, limit_warnings, scenario_text, tune_command
+    from diffbot_interception.identification.bag_data import REFUSE_HINT, poor_channels, summary_lines
     from diffbot_interception.identification.figure import write_identification_figure
+    from diffbot_interception.identification.profile import (
+        identified_params_file,
+        limit_warnings,
+        scenario_text,
+        tune_command,
+    )
     _check_args(args)
     base = load_config(args.config or default_config_path('real_robot.yaml'))
     rec, ident, seconds = _fit(args)
     for note in rec.notes:
         print(f'diffbot identify: note: {note}')
-    print('\n'.join(summary_lines(rec, ident, args.cmd_topic, args.odom_topic)))
+    print('\n'.join(summary_lines(rec, ident)))
     print(f'(fitted in {seconds:.1f} s)')
     for warning in ident.warnings:
         print(f'diffbot identify: warning: {warning}')
     figure = args.figure or args.out.with_name(args.out.stem + '_fit.png')
     write_identification_figure(ident, figure, title=str(args.bag))
+    poor = poor_channels(ident)
+    if poor:
+        from diffbot_interception.core.errors import UsageError
+        print(f'\nfigure: {figure}')
+        raise UsageError(f'{args.bag}: {"; ".join(poor)}: {REFUSE_HINT}; no params file '
+                         'written')
     overrides = {'ros.cmd_vel_stamped': rec.stamped}
     if args.cmd_timeout is not None:
         overrides['ros.cmd_vel_timeout'] = args.cmd_timeout
     out = identified_params_file(ident, base, args.out, margin=args.margin, overrides=overrides,
-                                 scenario=args.config is None, header=_header(args, ident))
+                                 scenario=args.config is None, header=_header(args, rec, ident))
     lim = out.cfg.limits
     print(f'\nfigure: {figure}')
     print(f'params: {out.path} (plant.model velocity_lag; scenario.dt_control '
