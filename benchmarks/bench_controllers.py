@@ -40,7 +40,7 @@ import json, time
 t0 = time.perf_counter()
 import numpy as np
 from diffbot_interception.core.followers.path_follow import prepare_path
-from diffbot_interception.core import rpp, graceful
+from diffbot_interception.core.followers import graceful, rpp
 from diffbot_interception.core.followers.mppi import Mppi
 from diffbot_interception.core.followers.mppi_params import pack_mppi
 out = {'import': time.perf_counter() - t0}
@@ -92,7 +92,7 @@ def time_loop(call, n: int, dt: float) -> np.ndarray:
 
 def fast_controllers(n: int) -> dict:
     """{name: per-call times [us]} of RPP and Graceful at 1 kHz."""
-    from diffbot_interception.core import graceful, rpp
+    from diffbot_interception.core.followers import graceful, rpp
     path = wave_path()
     rp, gp = rpp.pack_rpp(), graceful.pack_graceful()
     out = {}

@@ -101,8 +101,8 @@ def main(argv=None) -> int:
 
     from diffbot_interception.foxglove.bridge import Bridge, Listener
     from diffbot_interception.foxglove.params import ParameterGateway
-    from diffbot_interception.nodes._lifeline import tie_to_supervisor
-    from diffbot_interception.nodes.base import apply_discovery_defaults, make_executor
+    from diffbot_interception.nodes.lifeline import tie_to_supervisor
+    from diffbot_interception.nodes.process import apply_discovery_defaults, make_executor
     apply_discovery_defaults()
     rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
     stop = {'signal': None}

@@ -28,6 +28,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from diffbot_interception.core._jit import JIT_OPTIONS, numba
+from diffbot_interception.core.odometry import VEL_DEGREE, VEL_HALF, local_poly, noise_std  # noqa: F401 (lagselect)
 from diffbot_interception.core.velocity_lag import _lag_loop
 
 TAU_RANGE = (1e-4, 10.0)  # [s] searched for the time constant
