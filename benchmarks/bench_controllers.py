@@ -103,7 +103,7 @@ def fast_controllers(n: int) -> dict:
         s = st()
         fn(0.0, 0.0, 0.0, 0.0, 0.0, s)  # compile / load
         s = st()
-        out[name] = time_loop(lambda x, y, th, v, w: fn(x, y, th, v, w, s), n, 1e-3)
+        out[name] = time_loop(lambda x, y, th, v, w: fn(x, y, th, v, w, s), n, 1e-3)  # noqa: B023 (called within this iteration)
     return out
 
 

@@ -8,7 +8,8 @@ process beside the graph) and the independent Node client of the tests
 (diffbot_interception/testing/foxglove_client/client.js, @foxglove/ws-protocol) subscribed to every channel and
 decoding every message (``--no-decode``: counting only); ``ros.wait_for_subscribers=2``
 holds step 0 until the bridge subscribed for the client, so every step is served.  The graph
-process's CPU time per step is printed beside (its own work, whatever the machine's load).  Configurations alternate, ``ROUNDS`` runs each; the figures are
+process's CPU time per step is printed beside (its own work, whatever the machine's load).  Configurations
+alternate, ``ROUNDS`` runs each; the figures are
 medians, the cost is 1 - median(with) / median(without).  Target (issue 23): cost <= 10 %.
 The machine is shared (2 cores): the load average is printed before and after.
 

@@ -182,8 +182,8 @@ def stepping_rate(stamps, recv, dt_control) -> dict:
 
 def tracking_error_J(bag, cfg):
     """(J_ITSE own, t of the first sample) from the bag's /tracking_error (core.metrics.itse)."""
-    from diffbot_interception.wire.bag_messages import iter_decoded
     from diffbot_interception.core.metrics import itse
+    from diffbot_interception.wire.bag_messages import iter_decoded
     from diffbot_interception.wire.messages import yaw_from_quaternion
     t0 = 0 if cfg.ros.mode == 'lockstep' else int(round(cfg.ros.start_time * 1e9))
     rows = {}

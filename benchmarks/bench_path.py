@@ -62,7 +62,7 @@ def bench_build() -> list:
     for name, pts in (('rounded_rectangle_400', rounded_rectangle(4.0, 3.0, 0.5, 400)),
                       ('lemniscate_400', lemniscate(2.0, 400))):
         rows.append(entry(f'path.build.{name}_dt_1ms',
-                          _best_of(lambda: build_timed_path(pts, 1.0, dt=0.001)), 's', SHAPE_TARGET))
+                          _best_of(lambda: build_timed_path(pts, 1.0, dt=0.001)), 's', SHAPE_TARGET))  # noqa: B023 (called within this iteration)
         rows.append(entry(f'path.grid_points.{name}', PathCurve(pts, 1.0, 1.0, 2.0).u.shape[0], '-'))
     return rows
 

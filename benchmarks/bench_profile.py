@@ -15,7 +15,8 @@ processes, bringup's own supervision left out): the executor's C++
 and field setters, also called by C when a message is converted to Python), publish
 (Python -> C, CDR, the DDS write and in-process delivery), the recorder (node, bag
 writer, mcap), rclpy's Python layer (time source, clocks, logging), our node code
-(nodes, messages, core), time.sleep (the controller's shutdown pause), other.  cProfile inflates Python calls several-fold, so the
+(nodes, messages, core), time.sleep (the controller's shutdown pause), other.  cProfile inflates Python calls
+several-fold, so the
 shares are indicative; the steps/s figures come from runs without the profiler.
 Beside them: rclpy's serialize/deserialize of one step's messages, without DDS.
 """

@@ -256,7 +256,8 @@ def say_run(say, name: str, t: dict, before: float, after: float) -> None:
     cpu = ', '.join(f'{n} {c * 1e6:.0f}' for n, c in sorted(t.get('cpu', {}).items()))
     say(f'  {name}: load {before:.2f} -> {after:.2f}; {t["answered"]} of {t["odoms"]} odometry '
         f'messages answered ({t["commands"]} commands) in scenario t = {t["window"][0]:.1f}-'
-        f'{t["window"][1]:.1f} s, the first at {t["first_answer"]:.2f} s; p50/p99/max [ms] latency {ms(t["latency"])}, jitter {ms(t["jitter"])}, '
+        f'{t["window"][1]:.1f} s, the first at {t["first_answer"]:.2f} s; p50/p99/max [ms] latency '
+        f'{ms(t["latency"])}, jitter {ms(t["jitter"])}, '
         f'odom jitter {ms(t["odom_jitter"])}; hops{hops[1:]}'
         + (f'; CPU per 10 ms period [us]: {cpu}' if cpu else ''))
 

@@ -100,7 +100,7 @@ def measure_throughput(reps=None) -> dict:
     X = _gains(max(SIZES))
     cost(cfg, NAMES, X[:2])  # compile or load from the cache, start the thread pool
     reps = reps or {1: 25, 30: 11, 300: 7}
-    return {n: _robot_steps(cfg, n) / _median_time(lambda: cost(cfg, NAMES, X[:n]), reps[n])
+    return {n: _robot_steps(cfg, n) / _median_time(lambda: cost(cfg, NAMES, X[:n]), reps[n])  # noqa: B023 (called within this iteration)
             for n in SIZES}
 
 
@@ -150,7 +150,7 @@ def measure_feature_costs(n: int = 300, duration: float = 2.0, rounds: int = 5) 
             runs['generic'] = lambda v=vec, tm=timing: rollout.run_batch(
                 rollout.GENERIC, batch_arguments(v, tm, False), numba.get_num_threads())
     times = {case: [] for case in runs}
-    for case, fn in runs.items():
+    for fn in runs.values():
         fn()  # compile or load every variant first
     for _ in range(rounds):
         for case, fn in runs.items():

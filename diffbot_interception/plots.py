@@ -269,7 +269,7 @@ def _fig_signals(runs, arrays, names, units, what, window, title):
                         label=label if k == col == 0 else None)
                 _mark_clipped(ax, r.t, a[:, k], lims[k], span, _color(i), order[i])
     for k in range(2):
-        for col, ax in enumerate(axes[k]):
+        for ax in axes[k]:
             _shade(ax, window, runs)
             ax.set_ylim(*lims[k])
             ax.grid(True, alpha=0.4)

@@ -60,8 +60,8 @@ def generate() -> str:
             unit = '' if spec.unit in ('-', '') else f'  # [{spec.unit}]'
             lines.append(f'    {field_name(spec.name)}: {_TYPES[spec.kind]}{unit}')
         parts.append('\n'.join(lines) + '\n')
-    names = ', '.join(f"'{section}': {class_name(section)}" for section in sections())
-    parts.append(f'\n\n#: section name -> its class, in spec order\nSECTION_TYPES = {{{names}}}\n')
+    names = ''.join(f"    '{section}': {class_name(section)},\n" for section in sections())
+    parts.append(f'\n\n#: section name -> its class, in spec order\nSECTION_TYPES = {{\n{names}}}\n')
     return ''.join(parts)
 
 

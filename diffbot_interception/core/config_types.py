@@ -241,4 +241,22 @@ class RecorderParams:
 
 
 #: section name -> its class, in spec order
-SECTION_TYPES = {'robot': RobotParams, 'plant': PlantParams, 'sensing': SensingParams, 'scenario': ScenarioParams, 'path': PathParams, 'navigation': NavigationParams, 'strategy': StrategyParams, 'controller': ControllerParams, 'fosmc': FosmcParams, 'hptc': HptcParams, 'kanayama': KanayamaParams, 'limits': LimitsParams, 'dynamics': DynamicsParams, 'perturbation': PerturbationParams, 'metrics': MetricsParams, 'ros': RosParams, 'recorder': RecorderParams}
+SECTION_TYPES = {
+    'robot': RobotParams,
+    'plant': PlantParams,
+    'sensing': SensingParams,
+    'scenario': ScenarioParams,
+    'path': PathParams,
+    'navigation': NavigationParams,
+    'strategy': StrategyParams,
+    'controller': ControllerParams,
+    'fosmc': FosmcParams,
+    'hptc': HptcParams,
+    'kanayama': KanayamaParams,
+    'limits': LimitsParams,
+    'dynamics': DynamicsParams,
+    'perturbation': PerturbationParams,
+    'metrics': MetricsParams,
+    'ros': RosParams,
+    'recorder': RecorderParams,
+}

@@ -192,7 +192,8 @@ def drive_interval(x, y, th, v, w, p_r, p_l, v_c, w_c, hist, g0, count, n_sub, t
     """``count`` plant steps from global plant step g0 (scenario time t0_ns [ns]).
 
     Each step applies (v_c, w_c), or with a delay in ``pp`` :func:`delayed_command` of
-    ``hist`` (n_sub plant steps per control step), through :func:`driver_step`.  Returns the plant state (x, y, theta, v, w, phi_R,
+    ``hist`` (n_sub plant steps per control step), through :func:`driver_step`.  Returns the plant state (x,
+    y, theta, v, w, phi_R,
     phi_L), the first step's (tau_R, tau_L, dv, dw) and the interval's energy per wheel:
     integral of tau^2 dt (R, L) [N^2 m^2 s] and of |tau omega_wheel| dt (R, L) [J].
     """

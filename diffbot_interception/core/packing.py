@@ -28,7 +28,8 @@ def config_vectors(cfg) -> dict:
     (:func:`.reference.build_reference`: a path from ``path.file``, anchored as configured)."""
     sc = cfg.scenario
     return dict(S0=np.array([sc.x0, sc.y0, sc.theta0, 0.0, 0.0, 0.0, 0.0]),
-                TP=build_reference(cfg, anchor_pose=offline_anchor(cfg)).tp, SP=pack_strategy(cfg.strategy), CP=pack_controller(cfg),
+                TP=build_reference(cfg, anchor_pose=offline_anchor(cfg)).tp, SP=pack_strategy(cfg.strategy),
+                CP=pack_controller(cfg),
                 LP=pack_limits(cfg.limits), RPN=pack_robot(cfg.robot),
                 RPT=pack_robot(cfg.robot, cfg.plant.mass_scale, cfg.plant.inertia_scale),
                 DP=pack_dynamics(cfg.dynamics), QP=pack_perturbation(cfg.perturbation),

@@ -93,7 +93,8 @@ SPECS: tuple[ParamSpec, ...] = (
     _f('plant.tau_w', 0.05, 's', 'velocity_lag: time constant of w (0: none)', 0.0, 10.0),
     _f('plant.k_v', 1.0, '-', 'velocity_lag: static gain of v (achieved per commanded v)', 0.02, 50.0),
     _f('plant.k_w', 1.0, '-', 'velocity_lag: static gain of w (achieved per commanded w)', 0.02, 50.0),
-    _f('plant.delay', 0.0, 's', 'pure delay of the command in the driver (both models), whole dt_plant steps', 0.0, 1.0),
+    _f('plant.delay', 0.0, 's', 'pure delay of the command in the driver (both models), whole dt_plant steps',
+       0.0, 1.0),
     _f('plant.v_max', NAN, 'm/s', 'velocity_lag: saturation of v', 0.0, 1e6, True),
     _f('plant.w_max', NAN, 'rad/s', 'velocity_lag: saturation of w', 0.0, 1e6, True),
     _f('plant.a_max', NAN, 'm/s^2', 'velocity_lag: limit on |dv/dt|', 0.0, 1e9, True),
@@ -131,7 +132,8 @@ SPECS: tuple[ParamSpec, ...] = (
               'empty: the path comes on path.topic'),
     _f('path.max_lateral_accel', 1.0, 'm/s^2', 'speed cap on curves: v <= sqrt(a_lat / curvature)', 1e-6, 1e3),
     _f('path.max_accel', 0.5, 'm/s^2', 'ramp up from rest and down to the end at this acceleration', 1e-6, 1e3),
-    _f('path.max_yaw_rate', 2.0, 'rad/s', 'speed cap on tight turns and hairpins: v <= w_max / curvature', 1e-6, 1e3, True),
+    _f('path.max_yaw_rate', 2.0, 'rad/s', 'speed cap on tight turns and hairpins: v <= w_max / curvature',
+       1e-6, 1e3, True),
     _f('path.goal_tolerance', 0.05, 'm', 'the run ends once the robot is this close to the held end', 1e-6, 1e3),
     # standing controller and Nav2's follow_path action (issue 21; docs/standing.md)
     ParamSpec('navigation.standing', 'bool', False, '-', 'reference, realtime, a path on '

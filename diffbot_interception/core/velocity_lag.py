@@ -8,7 +8,8 @@ Per channel c in (v [m/s], omega [rad/s]) the measured velocity y answers the co
     \\dot y = \\mathrm{clip}\\Big(\\frac{r - y}{\\tau}, -a_{max}, a_{max}\\Big)
 
 with static gain k (achieved per commanded; the plant's ``plant.k_v``/``k_w``, 1 by
-default, applied by the caller to u), delay d [s], velocity saturation u_max (achieved), time constant tau [s] and rate (acceleration)
+default, applied by the caller to u), delay d [s], velocity saturation u_max (achieved), time constant tau
+[s] and rate (acceleration)
 saturation a_max [unit/s].  NaN for u_max or a_max means no limit.  Commands are held
 between their samples (zero-order hold), so between two breakpoints r is constant and
 :func:`lag_segment` gives the exact solution: a ramp at a_max while |r - y| > tau a_max,

@@ -239,7 +239,7 @@ def _start(prob, kind, base, y_peak, rate_peak):
     for u_max in u_grid:
         for a_max in a_grid:
             log_tau, sse = golden_min(
-                lambda x: prob.sse(math.exp(x), base[1], u_max, a_max, k), lo, hi, iters=25)
+                lambda x: prob.sse(math.exp(x), base[1], u_max, a_max, k), lo, hi, iters=25)  # noqa: B023 (called within this iteration)
             best = min(best, (sse, (math.exp(log_tau), base[1], u_max, a_max, k)),
                        key=lambda b: b[0])
     return best[1]

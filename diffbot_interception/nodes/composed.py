@@ -184,7 +184,7 @@ def shut_down(nodes: dict, executor) -> None:
         _guarded(f'{name} shutdown', node.before_stop)
     for name, node in others:
         _guarded(f'{name} counts', node.log_counts)
-        _guarded(f'removing {name}', lambda: executor.remove_node(node))
+        _guarded(f'removing {name}', lambda: executor.remove_node(node))  # noqa: B023 (called within this iteration)
         _guarded(f'destroying {name}', node.destroy_node)
     if recorder is not None:
         _guarded('recorder drain', lambda: recorder.drain(executor, DRAIN_QUIET, DRAIN_LIMIT))

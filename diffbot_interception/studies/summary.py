@@ -89,7 +89,7 @@ def _groups_md(summary: dict) -> list:
     by_point: dict = {}
     for grp in summary['groups']:
         by_point.setdefault(grp['grid_point'], []).append(grp)
-    for g, groups in by_point.items():
+    for _g, groups in by_point.items():
         lines += ['', f'### {_point(groups[0]["grid"])}', '', head,
                   '|' + ' --- |' * (3 + 4)]
         for grp in groups:

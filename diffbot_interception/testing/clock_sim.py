@@ -130,7 +130,7 @@ def run_graph(spawn, tmp_path, domain: int, rate: float, sim_seconds: float = 8.
                                                 f'{name}_node', '--ros-args', '--params-file',
                                                 str(params), '-p', 'use_sim_time:=true'], domain))
         node = lis.node
-        matched = lambda: (node.count_subscribers('/odom') >= 2 and node.count_subscribers('/clock') >= 3
+        matched = lambda: (node.count_subscribers('/odom') >= 2 and node.count_subscribers('/clock') >= 3  # noqa: E731 (a local callable kept short)
                            and node.count_publishers('/cmd_vel') >= 1
                            and node.count_subscribers('/reference') >= 2)
         lis.spin_for(90.0, until=matched)   # the nodes up and matched: then time starts

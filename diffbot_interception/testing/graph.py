@@ -153,7 +153,7 @@ class GraphProcess(subprocess.Popen):
     def nodes(self) -> dict[str, psutil.Process]:
         """``{node short name ('plant', ...): process}`` of the descendants running a node."""
         out = {}
-        for pid, proc in self.track().items():
+        for _pid, proc in self.track().items():
             try:
                 cmd = proc.cmdline()
             except psutil.Error:

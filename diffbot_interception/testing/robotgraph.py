@@ -35,7 +35,7 @@ def quiet_domain() -> int:
         domain = claim()[0]
         lis = Listener(domain)
         try:
-            lis.spin_for(1.0, until=lambda: busy(lis))
+            lis.spin_for(1.0, until=lambda: busy(lis))  # noqa: B023 (called within this iteration)
             if not busy(lis):
                 _QUIET.append(domain)
                 return domain

@@ -3,7 +3,8 @@
 Run as a process of its own: ``python standin_planner.py SCHEDULE.json``.  The schedule is a
 list of ``{"at": t [s of sim time, or null: at once], "frame": "odom", "points": [[x, y], ...],
 "latched": true}`` entries; each is published once /clock reaches ``at`` (null: right away,
-before any clock; with ``"wait_subscriber": true`` not before the topic has a subscriber), in order.  Points may hold NaN (written as null in JSON).  The planner knows
+before any clock; with ``"wait_subscriber": true`` not before the topic has a subscriber), in order.  Points
+may hold NaN (written as null in JSON).  The planner knows
 nothing of the reference node: it only publishes what it is told, like a real planner.
 """
 import json

@@ -109,7 +109,8 @@ def _md_effort(ev) -> list:
             r = ev[key][src]
             e, pk = r['effort'], r['peak_error']['during']
             rows.append([NAMES[key], 'tuned' if src == 'tuned' else 'config',
-                         fmt_value(e['v_peak']), fmt_value(e['w_peak']), fmt_value(e['v_integral']), fmt_value(e['w_integral']),
+                         fmt_value(e['v_peak']), fmt_value(e['w_peak']), fmt_value(e['v_integral']),
+                         fmt_value(e['w_integral']),
                          fmt_value(e['v_total_variation']), fmt_value(e['w_total_variation']),
                          fmt_value(r['transient_tv']['v']), fmt_value(r['transient_tv']['w']),
                          fmt_value(pk['x_e'], 3), fmt_value(pk['y_e'], 3), fmt_value(pk['theta_e'], 3),
@@ -142,7 +143,8 @@ def _md_spread(doc) -> list:
     rows = []
     for key, stats in doc['spread'].items():
         for name, s in stats.items():
-            rows.append([NAMES[key], name, fmt_value(s['mean']), fmt_value(s['std']), fmt_value(s['min']), fmt_value(s['max']),
+            rows.append([NAMES[key], name, fmt_value(s['mean']), fmt_value(s['std']), fmt_value(s['min']),
+                         fmt_value(s['max']),
                          s['n'], s['never']])
     n = len(doc['per_seed'])
     return [f'## Spread over {n} tuning seeds {doc["setup"]["seeds"]}', '',

@@ -61,7 +61,7 @@ def read_topic(bag, topic):
 
 def odom_of(bag):
     rows = read_topic(bag, '/odom')
-    yaw = lambda q: math.atan2(2 * (q.w * q.z + q.x * q.y), 1 - 2 * (q.y * q.y + q.z * q.z))
+    yaw = lambda q: math.atan2(2 * (q.w * q.z + q.x * q.y), 1 - 2 * (q.y * q.y + q.z * q.z))  # noqa: E731 (a local callable kept short)
     return np.array([t for t, _ in rows]), np.array([
         (m.pose.pose.position.x, m.pose.pose.position.y, yaw(m.pose.pose.orientation),
          m.twist.twist.linear.x, m.twist.twist.angular.z) for _, m in rows])

@@ -203,7 +203,7 @@ def test_disk_full_while_recording_keeps_node_alive(tmp_path, monkeypatch, capfd
                 executor.spin_once(timeout_sec=0.05)
             assert cond()
         spin_until(lambda: '/odom' in rec.counts and pub.get_subscription_count() > 0)
-        for i in range(30):
+        for _i in range(30):
             pub.publish(Odometry())
         spin_until(lambda: rec.counts['/odom'] == 30)
         assert rec.recording.error.errno == errno.ENOSPC and rec.recording.writer is None

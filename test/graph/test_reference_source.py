@@ -71,7 +71,7 @@ def external(tmp_path):
     procs = [start_node(tmp_path, n, cfg, domain) for n in ('error_transform', 'controller')]
     lis = Listener(domain)
     errors, commands = {}, {}
-    stamp = lambda h: h.stamp.sec * 10**9 + h.stamp.nanosec
+    stamp = lambda h: h.stamp.sec * 10**9 + h.stamp.nanosec  # noqa: E731 (a local callable kept short)
     lis.node.create_subscription(PoseStamped, 'tracking_error', lambda m: errors.setdefault(
         stamp(m.header), posture(m)), 100)
     lis.node.create_subscription(TwistStamped, 'cmd_vel', lambda m: commands.setdefault(

@@ -26,7 +26,7 @@ def test_path_error_at_2x_and_half_real_time_matches_1x(spawn, tmp_path):
             for rate in (1.0, 0.5, 2.0)}
     base = runs[1.0]['path_error']
     assert 0.0 < base < 0.05, runs   # it follows the circle at all
-    within = lambda rate: abs(runs[rate]['path_error'] - base) <= 0.1 * base + 0.005
+    within = lambda rate: abs(runs[rate]['path_error'] - base) <= 0.1 * base + 0.005  # noqa: E731 (a local callable kept short)
     assert within(0.5), runs
     fast = runs[2.0]
     load = os.getloadavg()[0] / (os.cpu_count() or 1)

@@ -242,7 +242,7 @@ def test_plans_on_the_topic_are_followed_one_after_another(tmp_path):
         nav = Navigator(lis)   # the graph is up once follow_path is (it starts last)
         for k, points in enumerate((line(0.0, 0.0, 1.0, 0.0), line(1.0, 0.0, 1.0, 0.8))):
             planner.publish(nav.goal(points).path)
-            assert lis.spin_for(40.0, lambda: len(results()) > k), f'plan {k} not ended'
+            assert lis.spin_for(40.0, lambda: len(results()) > k), f'plan {k} not ended'  # noqa: B023 (called within this iteration)
             end = points[-1]
             assert math.hypot(driver.s[0] - end[0], driver.s[1] - end[1]) < 0.1
             lis.spin_for(1.0)

@@ -305,11 +305,11 @@ def _draws(rng, cfgs):
     lps = [np.full(ctl.N_LIMITS, nan), np.array([1.0, 2.0, 3.0, 4.0] + [nan] * 3 + [0.0, nan, nan]),
            np.array([1.0, 2.0, 3.0, 4.0, 0.0, 6.0, 8.0, 1.0, 0.5, nan]),
            np.array([1.0, 2.0, 3.0, 4.0, 0.3, nan, 8.0, 0.0, nan, 1.0])]
-    rp = lambda: np.array([u(0.05, 1), u(0.01, .5), u(.5, 50), u(.01, 10), u(-.5, .5), u(0, .1),
+    rp = lambda: np.array([u(0.05, 1), u(0.01, .5), u(.5, 50), u(.01, 10), u(-.5, .5), u(0, .1),  # noqa: E731 (a local callable kept short)
                            u(.1, 50)])
     qp = np.array([1.0, 3.0, 4.0, 4.0, 2.0, -math.pi, 3.0, 1.0, -math.pi, 0.5, 2.0])
-    a = lambda k=10.0: u(-k, k)
-    pick = lambda seq: seq[rng.integers(len(seq))]
+    a = lambda k=10.0: u(-k, k)  # noqa: E731 (a local callable kept short)
+    pick = lambda seq: seq[rng.integers(len(seq))]  # noqa: E731 (a local callable kept short)
     pps = [driver.pack_driver(c.plant, c.sensing, 1e-3) for c in _driver_configs(cfgs[0])]
     dps = [np.array([50.0, 40.0, nan, nan])]
     return {
@@ -457,7 +457,7 @@ def _check_batch_py_func(cfgs):
                                 ('g1',), [[5.0], [9.0]])
         vec['TP'] = _trajectory_vector(cfg)
         tm = Timing.of(cfg.scenario)
-        n_steps, n_sub, dtc, dtp = tm.n_steps, tm.n_sub, tm.dtc_ns, tm.dtp_ns
+        n_steps, dtc = tm.n_steps, tm.dtc_ns
         ref = np.zeros((n_steps + 1, 5))
         ref_py = np.zeros((n_steps + 1, 5))
         sim._reference_table(vec['TP'], n_steps, dtc, ref)

@@ -446,12 +446,12 @@ def test_the_kernels_run_in_a_compiled_batch_loop_as_per_call():
         for r in range(runs):
             if code == 2:
                 m = Mppi(mp, r)
-                call = lambda x, y, th, v, w: m.step(x, y, th, v, w, DT, path)  # noqa: E731
+                call = lambda x, y, th, v, w: m.step(x, y, th, v, w, DT, path)  # noqa: B023, E731
             else:
                 s_r = make()
                 fn = rpp.rpp_step if code == 0 else None
-                call = ((lambda x, y, th, v, w: fn(x, y, th, v, w, DT, path, p, s_r)) if code == 0 else
-                        (lambda x, y, th, v, w: gr.graceful_step(x, y, th, v, w, path, p, s_r)))
+                call = ((lambda x, y, th, v, w: fn(x, y, th, v, w, DT, path, p, s_r)) if code == 0 else  # noqa: B023 (called within this iteration)
+                        (lambda x, y, th, v, w: gr.graceful_step(x, y, th, v, w, path, p, s_r)))  # noqa: B023 (called within this iteration)
             x, y, th, v, w = start[r]
             for k in range(n):
                 v, w, _ = call(x, y, th, v, w)

@@ -1,4 +1,5 @@
 """Tests of the MATLAB-style particle swarm optimiser (diffbot_interception.core.pso)."""
+import dataclasses
 import time
 
 import numpy as np
@@ -186,7 +187,7 @@ def test_stop_by_callback_and_state_contents():
     assert [s.evaluations for s in states] == [20 * (k + 1) for k in range(5)]
     assert [s.best_cost for s in states] == list(res.history)
     assert np.array_equal(states[-1].best_position, res.x)
-    with pytest.raises(Exception):
+    with pytest.raises(dataclasses.FrozenInstanceError):
         states[0].iteration = 9  # frozen
 
 

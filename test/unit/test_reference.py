@@ -85,7 +85,7 @@ def test_anchor_moves_the_reference_rigidly_onto_the_robot(trajectory):
     t = np.linspace(0.0, 6.0, 61)
     a = np.array([reference_state(free.tp, tk) for tk in t])
     b = np.array([reference_state(moved.tp, tk) for tk in t])
-    dist = lambda s: np.hypot(*(s[:, None, :2] - s[None, :, :2]).T)
+    dist = lambda s: np.hypot(*(s[:, None, :2] - s[None, :, :2]).T)  # noqa: E731 (a local callable kept short)
     np.testing.assert_allclose(dist(b), dist(a), atol=1e-9)  # shape kept
     turn = wrap(b[:, 2] - a[:, 2])
     np.testing.assert_allclose(turn, turn[0], atol=1e-9)  # turned as a whole

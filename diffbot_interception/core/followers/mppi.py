@@ -8,7 +8,8 @@ Sources: ros-navigation/navigation2, branch jazzy, commit f4108e5b1c2b,
 Papers, as that README cites them: G. Williams et al., "Aggressive driving with model
 predictive path integral control", ICRA 2016 (IEEE document 7487277), and, for gamma,
 G. Williams et al., "Information theoretic model predictive control: theory and
-applications to autonomous driving", IEEE T-RO 2018, section III-D-2.  Critics: :mod:`.mppi_critics`; parameters: :mod:`.mppi_params`.
+applications to autonomous driving", IEEE T-RO 2018, section III-D-2.  Critics: :mod:`.mppi_critics`;
+parameters: :mod:`.mppi_params`.
 
 One call, robot at (x, y, theta) [m, m, rad] with measured (v0, w0) [m/s, rad/s], warm
 start U = (u_0..u_{T-1}), u = (v, w), B samples, T steps of dt = ``model_dt`` [s]:

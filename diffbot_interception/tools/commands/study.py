@@ -63,7 +63,7 @@ def _client(args):
     try:
         from distributed import Client, LocalCluster
     except ImportError:  # pragma: no cover - dask[distributed] is in requirements.txt
-        raise UsageError('--scheduler/--workers need dask.distributed (pip install "dask[distributed]")')
+        raise UsageError('--scheduler/--workers need dask.distributed (pip install "dask[distributed]")') from None
     if args.workers is not None:
         if args.workers < 1:
             raise UsageError(f'--workers must be at least 1, got {args.workers}')
