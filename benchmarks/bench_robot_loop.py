@@ -43,7 +43,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import os
 import shutil
 import signal
@@ -57,6 +56,7 @@ import numpy as np
 from diffbot_interception.testing.graph import GraphProcess, claim, start_bringup, watch
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))  # run_all imports this by its path
+from bench_graph import _percentiles as percentiles  # noqa: E402  (one definition of the figures)
 from robot_loop_profile import profile_summary, profiled_env  # noqa: E402
 
 HERE = Path(__file__).resolve().parent
@@ -81,12 +81,6 @@ def load() -> float:
     return os.getloadavg()[0]
 
 
-def percentiles(a) -> dict:
-    a = np.asarray(a, dtype=float)
-    if a.size == 0:
-        return {'p50': math.nan, 'p99': math.nan, 'max': math.nan}
-    return {'p50': float(np.percentile(a, 50)), 'p99': float(np.percentile(a, 99)),
-            'max': float(a.max())}
 
 
 def ms(p) -> str:

@@ -22,19 +22,8 @@ from pathlib import Path
 
 import numpy as np
 
-from diffbot_interception.core.paths.timed import (
-    PathError,
-    TimedPath,
-    build_timed_path,
-    read_waypoints,
-    replan,
-)
-from diffbot_interception.core.trajectories import (
-    anchor_motion,
-    pack_trajectory,
-    reference_state,
-    rigid_motion,
-)
+from diffbot_interception.core.paths.timed import PathError, TimedPath, build_timed_path, read_waypoints, replan
+from diffbot_interception.core.trajectories import anchor_motion, pack_trajectory, reference_state, rigid_motion
 
 
 @dataclass(frozen=True, eq=False)

@@ -26,12 +26,7 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 
-from diffbot_interception.bag.msgdefs import (
-    DefinitionNotFoundError,
-    canonical_type,
-    full_definition,
-    message_class,
-)
+from diffbot_interception.bag.msgdefs import DefinitionNotFoundError, canonical_type, full_definition, message_class
 from diffbot_interception.foxglove.params import to_foxglove
 
 CLOCK = '/clock'

@@ -19,12 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from diffbot_interception.bag.reader import topic_info
-from diffbot_interception.identification.driver_topics import (
-    CMD_TYPES,
-    ODOM_TYPE,
-    TopicChoiceError,
-    find_topics,
-)
+from diffbot_interception.identification.driver_topics import CMD_TYPES, ODOM_TYPE, TopicChoiceError, find_topics
 from diffbot_interception.identification.sysid import Identification, identify
 from diffbot_interception.wire.bag_messages import iter_decoded
 from diffbot_interception.wire.messages import pose_twist, stamp_ns, twist_of

@@ -25,20 +25,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from diffbot_interception.core.odometry import (
-    NOISE_HALF,
-    OdometryStats,
-    local_poly,
-    noise_std,
-    odometry_stats,
-)
+from diffbot_interception.core.odometry import NOISE_HALF, OdometryStats, local_poly, noise_std, odometry_stats
 from diffbot_interception.core.velocity_lag import simulate_lag
-from diffbot_interception.identification.excitation import (
-    V_STEP_MIN,
-    W_STEP_MIN,
-    excitation_ok,
-    excitation_profile,
-)
+from diffbot_interception.identification.excitation import V_STEP_MIN, W_STEP_MIN, excitation_ok, excitation_profile
 from diffbot_interception.identification.lagfit import MAX_DELAY, ChannelFit
 from diffbot_interception.identification.lagselect import fit_channel
 

@@ -27,14 +27,7 @@ from nav_msgs.msg import Odometry
 from rclpy.clock import Clock, ClockType
 from std_msgs.msg import Float64MultiArray
 
-from diffbot_interception.core.controllers import (
-    GAIN_V,
-    GAIN_W,
-    control,
-    limit_command,
-    pack_controller,
-    pack_limits,
-)
+from diffbot_interception.core.controllers import GAIN_V, GAIN_W, control, limit_command, pack_controller, pack_limits
 from diffbot_interception.core.timebase import seconds
 from diffbot_interception.nodes.base import ConfiguredNode
 from diffbot_interception.nodes.diagnostics import ERROR, WARN

@@ -37,14 +37,7 @@ from diffbot_interception.core.transform import (
 )
 from diffbot_interception.nodes.base import ConfiguredNode
 from diffbot_interception.nodes.diagnostics import WARN
-from diffbot_interception.nodes.inputs import (
-    STALE,
-    InputGate,
-    InputPolicy,
-    all_finite,
-    input_qos,
-    qos_overrides,
-)
+from diffbot_interception.nodes.inputs import STALE, InputGate, InputPolicy, all_finite, input_qos, qos_overrides
 from diffbot_interception.nodes.process import run_node
 from diffbot_interception.nodes.topics import DATA_QOS, LATCHED_QOS, WARN_PERIOD
 from diffbot_interception.nodes.viz import RateGate, marker_array

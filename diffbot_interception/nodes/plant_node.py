@@ -21,13 +21,7 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
-from diffbot_interception.core.driver import (
-    drive_interval,
-    history_length,
-    ideal_sensing,
-    odometry,
-    pack_driver,
-)
+from diffbot_interception.core.driver import drive_interval, history_length, ideal_sensing, odometry, pack_driver
 from diffbot_interception.core.dynamics import pack_dynamics, pack_perturbation, pack_robot, wheel_speeds
 from diffbot_interception.core.timebase import NS_PER_S, Timing, seconds
 from diffbot_interception.core.trajectories import goal_reached, reference_end

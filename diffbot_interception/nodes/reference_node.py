@@ -25,12 +25,7 @@ from std_msgs.msg import Float64MultiArray, String
 
 from diffbot_interception.core.params import ConfigError
 from diffbot_interception.core.paths.timed import PathError
-from diffbot_interception.core.reference import (
-    build_reference,
-    offline_anchor,
-    path_samples,
-    replan_reference,
-)
+from diffbot_interception.core.reference import build_reference, offline_anchor, path_samples, replan_reference
 from diffbot_interception.core.timebase import ns, seconds
 from diffbot_interception.core.trajectories import goal_reached, reference_end, reference_state
 from diffbot_interception.nodes.base import ConfiguredNode

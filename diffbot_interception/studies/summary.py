@@ -10,14 +10,7 @@ from __future__ import annotations
 import math
 
 from diffbot_interception.core.combos import HPTC, LOS, NAMES, REF, TVR
-from diffbot_interception.studies.stats import (
-    SUMMARY,
-    group_rows,
-    paired,
-    paired_table,
-    summarize_groups,
-    verdict,
-)
+from diffbot_interception.studies.stats import SUMMARY, group_rows, paired, paired_table, summarize_groups, verdict
 
 #: (id, text, metric, higher is the claim, the claimed combo, the combos it is compared with)
 CLAIMS = (

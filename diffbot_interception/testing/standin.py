@@ -170,13 +170,18 @@ class StandinDriver(Node):
 
 def main():
     import rclpy
-    from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
     p = argparse.ArgumentParser()
     p.add_argument('--unstamped', action='store_true', help='subscribe to Twist, not TwistStamped')
     p.add_argument('--seed', type=int, default=0)
     args = p.parse_args(rclpy.utilities.remove_ros_args(sys.argv)[1:])
     rclpy.init(args=sys.argv)  # --ros-args -r cmd_vel:=... as a real driver takes them
-    node = StandinDriver(not args.unstamped, args.seed)
+    return spin_until_stopped(StandinDriver(not args.unstamped, args.seed))
+
+
+def spin_until_stopped(node) -> int:
+    """Spin a stand-in's node until Ctrl-C or an external shutdown; destroy it; exit 0."""
+    import rclpy
+    from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
     executor = SingleThreadedExecutor()
     executor.add_node(node)
     try:

@@ -115,7 +115,6 @@ def main():
     import rclpy
     from geometry_msgs.msg import TwistStamped
     from nav_msgs.msg import Odometry
-    from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
     from rclpy.node import Node
     from rclpy.qos import QoSProfile, ReliabilityPolicy
 
@@ -153,16 +152,8 @@ def main():
         pub.publish(m)
 
     node.create_timer(1.0 / ODOM_RATE, on_timer)
-    executor = SingleThreadedExecutor()
-    executor.add_node(node)
-    try:
-        executor.spin()
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
+    from diffbot_interception.testing.standin import spin_until_stopped
+    return spin_until_stopped(node)
 
 
 if __name__ == '__main__':

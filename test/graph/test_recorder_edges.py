@@ -10,14 +10,7 @@ import subprocess
 import time
 
 import psutil
-from test_recorder_graph import (
-    independent_messages,
-    publisher_args,
-    recorder_args,
-    stop,
-    wait_exit,
-    wait_for_log,
-)
+from test_recorder_graph import independent_messages, publisher_args, recorder_args, stop, wait_exit, wait_for_log
 
 from diffbot_interception.testing.rosgraph import DATA_ONLY, next_domain
 

@@ -18,16 +18,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from diffbot_interception.core import (
-    angles,
-    driver,
-    dynamics,
-    metrics,
-    rollout,
-    trajectories,
-    transform,
-    velocity_lag,
-)
+from diffbot_interception.core import angles, driver, dynamics, metrics, rollout, trajectories, transform, velocity_lag
 from diffbot_interception.core import controllers as ctl
 from diffbot_interception.core import simulate as sim
 from diffbot_interception.core.controllers import control, pack_controller

@@ -14,12 +14,7 @@ from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
 from diffbot_interception.core import controllers as ctl
-from diffbot_interception.core.dynamics import (
-    dynamic_controller,
-    perturbation,
-    plant_step,
-    robot_acceleration,
-)
+from diffbot_interception.core.dynamics import dynamic_controller, perturbation, plant_step, robot_acceleration
 from diffbot_interception.core.metrics import convergence_time, itse
 from diffbot_interception.core.params import load_config
 from diffbot_interception.core.simulate import simulate

@@ -25,11 +25,7 @@ from diffbot_interception.identification.bag_data import (
     identify_recording,
     read_recording,
 )
-from diffbot_interception.identification.profile import (
-    identified_params_file,
-    read_identified,
-    robot_scenario,
-)
+from diffbot_interception.identification.profile import identified_params_file, read_identified, robot_scenario
 from diffbot_interception.identification.sysid import identify
 from diffbot_interception.wire.messages import fill_pose_twist, set_stamp
 

@@ -13,13 +13,7 @@ import pytest
 from diffbot_interception.core.followers import graceful as gr
 from diffbot_interception.core.followers import mppi_params as mpp
 from diffbot_interception.core.followers import rpp
-from diffbot_interception.core.followers.mppi import (
-    Mppi,
-    constrain_sequence,
-    mppi_step,
-    score,
-    softmax_update,
-)
+from diffbot_interception.core.followers.mppi import Mppi, constrain_sequence, mppi_step, score, softmax_update
 from diffbot_interception.core.followers.mppi_rollout import rollout_lag, rollout_nav2, savitzky_golay
 from diffbot_interception.core.followers.path_follow import (
     FOLLOWING,

@@ -9,6 +9,26 @@ from diffbot_interception.contract import START_GATE
 from diffbot_interception.launch.stall_watch import StallWatch
 
 
+def running_chain(directory):
+    """A stall watch over two seconds of steps with every node beating: (watch, the time
+    after them [s])."""
+    watch = StallWatch(directory, timeout=2.0, start_grace=1.0)
+    t = time.monotonic()
+    for n in range(1, 9):
+        beat_chain(directory, n)
+        assert watch.check(t) is None
+        t += 0.25
+    return watch, t
+
+
+def beat_chain(directory, n):
+    """Every node beats ``n`` times, each answering step ``n``."""
+    beat(directory, 'plant', n, odom=n)
+    beat(directory, 'reference', n, reference=n)
+    beat(directory, 'error_transform', n, tracking_error=n)
+    beat(directory, 'controller', n, cmd_vel=n)
+
+
 def beat(directory, name, n, **stamps):
     (directory / f'{name}.json').write_text(json.dumps({'beat': n, 'stamps': stamps}))
 
@@ -33,15 +53,7 @@ def test_a_plant_in_its_start_gate_is_not_a_stall_but_one_that_never_starts_is(t
 
 
 def test_a_silent_node_is_named_once_the_steps_stop(tmp_path):
-    watch = StallWatch(tmp_path, timeout=2.0, start_grace=1.0)
-    t = time.monotonic()
-    for n in range(1, 9):  # two seconds of steps, every node beating
-        beat(tmp_path, 'plant', n, odom=n)
-        beat(tmp_path, 'reference', n, reference=n)
-        beat(tmp_path, 'error_transform', n, tracking_error=n)
-        beat(tmp_path, 'controller', n, cmd_vel=n)
-        assert watch.check(t) is None
-        t += 0.25
+    watch, t = running_chain(tmp_path)
     for n in range(9, 30):  # the controller hangs: no beat, no command; the others beat on
         for name in ('plant', 'reference', 'error_transform'):
             beat(tmp_path, name, n, **{'plant': {'odom': 8}, 'reference': {'reference': 8},
@@ -59,15 +71,7 @@ def test_a_node_stopped_mid_step_is_named_though_the_waiting_plant_stops_beating
     sending to the stopped reader), here even before error_transform's last beat.  Both are
     silent at the timeout; the plant's beat used to be looked at first, so the plant was
     blamed.  The one that has not answered the plant's step is the one that stopped it."""
-    watch = StallWatch(tmp_path, timeout=2.0, start_grace=1.0)
-    t = time.monotonic()
-    for n in range(1, 9):  # two seconds of steps, every node beating
-        beat(tmp_path, 'plant', n, odom=n)
-        beat(tmp_path, 'reference', n, reference=n)
-        beat(tmp_path, 'error_transform', n, tracking_error=n)
-        beat(tmp_path, 'controller', n, cmd_vel=n)
-        assert watch.check(t) is None
-        t += 0.25
+    watch, t = running_chain(tmp_path)
     # step 9: the plant publishes /odom 9 and, waiting for the answer, stops beating (its
     # loop starved or blocked); the reference answers; error_transform beats once more
     # (its last write before it was stopped, still at step 8) and is silent from then on
@@ -89,15 +93,7 @@ def test_a_node_stopped_mid_step_is_named_though_the_waiting_plant_stops_beating
 def test_of_silent_nodes_that_all_answered_the_one_silent_longest_is_named(tmp_path):
     """The plant itself stopped after its step was answered; a chain node that then blocks
     (sending to the stopped plant) is silent for less time: the plant is named."""
-    watch = StallWatch(tmp_path, timeout=2.0, start_grace=1.0)
-    t = time.monotonic()
-    for n in range(1, 9):
-        beat(tmp_path, 'plant', n, odom=n)
-        beat(tmp_path, 'reference', n, reference=n)
-        beat(tmp_path, 'error_transform', n, tracking_error=n)
-        beat(tmp_path, 'controller', n, cmd_vel=n)
-        assert watch.check(t) is None
-        t += 0.25
+    watch, t = running_chain(tmp_path)
     found = None
     for k in range(1, 40):  # the plant is silent from here; the controller 1 s later
         beat(tmp_path, 'reference', 8 + k, reference=8)
@@ -117,10 +113,7 @@ def test_a_live_node_that_stopped_answering_is_named_though_the_plant_is_silent(
     watch = StallWatch(tmp_path, timeout=2.0, start_grace=1.0)
     t = time.monotonic()
     for n in range(1, 9):
-        beat(tmp_path, 'plant', n, odom=n)
-        beat(tmp_path, 'reference', n, reference=n)
-        beat(tmp_path, 'error_transform', n, tracking_error=n)
-        beat(tmp_path, 'controller', n, cmd_vel=n)
+        beat_chain(tmp_path, n)
         assert watch.check(t) is None
         t += 0.25
     beat(tmp_path, 'plant', 9, odom=9)

@@ -14,13 +14,7 @@ import pytest
 
 from diffbot_interception.core.metrics import final_stop_time
 from diffbot_interception.core.params import load_config
-from diffbot_interception.core.paths.timed import (
-    build_timed_path,
-    lemniscate,
-    pack_path,
-    path_state,
-    rounded_rectangle,
-)
+from diffbot_interception.core.paths.timed import build_timed_path, lemniscate, pack_path, path_state, rounded_rectangle
 from diffbot_interception.core.reference import (
     build_reference,
     offline_anchor,

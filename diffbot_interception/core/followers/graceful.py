@@ -45,13 +45,10 @@ from diffbot_interception.core.angles import wrap_angle
 from diffbot_interception.core.followers.param_table import Param, pack
 from diffbot_interception.core.followers.path_follow import (
     FOLLOWING,
-    GOAL_REACHED,
     NO_VALID_CONTROL,
     ROTATING,
-    closest_index,
-    first_after_distance,
-    goal_check,
     path_length,
+    step_start,
     to_robot,
     window_end,
 )
@@ -159,14 +156,10 @@ def graceful_step(x, y, th, v, w, path, gp, st):
     from :func:`pack_graceful`, ``st`` from :func:`graceful_state` (updated in place)."""
     if path.shape[0] < 1 or path.shape[1] < 3 or st.shape[0] < N_STATE:
         raise ValueError('path must be (n, 3) with n >= 1 and st a state vector of N_STATE')
-    if not (math.isfinite(x) and math.isfinite(y) and math.isfinite(th) and math.isfinite(v)
-            and math.isfinite(w)):
-        return 0.0, 0.0, NO_VALID_CONTROL  # a NaN never reaches the state or the wheels
-    if goal_check(x, y, th, path, gp[XY_GOAL_TOL], gp[YAW_GOAL_TOL], st, ST_GOAL_XY):
-        return 0.0, 0.0, GOAL_REACHED
-    start = int(st[ST_INDEX])
-    i0 = closest_index(path, start, first_after_distance(path, start, gp[MAX_SEARCH_DIST]), x, y)
-    st[ST_INDEX] = i0
+    status, i0 = step_start(x, y, th, v, w, path, gp[XY_GOAL_TOL], gp[YAW_GOAL_TOL],
+                            gp[MAX_SEARCH_DIST], st, ST_GOAL_XY, ST_INDEX)
+    if status != FOLLOWING:
+        return 0.0, 0.0, status
     i1 = window_end(path, i0, x, y, gp[LOCAL_EXTENT])
     if i1 <= i0:
         return 0.0, 0.0, NO_VALID_CONTROL

@@ -109,14 +109,7 @@ from diffbot_interception.core.followers.mppi_params import (
     mppi_state,
 )
 from diffbot_interception.core.followers.mppi_rollout import rollout_lag, rollout_nav2, savitzky_golay
-from diffbot_interception.core.followers.path_follow import (
-    FOLLOWING,
-    GOAL_REACHED,
-    NO_VALID_CONTROL,
-    closest_index,
-    first_after_distance,
-    goal_check,
-)
+from diffbot_interception.core.followers.path_follow import FOLLOWING, first_after_distance, step_start
 
 
 def _njit(fn):
@@ -266,14 +259,10 @@ def mppi_step(x, y, th, v, w, period, path, mp, seq, aux, noise, cv, summ, costs
         raise ValueError('mppi: path must be an array (n, 3) with n >= 1')
     if not period > 0.0:
         raise ValueError('mppi: the control period must be > 0 [s]')
-    if not (math.isfinite(x) and math.isfinite(y) and math.isfinite(th) and math.isfinite(v)
-            and math.isfinite(w)):
-        return 0.0, 0.0, NO_VALID_CONTROL  # a NaN never reaches the state or the wheels
-    if goal_check(x, y, th, path, mp[XY_GOAL_TOL], mp[YAW_GOAL_TOL], aux, A_GOAL_XY):
-        return 0.0, 0.0, GOAL_REACHED
-    start = int(aux[A_INDEX])
-    i0 = closest_index(path, start, first_after_distance(path, start, mp[MAX_SEARCH_DIST]), x, y)
-    aux[A_INDEX] = i0
+    status, i0 = step_start(x, y, th, v, w, path, mp[XY_GOAL_TOL], mp[YAW_GOAL_TOL],
+                            mp[MAX_SEARCH_DIST], aux, A_GOAL_XY, A_INDEX)
+    if status != FOLLOWING:
+        return 0.0, 0.0, status
     i1 = first_after_distance(path, i0, mp[PRUNE_DISTANCE])
     lag = mp[MODEL_TAU_V] > 0.0 or mp[MODEL_TAU_W] > 0.0 or mp[MODEL_DELAY] > 0.0
     n = path.shape[0]

@@ -131,3 +131,30 @@ def goal_check(x, y, th, path, xy_tol, yaw_tol, st, slot):
             return False
         st[slot] = 1.0
     return abs(wrap_angle(path[n - 1, 2] - th)) <= yaw_tol
+
+
+@kernel
+def step_status(x, y, th, v, w, path, xy_tol, yaw_tol, st, goal_slot):
+    """What every follower checks first: NO_VALID_CONTROL for a non-finite pose or velocity
+    (a NaN never reaches the state or the wheels), GOAL_REACHED once :func:`goal_check`
+    says so, else FOLLOWING."""
+    if not (math.isfinite(x) and math.isfinite(y) and math.isfinite(th) and math.isfinite(v)
+            and math.isfinite(w)):
+        return NO_VALID_CONTROL
+    if goal_check(x, y, th, path, xy_tol, yaw_tol, st, goal_slot):
+        return GOAL_REACHED
+    return FOLLOWING
+
+
+@kernel
+def step_start(x, y, th, v, w, path, xy_tol, yaw_tol, search_dist, st, goal_slot, index_slot):
+    """:func:`step_status`, then (while FOLLOWING) the pose of ``path`` closest to the robot
+    within ``search_dist`` [m] of arc length after the last one (kept in ``st[index_slot]``):
+    (status, its index; -1 unless FOLLOWING)."""
+    status = step_status(x, y, th, v, w, path, xy_tol, yaw_tol, st, goal_slot)
+    if status != FOLLOWING:
+        return status, -1
+    start = int(st[index_slot])
+    i0 = closest_index(path, start, first_after_distance(path, start, search_dist), x, y)
+    st[index_slot] = i0
+    return FOLLOWING, i0

@@ -47,13 +47,12 @@ from diffbot_interception.core.angles import wrap_angle
 from diffbot_interception.core.followers.param_table import Param, pack, slots
 from diffbot_interception.core.followers.path_follow import (
     FOLLOWING,
-    GOAL_REACHED,
     NO_VALID_CONTROL,
     ROTATING,
     closest_index,
     first_after_distance,
-    goal_check,
     path_length,
+    step_status,
     to_robot,
     window_end,
 )
@@ -187,11 +186,9 @@ def rpp_step(x, y, th, v, w, dt, path, rp, st):
     """
     if path.shape[0] < 1 or path.shape[1] < 3 or st.shape[0] < N_STATE:
         raise ValueError('path must be (n, 3) with n >= 1 and st a state vector of N_STATE')
-    if not (math.isfinite(x) and math.isfinite(y) and math.isfinite(th) and math.isfinite(v)
-            and math.isfinite(w)):
-        return 0.0, 0.0, NO_VALID_CONTROL  # a NaN never reaches the state or the wheels
-    if goal_check(x, y, th, path, rp[XY_GOAL_TOL], rp[YAW_GOAL_TOL], st, ST_GOAL_XY):
-        return 0.0, 0.0, GOAL_REACHED
+    status = step_status(x, y, th, v, w, path, rp[XY_GOAL_TOL], rp[YAW_GOAL_TOL], st, ST_GOAL_XY)
+    if status != FOLLOWING:
+        return 0.0, 0.0, status
     i0, i1 = rpp_window(x, y, path, rp, st)
     if i1 <= i0:
         return 0.0, 0.0, NO_VALID_CONTROL

@@ -86,11 +86,7 @@ def _fit(args):
     """(Recording, Identification, wall time [s]); bad bags and refusals as UsageError."""
     from diffbot_interception.bag.reader import BagError
     from diffbot_interception.core.errors import UsageError
-    from diffbot_interception.identification.bag_data import (
-        BagContentError,
-        identify_recording,
-        read_recording,
-    )
+    from diffbot_interception.identification.bag_data import BagContentError, identify_recording, read_recording
     from diffbot_interception.identification.sysid import InsufficientExcitation
     try:
         rec = read_recording(args.bag, args.cmd_topic, args.odom_topic)
