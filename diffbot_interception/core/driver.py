@@ -96,7 +96,7 @@ def gauss(seed, k, channel):
 
 
 @kernel
-def odometry(x, y, th, k, pp):
+def sensed_pose(x, y, th, k, pp):
     """Measured pose (x [m], y [m], theta [rad]) at control step k: truth + noise of ``pp``."""
     if pp[P_NOISE_XY] > 0.0:
         x = x + pp[P_NOISE_XY] * gauss(pp[P_SEED], k, 0)

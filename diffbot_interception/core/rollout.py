@@ -45,7 +45,7 @@ from diffbot_interception.core.driver import (
     delays,
     drive_interval_as,
     ideal_sensing,
-    odometry,
+    sensed_pose,
 )
 from diffbot_interception.core.metrics import (
     S_DIVERGED,
@@ -157,7 +157,7 @@ def _make_rollout(CTRL, STRAT, PRED, SENSE, DELAY, MODEL, ENERGY, STATS):  # noq
                     ideal = ideal_sensing(pp)
                     if not ideal:
                         if k % int(pp[P_ODOM_EVERY]) == 0:
-                            s[9], s[10], s[11] = odometry(x, y, th, k, pp)
+                            s[9], s[10], s[11] = sensed_pose(x, y, th, k, pp)
                             s[12], s[13] = v, w
                         mx, my, mth = s[9], s[10], s[11]
                 if STRAT == ANY:

@@ -35,7 +35,7 @@ class BagContentError(ValueError):
 
 
 @dataclass(frozen=True, eq=False)
-class Recording:
+class DriveRecord:
     """Commands and odometry of one bag, times in seconds since ``origin_ns``.
 
     Attributes
@@ -146,7 +146,7 @@ def _clock_gap(cmd, odom, cmd_topic, odom_topic, notes) -> float:
     return gap
 
 
-def read_recording(bag, cmd_topic: str | None = None, odom_topic: str | None = None) -> Recording:
+def read_drive_record(bag, cmd_topic: str | None = None, odom_topic: str | None = None) -> DriveRecord:
     """Commands and odometry of a bag, on one clock.
 
     ``cmd_topic`` / ``odom_topic`` None: found by type (:func:`.driver_topics.find_topics`).
@@ -184,15 +184,15 @@ def read_recording(bag, cmd_topic: str | None = None, odom_topic: str | None = N
     (tc, lc, clock_c, cmd), (to, lo, clock_o, odom) = streams[cmd_topic], streams[odom_topic]
     gap = _clock_gap((tc, lc, clock_c), (to, lo, clock_o), cmd_topic, odom_topic, notes)
     origin = int(tc.min())
-    return Recording(t_cmd=(tc - origin) * 1e-9, v_cmd=cmd[:, 0], w_cmd=cmd[:, 1],
+    return DriveRecord(t_cmd=(tc - origin) * 1e-9, v_cmd=cmd[:, 0], w_cmd=cmd[:, 1],
                      t_odom=(to - origin) * 1e-9, x=odom[:, 0], y=odom[:, 1], theta=odom[:, 2],
                      v_odom=odom[:, 3], w_odom=odom[:, 4], origin_ns=origin, cmd_type=cmd_type,
                      cmd_clock=clock_c, odom_clock=clock_o, clock_gap=gap, notes=tuple(notes),
                      cmd_topic=cmd_topic, odom_topic=odom_topic)
 
 
-def identify_recording(rec: Recording, cmd_timeout=None) -> Identification:
-    """The core's :func:`~diffbot_interception.identification.sysid.identify` on a Recording.
+def identify_record(rec: DriveRecord, cmd_timeout=None) -> Identification:
+    """The core's :func:`~diffbot_interception.identification.sysid.identify` on a DriveRecord.
 
     Raises InsufficientExcitation (the message says what to drive).
     """
@@ -204,7 +204,7 @@ def _limit(value, unit) -> str:
     return 'not seen' if math.isnan(value) else f'{value:.4g} {unit}'
 
 
-def summary_lines(rec: Recording, ident: Identification, cmd_topic=None,
+def summary_lines(rec: DriveRecord, ident: Identification, cmd_topic=None,
                   odom_topic=None) -> list[str]:
     """The printed fit: sources and clocks, the odometry as a sensor, one row per channel."""
     cmd_topic, odom_topic = cmd_topic or rec.cmd_topic, odom_topic or rec.odom_topic

@@ -21,7 +21,7 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
-from diffbot_interception.core.driver import drive_interval, history_length, ideal_sensing, odometry, pack_driver
+from diffbot_interception.core.driver import drive_interval, history_length, ideal_sensing, pack_driver, sensed_pose
 from diffbot_interception.core.dynamics import pack_dynamics, pack_perturbation, pack_robot, wheel_speeds
 from diffbot_interception.core.timebase import NS_PER_S, Timing, seconds
 from diffbot_interception.core.trajectories import goal_reached, reference_end
@@ -64,7 +64,7 @@ class PlantNode(ConfiguredNode):
         self.hist_k = -1  # last control step written into hist
         self.meas, self.meas_block = self.s[:5].copy(), -1  # odometry held between refreshes
         self._drive(0.0, 0.0, 0, 0)  # load the compiled kernels now, not at t = 0
-        odometry(0.0, 0.0, 0.0, 0, self.pp)
+        sensed_pose(0.0, 0.0, 0.0, 0, self.pp)
         self.odom_pub = self.publisher(Odometry, 'odom', DATA_QOS)
         self.wheel_pub = self.publisher(JointState, 'wheel_states', DATA_QOS)
         self.pert_pub = self.publisher(TwistStamped, 'perturbation', DATA_QOS)
@@ -201,7 +201,7 @@ class PlantNode(ConfiguredNode):
         k = t_ns // self.dtc
         block = k // self.cfg.sensing.odom_every
         if block != self.meas_block:
-            self.meas[:3] = odometry(*self.s[:3], k, self.pp)
+            self.meas[:3] = sensed_pose(*self.s[:3], k, self.pp)
             self.meas[3:] = self.s[3:5]
             self.meas_block = block
         return self.meas

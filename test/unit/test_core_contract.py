@@ -293,9 +293,9 @@ def _draws(rng, cfgs):
     t_end = path.path_end_time(pv, 0)
     sps = [pack_strategy(c.strategy) for c in cfgs]
     nan = math.nan
-    lps = [np.full(ctl.N_LIMITS, nan), np.array([1.0, 2.0, 3.0, 4.0] + [nan] * 3 + [0.0, nan, nan]),
-           np.array([1.0, 2.0, 3.0, 4.0, 0.0, 6.0, 8.0, 1.0, 0.5, nan]),
-           np.array([1.0, 2.0, 3.0, 4.0, 0.3, nan, 8.0, 0.0, nan, 1.0])]
+    lps = [np.full(ctl.N_LIMITS, nan), np.array([1.0, 2.0, 3.0, 4.0] + [nan] * 3 + [0.0, nan, nan, 1.0, 1.0]),
+           np.array([1.0, 2.0, 3.0, 4.0, 0.0, 6.0, 8.0, 1.0, 0.5, nan, 0.5, 2.0]),
+           np.array([1.0, 2.0, 3.0, 4.0, 0.3, nan, 8.0, 0.0, nan, 1.0, 1.0, 0.4])]
     rp = lambda: np.array([u(0.05, 1), u(0.01, .5), u(.5, 50), u(.01, 10), u(-.5, .5), u(0, .1),  # noqa: E731 (a local callable kept short)
                            u(.1, 50)])
     qp = np.array([1.0, 3.0, 4.0, 4.0, 2.0, -math.pi, 3.0, 1.0, -math.pi, 0.5, 2.0])
@@ -355,7 +355,7 @@ def _draws(rng, cfgs):
         'driver.hash32': lambda: (int(rng.integers(0, 2**32)),),
         'driver.gauss': lambda: (int(rng.integers(0, 2**31)), int(rng.integers(0, 10**6)),
                                  int(rng.integers(3))),
-        'driver.odometry': lambda: (a(), a(), a(3), int(rng.integers(10**5)), pick(pps)),
+        'driver.sensed_pose': lambda: (a(), a(), a(3), int(rng.integers(10**5)), pick(pps)),
         'driver.ideal_sensing': lambda: (pick(pps),),
         'driver.delayed_command': lambda: (rng.normal(size=(7, 2)), int(rng.integers(-3, 10**4)),
                                            int(rng.integers(1, 5)), pick(pps)),

@@ -21,6 +21,7 @@ def lp(**kw):
     """A limits vector: every slot NaN but those named (lower-case slot names)."""
     out = np.full(ctl.N_LIMITS, nan)
     out[ctl.KEEP_CURVATURE] = 1.0
+    out[ctl.GAIN_V] = out[ctl.GAIN_W] = 1.0  # no gain compensation
     for key, value in kw.items():
         out[getattr(ctl, key.upper())] = value
     return out

@@ -17,13 +17,18 @@ from diffbot_interception.tools.simulation import simulate_combo
 
 def test_commands_are_divided_by_the_gain_before_the_limits():
     cfg = load_config(default_config_path('real_robot.yaml'))
-    lp = pack_limits(cfg.limits.__class__(**{**cfg.limits.__dict__, 'v_max': 0.3,
-                                             'w_max': 1.0, 'a_max': math.nan,
-                                             'alpha_max': math.nan, 'gain_v': 0.5,
-                                             'gain_w': 0.4}))
-    assert limit_command(0.1, 0.2, 0.0, 0.0, 0.0, lp)[:2] == pytest.approx((0.2, 0.5))
-    assert limit_command(0.2, 0.6, 0.0, 0.0, 0.0, lp)[:2] == pytest.approx((0.3, 1.0))
-    assert limit_command(math.nan, 0.6, 0.0, 0.0, 0.0, lp) == (0.0, 0.0, 1)
+    def limits(saturation):
+        return pack_limits(cfg.limits.__class__(**{**cfg.limits.__dict__, 'v_max': 0.3,
+                                                   'w_max': 1.0, 'a_max': math.nan,
+                                                   'alpha_max': math.nan, 'gain_v': 0.5,
+                                                   'gain_w': 0.4, 'saturation': saturation}))
+    per_axis, curvature = limits('per_axis'), limits('curvature')
+    for lp in (per_axis, curvature):
+        assert limit_command(0.1, 0.2, 0.0, 0.0, 0.0, lp)[:2] == pytest.approx((0.2, 0.5))
+        assert limit_command(math.nan, 0.6, 0.0, 0.0, 0.0, lp) == (0.0, 0.0, 1)
+    # compensated (0.4, 1.5): each clipped alone, or both scaled by 1/1.5 (curvature kept)
+    assert limit_command(0.2, 0.6, 0.0, 0.0, 0.0, per_axis)[:2] == pytest.approx((0.3, 1.0))
+    assert limit_command(0.2, 0.6, 0.0, 0.0, 0.0, curvature)[:2] == pytest.approx((0.4 / 1.5, 1.0))
 
 
 def _run(gain_w, k_w=0.4):

@@ -22,8 +22,8 @@ from diffbot_interception.identification.bag_data import (
     HEADER,
     LOG,
     BagContentError,
-    identify_recording,
-    read_recording,
+    identify_record,
+    read_drive_record,
 )
 from diffbot_interception.identification.profile import identified_params_file, read_identified, robot_scenario
 from diffbot_interception.identification.sysid import identify
@@ -77,12 +77,12 @@ def cli(*args, cwd=None):
 
 def test_header_stamps_when_stamped_log_time_when_not(tmp_path, record):
     cmd, odom = record
-    stamped = read_recording(write_bag(tmp_path / 'a', cmd, odom))
+    stamped = read_drive_record(write_bag(tmp_path / 'a', cmd, odom))
     assert (stamped.cmd_clock, stamped.odom_clock, stamped.stamped) == (HEADER, HEADER, True)
     np.testing.assert_allclose(stamped.t_cmd, cmd[0] - cmd[0][0], atol=2e-9)
     np.testing.assert_allclose(stamped.t_odom, odom['t'] - cmd[0][0], atol=2e-9)
     assert stamped.clock_gap == pytest.approx((CMD_LAG - ODOM_LAG) * 1e-9, abs=1e-9)
-    plain = read_recording(write_bag(tmp_path / 'b', cmd, odom, kind='twist'))
+    plain = read_drive_record(write_bag(tmp_path / 'b', cmd, odom, kind='twist'))
     assert (plain.cmd_clock, plain.odom_clock, plain.stamped) == (LOG, HEADER, False)
     # commands at their receive time: the odometry is CMD_LAG earlier relative to them
     np.testing.assert_allclose(plain.t_odom, odom['t'] - cmd[0][0] - CMD_LAG * 1e-9, atol=2e-9)
@@ -93,7 +93,7 @@ def test_header_stamps_when_stamped_log_time_when_not(tmp_path, record):
 
 def test_unset_header_stamps_fall_back_to_log_time(tmp_path, record):
     cmd, odom = record
-    rec = read_recording(write_bag(tmp_path / 'bag', cmd, odom, cmd_stamp=lambda t: 0))
+    rec = read_drive_record(write_bag(tmp_path / 'bag', cmd, odom, cmd_stamp=lambda t: 0))
     assert rec.cmd_clock == LOG and rec.stamped
     assert any('header stamps are unset (0)' in n and 'log time' in n for n in rec.notes)
 
@@ -103,7 +103,7 @@ def test_sim_time_odometry_against_wall_time_commands_is_refused(tmp_path, recor
     bag = write_bag(tmp_path / 'bag', cmd, odom, kind='twist',
                     odom_stamp=lambda t: int(round(t * 1e9)))  # sim time from 0
     with pytest.raises(BagContentError, match='not on one clock'):
-        read_recording(bag)
+        read_drive_record(bag)
     proc = cli(bag, '--out', tmp_path / 'robot.yaml')
     assert proc.returncode == 2 and 'Traceback' not in proc.stderr
     assert proc.stderr.count('\n') == 1
@@ -114,7 +114,7 @@ def test_sim_time_odometry_against_wall_time_commands_is_refused(tmp_path, recor
 
 def test_a_small_clock_offset_is_noted(tmp_path, record):
     cmd, odom = record
-    rec = read_recording(write_bag(tmp_path / 'bag', cmd, odom,
+    rec = read_drive_record(write_bag(tmp_path / 'bag', cmd, odom,
                                    odom_stamp=lambda t: ns(t) + 200_000_000))
     assert rec.clock_gap == pytest.approx(0.199, abs=1e-6)
     assert any('+199 ms off /cmd_vel' in n and 'delay' in n for n in rec.notes)
@@ -124,7 +124,7 @@ def test_non_finite_odometry_is_dropped_and_said(tmp_path, record):
     cmd, odom = record
     bad = dict(odom, v=odom['v'].copy())
     bad['v'][[10, 20, 30]] = math.nan
-    rec = read_recording(write_bag(tmp_path / 'bag', cmd, bad))
+    rec = read_drive_record(write_bag(tmp_path / 'bag', cmd, bad))
     assert rec.t_odom.size == odom['t'].size - 3
     assert '/odom: dropped 3 messages with non-finite values' in rec.notes
 
@@ -236,8 +236,8 @@ def test_identified_params_file_sets_every_key_through_the_loader(tmp_path, reco
 
 def test_identify_recording_is_the_core_fit(tmp_path, record):
     cmd, odom = record
-    rec = read_recording(write_bag(tmp_path / 'bag', cmd, odom))
-    ident = identify_recording(rec)
+    rec = read_drive_record(write_bag(tmp_path / 'bag', cmd, odom))
+    ident = identify_record(rec)
     core = identify(*cmd, odom['t'], odom['x'], odom['y'], odom['theta'], odom['v'], odom['w'])
     assert ident.v.tau == pytest.approx(core.v.tau, rel=1e-6)
     assert ident.w.delay == pytest.approx(core.w.delay, abs=1e-6)

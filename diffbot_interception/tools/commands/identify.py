@@ -83,18 +83,18 @@ def _check_args(args) -> None:
 
 
 def _fit(args):
-    """(Recording, Identification, wall time [s]); bad bags and refusals as UsageError."""
+    """(DriveRecord, Identification, wall time [s]); bad bags and refusals as UsageError."""
     from diffbot_interception.bag.reader import BagError
     from diffbot_interception.core.errors import UsageError
-    from diffbot_interception.identification.bag_data import BagContentError, identify_recording, read_recording
+    from diffbot_interception.identification.bag_data import BagContentError, identify_record, read_drive_record
     from diffbot_interception.identification.sysid import InsufficientExcitation
     try:
-        rec = read_recording(args.bag, args.cmd_topic, args.odom_topic)
+        rec = read_drive_record(args.bag, args.cmd_topic, args.odom_topic)
     except (BagError, BagContentError) as exc:
         raise UsageError(f'{args.bag}: {exc}') from None
     start = time.perf_counter()
     try:
-        ident = identify_recording(rec, args.cmd_timeout)
+        ident = identify_record(rec, args.cmd_timeout)
     except InsufficientExcitation as exc:
         raise UsageError(f'{args.bag}: {exc}') from None
     return rec, ident, time.perf_counter() - start
