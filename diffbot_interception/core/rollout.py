@@ -133,7 +133,6 @@ def _record(R, i, k, n_steps, s, ideal, o):
 
 def _make_rollout(CTRL, STRAT, PRED, SENSE, DELAY, MODEL, ENERGY, STATS):  # noqa: C901, N803
     """The loop of one :class:`Variant` (its fields as closure constants, pruned by numba)."""
-
     def rollout(lo, hi, S, H, tp, ref, V, n_steps, n_sub, dtc_ns, dtp_ns, rec, R, stats):
         """Simulate runs lo..hi-1, accumulating stats[i] (slots core.metrics.S_*).
 
