@@ -7,8 +7,6 @@ import types
 
 import pytest
 import rclpy
-from geometry_msgs.msg import PoseStamped
-from nav_msgs.msg import Odometry
 from rclpy.parameter import Parameter
 from visualization_msgs.msg import Marker
 
@@ -18,8 +16,9 @@ from diffbot_interception.nodes.controller_node import ControllerNode
 from diffbot_interception.nodes.diagnostics import ERROR, OK, WARN
 from diffbot_interception.nodes.plant_node import PlantNode
 from diffbot_interception.nodes.recorder_node import RecorderNode
+from diffbot_interception.testing.bags import lockstep_sample
 from diffbot_interception.testing.rosgraph import next_domain
-from diffbot_interception.wire.messages import quaternion_from_yaw, set_stamp, yaw_from_quaternion
+from diffbot_interception.wire.messages import yaw_from_quaternion
 
 
 @pytest.fixture
@@ -41,13 +40,7 @@ def make():
 
 def _feed(node, t_ns, err, twist=(4.0, 1.0)):
     """One lockstep sample through the controller's own subscription callbacks (counted)."""
-    e = PoseStamped()
-    set_stamp(e.header, t_ns, 'base_link')
-    e.pose.position.x, e.pose.position.y = err[:2]
-    quaternion_from_yaw(err[2], e.pose.orientation)
-    r = Odometry()
-    set_stamp(r.header, t_ns, 'odom')
-    r.twist.twist.linear.x, r.twist.twist.angular.z = twist
+    e, r = lockstep_sample(t_ns, err, twist)
     node.diagnostics.counted('reference', node._on_reference)(r)
     node.diagnostics.counted('tracking_error', node._on_error)(e)
 

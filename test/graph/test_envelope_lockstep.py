@@ -2,24 +2,19 @@
 item 5): the same core.controllers.limit_command in the controller node and in the batch
 simulator, with the curvature-keeping saturation, a reverse limit and a deceleration limit
 apart from acceleration all active on the paper scenario."""
-import math
 
 import numpy as np
 import pytest
-from mcap_ros2.reader import read_ros2_messages
 
 from diffbot_interception.core.params import load_config
 from diffbot_interception.core.simulate import simulate
+from diffbot_interception.testing.bags import stamped_commands
 from diffbot_interception.testing.rosgraph import run_bringup
 
 pytestmark = pytest.mark.timeout(150)
 ENVELOPE = ['limits.v_max=3.0', 'limits.w_max=2.5', 'limits.v_reverse_max=0.2',
             'limits.a_max=20.0', 'limits.decel_max=40.0', 'limits.alpha_max=30.0',
             'limits.alpha_decel_max=60.0', 'limits.saturation=curvature']
-
-
-def _yaw(q):
-    return math.atan2(2 * (q.w * q.z + q.x * q.y), 1 - 2 * (q.y * q.y + q.z * q.z))
 
 
 def test_lockstep_with_the_envelope_equals_the_simulator(tmp_path):
@@ -34,10 +29,7 @@ def test_lockstep_with_the_envelope_equals_the_simulator(tmp_path):
     dt = cfg.scenario.dt_control
     assert np.isclose(np.abs(cmd[:, 1]).max(), 2.5)
     assert np.isclose(np.diff(cmd[:, 0]).min(), -40.0 * dt) and np.diff(cmd[:, 0]).max() <= 20.0 * dt + 1e-12
-    rows = {}
-    for m in read_ros2_messages(str(out / 'bag' / 'bag_0.mcap'), topics=['/cmd_vel']):
-        s = m.ros_msg.header.stamp
-        rows.setdefault(s.sec * 10**9 + s.nanosec, (m.ros_msg.twist.linear.x, m.ros_msg.twist.angular.z))
+    rows = stamped_commands(out / 'bag')
     steps = {int(round(t / (cfg.scenario.dt_control * 1e9))): vw for t, vw in rows.items()}
     common = sorted(k for k in steps if k < len(sim.t))
     assert len(common) >= len(sim.t) - 2, 'commands missing from the bag'

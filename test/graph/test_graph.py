@@ -15,6 +15,7 @@ from mcap_ros2.reader import read_ros2_messages
 from diffbot_interception.core.metrics import run_metrics
 from diffbot_interception.core.params import load_config
 from diffbot_interception.core.simulate import simulate
+from diffbot_interception.testing.bags import odom_states
 from diffbot_interception.testing.rosgraph import (
     gone,
     run_bringup,
@@ -28,20 +29,6 @@ from diffbot_interception.testing.rosgraph import (
 pytestmark = pytest.mark.timeout(150)
 
 
-def _yaw(q):
-    return math.atan2(2 * (q.w * q.z + q.x * q.y), 1 - 2 * (q.y * q.y + q.z * q.z))
-
-
-def _odom(bag):
-    rows = {}
-    for m in read_ros2_messages(str(bag / 'bag_0.mcap'), topics=['/odom']):
-        msg = m.ros_msg
-        stamp = msg.header.stamp.sec * 10**9 + msg.header.stamp.nanosec
-        p, tw = msg.pose.pose, msg.twist.twist
-        rows.setdefault(stamp, (p.position.x, p.position.y, _yaw(p.orientation),
-                                tw.linear.x, tw.angular.z))
-    stamps = np.array(sorted(rows))
-    return stamps, np.array([rows[s] for s in stamps])
 
 
 @pytest.fixture(scope='module', params=['--composed', '--processes'])
@@ -57,7 +44,7 @@ def test_lockstep_graph_equals_offline_simulator(lockstep_run):
     out, _ = lockstep_run
     cfg = load_config(out / 'params.yaml')
     sim = simulate(cfg)
-    stamps, odom = _odom(out / 'bag')
+    stamps, odom = odom_states(out / 'bag')
     steps = np.rint(stamps / (cfg.scenario.dt_control * 1e9)).astype(int)
     assert list(steps) == list(range(len(sim.t))), 'a control step is missing from the bag'
     state = sim.state[0]

@@ -5,10 +5,10 @@ offline simulator to 1e-9 on every state at every step, with every new model ena
 The bag is read back with mcap_ros2 (an independent decoder).
 """
 import numpy as np
-from test_graph import _odom
 
 from diffbot_interception.core.params import load_config
 from diffbot_interception.core.simulate import simulate
+from diffbot_interception.testing.bags import odom_states
 from diffbot_interception.testing.rosgraph import run_bringup
 
 REALISTIC = ('plant.model=velocity_lag', 'plant.tau_v=0.05', 'plant.tau_w=0.03',
@@ -25,7 +25,7 @@ def test_lockstep_graph_equals_offline_simulator_with_the_realistic_driver(tmp_p
     cfg = load_config(out / 'params.yaml')
     assert cfg.plant.model == 'velocity_lag' and cfg.sensing.control_delay == 2
     sim = simulate(cfg)
-    stamps, odom = _odom(out / 'bag')
+    stamps, odom = odom_states(out / 'bag')
     steps = np.rint(stamps / (cfg.scenario.dt_control * 1e9)).astype(int)
     assert list(steps) == list(range(len(sim.t))), 'a control step is missing from the bag'
     diff = np.abs(odom - sim.odom[0])

@@ -5,8 +5,6 @@ import math
 
 import pytest
 import rclpy
-from geometry_msgs.msg import PoseStamped
-from nav_msgs.msg import Odometry
 from rclpy.parameter import Parameter
 
 from diffbot_interception.core.controllers import control, pack_controller
@@ -15,8 +13,8 @@ from diffbot_interception.nodes.controller_node import ControllerNode
 from diffbot_interception.nodes.error_transform_node import ErrorTransformNode
 from diffbot_interception.nodes.plant_node import PlantNode
 from diffbot_interception.nodes.reference_node import ReferenceNode
+from diffbot_interception.testing.bags import lockstep_sample
 from diffbot_interception.testing.rosgraph import next_domain
-from diffbot_interception.wire.messages import quaternion_from_yaw, set_stamp
 
 CLASSES = (ReferenceNode, ErrorTransformNode, ControllerNode, PlantNode)
 
@@ -62,13 +60,7 @@ def _sample(node, t_ns, err=(0.3, -0.2, 0.1), twist=(4.0, 1.0)):
     """Feed the controller one lockstep sample; return the command it published."""
     sent = []
     node.publish = lambda stamp, v, w: sent.append((stamp, v, w))
-    e = PoseStamped()
-    set_stamp(e.header, t_ns, 'base_link')
-    e.pose.position.x, e.pose.position.y = err[:2]
-    quaternion_from_yaw(err[2], e.pose.orientation)
-    r = Odometry()
-    set_stamp(r.header, t_ns, 'odom')
-    r.twist.twist.linear.x, r.twist.twist.angular.z = twist
+    e, r = lockstep_sample(t_ns, err, twist)
     node._on_reference(r)
     node._on_error(e)
     assert len(sent) == 1 and sent[0][0] == t_ns

@@ -21,6 +21,7 @@ from mcap_ros2.reader import read_ros2_messages
 from diffbot_interception.core.params import load_config
 from diffbot_interception.core.simulate import simulate
 from diffbot_interception.launch.supervisor import RECORDER_GRACE
+from diffbot_interception.testing.bags import odom_states
 from diffbot_interception.testing.rosgraph import (
     Listener,
     bringup_cmd,
@@ -37,21 +38,6 @@ from diffbot_interception.testing.standin import LagDriver
 LIMITS = ('limits.v_max=6.0', 'limits.w_max=20.0', 'limits.a_max=400.0', 'limits.alpha_max=4000.0')
 
 
-def _yaw(q):
-    return math.atan2(2 * (q.w * q.z + q.x * q.y), 1 - 2 * (q.y * q.y + q.z * q.z))
-
-
-def _odom(bag):
-    """Stamps (n,) and states (n, 5) of /odom, the first message of each stamp."""
-    rows = {}
-    for m in read_ros2_messages(str(bag / 'bag_0.mcap'), topics=['/odom']):
-        msg = m.ros_msg
-        stamp = msg.header.stamp.sec * 10**9 + msg.header.stamp.nanosec
-        p, tw = msg.pose.pose, msg.twist.twist
-        rows.setdefault(stamp, (p.position.x, p.position.y, _yaw(p.orientation),
-                                tw.linear.x, tw.angular.z))
-    stamps = np.array(sorted(rows))
-    return stamps, np.array([rows[s] for s in stamps])
 
 
 def _published(log, topic):
@@ -106,7 +92,7 @@ def test_resent_steps_are_harmless_for_both_command_types(tmp_path, stamped):
     steps = len(sim.t)
     resent = _published(out / 'logs' / 'plant.log', 'odom') - steps
     assert pauses > 10 and resent > 10, (pauses, resent)  # re-sends did happen
-    stamps, odom = _odom(out / 'bag')
+    stamps, odom = odom_states(out / 'bag')
     k = np.rint(stamps / (cfg.scenario.dt_control * 1e9)).astype(int)
     assert list(k) == list(range(steps)), 'a control step is missing from the bag'
     diff = np.abs(odom - sim.state[0])

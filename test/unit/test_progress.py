@@ -110,12 +110,7 @@ def test_of_silent_nodes_that_all_answered_the_one_silent_longest_is_named(tmp_p
 def test_a_live_node_that_stopped_answering_is_named_though_the_plant_is_silent(tmp_path):
     """The controller still beats (its process is alive: an exception in a callback) but no
     longer answers; the plant, waiting on a loaded machine, has stopped beating too."""
-    watch = StallWatch(tmp_path, timeout=2.0, start_grace=1.0)
-    t = time.monotonic()
-    for n in range(1, 9):
-        beat_chain(tmp_path, n)
-        assert watch.check(t) is None
-        t += 0.25
+    watch, t = running_chain(tmp_path)
     beat(tmp_path, 'plant', 9, odom=9)
     found = None
     for k in range(1, 40):
