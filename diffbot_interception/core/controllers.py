@@ -205,7 +205,12 @@ def _saturate(v, w, lp):
         scale = min(scale, w_hi / abs(w))
     if scale == 1.0:
         return v, w
-    return v * scale, w * scale
+    v, w = v * scale, w * scale  # on the bound up to round-off: clamped to it exactly
+    if v > v_hi:
+        v = v_hi
+    elif v < -v_lo:
+        v = -v_lo
+    return v, _clip(w, w_hi)
 
 
 @kernel

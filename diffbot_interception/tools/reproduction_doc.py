@@ -217,7 +217,8 @@ def _md_differences(doc) -> list:
     if limits['values']:
         items.insert(0, f'**Limits "{limits["set"]}".** Tuning and evaluation ran with actuator '
                      'and command limits a robot of Table 1\'s size could have (the paper has '
-                     'none): ' + ', '.join(f'{k} = {v:g}' for k, v in limits['values'].items())
+                     'none): ' + ', '.join(f'{k} = {v:g}' if isinstance(v, (int, float)) else f'{k} = {v}'
+                                   for k, v in limits['values'].items())
                      + ' (derivation in tools/limits.py and the README).')
     if doc['setup']['quick']:
         items.insert(0, '**--quick.** This report used a smoke-test budget (tuning over '

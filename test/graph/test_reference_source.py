@@ -80,7 +80,11 @@ def external(tmp_path):
     lis.ref = lis.node.create_publisher(Odometry, 'reference', 100)
     lis.plan = lis.node.create_publisher(Float64MultiArray, 'reference_plan', LATCHED)
     assert lis.spin_for(30.0, until=lambda: lis.ref.get_subscription_count() >= 2 and
-                        lis.odom.get_subscription_count() >= 1), 'the nodes never subscribed the fed topics'
+                        lis.odom.get_subscription_count() >= 1 and
+                        lis.node.count_publishers('tracking_error') >= 1 and
+                        lis.node.count_publishers('cmd_vel') >= 1), \
+        'the nodes never subscribed the fed topics, or their outputs never appeared'
+    lis.spin_for(0.5)  # discovered both ways: let the readers and writers match
     try:
         yield lis, cfg, errors, commands, procs
     finally:
