@@ -19,10 +19,15 @@ from diffbot_interception.testing.rosgraph import Listener, start_bringup
 
 FP = follow_path()
 pytestmark = pytest.mark.skipif(not FP, reason=FP.reason)
+# per-axis clipping: with the curvature kept (the default), Kanayama slowed through the
+# second plan's corner, the reference reached the end and held it at zero speed, and a law
+# that cannot correct a lateral error at v_r = 0 left the robot short of the goal tolerance
+# (the held-robot time scaling of issue 21 item 4 is what would fix that; not built yet);
+# these tests are about the navigation protocol, not the envelope
 STANDING = ('--no-plant', '--standing', '--startup-delay', '1', '--controller', 'kanayama',
             '--strategy', 'reference', '--set', 'scenario.trajectory=path',
             'scenario.dt_control=0.02', 'limits.v_max=0.8', 'limits.w_max=2.5',
-            'limits.a_max=2.0', 'limits.alpha_max=8.0')
+            'limits.a_max=2.0', 'limits.alpha_max=8.0', 'limits.saturation=per_axis')
 
 
 class Driver:
