@@ -133,8 +133,12 @@ def test_tuned_for_the_identified_robot_it_tracks_where_the_papers_gains_do_not(
     cfg, paper = load_config(tuned), load_config(paper_yaml)
     assert cfg.plant == load_config(robot).plant and cfg.limits == load_config(robot).limits
     g1, g2 = paper.fosmc.gains_interception
-    runs = {'tuned': (), 'paper': ('--set', f'fosmc.gains.interception=[{g1},{g2}]',
-                                   f'strategy.horizon={paper.strategy.horizon}')}
+    # per-axis clipping, as when this test was written: with the curvature kept (the
+    # envelope's default since issue 21) the paper's gains chatter less on this robot
+    # (path error 0.044 m instead of > 0.1), which is the envelope's doing, not the tune's
+    axis = 'limits.saturation=per_axis'
+    runs = {'tuned': ('--set', axis), 'paper': ('--set', f'fosmc.gains.interception=[{g1},{g2}]',
+                                                f'strategy.horizon={paper.strategy.horizon}', axis)}
     domain = quiet_domain()
     driver = start_standin(run_dir, domain, '--seed', '4')
     try:
