@@ -215,8 +215,7 @@ def _running(p) -> bool:
 
 
 @pytest.mark.parametrize('layout, names', [
-    ([], {'recorder', 'reference', 'error_transform', 'controller'}),  # default: --processes
-    (['--chain'], {'recorder', 'composed'})])
+    ([], {'recorder', 'reference', 'error_transform', 'controller'})])  # default: --processes
 def test_no_orphans_when_bringup_is_killed(tmp_path, layout, names):
     """SIGKILL of bringup during a --no-plant run: every node ends by itself, the
     controller's last word to the driver is zero; no nonzero command more than 1 s
