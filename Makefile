@@ -37,8 +37,12 @@ run: $(STAMP)
 lint: $(STAMP)
 	$(BIN)/ruff check .
 
+# the suite in two passes: everything but the timing-sensitive graph files on both cores,
+# then those files alone, one after another (under a second worker's load their periods,
+# latencies and stop times failed; see test/conftest.py SERIAL)
 test: lint
-	$(BIN)/python -m pytest -q $(XDIST) --durations=25 test
+	$(BIN)/python -m pytest -q $(XDIST) --durations=15 -m "not serial" test
+	$(BIN)/python -m pytest -q --durations=15 -m serial test
 
 check: lint
 	$(BIN)/python -m pytest -q $(XDIST) --durations=10 test/unit

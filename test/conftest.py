@@ -24,7 +24,10 @@ PAPER_YAML = REPO / 'config' / 'paper_circle.yaml'
 #: under xdist they run one after another on one worker (the other runs the rest)
 SERIAL = ('test_lockstep_hardening.py', 'test_live_realtime.py', 'test_graph.py',
           'test_faults.py', 'test_controller_manners.py', 'test_identify_graph.py',
-          'test_reference_source.py', 'test_composed.py', 'test_live_graph.py')
+          'test_reference_source.py', 'test_composed.py', 'test_live_graph.py',
+          'test_robot_env.py', 'test_standing.py', 'test_harness.py', 'test_graph_path.py',
+          'test_identify_bases_graph.py', 'test_identify_names.py', 'test_sim_time.py',
+          'test_foxglove_live.py', 'test_chain.py', 'test_readme_commands.py')
 
 
 def _xdist_workers(config) -> int:
@@ -55,6 +58,8 @@ def pytest_collection_modifyitems(config, items):
         path = Path(str(item.fspath))
         group = 'serial' if path.name in SERIAL else f'{path.parent.name}/{path.name}'
         item.add_marker(pytest.mark.xdist_group(group))
+        if path.name in SERIAL:  # make test runs these in a pass of their own
+            item.add_marker(pytest.mark.serial)
     items.sort(key=rank)  # stable: the order within a file is kept
 
 
