@@ -79,6 +79,8 @@ class ReferenceNode(ConfiguredNode):
                 raise ConfigError(f'path.file: {exc}') from None
             if self.lockstep or sc.anchor == 'world':
                 self._follow(ref)
+            else:  # anchored at t = 0: load its kernels now (0.2-0.3 s), not after t = 0
+                build_reference(cfg, anchor_pose=(0.0, 0.0, 0.0))
         if self.lockstep:
             self.subscription(ClockMsg, 'clock', self._on_clock, DATA_QOS)
         else:

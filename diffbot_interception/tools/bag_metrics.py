@@ -29,6 +29,7 @@ from diffbot_interception.wire.messages import path_points, plan_of, pose_twist,
 TOPICS = ('/odom', '/reference', '/tracking_error', '/cmd_vel', '/wheel_states')
 #: latched: the reference's path (figures, path error) and plan (future, end of a path)
 PLAN_TOPICS = ('/reference_path', '/reference_plan')
+LATE_COMMAND = 0.25  # [s] realtime: a first command later than this after t = 0 is warned of
 
 
 def _row(topic, msg, log_ns):
@@ -122,6 +123,12 @@ def align(series, cfg) -> dict:
     if late > 2 * cfg.scenario.dt_control:
         warnings.append(f'the bag starts {late:.3f} s after scenario t = 0 (first /odom, '
                         f'/reference or /tracking_error): J and T_c cover only what was recorded')
+    moving = (cmd_t >= t0) & np.any(cmd != 0.0, axis=1) if len(cmd_t) else np.zeros(0, bool)
+    waited = seconds(cmd_t[moving][0] - t0) if moving.any() else 0.0
+    if cfg.ros.mode == 'realtime' and waited > max(LATE_COMMAND, 5 * cfg.scenario.dt_control):
+        warnings.append(f'the first command came {waited:.3f} s after scenario t = 0: the reference '
+                        f'ran on without the robot (the nodes took longer to start and discover '
+                        f'each other than the startup delay; raise bringup --startup-delay)')
     early = (end - at[-1]) * 1e-9
     goal = None if plan is None else goal_step(reference_end(plan[0]), seconds(at - plan[1]),
                                                pose[:, :2], cfg.path.goal_tolerance)

@@ -82,7 +82,10 @@ def test_realtime_graph_converges(tmp_path):
     cfg = load_config(out / 'params.yaml')
     sim = simulate(cfg)
     offline = run_metrics(sim.t, sim.err[0], sim.theta_e_pose[0], sim.cmd[0], cfg)
-    assert run['J_itse_own'] < 1.5 * offline['J_itse_own'], (run['J_itse_own'], offline['J_itse_own'])
+    # J over the offline J: 1.29 on a quiet machine, 1.34-1.72 beside one busy core, 2.51 in
+    # a CI run (the 200 Hz loop's jitter feeds FOSMC's chatter); a loop that does not converge
+    # is orders above (line_of_sight on this circle: 36 against 0.005)
+    assert run['J_itse_own'] < 3.0 * offline['J_itse_own'], (run['J_itse_own'], offline['J_itse_own'])
     assert run['T_c'] is not None and run['T_c'] < 1.5
 
 

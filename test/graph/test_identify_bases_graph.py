@@ -115,9 +115,10 @@ def test_the_readme_steps_on_a_base_unlike_our_models(tmp_path, kind):
                                          f'strategy.horizon={profile.strategy.horizon}')}
         errors = {}
         for name, extra in runs.items():
-            run = run_bringup(tmp_path / name, *deploy[1:], '--startup-delay', '3',
-                              '--no-figures', *extra, domain=domain, timeout=120)
+            run = run_bringup(tmp_path / name, *deploy[1:], '--no-figures', *extra,
+                              domain=domain, timeout=120)  # bringup's default startup delay
             assert run.returncode == 0, run.stdout + run.stderr
+            print(''.join(ln + '\n' for ln in (run.stdout + run.stderr).splitlines() if 'warning' in ln))
             errors[name] = path_error_last_half(tmp_path / name / 'bag', NAMES[kind][1])
     finally:
         stop(*base)
