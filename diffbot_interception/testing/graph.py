@@ -46,6 +46,17 @@ def bringup_cmd(out: Path, domain: int, *args) -> list[str]:
             '--domain-id', str(domain), *map(str, args)]
 
 
+def diffbot_cmd(*args) -> list[str]:
+    """Command line of ``diffbot ARGS...`` (the offline tools) in this Python."""
+    return [sys.executable, '-m', 'diffbot_interception.tools.cli', *map(str, args)]
+
+
+def run_diffbot(*args, timeout: float = 120.0, **kwargs) -> subprocess.CompletedProcess:
+    """``diffbot ARGS...`` to its end, its output as text (``kwargs``: cwd, env of subprocess.run)."""
+    return subprocess.run(diffbot_cmd(*args), capture_output=True, text=True, timeout=timeout,
+                          **kwargs)
+
+
 def node_cmd(module: str, params: Path | None = None, *ros_args) -> list[str]:
     """Command line of one node (``controller_node``, ...) with its params file."""
     cmd = [sys.executable, '-m', NODE_PREFIX + module, '--ros-args']

@@ -12,6 +12,7 @@ import pytest
 from mcap_ros2.reader import read_ros2_messages
 
 from diffbot_interception.core.paths.timed import path_error
+from diffbot_interception.testing.graph import run_diffbot
 from diffbot_interception.testing.rosgraph import Listener, claim, graph_env
 
 HERE = Path(__file__).resolve().parent
@@ -70,8 +71,7 @@ def stop(proc, log):
 def diffbot(*args):
     """(CompletedProcess, wall time [s]) of ``diffbot ARGS...`` as a subprocess."""
     start = time.perf_counter()
-    proc = subprocess.run([sys.executable, '-m', 'diffbot_interception.tools.cli',
-                           *map(str, args)], capture_output=True, text=True, timeout=120)
+    proc = run_diffbot(*args, timeout=120)
     return proc, time.perf_counter() - start
 
 

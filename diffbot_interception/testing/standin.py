@@ -41,6 +41,25 @@ def set_stamp(header, t: float) -> None:
     header.stamp.sec, header.stamp.nanosec = sec, int(round((t - sec) * 1e9))
 
 
+def error_msg(t: float, x_e: float, y_e: float, th_e: float) -> PoseStamped:
+    """geometry_msgs/PoseStamped tracking error stamped ``t`` [s] (a test feeding the controller)."""
+    m = PoseStamped()
+    set_stamp(m.header, t)
+    m.pose.position.x, m.pose.position.y = x_e, y_e
+    m.pose.orientation.z, m.pose.orientation.w = math.sin(th_e / 2), math.cos(th_e / 2)
+    return m
+
+
+def odom_msg(t: float, x=0.0, y=0.0, th=0.0, v=0.0, w=0.0) -> Odometry:
+    """nav_msgs/Odometry stamped ``t`` [s] (a test feeding /odom or /reference)."""
+    m = Odometry()
+    set_stamp(m.header, t)
+    m.pose.pose.position.x, m.pose.pose.position.y = x, y
+    m.pose.pose.orientation.z, m.pose.pose.orientation.w = math.sin(th / 2), math.cos(th / 2)
+    m.twist.twist.linear.x, m.twist.twist.angular.z = v, w
+    return m
+
+
 class Channel:
     """One velocity loop on the 1 ms grid: time constant ``tau`` [s], limits or None."""
 

@@ -3,7 +3,6 @@
 One node process over Fast DDS; the test process plays the rest of the graph.  Run
 under the shared lock.
 """
-import math
 import signal
 import sys
 import time
@@ -15,26 +14,9 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy
 
 from diffbot_interception.core.params import dump_config, load_config
 from diffbot_interception.testing.rosgraph import Listener, next_domain
-from diffbot_interception.testing.standin import HOUR, set_stamp
+from diffbot_interception.testing.standin import HOUR, error_msg, odom_msg
 
 NODE = [sys.executable, '-m', 'diffbot_interception.nodes.{}', '--ros-args', '--params-file']
-
-
-def _error(t, xe, ye, th):
-    m = PoseStamped()
-    set_stamp(m.header, t)
-    m.pose.position.x, m.pose.position.y = xe, ye
-    m.pose.orientation.z, m.pose.orientation.w = math.sin(th / 2), math.cos(th / 2)
-    return m
-
-
-def _odom(t, x=0.0, y=0.0, th=0.0, v=0.0, w=0.0):
-    m = Odometry()
-    set_stamp(m.header, t)
-    m.pose.pose.position.x, m.pose.pose.position.y = x, y
-    m.pose.pose.orientation.z, m.pose.pose.orientation.w = math.sin(th / 2), math.cos(th / 2)
-    m.twist.twist.linear.x, m.twist.twist.angular.z = v, w
-    return m
 
 
 def _start(spawn, tmp_path, node, overrides, domain, *extra):
@@ -60,8 +42,8 @@ class Feeder:
         end = time.monotonic() + seconds
         while time.monotonic() < end:
             t = time.time() + ahead
-            self.ref.publish(_odom(t, v=0.3, w=0.6))
-            self.err.publish(_error(t, *error))
+            self.ref.publish(odom_msg(t, v=0.3, w=0.6))
+            self.err.publish(error_msg(t, *error))
             self.lis.spin_for(1.0 / rate)
 
     def window(self, t0, t1):
@@ -160,8 +142,8 @@ def test_best_effort_odometry_is_heard_and_qos_overrides_are_accepted(spawn, tmp
         end = time.monotonic() + seconds
         while time.monotonic() < end:
             t = time.time()
-            feeder.ref.publish(_odom(t, 0.1, 0.0, 0.0, 0.3, 0.6))
-            odom_pub.publish(_odom(t + ahead))
+            feeder.ref.publish(odom_msg(t, 0.1, 0.0, 0.0, 0.3, 0.6))
+            odom_pub.publish(odom_msg(t + ahead))
             lis.spin_for(0.02)
     assert lis.spin_for(20.0, until=lambda: _sub_reliability(lis, '/odom') is not None), \
         'the error transform never subscribed /odom'

@@ -15,30 +15,11 @@ from nav_msgs.msg import Odometry
 
 from diffbot_interception.core.params import dump_config, load_config
 from diffbot_interception.testing.rosgraph import Listener, graph_env, next_domain, start_node
+from diffbot_interception.testing.standin import error_msg, odom_msg, set_stamp
 
 QOS = 100
 # real processes over DDS: seconds alone, several times that on a loaded 2-core machine
 pytestmark = pytest.mark.timeout(150)
-
-
-def _stamp(header, t):
-    sec = int(t)
-    header.stamp.sec, header.stamp.nanosec = sec, int(round((t - sec) * 1e9))
-
-
-def _error_msg(t, xe, ye, th):
-    m = PoseStamped()
-    _stamp(m.header, t)
-    m.pose.position.x, m.pose.position.y = xe, ye
-    m.pose.orientation.z, m.pose.orientation.w = math.sin(th / 2), math.cos(th / 2)
-    return m
-
-
-def _ref_msg(t, v, w):
-    m = Odometry()
-    _stamp(m.header, t)
-    m.twist.twist.linear.x, m.twist.twist.angular.z = v, w
-    return m
 
 
 @pytest.fixture
@@ -85,18 +66,18 @@ def _window(cmds, t0, t1):
 
 def test_malformed_inputs_never_reach_cmd_vel(controller):
     lis, proc, cmds, log = controller
-    good = lambda t: (_error_msg(t, 0.1, 0.05, 0.02), _ref_msg(t, 4.0, 1.0))  # noqa: E731
+    good = lambda t: (error_msg(t, 0.1, 0.05, 0.02), odom_msg(t, v=4.0, w=1.0))  # noqa: E731
     phases = [
         ('good', 0.6, 100, good),
-        ('nan', 0.6, 100, lambda t: (_error_msg(t, math.nan, 0.0, 0.0), _ref_msg(t, 4.0, 1.0))),
+        ('nan', 0.6, 100, lambda t: (error_msg(t, math.nan, 0.0, 0.0), odom_msg(t, v=4.0, w=1.0))),
         ('good', 0.4, 100, good),
-        ('inf', 0.6, 100, lambda t: (_error_msg(t, 0.1, 0.0, 0.0), _ref_msg(t, math.inf, 1.0))),
+        ('inf', 0.6, 100, lambda t: (error_msg(t, 0.1, 0.0, 0.0), odom_msg(t, v=math.inf, w=1.0))),
         ('good', 0.4, 100, good),
-        ('huge', 0.6, 100, lambda t: (_error_msg(t, 1e300, -1e300, 3.0), _ref_msg(t, 1e300, 1e300))),
-        ('zero_stamp', 0.6, 100, lambda t: (_error_msg(0.0, 0.1, 0.0, 0.0), _ref_msg(0.0, 4.0, 1.0))),
-        ('backward', 0.6, 100, lambda t: (_error_msg(t - 100, 0.1, 0, 0), _ref_msg(t - 100, 4, 1))),
+        ('huge', 0.6, 100, lambda t: (error_msg(t, 1e300, -1e300, 3.0), odom_msg(t, v=1e300, w=1e300))),
+        ('zero_stamp', 0.6, 100, lambda t: (error_msg(0.0, 0.1, 0.0, 0.0), odom_msg(0.0, v=4.0, w=1.0))),
+        ('backward', 0.6, 100, lambda t: (error_msg(t - 100, 0.1, 0, 0), odom_msg(t - 100, v=4, w=1))),
         ('burst', 0.4, 1000, good),
-        ('duplicate', 0.4, 100, lambda t: (_error_msg(int(t), 0.1, 0, 0), _ref_msg(int(t), 4, 1))),
+        ('duplicate', 0.4, 100, lambda t: (error_msg(int(t), 0.1, 0, 0), odom_msg(int(t), v=4, w=1))),
         ('good', 0.5, 100, good),
     ]
     marks = []
@@ -130,7 +111,7 @@ def test_malformed_inputs_never_reach_cmd_vel(controller):
 
 def test_sigint_sends_a_final_zero(controller):
     lis, proc, cmds, _ = controller
-    _feed(lis, 0.5, 100, lambda t: (_error_msg(t, 0.3, 0.1, 0.1), _ref_msg(t, 4.0, 1.0)))
+    _feed(lis, 0.5, 100, lambda t: (error_msg(t, 0.3, 0.1, 0.1), odom_msg(t, v=4.0, w=1.0)))
     assert cmds[-1][1] != 0.0
     t_sig = time.monotonic()
     proc.send_signal(signal.SIGINT)
@@ -224,7 +205,7 @@ class StandInDriver:
         if self.paused:
             return
         m = Odometry()
-        _stamp(m.header, now)
+        set_stamp(m.header, now)
         m.pose.pose.position.x, m.pose.pose.position.y = self.x, self.y
         m.pose.pose.orientation.z, m.pose.pose.orientation.w = math.sin(self.th / 2), math.cos(self.th / 2)
         m.twist.twist.linear.x, m.twist.twist.angular.z = self.v, self.w
@@ -357,15 +338,6 @@ def _start_node(tmp_path, module, overrides, domain):
     return start_node(module, domain, params, log=log), log
 
 
-def _odom_msg(t, x, y, th, v=0.0, w=0.0):
-    m = Odometry()
-    _stamp(m.header, t)
-    m.pose.pose.position.x, m.pose.pose.position.y = x, y
-    m.pose.pose.orientation.z, m.pose.pose.orientation.w = math.sin(th / 2), math.cos(th / 2)
-    m.twist.twist.linear.x, m.twist.twist.angular.z = v, w
-    return m
-
-
 def test_plant_drops_malformed_cmd_vel_and_brakes_when_it_stops(tmp_path):
     domain = next_domain()
     proc, log = _start_node(tmp_path, 'plant_node', {'ros.cmd_vel_timeout': 0.3}, domain)
@@ -378,7 +350,7 @@ def test_plant_drops_malformed_cmd_vel_and_brakes_when_it_stops(tmp_path):
     def send(v, w, t=None, n=1):
         for _ in range(n):
             m = TwistStamped()
-            _stamp(m.header, time.time() if t is None else t)
+            set_stamp(m.header, time.time() if t is None else t)
             m.twist.linear.x, m.twist.angular.z = v, w
             pub.publish(m)
     try:
@@ -421,8 +393,8 @@ def test_error_transform_drops_malformed_odometry_and_reference(tmp_path):
         for i in range(300):
             t = time.time()
             x = bad[i % 4] if i % 3 == 0 else 1.0
-            ref_pub.publish(_odom_msg(t if i % 7 else 0.0, 4.0, x if i % 5 == 0 else 0.0, 1.5, 4.0, 1.0))
-            odom_pub.publish(_odom_msg(t, x, 2.0, math.pi))
+            ref_pub.publish(odom_msg(t if i % 7 else 0.0, 4.0, x if i % 5 == 0 else 0.0, 1.5, 4.0, 1.0))
+            odom_pub.publish(odom_msg(t, x, 2.0, math.pi))
             lis.spin_for(0.005)
         lis.spin_for(0.5)
         assert proc.poll() is None, 'the error transform crashed:\n' + log.read_text()

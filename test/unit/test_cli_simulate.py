@@ -1,11 +1,11 @@
 """``diffbot simulate`` end to end, as real subprocesses: outputs and error handling."""
 import json
 import math
-import subprocess
-import sys
 from pathlib import Path
 
 import pytest
+
+from diffbot_interception.testing.graph import run_diffbot
 
 ROOT = Path(__file__).resolve().parents[2]
 CONFIG = ROOT / 'config' / 'paper_circle.yaml'
@@ -17,9 +17,7 @@ FIGURES = ('fig6_xy.png', 'fig7_posture_error.png', 'fig8_posture_error_zoom.png
 
 
 def diffbot(*args, cwd=ROOT):
-    return subprocess.run([sys.executable, '-m', 'diffbot_interception.tools.cli',
-                           *map(str, args)],
-                          cwd=cwd, capture_output=True, text=True, timeout=120)
+    return run_diffbot(*args, cwd=cwd, timeout=120)
 
 
 def assert_one_line_error(proc, *needles):

@@ -27,6 +27,7 @@ from diffbot_interception.identification.bag_data import (
 )
 from diffbot_interception.identification.profile import identified_params_file, read_identified, robot_scenario
 from diffbot_interception.identification.sysid import identify
+from diffbot_interception.testing.graph import run_diffbot
 from diffbot_interception.wire.messages import fill_pose_twist, set_stamp
 
 T0 = 1_765_000_000_000_000_000  # [ns] epoch stamps, as a robot's wall clock gives
@@ -69,8 +70,7 @@ def stamped_bag(record, tmp_path_factory):
 
 
 def cli(*args, cwd=None):
-    return subprocess.run([sys.executable, '-m', 'diffbot_interception.tools.cli', 'identify',
-                           *map(str, args)], capture_output=True, text=True, timeout=120, cwd=cwd)
+    return run_diffbot('identify', *args, timeout=120, cwd=cwd)
 
 
 # --- reading: which clock ------------------------------------------------------------------

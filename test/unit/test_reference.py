@@ -5,8 +5,6 @@ rigid-motion invariants, determinism, the goal rule, the plan message round trip
 radius of the strategies, and offline runs on a path file through the CLI.
 """
 import math
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -33,6 +31,7 @@ from diffbot_interception.core.trajectories import (
     unicycle_arc,
 )
 from diffbot_interception.core.transform import desired_orientation
+from diffbot_interception.testing.graph import run_diffbot
 
 ROOT = Path(__file__).resolve().parents[2]
 PATH_CFG = {'scenario.trajectory': 'path', 'scenario.v_d': 1.0, 'perturbation.enabled': False}
@@ -205,8 +204,7 @@ def test_path_samples_are_timed_along_the_path():
 
 
 def diffbot(*args, cwd=ROOT):
-    return subprocess.run([sys.executable, '-m', 'diffbot_interception.tools.cli', *map(str, args)],
-                          cwd=cwd, capture_output=True, text=True, timeout=180)
+    return run_diffbot(*args, cwd=cwd, timeout=180)
 
 
 def test_cli_simulate_defaults_to_the_paper_and_follows_a_path_file(tmp_path):

@@ -5,14 +5,13 @@ import copy
 import json
 import math
 import re
-import subprocess
-import sys
 from pathlib import Path
 
 import pytest
 
 from diffbot_interception.core.params import load_config
 from diffbot_interception.core.simulate import simulate
+from diffbot_interception.testing.graph import run_diffbot
 from diffbot_interception.tools import paper_values, tuning
 from diffbot_interception.tools import reproduction as rc
 
@@ -23,8 +22,7 @@ PNG_MAGIC = b'\x89PNG\r\n\x1a\n'
 
 
 def diffbot(*args, cwd=ROOT):
-    return subprocess.run([sys.executable, '-m', 'diffbot_interception.tools.cli', *map(str, args)],
-                          cwd=cwd, capture_output=True, text=True, timeout=150)
+    return run_diffbot(*args, cwd=cwd, timeout=150)
 
 
 @pytest.fixture(scope='module')

@@ -10,7 +10,6 @@ import json
 import os
 import signal
 import subprocess
-import sys
 import time
 from pathlib import Path
 
@@ -18,6 +17,7 @@ import pytest
 
 from diffbot_interception.core.params import load_config
 from diffbot_interception.core.simulate import simulate
+from diffbot_interception.testing.graph import diffbot_cmd, run_diffbot
 
 ROOT = Path(__file__).resolve().parents[2]
 PAPER = ROOT / 'config' / 'paper_circle.yaml'
@@ -53,13 +53,11 @@ chunk: 7
 
 
 def diffbot(*args, **kw):
-    return subprocess.run([sys.executable, '-m', 'diffbot_interception.tools.cli', *map(str, args)],
-                          capture_output=True, text=True, timeout=300, **kw)
+    return run_diffbot(*args, timeout=300, **kw)
 
 
 def start(*args):
-    return subprocess.Popen([sys.executable, '-m', 'diffbot_interception.tools.cli', *map(str, args)],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    return subprocess.Popen(diffbot_cmd(*args), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
 
 
 def write(tmp_path, name, text):

@@ -3,8 +3,6 @@ J lowered against the paper's gains, determinism, the YAML round trip through th
 loader and bringup's config resolution, and one-line errors for bad bounds."""
 import math
 import re
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -15,6 +13,7 @@ from diffbot_interception.core.errors import UsageError
 from diffbot_interception.core.params import dump_config, load_config
 from diffbot_interception.core.simulate import cost, simulate
 from diffbot_interception.core.spec import SPEC_BY_NAME
+from diffbot_interception.testing.graph import run_diffbot
 from diffbot_interception.tools import tuning
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -37,8 +36,7 @@ def tuned_row(stdout) -> list:
 
 
 def diffbot(*args, cwd=ROOT):
-    return subprocess.run([sys.executable, '-m', 'diffbot_interception.tools.cli', *map(str, args)],
-                          cwd=cwd, capture_output=True, text=True, timeout=120)
+    return run_diffbot(*args, cwd=cwd, timeout=120)
 
 
 @pytest.fixture(scope='module')
