@@ -17,7 +17,7 @@ from diffbot_interception import nav2_interfaces
 from diffbot_interception.core.params import dump_config, load_config
 from diffbot_interception.nodes.speed_limit import SPEED_LIMIT_QOS
 from diffbot_interception.testing.rosgraph import Listener, next_domain
-from diffbot_interception.testing.standin import set_stamp
+from diffbot_interception.testing.standin import error_msg, odom_msg
 
 SPEED = nav2_interfaces.speed_limit()
 pytestmark = pytest.mark.skipif(not SPEED, reason=SPEED.reason or 'nav2_msgs')
@@ -25,13 +25,7 @@ V_MAX, W_MAX = 0.8, 2.0
 
 
 def _inputs(t):
-    err, ref = PoseStamped(), Odometry()
-    set_stamp(err.header, t)
-    set_stamp(ref.header, t)
-    err.pose.position.x, err.pose.position.y = 2.0, 0.3  # far ahead: v and w saturate
-    err.pose.orientation.w = 1.0
-    ref.twist.twist.linear.x, ref.twist.twist.angular.z = 0.3, 0.6
-    return err, ref
+    return error_msg(t, 2.0, 0.3, 0.0), odom_msg(t, v=0.3, w=0.6)  # far ahead: v and w saturate
 
 
 def test_a_speed_limit_caps_the_next_commands(spawn, tmp_path):
