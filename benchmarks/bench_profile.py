@@ -56,8 +56,8 @@ CATEGORIES = (
     ('executor', lambda f, n: 'spin_until_future_complete' in n or 'spin_once' in n),
     ('message_classes', lambda f, n: '_msgs/msg/' in f or 'builtin_interfaces/msg' in f),
     ('publish', lambda f, n: f == '~' and 'publish' in n),
-    ('recorder', lambda f, n: 'recorder_node' in f or '/bag/' in f or '/mcap/' in f
-     or 'zstd' in n or 'compress' in n),
+    ('recorder', lambda f, n: 'recorder_node' in f or 'recorder_topics' in f or '/bag/' in f
+     or '/mcap/' in f or 'zstd' in n or 'compress' in n),
     ('rclpy_python', lambda f, n: '/rclpy/' in f),
     ('our_nodes', lambda f, n: '/diffbot_interception/' in f),
 )
