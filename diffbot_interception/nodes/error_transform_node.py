@@ -6,45 +6,29 @@ stamp.  realtime: on each /odom, the latest fresh /reference (younger than
 ``ros.input_timeout`` on a steady clock) advanced to the odom stamp along its own twist
 (the exact arc of eq. 1); best-effort subscriptions hear reliable and best-effort
 publishers alike, and an input stamped beyond ``ros.stamp_tolerance`` ahead is dropped
-(:mod:`._inputs`).  ``/markers``: what the strategy
-aims at (p_vr, theta_d) and the robot's footprint (:mod:`.viz`).  ``strategy.horizon``
-can change at run time.
+(:mod:`.inputs`).  ``/markers``: what the strategy aims at (p_vr, theta_d) and the robot's
+footprint (:class:`.viz.AimMarkers`).  ``strategy.horizon`` can change at run time.
 ``strategy.prediction: trajectory`` takes the future p_r(t + T_h) from the reference source's
-latched ``/reference_plan`` (the trajectory the reference node follows, whatever it is: curve,
-path, anchored), never from this node's own parameters.  A /reference stream without a plan
-(another node's) has no known future: the prediction is then along the tangent, with one
-warning.  lockstep waits up to PLAN_WAIT for the plan before it falls back.
+latched ``/reference_plan``, never from this node's own parameters; without a plan, along the
+tangent, with one warning; lockstep waits up to :data:`..core.plan_prediction.PLAN_WAIT`
+for the plan before it falls back (:class:`..core.plan_prediction.PlanPrediction`).
 """
-import time
-
-import numpy as np
 from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import Odometry
 from std_msgs.msg import Float64MultiArray
-from visualization_msgs.msg import MarkerArray
 
+from diffbot_interception.core.plan_prediction import PlanPrediction
 from diffbot_interception.core.timebase import seconds
-from diffbot_interception.core.trajectories import PATH_START, unicycle_arc
-from diffbot_interception.core.transform import (
-    INTERCEPTION,
-    PREDICTION,
-    STRATEGY_CODE,
-    T_H,
-    TANGENT,
-    TRAJECTORY,
-    pack_strategy,
-    tracking_error_aim,
-)
+from diffbot_interception.core.trajectories import unicycle_arc
+from diffbot_interception.core.transform import PREDICTION, T_H, pack_strategy, tracking_error_aim
 from diffbot_interception.nodes.base import ConfiguredNode
 from diffbot_interception.nodes.diagnostics import WARN
 from diffbot_interception.nodes.inputs import STALE, InputGate, InputPolicy, all_finite, input_qos, qos_overrides
 from diffbot_interception.nodes.process import run_node
 from diffbot_interception.nodes.topics import DATA_QOS, LATCHED_QOS, WARN_PERIOD
-from diffbot_interception.nodes.viz import RateGate, marker_array
+from diffbot_interception.nodes.viz import AimMarkers
 from diffbot_interception.wire import cdr
 from diffbot_interception.wire.messages import plan_of, pose_twist, stamp_ns
-
-PLAN_WAIT = 2.0  #: [s] (steady clock) lockstep: how long trajectory prediction waits for a plan
 
 
 class ErrorTransformNode(ConfiguredNode):
@@ -54,13 +38,8 @@ class ErrorTransformNode(ConfiguredNode):
     def __init__(self, node_name: str = 'error_transform', **kwargs):
         super().__init__(node_name, **kwargs)
         self.sp = pack_strategy(self.cfg.strategy)
-        self.needs_plan = (self.sp[STRATEGY_CODE] == INTERCEPTION and
-                           self.sp[PREDICTION] == TRAJECTORY)
-        self.tp, self.epoch_ns = np.zeros(PATH_START), self.t0_ns  # no plan yet
-        self.has_plan = False
         self.pub = self.publisher(PoseStamped, 'tracking_error', DATA_QOS)
-        self.marker_pub = self.publisher(MarkerArray, 'markers', DATA_QOS)
-        self.marker_gate = RateGate(self.cfg.ros.viz_rate)
+        self.markers = AimMarkers(self)
         self.lockstep = self.cfg.ros.mode == 'lockstep'
         qos = input_qos(self.lockstep)
         self.subscription(Odometry, 'odom', self._on_odom, qos,
@@ -70,9 +49,8 @@ class ErrorTransformNode(ConfiguredNode):
         self.create_subscription(Float64MultiArray, 'reference_plan', self._on_plan, LATCHED_QOS)
         self.inputs = InputPolicy(self, ('odom', 'reference'), 'odom', self._on_sample,
                                   gates=self._gates())
-        self.held = []  # lockstep: pairs waiting for the plan
-        self.started = time.monotonic()
-        tracking_error_aim(self.sp, self.tp, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 1.0)  # load kernels
+        self.plan = PlanPrediction(self.sp, self.t0_ns, self.lockstep)  # no plan yet
+        tracking_error_aim(self.sp, self.plan.tp, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 1.0)  # load kernels
         unicycle_arc(0.0, 0.0, 0.0, 1.0, 1.0, 0.01)
 
     def _gates(self) -> dict:
@@ -102,26 +80,10 @@ class ErrorTransformNode(ConfiguredNode):
             self.get_logger().warn('/reference_plan not in our layout: ignored',
                                    throttle_duration_sec=WARN_PERIOD)
             return
-        self.tp, self.epoch_ns = plan
-        if self.needs_plan and not self.has_plan:
-            self.sp[PREDICTION] = TRAJECTORY  # a fallback to the tangent ends here
+        if self.plan.take(self.sp, *plan):  # a fallback to the tangent ends here
             self.get_logger().info('strategy.prediction trajectory: the future of /reference_plan')
-        self.has_plan = True
-        held, self.held = self.held, []
-        for t_ns, pair in held:
+        for t_ns, pair in self.plan.release():
             self.publish(t_ns, *pair)
-
-    def _no_plan(self) -> bool:
-        """True while trajectory prediction should still wait for a plan (lockstep)."""
-        if not self.needs_plan or self.has_plan or self.sp[PREDICTION] == TANGENT:
-            return False
-        if self.lockstep and time.monotonic() - self.started < PLAN_WAIT:
-            return True
-        self.sp[PREDICTION] = TANGENT
-        self.get_logger().warn('strategy.prediction trajectory, but the /reference source '
-                               'publishes no /reference_plan (its future is unknown): predicting '
-                               'along the tangent until one comes')
-        return False
 
     def _on_reference(self, msg: Odometry) -> None:
         t_ns, ref = stamp_ns(msg.header.stamp), pose_twist(msg)
@@ -152,28 +114,24 @@ class ErrorTransformNode(ConfiguredNode):
             r_ns = self.inputs.gates['reference'].stamp_ns
             x_r, y_r, th_r, v_r, w_r = pair[1]
             x_r, y_r, th_r = unicycle_arc(x_r, y_r, th_r, v_r, w_r, seconds(t_ns - r_ns))
-            self._no_plan()
-            self.publish(t_ns, pair[0], (x_r, y_r, th_r, v_r, w_r))
-            return
-        if self._no_plan():
-            self.held.append((t_ns, pair))
-            return
-        held, self.held = self.held, []
-        for t_held, pair_held in held:  # waited in vain: as they are, tangent prediction
-            self.publish(t_held, *pair_held)
-        self.publish(t_ns, *pair)
+            pair = (pair[0], (x_r, y_r, th_r, v_r, w_r))
+        ready, fell_back = self.plan.sample(self.sp, t_ns, pair)
+        if fell_back:
+            self.get_logger().warn('strategy.prediction trajectory, but the /reference source '
+                                   'publishes no /reference_plan (its future is unknown): predicting '
+                                   'along the tangent until one comes')
+        for t_ready, pair_ready in ready:  # those held first (waited in vain: tangent prediction)
+            self.publish(t_ready, *pair_ready)
 
     def publish(self, t_ns, odom, ref) -> None:
         self.live.apply(t_ns)
         x, y, th = odom[:3]
         x_r, y_r, th_r, v_r, _ = ref
-        x_e, y_e, th_e, _, *aim = tracking_error_aim(self.sp, self.tp, seconds(t_ns - self.epoch_ns),
+        x_e, y_e, th_e, _, *aim = tracking_error_aim(self.sp, self.plan.tp, seconds(t_ns - self.plan.epoch_ns),
                                                      x, y, th, x_r, y_r, th_r, v_r)
         self.pub.publish(cdr.pose_stamped(t_ns, self.cfg.ros.base_frame, x_e, y_e, th_e),
                          stamp_ns=t_ns)
-        if self.marker_gate.due(t_ns):
-            ros = self.cfg.ros
-            self.marker_pub.publish(marker_array(t_ns, ros.odom_frame, (x, y, th), aim, ros.footprint))
+        self.markers.publish(t_ns, (x, y, th), aim)  # at most ros.viz_rate a second
 
 
 def main(argv=None):

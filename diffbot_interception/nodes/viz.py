@@ -15,6 +15,7 @@ from geometry_msgs.msg import TransformStamped
 from visualization_msgs.msg import Marker, MarkerArray
 
 from diffbot_interception.core.timebase import ns
+from diffbot_interception.nodes.topics import DATA_QOS
 from diffbot_interception.wire.messages import quaternion_from_yaw, set_stamp
 
 NAMESPACE = 'diffbot_interception'
@@ -75,6 +76,22 @@ def marker_array(stamp_ns: int, frame: str, pose, aim, footprint) -> MarkerArray
                 (ARROW_LENGTH, ARROW_SHAFT, ARROW_HEAD)),
         _marker(Marker.CUBE, FOOTPRINT, stamp_ns, frame, x, y, th, (length, width, BOX_HEIGHT)),
     ])
+
+
+class AimMarkers:
+    """The error transform's /markers (:func:`marker_array`), throttled by :class:`RateGate`."""
+
+    def __init__(self, node):
+        self.node = node
+        self.pub = node.publisher(MarkerArray, 'markers', DATA_QOS)
+        self.gate = RateGate(node.cfg.ros.viz_rate)
+
+    def publish(self, stamp_ns: int, pose, aim) -> None:
+        """The markers of the sample at ``stamp_ns`` [ns] (robot ``pose``, the strategy's
+        ``aim``: see :func:`marker_array`), if one is due."""
+        if self.gate.due(stamp_ns):
+            ros = self.node.cfg.ros
+            self.pub.publish(marker_array(stamp_ns, ros.odom_frame, pose, aim, ros.footprint))
 
 
 def tf_message_class():
