@@ -241,3 +241,29 @@ def limit_command(v, w, v_prev, w_prev, dt, lp):
         v = _rate(v, v_prev, lp[A_MAX], lp[DECEL], dt)
         w = _rate(w, w_prev, lp[ALPHA_MAX], lp[ALPHA_DECEL], dt)
     return v, w, 0
+
+
+#: relative change of the command that counts as a limit acting (below: the rate limit's round-off)
+SATURATION_TOL = 1e-9
+
+
+def saturated(v0, w0, v, w, lp) -> bool:
+    """True if a limit of ``lp`` acted on the control law's (v0, w0) [m/s, rad/s] to give the
+    command (v, w) of :func:`limit_command`: the gain compensation (``lp[GAIN_V]``,
+    ``lp[GAIN_W]``) is no limit, and a change below SATURATION_TOL of (1 + |v0| + |w0|) is
+    the rate limit's round-off."""
+    return abs(v - v0 / lp[GAIN_V]) + abs(w - w0 / lp[GAIN_W]) > \
+        SATURATION_TOL * (1.0 + abs(v0) + abs(w0))
+
+
+def safe_command(t, err, ref, prev, dt, cp, lp) -> tuple:
+    """The command of the control law ``cp`` through the limits ``lp`` (:func:`limit_command`).
+
+    ``t`` [s] scenario time, ``err`` the posture error (x_e [m], y_e [m], th_e [rad]), ``ref``
+    the feed-forward (v_r [m/s], w_r [rad/s]), ``prev`` the previous command (v, w), ``dt`` [s]
+    since it.  Returns (v [m/s], w [rad/s], guarded, nonfinite, saturated): a singularity
+    floor acted, the law's command was not finite (zero given), a limit acted (:func:`saturated`).
+    """
+    v0, w0, guarded = control(t, err[0], err[1], err[2], ref[0], ref[1], cp)
+    v, w, nonfinite = limit_command(v0, w0, prev[0], prev[1], dt, lp)
+    return v, w, guarded, nonfinite, not nonfinite and saturated(v0, w0, v, w, lp)

@@ -1,0 +1,38 @@
+"""How the controller meets the plant's lockstep steps (no ROS here).
+
+- :class:`StepAnswers`: the controller's answers by stamp.  Each step's stamp is answered
+  once, with one computation; a re-sent step gets the same answer again if TwistStamped
+  (the plant tells steps apart by stamp), or if Twist only while the answer may not have
+  reached the plant (a Twist has no stamp: a repeat would be taken for the next step's
+  command).
+"""
+from __future__ import annotations
+
+ANSWERS_KEPT = 16  #: answered steps remembered for re-sends
+
+
+class StepAnswers:
+    """The controller's answers (v [m/s], w [rad/s]) by step stamp [ns] (see the module
+    docstring); ``stamped``: the commands are TwistStamped; ``readers``: the subscribers an
+    answer is delivered to (the plant, and a recorder)."""
+
+    def __init__(self, stamped: bool, readers: int, kept: int = ANSWERS_KEPT):
+        self.stamped, self.readers, self.kept = stamped, readers, kept
+        self.answers, self.answered_ns = {}, -1  # stamp -> (v, w, delivered)
+
+    def answer(self, t_ns: int, compute):
+        """(v, w) to send for the step ``t_ns``: ``compute()`` once for a new step; for a
+        re-sent one its answer again if the plant may need it; None: send nothing."""
+        if t_ns in self.answers:
+            v, w, delivered = self.answers[t_ns]
+            return (v, w) if self.stamped or not delivered else None
+        if t_ns < self.answered_ns:
+            return None  # a step re-sent after the plant moved on: it has its command
+        self.answered_ns = t_ns
+        return compute()
+
+    def keep(self, t_ns: int, v: float, w: float, subscribers: int) -> None:
+        """Remember the answer sent for step ``t_ns`` while ``subscribers`` were matched."""
+        self.answers[t_ns] = (v, w, subscribers >= self.readers)
+        while len(self.answers) > self.kept:
+            self.answers.pop(next(iter(self.answers)))
