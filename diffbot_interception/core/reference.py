@@ -164,3 +164,13 @@ def path_samples(ref: Reference, duration: float, max_points: int = 20000,
         t = np.interp(s * (ref.timed.s[-1] / s[-1] if s[-1] > 0 else 1.0), ref.timed.s, ref.timed.t)
     theta = np.array([reference_state(ref.tp, float(tk))[2] for tk in t])
     return t, xy, theta
+
+
+#: [m] waypoints of the path timed once at start to load the path kernels
+WARM_UP = ((0.0, 0.0), (0.5, 0.0), (1.0, 0.2))
+
+
+def load_path_kernels(cfg) -> None:
+    """Compile (or load) the kernels of a path reference now (one path timed and evaluated),
+    not when the first plan comes (a standing reference node)."""
+    reference_state(replan_reference(cfg, None, WARM_UP, 0.0).tp, 0.5)

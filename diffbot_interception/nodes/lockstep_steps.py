@@ -1,5 +1,8 @@
-"""How the controller meets the plant's lockstep steps (no ROS here).
+"""How the reference and the controller meet the plant's lockstep steps (no ROS here).
 
+- :class:`TickSchedule`: the stamps the reference node publishes on a /clock tick t_k: the
+  reference of t_k and, ahead of need, of t_k+1; until there is a reference (a path to wait
+  for) the tick is kept and answered once it comes.
 - :class:`StepAnswers`: the controller's answers by stamp.  Each step's stamp is answered
   once, with one computation; a re-sent step gets the same answer again if TwistStamped
   (the plant tells steps apart by stamp), or if Twist only while the answer may not have
@@ -9,6 +12,36 @@
 from __future__ import annotations
 
 ANSWERS_KEPT = 16  #: answered steps remembered for re-sends
+
+
+class TickSchedule:
+    """The stamps [ns] to publish for each /clock tick, with steps of ``dt_ns`` [ns].
+
+    ``sent_ns``: the latest stamp published ahead (-1 before the first tick); ``pending_ns``:
+    a tick that came while there was no reference yet (a path to wait for), kept to be
+    answered once one comes (None: none)."""
+
+    def __init__(self, dt_ns: int):
+        self.dt_ns, self.sent_ns, self.pending_ns = dt_ns, -1, None
+
+    def now_ns(self) -> int:
+        """The latest tick's stamp [ns], answered or kept (0 before any)."""
+        return max(self.sent_ns, self.pending_ns or 0)
+
+    def stamps(self, t_ns: int, ready: bool = True) -> tuple:
+        """The stamps to publish, in order, for the tick ``t_ns`` [ns]; none, and the tick
+        kept, if not ``ready`` (no reference yet)."""
+        if not ready:
+            self.pending_ns = t_ns
+            return ()
+        self.pending_ns = None
+        if t_ns == self.sent_ns:  # the step published ahead: now publish the next one
+            self.sent_ns += self.dt_ns
+            return (self.sent_ns,)
+        if t_ns > self.sent_ns:  # the first tick (or a jump ahead)
+            self.sent_ns = t_ns + self.dt_ns
+            return (t_ns, self.sent_ns)
+        return (t_ns,)  # a re-sent step or a clock that went back: answer it as it is
 
 
 class StepAnswers:

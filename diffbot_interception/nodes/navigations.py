@@ -1,18 +1,28 @@
-"""The reference node's record of a standing session: one entry per navigation.
+"""The reference node's standing mode, and its record of the session: one entry per navigation.
 
-A navigation begins with the first plan after an idle spell, takes in the plans that
-preempt it (merged: Nav2's replanning is one navigation), and ends when the goal is reached
-(``path.goal_tolerance``) or ``navigation_end`` (std_msgs/String from follow_path_node:
-succeeded, canceled, failed_to_make_progress, no_valid_control) says so.  Each one is
-logged as a ``navigation N: ...`` line (bringup prints it) and appended as one JSON line to
-``navigation.log_file`` (core.navigation.NavigationStats: duration, tracking error, result).
+:class:`Standing` (``navigation.standing``, docs/standing.md: realtime, paths on ``path.topic``):
+the node follows plan after plan; a goal reached or ended idles it, no reference until the
+next plan (the controller sends its zero).
+
+:class:`NavigationLog`: a navigation begins with the first plan after an idle spell, takes in
+the plans that preempt it (merged: Nav2's replanning is one navigation), and ends when the
+goal is reached (``path.goal_tolerance``) or ``navigation_end`` (std_msgs/String from
+follow_path_node: succeeded, canceled, failed_to_make_progress, no_valid_control) says so.
+Each one is logged as a ``navigation N: ...`` line (bringup prints it) and appended as one
+JSON line to ``navigation.log_file`` (core.navigation.NavigationStats: duration, tracking
+error, result).
 """
 from __future__ import annotations
 
 import json
 import math
 
+from std_msgs.msg import String
+
 from diffbot_interception.core.navigation import NavigationStats
+from diffbot_interception.core.reference import load_path_kernels
+from diffbot_interception.core.timebase import seconds
+from diffbot_interception.nodes.topics import DATA_QOS
 
 #: the log line's mark, which bringup's progress output picks up
 MARK = 'navigation '
@@ -54,3 +64,25 @@ class NavigationLog:
                     fh.write(json.dumps(record) + '\n')
             except OSError as exc:
                 self.logger.error(f'navigation.log_file {self.path}: {exc}')
+
+
+class Standing:
+    """The standing mode of reference node ``node``: its ``ref`` (None: idle) ends with the
+    goal; :attr:`log` records the navigations."""
+
+    def __init__(self, node):
+        self.node = node
+        self.log = NavigationLog(node.get_logger(), node.cfg.navigation.log_file)
+        node.create_subscription(String, 'navigation_end', self._on_navigation_end, DATA_QOS)
+        load_path_kernels(node.cfg)  # now, not when the first plan comes
+
+    def _on_navigation_end(self, msg) -> None:
+        """follow_path_node ended the goal (its result's name): idle."""
+        if self.node.ref is not None:
+            self.idle(msg.data)
+
+    def idle(self, result: str) -> None:
+        """No reference until the next plan; the navigation ends with ``result``."""
+        node = self.node
+        node.ref = None
+        self.log.end(seconds(node.get_clock().now().nanoseconds - node.epoch_ns), result)

@@ -1,0 +1,76 @@
+"""The reference node's paths: the plans it hears on ``path.topic``, the messages it latches.
+
+- :class:`PlannerPaths`: a nav_msgs/Path on ``path.topic``, latched or not.  The topic is
+  subscribed to with the durability each publisher offers, looked at every DISCOVERY_PERIOD
+  (steady clock): a latched path (transient local, as a late joiner needs) and a volatile one
+  (Nav2's planner) are both heard, and no publisher sees a request it cannot serve.  A message
+  heard on both subscriptions is passed on once; one whose frame_id is not ``ros.odom_frame``
+  is refused with a warning (no tf2 here).
+- :func:`plan_message`, :func:`path_message`: ``/reference_plan`` (the packed trajectory and
+  the stamp of its t = 0, see messages.fill_plan) and ``/reference_path`` (the reference's
+  path, each pose stamped with when the reference passes it).
+"""
+from __future__ import annotations
+
+from nav_msgs.msg import Path
+from rclpy.clock import Clock, ClockType
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from std_msgs.msg import Float64MultiArray
+
+from diffbot_interception.core.reference import path_samples
+from diffbot_interception.core.timebase import ns
+from diffbot_interception.wire.messages import fill_path, fill_plan, path_points, stamp_ns
+
+DISCOVERY_PERIOD = 0.5  #: [s] (steady clock) how often path.topic's publishers are looked at
+PATH_DURABILITY = (DurabilityPolicy.TRANSIENT_LOCAL, DurabilityPolicy.VOLATILE)
+
+
+class PlannerPaths:
+    """The paths of ``node.cfg.path.topic`` (see the module docstring); ``on_path(points)``
+    gets the waypoints (n, 2) [m] of each new one in ``ros.odom_frame``."""
+
+    def __init__(self, node, on_path):
+        self.node, self.on_path = node, on_path
+        self.topic, self.frame = node.cfg.path.topic, node.cfg.ros.odom_frame
+        self.subs = {}  # durability: subscription, as the planner's publishers offer
+        self.last = None  # (stamp, frame, hash of the points) of the latest path heard
+        self.match()
+        node.create_timer(DISCOVERY_PERIOD, self.match, clock=Clock(clock_type=ClockType.STEADY_TIME))
+
+    def match(self) -> None:
+        """Subscribe with the durability of each publisher not matched yet."""
+        for info in self.node.get_publishers_info_by_topic(self.topic):
+            durability = info.qos_profile.durability
+            if durability in self.subs or durability not in PATH_DURABILITY:
+                continue
+            qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE, durability=durability)
+            self.subs[durability] = self.node.create_subscription(Path, self.topic, self._on_path, qos)
+
+    def _on_path(self, msg: Path) -> None:
+        frame, odom_frame = msg.header.frame_id, self.frame
+        points = path_points(msg)
+        key = (stamp_ns(msg.header.stamp), frame, hash(points.tobytes()))
+        if key == self.last:
+            return  # the same message on the other subscription
+        self.last = key
+        if frame != odom_frame:
+            self.node.get_logger().warn(f'path refused: its frame_id {frame!r} is not ros.odom_frame '
+                                        f'{odom_frame!r} (no tf2 here: publish it in {odom_frame!r})')
+            return
+        self.on_path(points)
+
+
+def plan_message(tp, epoch_ns: int) -> Float64MultiArray:
+    """``/reference_plan``: the packed trajectory ``tp`` and the stamp [ns] of its t = 0."""
+    msg = Float64MultiArray()
+    fill_plan(msg, tp, epoch_ns)
+    return msg
+
+
+def path_message(ref, duration: float, epoch_ns: int, frame: str) -> Path:
+    """``/reference_path``: the path of ``ref`` over ``duration`` [s] in ``frame``, each pose
+    stamped with when the reference passes it (t = 0 at ``epoch_ns`` [ns])."""
+    t, xy, theta = path_samples(ref, duration)
+    msg = Path()
+    fill_path(msg, [epoch_ns + ns(tk) for tk in t], xy, theta, frame, epoch_ns)
+    return msg
