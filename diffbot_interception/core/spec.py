@@ -135,7 +135,7 @@ SPECS: tuple[ParamSpec, ...] = (
     _f('path.max_yaw_rate', 2.0, 'rad/s', 'speed cap on tight turns and hairpins: v <= w_max / curvature',
        1e-6, 1e3, True),
     _f('path.goal_tolerance', 0.05, 'm', 'the run ends once the robot is this close to the held end', 1e-6, 1e3),
-    # standing controller and Nav2's follow_path action (issue 21; docs/standing.md)
+    # standing controller and Nav2's follow_path action (issue 21; README "Standing controller")
     ParamSpec('navigation.standing', 'bool', False, '-', 'reference, realtime, a path on '
               'path.topic: a reached goal or an ended navigation idles (no /reference until the '
               'next plan) instead of ending the run (bringup --standing sets it)'),

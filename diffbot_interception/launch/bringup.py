@@ -70,7 +70,7 @@ EPILOG = '''examples:
   bringup --mode realtime --foxglove        watch it live in Foxglove on ws://127.0.0.1:8765
   bringup --no-plant --standing --set scenario.trajectory=path
                                             a standing controller: plans on `plan` and Nav2's
-                                            follow_path action, until Ctrl-C (docs/standing.md)
+                                            follow_path action, until Ctrl-C (README "Standing controller")
 
 ROS domain: --domain-id, else ROS_DOMAIN_ID, else (lockstep simulation only) a private one.
 

@@ -1,6 +1,6 @@
 """bringup --standing: the checks, the extra process and the progress lines of a standing session.
 
-A standing session (docs/standing.md) runs until Ctrl-C/SIGTERM with a real driver: the
+A standing session (README "Standing controller") runs until Ctrl-C/SIGTERM with a real driver: the
 reference idles until a plan comes on ``path.topic`` or a goal on ``follow_path``, follows
 it, idles again.  This module holds what bringup does differently for it, so that the timed
 runs' code stays as it was.

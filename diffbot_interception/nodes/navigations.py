@@ -1,6 +1,6 @@
 """The reference node's standing mode, and its record of the session: one entry per navigation.
 
-:class:`Standing` (``navigation.standing``, docs/standing.md: realtime, paths on ``path.topic``):
+:class:`Standing` (``navigation.standing``, README "Standing controller": realtime, paths on ``path.topic``):
 the node follows plan after plan; a goal reached or ended idles it, no reference until the
 next plan (the controller sends its zero).
 

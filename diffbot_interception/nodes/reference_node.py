@@ -55,7 +55,7 @@ class ReferenceNode(ConfiguredNode):
                 self.get_logger().warn(f'scenario.anchor robot: a path on {cfg.path.topic} is in '
                                        f'{cfg.ros.odom_frame} already and is followed as it is')
         self.finished = False  # realtime: a path's goal reached (run_node then exits 0)
-        # standing (docs/standing.md): a goal reached or ended idles until the next plan
+        # standing (README "Standing controller"): a goal reached or ended idles until the next plan
         standing = cfg.navigation.standing and self.from_topic and not self.lockstep
         self.standing = Standing(self) if standing else None
         if self.from_topic or (not self.lockstep and (sc.anchor == 'robot' or sc.trajectory == 'path')):
