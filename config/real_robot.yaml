@@ -38,6 +38,13 @@
       duration: 12.0
       dt_control: 0.02
       dt_plant: 0.001
+      # realtime time scaling (README "Standing controller"): the circle slows once it leads
+      # the robot by 5 mm along its heading and waits 75 mm ahead, so a robot that is held
+      # or starts late resumes along the circle at its speed instead of racing to catch up.
+      # v_d / (lag_stop - lag_slow) = 4.3 1/s is above FOSMC's feedback on x_e here
+      # (g1 / phi = 4.05 1/s); the offline simulator (diffbot tune) ignores it.
+      lag_slow: 0.005
+      lag_stop: 0.075
     strategy: {name: interception, horizon: 1.5, prediction: tangent}
     controller: {name: fosmc}
     fosmc:

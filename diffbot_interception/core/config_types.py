@@ -72,6 +72,8 @@ class ScenarioParams:
     duration: float  # [s]
     dt_control: float  # [s]
     dt_plant: float  # [s]
+    lag_slow: float  # [m]
+    lag_stop: float  # [m]
 
 
 @dataclass(frozen=True)

@@ -176,6 +176,10 @@ def _check_consistency(flat: Mapping[str, Any]) -> None:
                           "[-50, 0) or (0, 50]")
     if flat['perturbation.t_end'] < flat['perturbation.t_start']:
         raise ConfigError("parameter 'perturbation.t_end' must not be before 'perturbation.t_start'")
+    if 0.0 < flat['scenario.lag_slow'] >= flat['scenario.lag_stop']:
+        raise ConfigError(f"parameter 'scenario.lag_stop' = {flat['scenario.lag_stop']} must be more than "
+                          f"'scenario.lag_slow' = {flat['scenario.lag_slow']} (the reference slows "
+                          "from lag_slow and waits at lag_stop); allowed: (lag_slow, 100]")
 
 
 def config_from_flat(values: Mapping[str, Any]) -> Config:

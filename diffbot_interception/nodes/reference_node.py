@@ -13,6 +13,8 @@ refused with a warning and the current reference goes on).
 in realtime (the reference starts then).  realtime, a path: once it holds its end and /odom is
 within ``path.goal_tolerance`` of it the node exits 0, which ends bringup's run (lockstep: the
 plant ends it, at a step the simulator agrees on), or, standing, idles (:mod:`.navigations`).
+realtime, ``scenario.lag_slow`` > 0: the reference's time is scaled by the robot's lag
+(:mod:`..core.time_scaling`), the plan latched again with its moved epoch.
 lockstep: on each /clock tick the reference of that step and, ahead of need, of the next
 (:class:`.lockstep_steps.TickSchedule`).  realtime: a wall timer at ``ros.odom_rate``.
 """
@@ -23,6 +25,7 @@ from std_msgs.msg import Float64MultiArray
 from diffbot_interception.core.params import ConfigError
 from diffbot_interception.core.paths.timed import PathError
 from diffbot_interception.core.reference import build_reference, offline_anchor, replan_reference
+from diffbot_interception.core.time_scaling import TimeScaling
 from diffbot_interception.core.timebase import ns, seconds
 from diffbot_interception.core.trajectories import goal_reached, reference_end, reference_state
 from diffbot_interception.nodes.base import ConfiguredNode
@@ -55,10 +58,15 @@ class ReferenceNode(ConfiguredNode):
                 self.get_logger().warn(f'scenario.anchor robot: a path on {cfg.path.topic} is in '
                                        f'{cfg.ros.odom_frame} already and is followed as it is')
         self.finished = False  # realtime: a path's goal reached (run_node then exits 0)
+        self.scaling = TimeScaling(0.0 if self.lockstep else sc.lag_slow, sc.lag_stop)  # realtime
+        if sc.lag_slow > 0 and self.lockstep:
+            self.get_logger().warn('scenario.lag_slow ignored in lockstep (the simulator runs the '
+                                   'reference on the clock)')
         # standing (README "Standing controller"): a goal reached or ended idles until the next plan
         standing = cfg.navigation.standing and self.from_topic and not self.lockstep
         self.standing = Standing(self) if standing else None
-        if self.from_topic or (not self.lockstep and (sc.anchor == 'robot' or sc.trajectory == 'path')):
+        if self.from_topic or (not self.lockstep and (sc.anchor == 'robot' or sc.trajectory == 'path'
+                                                       or self.scaling.on)):
             self.subscription(Odometry, 'odom', self._on_odom, DATA_QOS)
         if not self.from_topic:  # realtime anchored at the robot: built once /odom is in
             try:
@@ -77,7 +85,8 @@ class ReferenceNode(ConfiguredNode):
     def _follow(self, ref) -> None:
         """Follow ``ref`` from now on: latch its plan and path, log what was done to it."""
         self.ref = ref
-        self.plan_pub.publish(plan_message(ref.tp, self.epoch_ns))
+        self.scaling.restart()
+        self.plan_pub.publish(plan_message(ref.tp, self.epoch_ns + self.scaling.shift_ns))
         self.path_pub.publish(path_message(ref, self.cfg.scenario.duration, self.epoch_ns, self.cfg.ros.odom_frame))
         for warning in ref.warnings:
             self.get_logger().warn(f'path: {warning}')
@@ -96,7 +105,7 @@ class ReferenceNode(ConfiguredNode):
         if self.lockstep:
             t_now = seconds(self.ticks.now_ns())
         else:
-            t_now = max(0.0, seconds(self.get_clock().now().nanoseconds - self.epoch_ns))
+            t_now = max(0.0, self._time(self.get_clock().now().nanoseconds))
         robot_xy = None if self.odom is None else self.odom[1][:2]
         try:
             ref = replan_reference(self.cfg, self.ref, points, t_now, robot_xy)
@@ -125,6 +134,8 @@ class ReferenceNode(ConfiguredNode):
             self.get_logger().info('anchored at the robot: (%.3f, %.3f, %.3f)' % self.odom[1])
             self._follow(build_reference(self.cfg, anchor_pose=self.odom[1]))
         if self.ref is not None:
+            if self.scaling.on:
+                self._scale(now)
             self.publish(now)
             if not self.standing:
                 self.finished = self._at_goal(now)
@@ -135,14 +146,26 @@ class ReferenceNode(ConfiguredNode):
         """realtime: the reference holds a path's end and the last /odom is within
         path.goal_tolerance of it: the run is over (with a real robot nobody else ends it)."""
         end = reference_end(self.ref.tp)
-        if self.odom is None or not goal_reached(end, seconds(now - self.epoch_ns), *self.odom[1][:2],
+        if self.odom is None or not goal_reached(end, self._time(now), *self.odom[1][:2],
                                                   self.cfg.path.goal_tolerance):
             return False
         self.get_logger().info('goal reached: robot within path.goal_tolerance of the end')
         return True
 
+    def _time(self, t_ns: int) -> float:
+        """The reference's time [s] at stamp ``t_ns`` (warped by :mod:`..core.time_scaling`)."""
+        return seconds(self.scaling.reference_time_ns(t_ns - self.epoch_ns))
+
+    def _scale(self, now: int) -> None:
+        """Time scaling: the warped time advanced, its rate set, the plan's moved epoch latched."""
+        robot = None if self.odom is None else self.odom[1][:2]
+        if self.scaling.step(now, robot, lambda t: reference_state(self.ref.tp, self._time(t))[:3]):
+            self.plan_pub.publish(plan_message(self.ref.tp, self.epoch_ns + self.scaling.shift_ns))
+
     def publish(self, t_ns: int) -> None:
-        x, y, th, v, w, _, _ = reference_state(self.ref.tp, seconds(t_ns - self.epoch_ns))
+        x, y, th, v, w, _, _ = reference_state(self.ref.tp, self._time(t_ns))
+        if self.scaling.on:  # its real motion: the twist at the rate of its time
+            v, w = v * self.scaling.rate, w * self.scaling.rate
         if not all_finite(x, y, th, v, w):
             self.get_logger().error('non-finite reference not published', throttle_duration_sec=2.0)
             return

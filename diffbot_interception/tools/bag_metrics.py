@@ -125,10 +125,12 @@ def align(series, cfg) -> dict:
                         f'/reference or /tracking_error): J and T_c cover only what was recorded')
     moving = (cmd_t >= t0) & np.any(cmd != 0.0, axis=1) if len(cmd_t) else np.zeros(0, bool)
     waited = seconds(cmd_t[moving][0] - t0) if moving.any() else 0.0
-    if cfg.ros.mode == 'realtime' and waited > max(LATE_COMMAND, 5 * cfg.scenario.dt_control):
+    on_clock = cfg.scenario.lag_slow == 0.0  # time scaling makes the reference wait
+    if cfg.ros.mode == 'realtime' and on_clock and waited > max(LATE_COMMAND, 5 * cfg.scenario.dt_control):
         warnings.append(f'the first command came {waited:.3f} s after scenario t = 0: the reference '
                         f'ran on without the robot (the nodes took longer to start and discover '
-                        f'each other than the startup delay; raise bringup --startup-delay)')
+                        f'each other than the startup delay; raise bringup --startup-delay, or '
+                        f'let the reference wait: scenario.lag_slow)')
     early = (end - at[-1]) * 1e-9
     goal = None if plan is None else goal_step(reference_end(plan[0]), seconds(at - plan[1]),
                                                pose[:, :2], cfg.path.goal_tolerance)

@@ -22,7 +22,7 @@ pytestmark = pytest.mark.skipif(not FP, reason=FP.reason)
 # per-axis clipping: with the curvature kept (the default), Kanayama slowed through the
 # second plan's corner, the reference reached the end and held it at zero speed, and a law
 # that cannot correct a lateral error at v_r = 0 left the robot short of the goal tolerance
-# (the held-robot time scaling of issue 21 item 4 is what would fix that; not built yet);
+# (the held-robot time scaling, scenario.lag_slow, would keep the reference beside the robot);
 # these tests are about the navigation protocol, not the envelope
 STANDING = ('--no-plant', '--standing', '--startup-delay', '1', '--controller', 'kanayama',
             '--strategy', 'reference', '--set', 'scenario.trajectory=path',

@@ -208,6 +208,9 @@ def random_flat(draw):
     flat['scenario.duration'] = max(flat['scenario.duration'], flat['scenario.dt_control'])
     lo, hi = sorted((flat['perturbation.t_start'], flat['perturbation.t_end']))
     flat['perturbation.t_start'], flat['perturbation.t_end'] = lo, hi
+    if flat['scenario.lag_slow'] > 0.0:  # time scaling: it waits (lag_stop) beyond where it slows
+        flat['scenario.lag_slow'] = min(flat['scenario.lag_slow'], 50.0)
+        flat['scenario.lag_stop'] = max(flat['scenario.lag_stop'], 2.0 * flat['scenario.lag_slow'])
     if flat['scenario.trajectory'] == 'path' and flat['scenario.v_d'] == 0.0:
         flat['scenario.v_d'] = 1.0  # a path's cruise speed must not be 0 (see below)
     if flat['scenario.trajectory'] == 'figure_eight' and flat['scenario.w_d'] == 0.0:

@@ -1,0 +1,114 @@
+"""Time scaling of the reference: a robot held back is waited for (issue 21 item 4).
+
+A reference that is a function of the clock runs on while the robot is blocked; when the
+robot is let go it is far behind and cuts across the curve to catch up.  Here the
+reference's own time tau advances at a rate r in [0, 1] set by how far it leads the robot
+along its own heading:
+
+.. math:: \\ell = (p_r - p) \\cdot (\\cos\\theta_r, \\sin\\theta_r), \\qquad
+          r(\\ell) = \\mathrm{clip}\\Big(1 - \\frac{\\ell - \\ell_s}{\\ell_w - \\ell_s}, 0, 1\\Big),
+          \\qquad \\dot\\tau = r
+
+with l_s = ``scenario.lag_slow`` (full speed below it) and l_w = ``scenario.lag_stop``
+(the reference waits there).  The reference published is p_r(tau) with its twist scaled by
+r (its real motion).  tau is kept as the shift s = (t - t_epoch) - tau [ns] of the
+reference's epoch, so everything that evaluates the reference's future from the latched
+/reference_plan (the interception aim p_r(tau + T_h), HPTC's time, the goal) does so at the
+warped time with no change of its own: the reference node republishes the plan with the
+moved epoch.
+
+Why this rule (README "Standing controller"): the speed of the reference changes
+continuously with the lag (no jump, as stop-and-go would give); a held robot finds the
+reference waiting at most l_w ahead, on the path; and as long as the reference's speed
+falls with the lag at least as fast as the controller's feedback rises with it
+(v_d / (l_w - l_s) >= the feedback gain on x_e), the command after a release does not
+exceed the nominal speed by more than that gain times l_s.  A projection of the robot onto
+the path (time = the nearest point's) was not chosen: a closed curve has several nearest
+points, and the robot's noise would move the reference backwards.
+
+Realtime only: the offline simulator and lockstep run the reference on the clock
+(``lag_slow`` 0 there keeps the paper's numbers; a lockstep run ignores it with a warning).
+"""
+import math
+
+#: [ns] least move of the epoch that republishes the plan, and [ns] the least time between
+#: two such republishes while the rate is below one (the final epoch is always published)
+PLAN_SHIFT_NS, PLAN_EVERY_NS = 1_000_000, 100_000_000
+
+
+def along_lag(x, y, x_r, y_r, th_r) -> float:
+    """How far [m] the reference at (x_r, y_r) heading th_r leads the robot at (x, y)
+    along its heading (negative: the robot is ahead)."""
+    return (x_r - x) * math.cos(th_r) + (y_r - y) * math.sin(th_r)
+
+
+def progress_rate(lag, lag_slow, lag_stop) -> float:
+    """The rate r in [0, 1] of the reference's time at lead ``lag`` [m] (module docstring)."""
+    if lag <= lag_slow:
+        return 1.0
+    if lag >= lag_stop:
+        return 0.0
+    return 1.0 - (lag - lag_slow) / (lag_stop - lag_slow)
+
+
+class TimeScaling:
+    """The reference's warped time: the epoch shift [ns] and the rate now.
+
+    Parameters
+    ----------
+    lag_slow, lag_stop : float
+        [m] ``scenario.lag_slow`` and ``scenario.lag_stop``.
+    """
+
+    def __init__(self, lag_slow: float, lag_stop: float):
+        self.lag_slow, self.lag_stop = lag_slow, lag_stop
+        self.shift_ns, self.rate, self.last_ns = 0, 1.0, None
+        self.published_shift_ns, self.published_ns = 0, None
+
+    @property
+    def on(self) -> bool:
+        """Whether the time is scaled at all (``lag_slow`` > 0)."""
+        return self.lag_slow > 0.0
+
+    def restart(self) -> None:
+        """A new reference starts at full speed from the next :meth:`step` (the time while
+        none was followed, idle, is not scaled)."""
+        self.rate, self.last_ns = 1.0, None
+
+    def step(self, now_ns: int, robot_xy, pose_at) -> bool:
+        """:meth:`advance` to ``now_ns`` [ns], :meth:`set_rate` from the robot's position
+        (None: no odometry yet, the rate stays) and ``pose_at(now_ns)``, the reference's pose
+        at the warped time; returns :meth:`replan_due`."""
+        self.advance(now_ns)
+        if robot_xy is not None:
+            self.set_rate(robot_xy, pose_at(now_ns))
+        return self.replan_due(now_ns)
+
+    def reference_time_ns(self, elapsed_ns: int) -> int:
+        """The reference's time tau [ns] after ``elapsed_ns`` [ns] of the clock from its epoch."""
+        return elapsed_ns - self.shift_ns
+
+    def advance(self, now_ns: int) -> None:
+        """Advance to ``now_ns`` [ns] at the rate in force since the last call."""
+        if self.last_ns is not None and now_ns > self.last_ns:
+            self.shift_ns += int(round((1.0 - self.rate) * (now_ns - self.last_ns)))
+        self.last_ns = now_ns
+
+    def set_rate(self, robot_xy, ref_pose) -> float:
+        """The rate from now on, from the robot's position ``robot_xy`` [m] and the
+        reference's pose (x [m], y [m], theta [rad]) at the present warped time."""
+        lag = along_lag(robot_xy[0], robot_xy[1], *ref_pose)
+        self.rate = progress_rate(lag, self.lag_slow, self.lag_stop)
+        return self.rate
+
+    def replan_due(self, now_ns: int) -> bool:
+        """Whether the plan should be republished with the moved epoch now (the shift moved
+        by PLAN_SHIFT_NS and PLAN_EVERY_NS have passed, or the reference is back at full
+        speed); marks it published."""
+        moved = abs(self.shift_ns - self.published_shift_ns) >= PLAN_SHIFT_NS
+        settled = self.rate == 1.0 and self.shift_ns != self.published_shift_ns
+        waited = self.published_ns is None or now_ns - self.published_ns >= PLAN_EVERY_NS
+        if not (settled or (moved and waited)):
+            return False
+        self.published_shift_ns, self.published_ns = self.shift_ns, now_ns
+        return True
