@@ -49,6 +49,10 @@ from diffbot_interception.launch.supervisor import NodeProcess, Supervisor, comp
 
 #: ``args.composed`` of ``--chain``: the nodes composed in one process, the recorder apart
 CHAIN = 'chain'
+#: --lifecycle: where the managed nodes start (:mod:`..nodes.managed`)
+LIFECYCLE = ('active', 'unconfigured')
+#: the nodes that are lifecycle nodes in realtime mode
+MANAGED = ('reference', 'error_transform', 'controller', 'follow_path')
 #: what a run leaves in its directory; a directory holding any of them holds a run
 RUN_ENTRIES = ('params.yaml', 'logs', 'bag', 'metrics.json', 'figures')
 #: the graph's topics as the nodes name them (recorded under their resolved names)
@@ -137,6 +141,12 @@ def build_parser() -> argparse.ArgumentParser:
                    help='with --no-plant and a path on path.topic: run until Ctrl-C/SIGTERM, '
                         'following each plan (topic plan, action follow_path) and idling between '
                         'them; one line per navigation, navigations.jsonl in the run directory')
+    p.add_argument('--lifecycle', choices=LIFECYCLE, default='active',
+                   help='realtime: the lifecycle nodes (reference, error_transform, controller, '
+                        'follow_path) configure and activate themselves (active, the default), or '
+                        'stay unconfigured until a lifecycle manager moves them (unconfigured: '
+                        'Nav2\'s, or python -m diffbot_interception.launch.lifecycle_manager '
+                        'startup; needs --processes); README "With Nav2"')
     p.add_argument('--startup-delay', type=float, default=6.0,
                    help='realtime: seconds from start to scenario t = 0, for the nodes to start '
                         'and discover each other (default: 6)')
@@ -247,9 +257,28 @@ def node_processes(cfg, args, run_dir: Path, params: Path, ros_args, topics) -> 
     if args.composed == CHAIN:
         return procs + [composed_process(names, None, sim_time, params, run_dir, extra=ros_args)]
     for name in names:
-        procs.append(NodeProcess(name, f'diffbot_interception.nodes.{name}_node', list(ros_args),
+        procs.append(NodeProcess(name, f'diffbot_interception.nodes.{name}_node',
+                                 list(ros_args) + lifecycle_args(args, name),
                                  params, run_dir, args.sim_time or (sim_time and name != 'plant')))
     return procs
+
+
+def lifecycle_args(args, name: str) -> list:
+    """--lifecycle unconfigured: a managed node waits for a lifecycle manager."""
+    unconfigured = getattr(args, 'lifecycle', 'active') == 'unconfigured'
+    return ['-p', 'autostart:=false'] if unconfigured and name in MANAGED else []
+
+
+def check_lifecycle(args, cfg) -> None:
+    """--lifecycle unconfigured: realtime, one process per node (ArgumentError, exit 2)."""
+    if getattr(args, 'lifecycle', 'active') == 'active':
+        return
+    if cfg.ros.mode != 'realtime':
+        raise ArgumentError('--lifecycle unconfigured is for realtime mode (--no-plant or --mode '
+                            'realtime): in lockstep the nodes are not managed, the plant owns time')
+    if args.composed is not False or args.excite:
+        raise ArgumentError('--lifecycle unconfigured needs --processes (the default with '
+                            '--no-plant) and no --excite')
 
 
 def recorder_process(run_dir: Path, params: Path, ros_args, topics, sim_time=False) -> NodeProcess:
@@ -292,6 +321,7 @@ def setup(args) -> Launch:
     cfg = resolve_config(args, source)
     if args.excite:
         excite.check(args)
+    check_lifecycle(args, cfg)
     if args.standing:
         standing.check(args, source.file, source.overrides)
     check_reference(cfg)
@@ -352,7 +382,8 @@ def main(argv=None) -> int:
     procs = foxglove_process(cfg, args, run_dir, params)
     procs += node_processes(cfg, args, run_dir, params, launch.ros_args, launch.topics)
     if args.standing:
-        procs.append(standing.follow_path_process(launch.ros_args, params, run_dir))
+        procs.append(standing.follow_path_process(
+            launch.ros_args + lifecycle_args(args, 'follow_path'), params, run_dir))
     status = supervise(cfg, args, procs, env)
     _report_stop(status.stop_times)
     if status.failed:

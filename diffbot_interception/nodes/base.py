@@ -87,6 +87,7 @@ class ConfiguredNode(GraphNode, Node):
 
     SECTIONS: tuple[str, ...] = ()
     LIVE: tuple[str, ...] = ()
+    OWN_PARAMETERS: tuple[str, ...] = ('use_sim_time',)  # not the spec's (rclpy's, managed.py's)
 
     def __init__(self, name: str, **kwargs):
         super().__init__(name, **kwargs)
@@ -104,7 +105,7 @@ class ConfiguredNode(GraphNode, Node):
         self.published: dict[str, int] = {}
         self.latest_stamps: dict[str, int] = {}  # per topic [ns], for bringup's stall watch
         unknown = sorted(k for k in self._parameter_overrides if k not in SPEC_BY_NAME and
-                         k != 'use_sim_time' and not k.startswith(QOS_OVERRIDES))
+                         k not in self.OWN_PARAMETERS and not k.startswith(QOS_OVERRIDES))
         if unknown:
             raise ConfigError(f'unknown parameter {unknown[0]!r} for node {name}')
         self._check_qos_overrides()

@@ -21,11 +21,11 @@ from std_msgs.msg import Float64MultiArray
 
 from diffbot_interception.core.controllers import pack_controller, pack_limits, safe_command
 from diffbot_interception.core.timebase import seconds
-from diffbot_interception.nodes.base import ConfiguredNode
 from diffbot_interception.nodes.command_clock import CommandClock
 from diffbot_interception.nodes.diagnostics import ERROR, WARN
 from diffbot_interception.nodes.inputs import InputPolicy, all_finite, input_qos, qos_overrides
 from diffbot_interception.nodes.lockstep_steps import StepAnswers
+from diffbot_interception.nodes.managed import ManagedNode
 from diffbot_interception.nodes.process import run_node
 from diffbot_interception.nodes.speed_limit import SpeedLimitInput
 from diffbot_interception.nodes.topics import DATA_QOS, LATCHED_QOS, WARN_PERIOD
@@ -38,9 +38,10 @@ REJECTED, STALE, GUARDS, SATURATED, NONFINITE = EVENTS = (
     'non-finite commands')
 
 
-class ControllerNode(ConfiguredNode):
+class ControllerNode(ManagedNode):  # realtime: a lifecycle node (README "With Nav2")
     SECTIONS = ('scenario', 'strategy', 'controller', 'fosmc', 'hptc', 'kanayama', 'limits')
     LIVE = ('fosmc', 'hptc', 'kanayama', 'limits')
+    HELD = {'prev': (0.0, 0.0)}   # what cleanup forgets, besides the inputs
 
     def __init__(self, node_name: str = 'controller', **kwargs):
         super().__init__(node_name, **kwargs)
@@ -144,9 +145,14 @@ class ControllerNode(ConfiguredNode):
         self.pub.publish(data, stamp_ns=t_ns)
         self.cmd_clock.sent()
 
+    def stop_outputs(self) -> None:
+        """One zero command (deactivate, shutdown: :mod:`.managed`; the process's stop)."""
+        self.prev = (0.0, 0.0)
+        self.publish(self.get_clock().now().nanoseconds, 0.0, 0.0)
+
     def before_stop(self) -> None:
         """Final zero command so a real robot stops now, not after its driver's timeout."""
-        self.publish(self.get_clock().now().nanoseconds, 0.0, 0.0)
+        self.stop_outputs()
         time.sleep(0.1)  # let the reliable writer deliver it before the node goes
         rejected = self.inputs.rejected + self.rejected_pairs
         self.get_logger().info(f'final zero command sent; guard activations '

@@ -21,9 +21,9 @@ from diffbot_interception.core.plan_prediction import PlanPrediction
 from diffbot_interception.core.timebase import seconds
 from diffbot_interception.core.trajectories import unicycle_arc
 from diffbot_interception.core.transform import PREDICTION, T_H, pack_strategy, tracking_error_aim
-from diffbot_interception.nodes.base import ConfiguredNode
 from diffbot_interception.nodes.diagnostics import WARN
 from diffbot_interception.nodes.inputs import STALE, InputGate, InputPolicy, all_finite, input_qos, qos_overrides
+from diffbot_interception.nodes.managed import ManagedNode
 from diffbot_interception.nodes.process import run_node
 from diffbot_interception.nodes.topics import DATA_QOS, LATCHED_QOS, WARN_PERIOD
 from diffbot_interception.nodes.viz import AimMarkers
@@ -31,7 +31,7 @@ from diffbot_interception.wire import cdr
 from diffbot_interception.wire.messages import plan_of, pose_twist, stamp_ns
 
 
-class ErrorTransformNode(ConfiguredNode):
+class ErrorTransformNode(ManagedNode):  # realtime: a lifecycle node (README "With Nav2")
     SECTIONS = ('scenario', 'strategy')
     LIVE = ('strategy',)
 

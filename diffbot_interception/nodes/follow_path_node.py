@@ -25,7 +25,7 @@ from std_msgs.msg import String
 
 from diffbot_interception.core.navigation import CONTROLLER_IDS, GoalJudge, check_path
 from diffbot_interception.nav2_interfaces import follow_path, off_line
-from diffbot_interception.nodes.base import ConfiguredNode
+from diffbot_interception.nodes.managed import ManagedNode
 from diffbot_interception.nodes.process import run_node
 from diffbot_interception.nodes.topics import DATA_QOS, LATCHED_QOS
 from diffbot_interception.wire.messages import pose_twist, twist_of, yaw_from_quaternion
@@ -42,7 +42,7 @@ def goal_points(path):
     return points, [path.header.frame_id, *{p.header.frame_id for p in path.poses}]
 
 
-class FollowPathNode(ConfiguredNode):
+class FollowPathNode(ManagedNode):  # realtime: a lifecycle node (README "With Nav2")
     SECTIONS = ('navigation',)
     EXECUTOR = SingleThreadedExecutor   # the goals' coroutines are tasks of this executor
 
@@ -63,11 +63,17 @@ class FollowPathNode(ConfiguredNode):
             self.get_logger().error(off_line('follow_path action', interface))
             return
         self.action = interface.cls
-        ActionServer(self, self.action, 'follow_path', execute_callback=self._execute,
-                     goal_callback=lambda _goal: GoalResponse.ACCEPT,
+        ActionServer(self, self.action, 'follow_path', execute_callback=self._execute,  # inactive: refused
+                     goal_callback=lambda _g: GoalResponse.ACCEPT if self.activated else GoalResponse.REJECT,
                      cancel_callback=lambda _handle: CancelResponse.ACCEPT)
         self.create_timer(1.0 / self.cfg.navigation.feedback_rate, self._on_timer)
         self.get_logger().info('follow_path action server ready (nav2_msgs/action/FollowPath)')
+
+    def stop_outputs(self) -> None:
+        """Deactivated (:mod:`.managed`): the active goal ends (UNKNOWN), the reference idles."""
+        if self.active is not None and not self.active['verdict'].done():
+            self.end_pub.publish(String(data='deactivated'))
+            self.active['verdict'].set_result(('UNKNOWN', 'abort', 'follow_path was deactivated'))
 
     def _on_odom(self, msg) -> None:
         x, y, th, v, _w = pose_twist(msg)

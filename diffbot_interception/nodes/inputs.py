@@ -174,6 +174,12 @@ class InputPolicy:
         """realtime: every input present and younger than ros.input_timeout (steady clock)."""
         return max(g.age() for g in self.gates.values()) <= self.node.cfg.ros.input_timeout
 
+    def clear(self) -> None:
+        """Forget every input held (a managed node's cleanup, :mod:`.managed`)."""
+        self.pairs = StampPairs()
+        for gate in self.gates.values():
+            gate.stamp_ns = gate.arrived = gate.values = None
+
     def latest(self, kind: str):
         """realtime: the latest accepted values of ``kind`` (None before any)."""
         return self.gates[kind].values

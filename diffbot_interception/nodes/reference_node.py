@@ -25,10 +25,10 @@ from diffbot_interception.core.paths.timed import PathError
 from diffbot_interception.core.reference import build_reference, offline_anchor, replan_reference
 from diffbot_interception.core.timebase import ns, seconds
 from diffbot_interception.core.trajectories import goal_reached, reference_end, reference_state
-from diffbot_interception.nodes.base import ConfiguredNode
 from diffbot_interception.nodes.inputs import all_finite
 from diffbot_interception.nodes.lockstep_steps import TickSchedule
 from diffbot_interception.nodes.navigations import Standing
+from diffbot_interception.nodes.managed import ManagedNode
 from diffbot_interception.nodes.process import run_node
 from diffbot_interception.nodes.reference_paths import PlannerPaths, path_message, plan_message
 from diffbot_interception.nodes.topics import DATA_QOS, LATCHED_QOS
@@ -36,8 +36,9 @@ from diffbot_interception.wire import cdr
 from diffbot_interception.wire.messages import pose_twist, stamp_ns
 
 
-class ReferenceNode(ConfiguredNode):
+class ReferenceNode(ManagedNode):  # realtime: a lifecycle node (README "With Nav2")
     SECTIONS = ('scenario', 'path', 'navigation')
+    HELD = {'odom': None}   # what cleanup forgets (a path taken stays: the planner's to replace)
 
     def __init__(self, node_name: str = 'reference', **kwargs):
         super().__init__(node_name, **kwargs)
