@@ -53,6 +53,7 @@ EXECUTABLES = {
     'recorder_node': 'diffbot_interception.nodes.recorder_node:main',
     'excite_node': 'diffbot_interception.nodes.excite_node:main',
     'follow_path_node': 'diffbot_interception.nodes.follow_path_node:main',
+    'diffbot_lifecycle': 'diffbot_interception.launch.lifecycle_manager:main',
     'mcap_replay': 'diffbot_interception.nodes.replay:main',
     'foxglove_live': 'diffbot_interception.foxglove.cli:main',
 }

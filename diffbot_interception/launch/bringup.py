@@ -145,8 +145,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help='realtime: the lifecycle nodes (reference, error_transform, controller, '
                         'follow_path) configure and activate themselves (active, the default), or '
                         'stay unconfigured until a lifecycle manager moves them (unconfigured: '
-                        'Nav2\'s, or python -m diffbot_interception.launch.lifecycle_manager '
-                        'startup; needs --processes); README "With Nav2"')
+                        'Nav2\'s, or diffbot_lifecycle startup; needs --processes); README '
+                        '"With Nav2"')
     p.add_argument('--startup-delay', type=float, default=6.0,
                    help='realtime: seconds from start to scenario t = 0, for the nodes to start '
                         'and discover each other (default: 6)')

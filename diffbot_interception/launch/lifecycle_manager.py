@@ -7,11 +7,11 @@ What Nav2's lifecycle manager does, without bonds: for each node, the standard
 the others still run); ``startup`` is configure then activate; ``state`` prints each node's
 state.  Every node's state is printed at the end.
 
-Usage::
+Usage (``diffbot_lifecycle`` is ``python -m diffbot_interception.launch.lifecycle_manager``)::
 
-    python -m diffbot_interception.launch.lifecycle_manager startup
-    python -m diffbot_interception.launch.lifecycle_manager deactivate --nodes controller
-    python -m diffbot_interception.launch.lifecycle_manager state --namespace robot2
+    diffbot_lifecycle startup
+    diffbot_lifecycle deactivate --nodes controller
+    diffbot_lifecycle state --namespace robot2
 
 Exit codes: 0 every transition succeeded; 1 one failed or a node did not answer within
 ``--timeout`` (named; the nodes after it are left as they are); 2 bad options.
@@ -28,10 +28,8 @@ COMMANDS = {'startup': ('configure', 'activate'), 'state': (), **{t: (t,) for t 
 REVERSED = ('deactivate', 'shutdown')
 
 
-def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog='lifecycle_manager', description=__doc__.split('\n\n')[0],
-                                formatter_class=argparse.RawDescriptionHelpFormatter,
-                                epilog=__doc__.split('\n\n', 1)[1])
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    """The manager's arguments."""
     p.add_argument('commands', nargs='+', choices=sorted(COMMANDS), metavar='COMMAND',
                    help='one or more of: ' + ', '.join(sorted(COMMANDS)))
     p.add_argument('--nodes', default=','.join(NODES),
@@ -39,6 +37,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument('--namespace', default='', help="the nodes' namespace (bringup --namespace)")
     p.add_argument('--timeout', type=float, default=10.0,
                    help='seconds to wait for a node\'s services and each answer (default: 10)')
+
+
+def build_parser(prog: str = 'diffbot_lifecycle') -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog=prog, description=__doc__.split('\n\n')[0],
+                                formatter_class=argparse.RawDescriptionHelpFormatter,
+                                epilog=__doc__.split('\n\n', 1)[1])
+    add_arguments(p)
     return p
 
 
@@ -103,7 +108,11 @@ def report(manager: Manager) -> bool:
 
 
 def main(argv=None) -> int:
-    args = build_parser().parse_args(argv)
+    return execute(build_parser().parse_args(argv))
+
+
+def execute(args) -> int:
+    """Run the parsed ``args`` (see the module docstring); the exit code."""
     names = [n for n in args.nodes.split(',') if n]
     if not names or args.timeout <= 0:
         print('lifecycle_manager: error: --nodes needs a name and --timeout a positive number '

@@ -26,19 +26,19 @@ state does not have is answered ``success: false`` with a warning (rclpy 7.1.6 r
 the executor, which would end the node).
 
 ``autostart`` (a parameter of each managed node, default true): the node configures and
-activates itself once its process spins, through the same state machine; ``bringup
+activates itself at the end of its construction, through the same state machine; ``bringup
 --lifecycle unconfigured`` passes ``autostart:=false`` and the nodes wait for a manager.
 In lockstep a node is not managed: no lifecycle services, no gates, always running (the plant
 owns time there; a paper run is exactly as before).
 """
 from __future__ import annotations
 
+import functools
 import traceback
 
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.lifecycle import LifecycleNodeMixin, TransitionCallbackReturn
-from rclpy.node import Node
 
 from diffbot_interception.nodes.base import ConfiguredNode
 
@@ -91,8 +91,21 @@ class ManagedNode(LifecycleNodeMixin, ConfiguredNode):
         LifecycleNodeMixin.__init__(self, enable_communication_interface=True)
         service = self._service_change_state
         service.callback = self._answer_change(service.callback)
-        if autostart:   # once the subclass is built and the process spins
-            self._autostart = Node.create_timer(self, 0.0, self._start)
+        self._autostart = autostart   # at the end of the subclass's __init__
+
+    def __init_subclass__(cls, **kwargs):
+        """Each subclass's ``__init__`` ends with :meth:`_start` (the most derived one's only),
+        so that an autostarted node is active before any callback can run (a latched path
+        heard while inactive would be dropped, and never heard again)."""
+        super().__init_subclass__(**kwargs)
+        init = cls.__init__
+
+        @functools.wraps(init)
+        def __init__(self, *args, **kw):
+            init(self, *args, **kw)
+            if type(self) is cls and self.managed and self._autostart:
+                self._start()
+        cls.__init__ = __init__
 
     # -- gates -------------------------------------------------------------------------
     def _gated(self, callback):
@@ -127,7 +140,6 @@ class ManagedNode(LifecycleNodeMixin, ConfiguredNode):
 
     # -- transitions -------------------------------------------------------------------
     def _start(self) -> None:
-        self._autostart.cancel()   # once (destroying a timer in its own callback: not here)
         for trigger in (self.trigger_configure, self.trigger_activate):
             if trigger() != SUCCESS:
                 self.get_logger().error('autostart: the node stays where it is (see above); '
