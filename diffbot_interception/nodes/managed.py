@@ -44,11 +44,10 @@ from diffbot_interception.nodes.base import ConfiguredNode
 
 AUTOSTART = 'autostart'
 #: subscriptions served in every state (see the module docstring)
-UNGATED_TOPICS = ('/clock', 'clock', 'reference_plan')
+UNGATED_TOPICS = ('/clock', 'reference_plan')
 #: outputs dropped while not active, whatever publishes on them
 GATED_OUTPUTS = ('cmd_vel',)
-SUCCESS, FAILURE, ERROR = (TransitionCallbackReturn.SUCCESS, TransitionCallbackReturn.FAILURE,
-                           TransitionCallbackReturn.ERROR)
+SUCCESS, ERROR = TransitionCallbackReturn.SUCCESS, TransitionCallbackReturn.ERROR
 
 
 class GatedPublisher:

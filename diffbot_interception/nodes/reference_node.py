@@ -27,8 +27,8 @@ from diffbot_interception.core.timebase import ns, seconds
 from diffbot_interception.core.trajectories import goal_reached, reference_end, reference_state
 from diffbot_interception.nodes.inputs import all_finite
 from diffbot_interception.nodes.lockstep_steps import TickSchedule
-from diffbot_interception.nodes.navigations import Standing
 from diffbot_interception.nodes.managed import ManagedNode
+from diffbot_interception.nodes.navigations import Standing
 from diffbot_interception.nodes.process import run_node
 from diffbot_interception.nodes.reference_paths import PlannerPaths, path_message, plan_message
 from diffbot_interception.nodes.topics import DATA_QOS, LATCHED_QOS
