@@ -21,7 +21,6 @@ from std_msgs.msg import String
 
 from diffbot_interception.core.navigation import NavigationStats
 from diffbot_interception.core.reference import load_path_kernels
-from diffbot_interception.core.timebase import seconds
 from diffbot_interception.nodes.topics import DATA_QOS
 
 #: the log line's mark, which bringup's progress output picks up
@@ -85,4 +84,4 @@ class Standing:
         """No reference until the next plan; the navigation ends with ``result``."""
         node = self.node
         node.ref = None
-        self.log.end(seconds(node.get_clock().now().nanoseconds - node.epoch_ns), result)
+        self.log.end(node.time.elapsed(node.get_clock().now().nanoseconds), result)

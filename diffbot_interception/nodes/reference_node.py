@@ -25,7 +25,6 @@ from std_msgs.msg import Float64MultiArray
 from diffbot_interception.core.params import ConfigError
 from diffbot_interception.core.paths.timed import PathError
 from diffbot_interception.core.reference import build_reference, offline_anchor, replan_reference
-from diffbot_interception.core.time_scaling import TimeScaling
 from diffbot_interception.core.timebase import ns, seconds
 from diffbot_interception.core.trajectories import goal_reached, reference_end, reference_state
 from diffbot_interception.nodes.inputs import all_finite
@@ -34,6 +33,7 @@ from diffbot_interception.nodes.managed import ManagedNode
 from diffbot_interception.nodes.navigations import Standing
 from diffbot_interception.nodes.process import run_node
 from diffbot_interception.nodes.reference_paths import PlannerPaths, path_message, plan_message
+from diffbot_interception.nodes.reference_time import ReferenceTime
 from diffbot_interception.nodes.topics import DATA_QOS, LATCHED_QOS
 from diffbot_interception.wire import cdr
 from diffbot_interception.wire.messages import pose_twist, stamp_ns
@@ -47,7 +47,8 @@ class ReferenceNode(ManagedNode):  # realtime: a lifecycle node (README "With Na
         super().__init__(node_name, **kwargs)
         cfg, sc = self.cfg, self.cfg.scenario
         self.lockstep = cfg.ros.mode == 'lockstep'
-        self.ref, self.epoch_ns, self.odom = None, self.t0_ns, None
+        self.ref, self.odom = None, None
+        self.time = ReferenceTime(self, self.t0_ns, self.lockstep)  # epoch, realtime time scaling
         self.ticks = TickSchedule(ns(sc.dt_control))  # lockstep: what each /clock tick publishes
         self.pub = self.publisher(Odometry, 'reference', DATA_QOS)
         self.path_pub = self.publisher(Path, 'reference_path', LATCHED_QOS)
@@ -59,15 +60,11 @@ class ReferenceNode(ManagedNode):  # realtime: a lifecycle node (README "With Na
                 self.get_logger().warn(f'scenario.anchor robot: a path on {cfg.path.topic} is in '
                                        f'{cfg.ros.odom_frame} already and is followed as it is')
         self.finished = False  # realtime: a path's goal reached (run_node then exits 0)
-        self.scaling = TimeScaling(0.0 if self.lockstep else sc.lag_slow, sc.lag_stop)  # realtime
-        if sc.lag_slow > 0 and self.lockstep:
-            self.get_logger().warn('scenario.lag_slow ignored in lockstep (the simulator runs the '
-                                   'reference on the clock)')
         # standing (README "Standing controller"): a goal reached or ended idles until the next plan
         standing = cfg.navigation.standing and self.from_topic and not self.lockstep
         self.standing = Standing(self) if standing else None
         if self.from_topic or (not self.lockstep and (sc.anchor == 'robot' or sc.trajectory == 'path'
-                                                       or self.scaling.on)):
+                                                       or self.time.scaled)):
             self.subscription(Odometry, 'odom', self._on_odom, DATA_QOS)
         if not self.from_topic:  # realtime anchored at the robot: built once /odom is in
             try:
@@ -86,9 +83,10 @@ class ReferenceNode(ManagedNode):  # realtime: a lifecycle node (README "With Na
     def _follow(self, ref) -> None:
         """Follow ``ref`` from now on: latch its plan and path, log what was done to it."""
         self.ref = ref
-        self.scaling.restart()
-        self.plan_pub.publish(plan_message(ref.tp, self.epoch_ns + self.scaling.shift_ns))
-        self.path_pub.publish(path_message(ref, self.cfg.scenario.duration, self.epoch_ns, self.cfg.ros.odom_frame))
+        self.time.scaling.restart()
+        self.plan_pub.publish(plan_message(ref.tp, self.time.plan_epoch()))
+        self.path_pub.publish(path_message(ref, self.cfg.scenario.duration, self.time.epoch_ns,
+                                           self.cfg.ros.odom_frame))
         for warning in ref.warnings:
             self.get_logger().warn(f'path: {warning}')
         if ref.timed is not None:
@@ -103,10 +101,8 @@ class ReferenceNode(ManagedNode):  # realtime: a lifecycle node (README "With Na
 
     def _on_path(self, points) -> None:
         """A new path's waypoints (n, 2) [m] (:class:`.reference_paths.PlannerPaths`): replan."""
-        if self.lockstep:
-            t_now = seconds(self.ticks.now_ns())
-        else:
-            t_now = max(0.0, self._time(self.get_clock().now().nanoseconds))
+        now = self.ticks.now_ns() if self.lockstep else self.get_clock().now().nanoseconds
+        t_now = max(0.0, self.time.of(now)) if not self.lockstep else seconds(now)
         robot_xy = None if self.odom is None else self.odom[1][:2]
         try:
             ref = replan_reference(self.cfg, self.ref, points, t_now, robot_xy)
@@ -115,7 +111,7 @@ class ReferenceNode(ManagedNode):  # realtime: a lifecycle node (README "With Na
             return
         self._follow(ref)
         if self.standing:
-            self.standing.log.plan(t_now, len(points))
+            self.standing.log.plan(self.time.elapsed(now), len(points))
         if self.ticks.pending_ns is not None:  # lockstep: the tick that waited for a reference
             self._on_clock_ns(self.ticks.pending_ns)
 
@@ -131,12 +127,12 @@ class ReferenceNode(ManagedNode):  # realtime: a lifecycle node (README "With Na
         if now < self.t0_ns:
             return
         if self.ref is None and self.odom is not None and not self.from_topic:
-            self.epoch_ns = max(self.t0_ns, self.odom[0])  # anchor: the reference starts now
+            self.time.epoch_ns = max(self.t0_ns, self.odom[0])  # anchor: the reference starts now
             self.get_logger().info('anchored at the robot: (%.3f, %.3f, %.3f)' % self.odom[1])
             self._follow(build_reference(self.cfg, anchor_pose=self.odom[1]))
         if self.ref is not None:
-            if self.scaling.on:
-                self._scale(now)
+            if self.time.scaled and self.time.step(now, self.odom, self.ref.tp):
+                self.plan_pub.publish(plan_message(self.ref.tp, self.time.plan_epoch()))
             self.publish(now)
             if not self.standing:
                 self.finished = self._at_goal(now)
@@ -147,26 +143,15 @@ class ReferenceNode(ManagedNode):  # realtime: a lifecycle node (README "With Na
         """realtime: the reference holds a path's end and the last /odom is within
         path.goal_tolerance of it: the run is over (with a real robot nobody else ends it)."""
         end = reference_end(self.ref.tp)
-        if self.odom is None or not goal_reached(end, self._time(now), *self.odom[1][:2],
+        if self.odom is None or not goal_reached(end, self.time.of(now), *self.odom[1][:2],
                                                   self.cfg.path.goal_tolerance):
             return False
         self.get_logger().info('goal reached: robot within path.goal_tolerance of the end')
         return True
 
-    def _time(self, t_ns: int) -> float:
-        """The reference's time [s] at stamp ``t_ns`` (warped by :mod:`..core.time_scaling`)."""
-        return seconds(self.scaling.reference_time_ns(t_ns - self.epoch_ns))
-
-    def _scale(self, now: int) -> None:
-        """Time scaling: the warped time advanced, its rate set, the plan's moved epoch latched."""
-        robot = None if self.odom is None else self.odom[1][:2]
-        if self.scaling.step(now, robot, lambda t: reference_state(self.ref.tp, self._time(t))[:3]):
-            self.plan_pub.publish(plan_message(self.ref.tp, self.epoch_ns + self.scaling.shift_ns))
-
     def publish(self, t_ns: int) -> None:
-        x, y, th, v, w, _, _ = reference_state(self.ref.tp, self._time(t_ns))
-        if self.scaling.on:  # its real motion: the twist at the rate of its time
-            v, w = v * self.scaling.rate, w * self.scaling.rate
+        x, y, th, v, w, _, _ = reference_state(self.ref.tp, self.time.of(t_ns))
+        v, w = self.time.twist(v, w)
         if not all_finite(x, y, th, v, w):
             self.get_logger().error('non-finite reference not published', throttle_duration_sec=2.0)
             return
