@@ -113,6 +113,8 @@ class ConfiguredNode(GraphNode, Node):
         self.cfg = config_from_flat(values)
         self.live = LiveParameters(self, self.pack)
         self.diagnostics = Diagnostics(self, self._diagnose, self.published)
+        standing = self._parameter_overrides.get('navigation.standing')  # bringup gives it to all
+        self.diagnostics.standing = bool(getattr(standing, 'value', False))
         ros = self.cfg.ros
         self.t0_ns = scenario_start_ns(ros, self.get_clock().now().nanoseconds)
         # the first log call of a process takes tens of ms: make it now, not mid-run

@@ -18,6 +18,9 @@ from rclpy.clock import Clock, ClockType
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 OK, WARN, ERROR = 0, 1, 2
+#: standing and no /reference: the reference node is idle (no plan), so these inputs' silence
+#: is expected, not a fault (README "Standing controller")
+IDLE_INPUTS = ('/reference in', '/tracking_error in')
 LEVEL_NAMES = ('OK', 'WARN', 'ERROR')
 TOPIC = '/diagnostics'
 PERIOD = 1.0  # [s]
@@ -53,6 +56,7 @@ class Diagnostics:
         self._t = time.monotonic()
         self.elapsed = period
         self.level = None
+        self.standing = False  # a standing graph: a silent /reference is idle (IDLE_INPUTS)
         self.pub = node.create_publisher(DiagnosticArray, TOPIC, QOS)
         node.create_timer(period, self.tick, clock=Clock(clock_type=ClockType.STEADY_TIME))
 
@@ -93,8 +97,11 @@ class Diagnostics:
     def status(self) -> DiagnosticStatus:
         """This period's status: the node's checks, the missing inputs, rates and values."""
         checks, values = self.diagnose(self)
-        checks = list(checks) + [(WARN, f'no {k[:-3]} for {self.elapsed:.1f} s')
-                                 for k in self.inputs if self.delta(k) == 0]
+        silent = [k for k in self.inputs if self.delta(k) == 0]
+        if self.standing and IDLE_INPUTS[0] in silent:  # no plan: idle, not a fault
+            silent = [k for k in silent if k not in IDLE_INPUTS]
+            checks = list(checks) + [(OK, 'idle (standing: no plan, no /reference)')]
+        checks = list(checks) + [(WARN, f'no {k[:-3]} for {self.elapsed:.1f} s') for k in silent]
         level = max((lv for lv, _ in checks), default=OK)
         st = DiagnosticStatus(name=status_name(self.node), hardware_id=self.node.get_name())
         st.level = bytes([level])

@@ -72,6 +72,21 @@ def test_controller_status_levels_follow_its_own_events(make):
     assert float(values['/tracking_error in [Hz]']) > 0.0 and '/cmd_vel out [Hz]' in values
 
 
+def test_a_standing_graph_without_a_plan_is_idle_not_faulty(make):
+    """Standing (bringup gives every node navigation.standing): while the reference node has
+    no plan, /reference and /tracking_error are silent and the controller says OK, idle; the
+    error transform still warns of a silent /odom (the driver is not idle); a timed graph's
+    controller still warns of a silent /reference."""
+    from diffbot_interception.nodes.error_transform_node import ErrorTransformNode
+    standing = {'ros.mode': 'realtime', 'navigation.standing': True}
+    level, message, _ = _status(make(ControllerNode, **standing))
+    assert (level, message) == (OK, 'idle (standing: no plan, no /reference)')
+    level, message, _ = _status(make(ErrorTransformNode, **standing))
+    assert level == WARN and message.startswith('no /odom for') and 'no /reference' not in message
+    level, message, _ = _status(make(ControllerNode, **{'ros.mode': 'realtime'}))
+    assert level == WARN and 'no /reference' in message
+
+
 def test_controller_counts_guard_activations_at_the_singularity(make):
     node = make(ControllerNode, **{'strategy.name': 'reference'})
     node.publish = lambda *a: None
