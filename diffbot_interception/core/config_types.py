@@ -98,6 +98,9 @@ class NavigationParams:
     movement_time_allowance: float  # [s]
     max_tracking_error: float  # [m]
     feedback_rate: float  # [Hz]
+    global_frame: str  # paths in it are moved into ros.odom_frame
+    localization_topic: str
+    localization_max_age: float  # [s] 0: any age
 
 
 @dataclass(frozen=True)

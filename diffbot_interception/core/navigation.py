@@ -5,7 +5,8 @@ What Nav2's controller server asks of its plugins, written for our follower
 
 - :func:`check_path`: the reasons Nav2 answers ``INVALID_PATH`` (empty, one pose, a
   non-finite pose) and the frame rule of the standing controller (it tracks in
-  ``ros.odom_frame`` and has no tf2: a path in ``map`` is refused, naming the remedies).
+  ``ros.odom_frame``; a path in ``navigation.global_frame`` is moved into it first by
+  nodes/map_frame.py, one in any other frame is refused, naming the remedies).
 - :class:`ProgressChecker`: Nav2's ``SimpleProgressChecker`` (nav2_controller
   ``simple_progress_checker.cpp``): the robot must leave a circle of
   ``required_movement_radius`` [m] about where it was last reset within
@@ -30,10 +31,11 @@ CONTROLLER_IDS = ('', 'FollowPath', 'diffbot_interception')
 
 def frame_remedy(frame: str, odom_frame: str) -> str:
     """Why a path in ``frame`` cannot be followed, and the two remedies (issue 21 item 9)."""
-    return (f'path frame_id {frame!r} is not the tracking frame {odom_frame!r} and there is no '
-            f'tf2 here to transform it: run Nav2 with global_frame: {odom_frame} (its planner then '
-            f'plans in {odom_frame!r}), or provide map -> {odom_frame} from a localization pose '
-            f'topic (e.g. amcl_pose; not implemented yet)')
+    return (f'path frame_id {frame!r} is neither the tracking frame {odom_frame!r} nor '
+            f'navigation.global_frame: run Nav2 with global_frame: {odom_frame} (its planner then '
+            f'plans in {odom_frame!r}), or plan in navigation.global_frame (map), which is moved '
+            f'into {odom_frame!r} by tf2 or a localization pose topic (navigation.localization_topic, '
+            f'e.g. amcl_pose)')
 
 
 def check_path(points, frames, odom_frame: str) -> str:

@@ -154,6 +154,13 @@ SPECS: tuple[ParamSpec, ...] = (
        'the reference aborts the goal with NO_VALID_CONTROL', 1e-3, 1e3),
     _f('navigation.feedback_rate', 10.0, 'Hz', 'follow_path: feedback (distance_to_goal, speed) '
        'and goal checks this often', 1.0, 100.0),
+    # paths in map (issue 21 item 9; README "With Nav2", "Paths in map")
+    ParamSpec('navigation.global_frame', 'str', 'map', '-', 'follow_path: a path in this frame '
+              'is moved into ros.odom_frame (tf2, else navigation.localization_topic)'),
+    ParamSpec('navigation.localization_topic', 'str', 'amcl_pose', '-', 'follow_path without '
+              'tf2: map -> odom from this geometry_msgs/PoseWithCovarianceStamped and the odom at its stamp'),
+    _f('navigation.localization_max_age', 0.0, 's', 'follow_path: a localization pose older than '
+       'this is not used (0: any age; AMCL publishes only when it updates)', 0.0, 1e6),
     # error transform, section 3.1
     _s('strategy.name', 'interception', STRATEGIES, 'desired-orientation strategy theta_d1/2/3'),
     _f('strategy.horizon', 0.3, 's', 'interception horizon T_h', 0.0, 100.0, runtime=True),

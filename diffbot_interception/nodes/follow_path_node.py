@@ -3,7 +3,9 @@
 The node a navigator (bt_navigator, nav2_simple_commander) calls as it calls Nav2's
 controller server.  It is a process of its own (bringup --standing starts it): rclpy turns
 a goal into Python objects on this node's executor (100,000 poses take seconds), which
-cannot delay a command here.  An accepted goal's path is checked (core.navigation:
+cannot delay a command here.  A path in ``navigation.global_frame`` (map) is moved into
+odom first (:mod:`.map_frame`: tf2, else a localization pose, else INVALID_PATH).  An
+accepted goal's path is checked (core.navigation:
 INVALID_PATH; INVALID_CONTROLLER for a controller_id not ours), then forwarded to the
 reference node on ``plan`` (nav_msgs/Path, latched); at ``navigation.feedback_rate`` the goal
 is judged from ``odom`` and ``reference`` (goal checker: NONE; progress checker:
@@ -26,6 +28,7 @@ from std_msgs.msg import String
 from diffbot_interception.core.navigation import CONTROLLER_IDS, GoalJudge, check_path
 from diffbot_interception.nav2_interfaces import follow_path, off_line
 from diffbot_interception.nodes.base import ConfiguredNode
+from diffbot_interception.nodes.map_frame import MapFrame, odom_path
 from diffbot_interception.nodes.process import run_node
 from diffbot_interception.nodes.topics import DATA_QOS, LATCHED_QOS
 from diffbot_interception.wire.messages import pose_twist, twist_of, yaw_from_quaternion
@@ -63,6 +66,7 @@ class FollowPathNode(ConfiguredNode):
             self.get_logger().error(off_line('follow_path action', interface))
             return
         self.action = interface.cls
+        self.map_frame = MapFrame(self)
         ActionServer(self, self.action, 'follow_path', execute_callback=self._execute,
                      goal_callback=lambda _goal: GoalResponse.ACCEPT,
                      cancel_callback=lambda _handle: CancelResponse.ACCEPT)
@@ -90,6 +94,11 @@ class FollowPathNode(ConfiguredNode):
         if req.controller_id not in CONTROLLER_IDS:
             return self._end(handle, Result.INVALID_CONTROLLER, 'abort', (
                 f'controller_id {req.controller_id!r} is not ours: use one of {list(CONTROLLER_IDS)}'))
+        if self.map_frame.applies(frames):   # Nav2 plans in map: into odom, or refused
+            points, why = self.map_frame.to_odom(points)
+            if why:
+                return self._end(handle, Result.INVALID_PATH, 'abort', why)
+            req.path, frames = odom_path(points, self.cfg.ros.odom_frame), [self.cfg.ros.odom_frame]
         why = check_path(points, frames, self.cfg.ros.odom_frame)
         if why:
             return self._end(handle, Result.INVALID_PATH, 'abort', why)

@@ -59,7 +59,8 @@ class Driver:
             x, y, th = x + v * math.cos(th) * dt, y + v * math.sin(th) * dt, th + w * dt
         self.s = [x, y, th, v, w]
         msg = self.Odometry()
-        msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(time.time_ns(), 10**9)
+        self.last = (time.time_ns(), x, y, th)   # what a localization stand-in sees
+        msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(self.last[0], 10**9)
         msg.header.frame_id, msg.child_frame_id = 'odom', 'base_link'
         msg.pose.pose.position.x, msg.pose.pose.position.y = x, y
         msg.pose.pose.orientation.z, msg.pose.pose.orientation.w = math.sin(th / 2), math.cos(th / 2)
@@ -270,3 +271,60 @@ def test_bringup_refuses_what_a_standing_session_cannot_be(tmp_path, extra, says
     proc = run_bringup(tmp_path / 'run', *extra, timeout=60.0)
     assert proc.returncode == 2 and says in proc.stderr, proc.stderr
     assert not (tmp_path / 'run' / 'params.yaml').exists()
+
+
+class Localization:
+    """AMCL's part: the robot's pose in ``map`` on ``amcl_pose`` (PoseWithCovarianceStamped,
+    transient local, 5 Hz), stamped as the odometry it was taken from.  Its map is odom
+    shifted by (DX, DY) and turned by YAW: the odometry drifted that much since the start."""
+
+    DX, DY, YAW = 1.5, -1.0, 0.5
+
+    def __init__(self, node, driver):
+        from geometry_msgs.msg import PoseWithCovarianceStamped
+        from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+        self.Msg, self.driver = PoseWithCovarianceStamped, driver
+        qos = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                         durability=DurabilityPolicy.TRANSIENT_LOCAL)
+        self.pub = node.create_publisher(PoseWithCovarianceStamped, 'amcl_pose', qos)
+        node.create_timer(0.2, self._publish)
+
+    def in_map(self, x, y, th=0.0):
+        c, s = math.cos(self.YAW), math.sin(self.YAW)
+        return self.DX + c * x - s * y, self.DY + s * x + c * y, th + self.YAW
+
+    def _publish(self):
+        if getattr(self.driver, 'last', None) is None:
+            return
+        t_ns, x, y, th = self.driver.last
+        mx, my, mth = self.in_map(x, y, th)
+        msg = self.Msg()
+        msg.header.frame_id = 'map'
+        msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(t_ns, 10**9)
+        msg.pose.pose.position.x, msg.pose.pose.position.y = mx, my
+        msg.pose.pose.orientation.z, msg.pose.pose.orientation.w = math.sin(mth / 2), math.cos(mth / 2)
+        self.pub.publish(msg)
+
+
+def test_a_path_in_map_is_followed_in_odom_by_the_localization_pose(tmp_path):
+    """No tf2 here: follow_path takes map -> odom from amcl_pose and the odometry at its
+    stamp; the robot ends where the map goal is in odom (not at the map coordinates)."""
+    from action_msgs.msg import GoalStatus
+    domain, run = next_domain(), tmp_path / 'run'
+    lis = Listener(domain, 'stand_in_navigator')
+    driver = Driver(lis.node)
+    amcl = Localization(lis.node, driver)
+    proc = start_bringup(run, *STANDING, domain=domain)
+    try:
+        nav = Navigator(lis)
+        lis.spin_for(2.0)   # a few localization poses, matched to the odometry
+        in_odom = line(0.0, 0.0, 1.2, 0.5)   # where the robot is to go, as its odometry has it
+        in_map = [amcl.in_map(x, y)[:2] for x, y in in_odom]
+        g = nav.wait(nav.send(nav.goal(in_map, frame='map')))
+        assert (g['status'], g['code']) == (GoalStatus.STATUS_SUCCEEDED, FP.cls.Result.NONE), g['msg']
+        x, y = driver.s[:2]
+        assert math.hypot(x - 1.2, y - 0.5) < 0.25, (x, y)
+        assert math.hypot(x - in_map[-1][0], y - in_map[-1][1]) > 0.5   # not the map coordinates
+    finally:
+        out, err = stop(proc, lis)
+    assert proc.returncode == 130, err + out
