@@ -77,7 +77,10 @@ class Standing:
         load_path_kernels(node.cfg)  # now, not when the first plan comes
 
     def _on_navigation_end(self, msg) -> None:
-        """follow_path_node ended the goal (its result's name): idle."""
+        """follow_path_node ended the goal (its result's name): idle; a plan still being
+        prepared (:mod:`.replanner`) is dropped with it."""
+        if getattr(self.node, 'replanner', None) is not None:
+            self.node.replanner.discard()
         if self.node.ref is not None:
             self.idle(msg.data)
 

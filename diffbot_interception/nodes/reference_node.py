@@ -7,7 +7,8 @@ trajectory``), the controller (HPTC's time) and the plant (the goal check) evalu
 same core function.
 Sources (core.reference): eq. (29) and the other curves; ``scenario.trajectory: path`` from
 ``path.file`` or a nav_msgs/Path on ``path.topic`` (:class:`.reference_paths.PlannerPaths`; a
-new one replans from the point nearest the robot's /odom without a jump in speed; a bad one is
+new one replans from the point nearest the robot's /odom without a jump in speed, in realtime
+prepared on a worker thread while the old one is followed (:mod:`.replanner`); a bad one is
 refused with a warning and the current reference goes on).
 ``scenario.anchor: robot``: the scenario's initial pose in lockstep, the /odom pose at t = 0
 in realtime (the reference starts then).  realtime, a path: once it holds its end and /odom is
@@ -22,7 +23,7 @@ from std_msgs.msg import Float64MultiArray
 
 from diffbot_interception.core.params import ConfigError
 from diffbot_interception.core.paths.timed import PathError
-from diffbot_interception.core.reference import build_reference, offline_anchor, replan_reference
+from diffbot_interception.core.reference import build_reference, offline_anchor
 from diffbot_interception.core.timebase import ns, seconds
 from diffbot_interception.core.trajectories import goal_reached, reference_end, reference_state
 from diffbot_interception.nodes.base import ConfiguredNode
@@ -31,6 +32,7 @@ from diffbot_interception.nodes.lockstep_steps import TickSchedule
 from diffbot_interception.nodes.navigations import Standing
 from diffbot_interception.nodes.process import run_node
 from diffbot_interception.nodes.reference_paths import PlannerPaths, path_message, plan_message
+from diffbot_interception.nodes.replanner import Replanner, prepare
 from diffbot_interception.nodes.topics import DATA_QOS, LATCHED_QOS
 from diffbot_interception.wire import cdr
 from diffbot_interception.wire.messages import pose_twist, stamp_ns
@@ -49,7 +51,10 @@ class ReferenceNode(ConfiguredNode):
         self.path_pub = self.publisher(Path, 'reference_path', LATCHED_QOS)
         self.plan_pub = self.publisher(Float64MultiArray, 'reference_plan', LATCHED_QOS)
         self.from_topic = sc.trajectory == 'path' and not cfg.path.file
+        self.replanner = None
         if self.from_topic:
+            if not self.lockstep:   # a big plan is prepared while the old one is followed
+                self.replanner = Replanner(lambda job: prepare(*job))
             self.planner = PlannerPaths(self, self._on_path)
             if sc.anchor == 'robot':
                 self.get_logger().warn(f'scenario.anchor robot: a path on {cfg.path.topic} is in '
@@ -74,11 +79,12 @@ class ReferenceNode(ConfiguredNode):
         else:
             self.create_timer(self.publish_period(), self._on_timer)
 
-    def _follow(self, ref) -> None:
-        """Follow ``ref`` from now on: latch its plan and path, log what was done to it."""
+    def _follow(self, ref, plan=None, path=None) -> None:
+        """Follow ``ref`` from now on: latch its plan and path (``plan``, ``path``: their
+        messages, if prepared already), log what was done to it."""
         self.ref = ref
-        self.plan_pub.publish(plan_message(ref.tp, self.epoch_ns))
-        self.path_pub.publish(path_message(ref, self.cfg.scenario.duration, self.epoch_ns, self.cfg.ros.odom_frame))
+        self.plan_pub.publish(plan or plan_message(ref.tp, self.epoch_ns))
+        self.path_pub.publish(path or path_message(ref, self.cfg.scenario.duration, self.epoch_ns, self.cfg.ros.odom_frame))
         for warning in ref.warnings:
             self.get_logger().warn(f'path: {warning}')
         if ref.timed is not None:
@@ -98,14 +104,23 @@ class ReferenceNode(ConfiguredNode):
         else:
             t_now = max(0.0, seconds(self.get_clock().now().nanoseconds - self.epoch_ns))
         robot_xy = None if self.odom is None else self.odom[1][:2]
+        if self.replanner is not None:  # realtime: prepared off the control path (.replanner)
+            return self.replanner.submit(self, points, t_now, robot_xy)
         try:
-            ref = replan_reference(self.cfg, self.ref, points, t_now, robot_xy)
+            self._replanned(prepare(self, points, t_now, robot_xy))
         except PathError as exc:
-            self.get_logger().warn(f'path of {len(points)} poses refused: {exc}')
-            return
-        self._follow(ref)
+            self._replanned(exc)
+
+    def _replanned(self, out) -> None:
+        """Follow a prepared replan (:func:`.replanner.prepare`), or log why it was refused."""
+        if isinstance(out, PathError):
+            return self.get_logger().warn(f'path refused: {out}')
+        if isinstance(out, BaseException):
+            raise out
+        ref, plan, path, t_now, poses = out
+        self._follow(ref, plan, path)
         if self.standing:
-            self.standing.log.plan(t_now, len(points))
+            self.standing.log.plan(t_now, poses)
         if self.ticks.pending_ns is not None:  # lockstep: the tick that waited for a reference
             self._on_clock_ns(self.ticks.pending_ns)
 
@@ -117,6 +132,8 @@ class ReferenceNode(ConfiguredNode):
             self.publish(stamp)
 
     def _on_timer(self) -> None:
+        if self.replanner is not None and (out := self.replanner.take()) is not None:
+            self._replanned(out)
         now = self.get_clock().now().nanoseconds
         if now < self.t0_ns:
             return

@@ -4,7 +4,8 @@
   subscribed to with the durability each publisher offers, looked at every DISCOVERY_PERIOD
   (steady clock): a latched path (transient local, as a late joiner needs) and a volatile one
   (Nav2's planner) are both heard, and no publisher sees a request it cannot serve.  A message
-  heard on both subscriptions is passed on once; one whose frame_id is not ``ros.odom_frame``
+  heard on both subscriptions is passed on once (read from its CDR bytes,
+  :mod:`..wire.path_cdr`, not as rclpy's objects); one whose frame_id is not ``ros.odom_frame``
   is refused with a warning (no tf2 here).
 - :func:`plan_message`, :func:`path_message`: ``/reference_plan`` (the packed trajectory and
   the stamp of its t = 0, see messages.fill_plan) and ``/reference_path`` (the reference's
@@ -19,7 +20,8 @@ from std_msgs.msg import Float64MultiArray
 
 from diffbot_interception.core.reference import path_samples
 from diffbot_interception.core.timebase import ns
-from diffbot_interception.wire.messages import fill_path, fill_plan, path_points, stamp_ns
+from diffbot_interception.wire import path_cdr
+from diffbot_interception.wire.messages import fill_plan
 
 DISCOVERY_PERIOD = 0.5  #: [s] (steady clock) how often path.topic's publishers are looked at
 PATH_DURABILITY = (DurabilityPolicy.TRANSIENT_LOCAL, DurabilityPolicy.VOLATILE)
@@ -44,12 +46,13 @@ class PlannerPaths:
             if durability in self.subs or durability not in PATH_DURABILITY:
                 continue
             qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE, durability=durability)
-            self.subs[durability] = self.node.create_subscription(Path, self.topic, self._on_path, qos)
+            self.subs[durability] = self.node.create_subscription(Path, self.topic, self._on_path,
+                                                                  qos, raw=True)
 
-    def _on_path(self, msg: Path) -> None:
-        frame, odom_frame = msg.header.frame_id, self.frame
-        points = path_points(msg)
-        key = (stamp_ns(msg.header.stamp), frame, hash(points.tobytes()))
+    def _on_path(self, data: bytes) -> None:
+        msg = path_cdr.decode(data)   # not rclpy's objects: 100,000 poses take seconds
+        frame, odom_frame, points = msg.frame_id, self.frame, msg.points
+        key = (msg.stamp_ns, frame, hash(points.tobytes()))
         if key == self.last:
             return  # the same message on the other subscription
         self.last = key
@@ -67,10 +70,9 @@ def plan_message(tp, epoch_ns: int) -> Float64MultiArray:
     return msg
 
 
-def path_message(ref, duration: float, epoch_ns: int, frame: str) -> Path:
-    """``/reference_path``: the path of ``ref`` over ``duration`` [s] in ``frame``, each pose
-    stamped with when the reference passes it (t = 0 at ``epoch_ns`` [ns])."""
+def path_message(ref, duration: float, epoch_ns: int, frame: str) -> bytes:
+    """``/reference_path`` (CDR bytes, :func:`..wire.path_cdr.path_bytes`): the path of
+    ``ref`` over ``duration`` [s] in ``frame``, each pose stamped with when the reference
+    passes it (t = 0 at ``epoch_ns`` [ns])."""
     t, xy, theta = path_samples(ref, duration)
-    msg = Path()
-    fill_path(msg, [epoch_ns + ns(tk) for tk in t], xy, theta, frame, epoch_ns)
-    return msg
+    return path_cdr.path_bytes([epoch_ns + ns(tk) for tk in t], xy, theta, frame, epoch_ns)
