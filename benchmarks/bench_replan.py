@@ -1,23 +1,27 @@
 """Replanning at a navigator's pace (issue 21 item 7): command gaps at the driver under replans.
 
-Each layout (``--processes``, ``--composed``) is a real ``bringup --no-plant --standing``
+Each layout (``--processes``, ``--composed``, ``--chain``: composed, the recorder apart) is a
+real ``bringup --no-plant --standing``
 (50 Hz control, Kanayama, the recorder on) beside two outside processes: the driver of
 bench_robot_loop (``robot_loop_driver.py``: its own lagged unicycle, /odom at 50 Hz stamped
 with its publish time, /cmd_vel receipts timed on its clock) and the stand-in navigator
-(``replan_navigator.py``): a new 2,000-pose FollowPath goal every second for ``--replans``
+(``replan_navigator.py``): one goal followed 10 s without replans (what the loaded machine
+does on its own), then a new 2,000-pose FollowPath goal every second for ``--replans``
 seconds (each preempting the last, from the robot's pose), then one 100,000-pose goal,
-followed for 15 s.  Figures, from the driver's receipts:
+followed for 25 s.  Figures, from the driver's receipts:
 
 - interval: time between consecutive commands the driver receives, max and p99 [ms], in
-  the replanning window (first goal to the big one) and in the big goal's window (its send
-  to 12 s later), against the control period (20 ms); criterion: max <= 2 periods (no
+  the steady window, the replanning window (first replan + 1 s to the big goal) and the
+  big goal's window (its send to 2 s after the reference follows it, at least 12 s),
+  against the control period (20 ms); criterion: max <= 2 periods (no
   command delayed by more than one period);
 - latency: from an /odom's publish to the first command the driver receives after it
   (the controller answers each odometry message);
 - the big goal: how long the navigator took to serialize it, and from its send to the
   reference node's ``following a path`` log line (when the new plan took over).
 
-Prints the load average before and after each run.
+Prints the load average before and after each run.  ``run()`` (``make bench``) returns the
+max intervals of the processes and chain layouts.
 
     .venv/bin/python benchmarks/bench_replan.py [--layouts processes composed] [--replans 30]
 """
@@ -47,7 +51,7 @@ BIG_WINDOW_NS = 12_000_000_000
 STANDING = ('--no-plant', '--standing', '--startup-delay', '1', '--controller', 'kanayama',
             '--strategy', 'reference', '--set', 'scenario.trajectory=path', 'scenario.v_d=0.3',
             'scenario.dt_control=0.02', 'limits.v_max=0.8', 'limits.w_max=2.5')
-LAYOUTS = {'processes': '--processes', 'composed': '--composed'}
+LAYOUTS = {'processes': '--processes', 'composed': '--composed', 'chain': '--chain'}
 LOG_LINE = re.compile(r'\[(\d+)\.(\d+)\] \[reference\]: following a path')
 
 
@@ -82,19 +86,19 @@ def follow_times(log: Path) -> list[int]:
     return [int(a) * 1_000_000_000 + int(b.ljust(9, '0')[:9]) for a, b in LOG_LINE.findall(text)]
 
 
-def one_run(root: Path, layout: str, replans: int, big: int) -> dict:
+def one_run(root: Path, layout: str, replans: int, big: int, extra=()) -> dict:
     run_dir, env = root / layout, dict(os.environ, ROS_DOMAIN_ID=str(DOMAIN))
     drv_out, nav_out = root / f'{layout}.driver.json', root / f'{layout}.nav.json'
     driver = GraphProcess([sys.executable, str(HERE / 'robot_loop_driver.py'), '--out', str(drv_out),
-                           '--rate', str(RATE), '--seconds', str(replans + 120)], DOMAIN,
+                           '--rate', str(RATE), '--seconds', str(replans + 180)], DOMAIN,
                           log=root / f'{layout}.driver.txt', env=env)
-    bringup = start_bringup(run_dir, LAYOUTS[layout], *STANDING, domain=DOMAIN,
+    bringup = start_bringup(run_dir, LAYOUTS[layout], *extra, *STANDING, domain=DOMAIN,
                             log=root / f'{layout}.bringup.txt')
     try:
         nav = GraphProcess([sys.executable, str(HERE / 'replan_navigator.py'), '--out', str(nav_out),
                             '--replans', str(replans), '--big-poses', str(big)], DOMAIN,
                            log=root / f'{layout}.nav.txt', env=env)
-        nav.wait(timeout=replans + 240)
+        nav.wait(timeout=replans + 300)
         if nav.returncode != 0:
             raise RuntimeError(f'navigator exited {nav.returncode}: '
                                + (root / f'{layout}.nav.txt').read_text()[-2000:])
@@ -110,14 +114,16 @@ def one_run(root: Path, layout: str, replans: int, big: int) -> dict:
     timings, goals = json.loads(drv_out.read_text()), json.loads(nav_out.read_text())
     odom = np.array(sorted(timings['odom']), dtype=np.int64)
     receipts = np.array(sorted(r for _, r in timings['cmd']), dtype=np.int64)
-    first, last = goals[0]['sent_ns'], goals[-1]
-    out = {'replans': window(receipts, odom, first + 1_000_000_000, last['sent_ns']),
-           'big': window(receipts, odom, last['sent_ns'], last['sent_ns'] + BIG_WINDOW_NS),
-           'big_serialize_s': (last['written_ns'] - last['sent_ns']) * 1e-9}
-    log = run_dir / 'logs' / ('composed.log' if layout == 'composed' else 'reference.log')
+    steady, first, last = goals[0], goals[1]['sent_ns'], goals[-1]
+    log = run_dir / 'logs' / ('reference.log' if layout == 'processes' else 'composed.log')
     taken = [t for t in follow_times(log) if t >= last['sent_ns']]
-    out['big_taken_s'] = (taken[0] - last['sent_ns']) * 1e-9 if taken else None
-    return out
+    big_end = max(last['sent_ns'] + BIG_WINDOW_NS, taken[0] + 2_000_000_000 if taken else 0)
+    return {'steady': window(receipts, odom, steady['sent_ns'] + 2_000_000_000, first),
+            'replans': window(receipts, odom, first + 1_000_000_000, last['sent_ns']),
+            'big': window(receipts, odom, last['sent_ns'], big_end),
+            'big_serialize_s': (last['written_ns'] - last['sent_ns']) * 1e-9,
+            'big_accepted_s': (last['accepted_ns'] - last['sent_ns']) * 1e-9 if 'accepted_ns' in last else None,
+            'big_taken_s': (taken[0] - last['sent_ns']) * 1e-9 if taken else None}
 
 
 def say_window(name: str, w: dict) -> str:
@@ -130,11 +136,36 @@ def say_window(name: str, w: dict) -> str:
             f'{w["latency_max"]:.1f} ms')
 
 
+def entries(layout: str, r: dict) -> list[dict]:
+    """run_all's figures of one layout: max command interval per window [ms]."""
+    out = []
+    for key in ('steady', 'replans', 'big'):
+        value = r[key].get('interval_max')
+        target = None if key == 'steady' else 2 * PERIOD_MS
+        out.append({'name': f'replan.{layout}.{key}.interval_max', 'value': value, 'unit': 'ms',
+                    'target': target,
+                    'meets': None if target is None or value is None else value <= target})
+    return out
+
+
+def run(layouts=('processes', 'chain'), replans: int = 30, say=print) -> list[dict]:
+    """``make bench``: the layouts a standing session is run in, their figures."""
+    out = []
+    with tempfile.TemporaryDirectory(prefix='bench_replan_') as tmp:
+        for layout in layouts:
+            r = one_run(Path(tmp), layout, replans, 100000)
+            say(f'{layout}: ' + say_window('replans', r['replans']) + f' (load {load()})')
+            out += entries(layout, r)
+    return out
+
+
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument('--layouts', nargs='+', default=list(LAYOUTS), choices=list(LAYOUTS))
     p.add_argument('--replans', type=int, default=30, help='2,000-pose goals, one a second')
     p.add_argument('--big-poses', type=int, default=100000, help='poses of the last goal')
+    p.add_argument('--bringup', nargs='*', default=[], metavar='ARG',
+                   help='more bringup arguments, e.g. --no-record')
     p.add_argument('--keep', type=Path, help='keep the runs here (default: a temporary directory)')
     args = p.parse_args(argv)
     ok = True
@@ -144,14 +175,18 @@ def main(argv=None) -> int:
         for layout in args.layouts:
             before = load()
             t0 = time.monotonic()
-            r = one_run(root, layout, args.replans, args.big_poses)
+            r = one_run(root, layout, args.replans, args.big_poses, args.bringup)
             print(f'{layout} (load {before} -> {load()}, {time.monotonic() - t0:.0f} s):', flush=True)
-            print('  ' + say_window('2,000-pose goal every second', r['replans']))
-            print('  ' + say_window(f'{args.big_poses}-pose goal, 12 s from its send', r['big']))
-            taken = r['big_taken_s']
+            print('  ' + say_window('one goal, no replans (the machine)', r['steady']))
+            print('  ' + say_window('a 2,000-pose goal every second', r['replans']))
+            print('  ' + say_window(f'{args.big_poses}-pose goal, its send to 2 s after it is '
+                                    'followed (at least 12 s)', r['big']))
+            taken, accepted = r['big_taken_s'], r['big_accepted_s']
             print(f'  {args.big_poses}-pose goal: the navigator serialized it in '
-                  f'{r["big_serialize_s"]:.2f} s; the reference followed it '
-                  f'{"never" if taken is None else f"{taken:.2f} s"} after its send', flush=True)
+                  f'{r["big_serialize_s"]:.2f} s; follow_path accepted it '
+                  f'{"never" if accepted is None else f"{accepted:.2f} s"} and the reference '
+                  f'followed it {"never" if taken is None else f"{taken:.2f} s"} after its send',
+                  flush=True)
             ok &= all(w.get('interval_max', 1e9) <= 2 * PERIOD_MS for w in (r['replans'], r['big']))
     print(f'load average {load()}, {os.cpu_count()} cores')
     return 0 if ok else 1

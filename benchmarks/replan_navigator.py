@@ -3,7 +3,8 @@
 A process of its own (as bt_navigator is): it reads /odom, and every ``--period`` seconds
 sends a FollowPath goal (preempting the one before, as bt_navigator's replanning does) whose
 path starts at the robot's pose and heading and spirals out to the left (curvature
-1 / (R0 + GROW * s)): ``--replans`` goals of ``--poses`` poses POSE_STEP apart, then one of
+1 / (R0 + GROW * s)): first one followed ``--steady`` seconds without replans, then
+``--replans`` goals of ``--poses`` poses POSE_STEP apart, then one of
 ``--big-poses`` poses BIG_STEP apart, followed for ``--after`` seconds, then cancelled.  At
 the end it writes ``--out`` JSON: one record per goal (poses, build [s]: making the goal's
 Python objects, sent / written (serialized) / accepted [system time ns]).
@@ -21,7 +22,7 @@ import time
 import numpy as np
 
 R0, GROW = 1.5, 0.05          # [m], [-] the spiral's first radius and its growth per metre
-POSE_STEP, BIG_STEP = 0.002, 0.01   # [m] pose spacing of the replans and of the big plan
+POSE_STEP = BIG_STEP = 0.01   # [m] pose spacing (2,000 poses: 20 m, never reached in the run)
 
 
 def spiral(x0: float, y0: float, th0: float, n: int, step: float) -> np.ndarray:
@@ -93,7 +94,9 @@ def main(argv=None) -> int:
     p.add_argument('--poses', type=int, default=2000, help='poses per replan (default 2000)')
     p.add_argument('--big-poses', type=int, default=100000, help='poses of the last goal (0: none)')
     p.add_argument('--period', type=float, default=1.0, help='[s] between goals (default 1)')
-    p.add_argument('--after', type=float, default=15.0, help='[s] the big goal is followed')
+    p.add_argument('--after', type=float, default=25.0, help='[s] the big goal is followed')
+    p.add_argument('--steady', type=float, default=10.0,
+                   help='[s] a first goal followed before the replans start (0: none)')
     args = p.parse_args(argv)
     nav = Navigator()
     if not nav.client.wait_for_server(timeout_sec=90.0):
@@ -102,6 +105,9 @@ def main(argv=None) -> int:
     if nav.pose is None:
         raise SystemExit('replan_navigator: no odom within 30 s')
     nav.spin_for(1.0)
+    if args.steady:   # one goal followed without replans: the machine's own jitter
+        nav.send(args.poses, POSE_STEP)
+        nav.spin_for(args.steady)
     next_at = time.monotonic()
     for _ in range(args.replans):
         nav.spin_for(max(0.0, next_at - time.monotonic()))

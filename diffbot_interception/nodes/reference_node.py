@@ -84,7 +84,8 @@ class ReferenceNode(ConfiguredNode):
         messages, if prepared already), log what was done to it."""
         self.ref = ref
         self.plan_pub.publish(plan or plan_message(ref.tp, self.epoch_ns))
-        self.path_pub.publish(path or path_message(ref, self.cfg.scenario.duration, self.epoch_ns, self.cfg.ros.odom_frame))
+        self.path_pub.publish(path or path_message(ref, self.cfg.scenario.duration, self.epoch_ns,
+                                                   self.cfg.ros.odom_frame))
         for warning in ref.warnings:
             self.get_logger().warn(f'path: {warning}')
         if ref.timed is not None:

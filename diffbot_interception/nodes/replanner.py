@@ -9,20 +9,25 @@ thread prepares it (the path kernels release the GIL), the node keeps publishing
 reference, and at its next timer tick takes the prepared one (:meth:`take`), so the switch
 happens on the node's own thread.  A path that arrives while another is prepared waits; only
 the newest waiting one is kept (a navigator's newer plan replaces an older one), and it is
-prepared from the reference in force once the one before is taken.  Lockstep replans at once,
+prepared from the reference in force once the one before is taken.  The worker runs at
+niceness NICE.  Lockstep replans at once,
 as before (the simulator's equality depends on it).
 """
 from __future__ import annotations
 
+import os
 import threading
 
 from diffbot_interception.core.reference import replan_reference
 from diffbot_interception.nodes.reference_paths import path_message, plan_message
 
+NICE = 10  #: the worker thread's niceness (Linux: per thread)
+
 
 class Replanner:
     """``prepare(job) -> result`` runs on the worker (job: what :meth:`submit` got); an
-    exception it raises is the result instead (the node logs a PathError, raises others).  :meth:`take` gives each result once, on the
+    exception it raises is the result instead (the node logs a PathError, raises others).
+    :meth:`take` gives each result once, on the
     caller's thread; :meth:`discard` forgets what is waiting or under way (the goal ended)."""
 
     def __init__(self, prepare, name: str = 'replanner'):
@@ -62,6 +67,10 @@ class Replanner:
             self.cv.notify()
 
     def _work(self) -> None:
+        try:   # the control path's threads (and processes) go first on a busy machine
+            os.setpriority(os.PRIO_PROCESS, threading.get_native_id(), NICE)
+        except (AttributeError, OSError):
+            pass
         while True:
             with self.cv:   # the next path, once the previous result has been taken
                 self.cv.wait_for(lambda: self.closed or (self.waiting is not None and self.result is None))

@@ -101,7 +101,8 @@ def decode(data: bytes):
 
 def path_bytes(t_ns, xy, theta, frame_id: str, stamp_ns: int) -> bytes:
     """CDR of the nav_msgs/Path that :func:`..messages.fill_path` fills (what rclpy's
-    serialization of it writes, but zeros where Fast CDR leaves its padding as it was), written with numpy: poses stamped ``t_ns`` [ns], at ``xy``
+    serialization of it writes, but zeros where Fast CDR leaves its padding as it was),
+    written with numpy: poses stamped ``t_ns`` [ns], at ``xy``
     [m] heading ``theta`` [rad], all in ``frame_id``; the header stamped ``stamp_ns``."""
     t_ns = np.asarray(t_ns, dtype=np.int64).reshape(-1)
     xy, theta = np.asarray(xy, dtype=np.float64).reshape(-1, 2), np.asarray(theta, dtype=np.float64)

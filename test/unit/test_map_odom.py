@@ -5,7 +5,13 @@ import numpy as np
 import pytest
 
 from diffbot_interception.core.map_odom import (
-    LocalizationFix, OdomHistory, compose, invert, map_to_odom, transform_points)
+    LocalizationFix,
+    OdomHistory,
+    compose,
+    invert,
+    map_to_odom,
+    transform_points,
+)
 
 HALF = math.pi / 2
 
