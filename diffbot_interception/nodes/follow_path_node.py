@@ -28,7 +28,7 @@ from std_msgs.msg import String
 from diffbot_interception.core.navigation import CONTROLLER_IDS, GoalJudge, check_path
 from diffbot_interception.nav2_interfaces import follow_path, off_line
 from diffbot_interception.nodes.base import ConfiguredNode
-from diffbot_interception.nodes.map_frame import MapFrame, odom_path
+from diffbot_interception.nodes.map_frame import MapFrame, plan_bytes
 from diffbot_interception.nodes.process import run_node
 from diffbot_interception.nodes.topics import DATA_QOS, LATCHED_QOS
 from diffbot_interception.wire.messages import pose_twist, twist_of, yaw_from_quaternion
@@ -98,7 +98,7 @@ class FollowPathNode(ConfiguredNode):
             points, why = self.map_frame.to_odom(points)
             if why:
                 return self._end(handle, Result.INVALID_PATH, 'abort', why)
-            req.path, frames = odom_path(points, self.cfg.ros.odom_frame), [self.cfg.ros.odom_frame]
+            frames = [self.cfg.ros.odom_frame]
         why = check_path(points, frames, self.cfg.ros.odom_frame)
         if why:
             return self._end(handle, Result.INVALID_PATH, 'abort', why)
@@ -107,8 +107,8 @@ class FollowPathNode(ConfiguredNode):
         goal = {'handle': handle, 'judge': GoalJudge(points, self._now(), self.cfg.navigation),
                 'verdict': Future(), 'stop': None}
         self.active, self.ref_xy = goal, None
-        req.path.header.stamp = self.get_clock().now().to_msg()   # a repeated path is a new plan
-        self.plan_pub.publish(req.path)
+        self.plan_pub.publish(plan_bytes(points, self.cfg.ros.odom_frame,   # stamped now: a
+                                         self.get_clock().now().nanoseconds))   # repeat is a new plan
         self.get_logger().info(f'goal accepted: {len(points)} poses, forwarded on plan')
         code, state, message = await goal['verdict']
         return self._end(handle, getattr(Result, code), state, message)

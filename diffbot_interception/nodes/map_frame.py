@@ -15,12 +15,14 @@ from __future__ import annotations
 
 import math
 
-from geometry_msgs.msg import PoseStamped, PoseWithCovarianceStamped
-from nav_msgs.msg import Odometry, Path
+import numpy as np
+from geometry_msgs.msg import PoseWithCovarianceStamped
+from nav_msgs.msg import Odometry
 
 from diffbot_interception.core.map_odom import LocalizationFix, transform_points
 from diffbot_interception.nodes.topics import DATA_QOS, LATCHED_QOS
-from diffbot_interception.wire.messages import quaternion_from_yaw, stamp_ns, yaw_from_quaternion
+from diffbot_interception.wire.messages import stamp_ns, yaw_from_quaternion
+from diffbot_interception.wire.path_cdr import path_bytes
 
 try:  # a ROS install: tf2 is the authority on map -> odom
     import tf2_ros
@@ -33,19 +35,12 @@ def in_frame(frames, frame: str) -> bool:
     return bool(frames) and frames[0] == frame and all(f in ('', frame) for f in frames[1:])
 
 
-def odom_path(points, frame: str) -> Path:
-    """A nav_msgs/Path of ``points`` (n, 3) (x, y, yaw) in ``frame``."""
-    msg = Path()
-    msg.header.frame_id = frame
-    poses = []
-    for x, y, yaw in points:
-        pose = PoseStamped()
-        pose.header.frame_id = frame
-        pose.pose.position.x, pose.pose.position.y = float(x), float(y)
-        quaternion_from_yaw(float(yaw), pose.pose.orientation)
-        poses.append(pose)
-    msg.poses = poses
-    return msg
+def plan_bytes(points, frame: str, t_ns: int) -> bytes:
+    """The nav_msgs/Path (CDR bytes, numpy-written: 100,000 poses in milliseconds, not the
+    seconds rclpy's objects take) of ``points`` (n, 3) (x, y, yaw) in ``frame``, stamped
+    ``t_ns`` [ns], that follow_path forwards on ``plan``."""
+    pts = np.asarray(points, dtype=float).reshape(-1, 3)
+    return path_bytes(np.full(len(pts), int(t_ns), dtype=np.int64), pts[:, :2], pts[:, 2], frame, t_ns)
 
 
 class MapFrame:
