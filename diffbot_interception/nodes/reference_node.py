@@ -115,7 +115,7 @@ class ReferenceNode(ConfiguredNode):
     def _replanned(self, out) -> None:
         """Follow a prepared replan (:func:`.replanner.prepare`), or log why it was refused."""
         if isinstance(out, PathError):
-            return self.get_logger().warn(f'path refused: {out}')
+            return self.get_logger().warn(str(out))
         if isinstance(out, BaseException):
             raise out
         ref, plan, path, t_now, poses = out

@@ -18,6 +18,9 @@ from __future__ import annotations
 import os
 import threading
 
+from rclpy.serialization import serialize_message
+
+from diffbot_interception.core.paths.timed import PathError
 from diffbot_interception.core.reference import replan_reference
 from diffbot_interception.nodes.reference_paths import path_message, plan_message
 
@@ -89,10 +92,14 @@ class Replanner:
 
 
 def prepare(node, points, t_now: float, robot_xy) -> tuple:
-    """The reference node's replan (on whichever thread): (ref, /reference_plan message,
-    /reference_path message, t_now, poses).  Raises PathError for a path it refuses."""
-    ref = replan_reference(node.cfg, node.ref, points, t_now, robot_xy)
-    return (ref, plan_message(ref.tp, node.epoch_ns),
+    """The reference node's replan (on whichever thread): (ref, /reference_plan and
+    /reference_path as CDR bytes, t_now, poses).  Raises PathError for a path it refuses."""
+    try:
+        ref = replan_reference(node.cfg, node.ref, points, t_now, robot_xy)
+    except PathError as exc:
+        raise PathError(f'path of {len(points)} poses refused: {exc}') from None
+    plan = serialize_message(plan_message(ref.tp, node.epoch_ns))   # 9 MB for 1 km: 50 ms
+    return (ref, plan,
             path_message(ref, node.cfg.scenario.duration, node.epoch_ns, node.cfg.ros.odom_frame),
             t_now, len(points))
 
