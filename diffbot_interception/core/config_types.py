@@ -100,6 +100,9 @@ class NavigationParams:
     movement_time_allowance: float  # [s]
     max_tracking_error: float  # [m]
     feedback_rate: float  # [Hz]
+    global_frame: str
+    localization_topic: str
+    localization_max_age: float  # [s]
 
 
 @dataclass(frozen=True)

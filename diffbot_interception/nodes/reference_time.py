@@ -40,6 +40,11 @@ class ReferenceTime:
         """The epoch [ns] /reference_plan carries: its t = 0 moved by the scaling."""
         return self.epoch_ns + self.scaling.shift_ns
 
+    def latched(self, plan_epoch: int) -> None:
+        """A plan with epoch ``plan_epoch`` [ns] was latched (a new reference's, perhaps
+        prepared while the scaling moved on: :meth:`step` then latches it again)."""
+        self.scaling.published_shift_ns = plan_epoch - self.epoch_ns
+
     def twist(self, v: float, w: float) -> tuple:
         """The reference's real motion: its twist at the rate of its time."""
         rate = self.scaling.rate if self.scaling.on else 1.0
