@@ -191,7 +191,10 @@ def test_standing_session_under_a_navigator(tmp_path):
         out, err = stop(proc, lis)
     assert proc.returncode == 130, err + out
     records = [json.loads(x) for x in (run / 'navigations.jsonl').read_text().splitlines()]
-    assert [r['result'] for r in records] == ['succeeded', 'succeeded', 'succeeded', 'canceled']
+    # a goal reached ends its navigation by whichever check sees it first: the reference node's
+    # (path.goal_tolerance, 50 Hz: 'reached') or follow_path's goal checker (10 Hz: 'succeeded')
+    ends = [r['result'] for r in records]
+    assert all(e in ('succeeded', 'reached') for e in ends[:3]) and ends[3] == 'canceled', ends
     assert records[2]['plans'] == 2   # the preempted goal and its successor: one navigation
     assert all(r['tracking_error_mean_m'] is not None and r['duration_s'] > 0.5 for r in records)
     assert out.count('bringup: navigation ') == 4, out
