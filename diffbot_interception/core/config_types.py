@@ -98,6 +98,8 @@ class NavigationParams:
     movement_time_allowance: float  # [s]
     max_tracking_error: float  # [m]
     feedback_rate: float  # [Hz]
+    odom_timeout: float  # [s] a driver restart: odometry silent this long
+    odom_jump: float  # [m] a driver restart: odometry moving this far at once
 
 
 @dataclass(frozen=True)

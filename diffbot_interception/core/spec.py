@@ -154,6 +154,10 @@ SPECS: tuple[ParamSpec, ...] = (
        'the reference aborts the goal with NO_VALID_CONTROL', 1e-3, 1e3),
     _f('navigation.feedback_rate', 10.0, 'Hz', 'follow_path: feedback (distance_to_goal, speed) '
        'and goal checks this often', 1.0, 100.0),
+    _f('navigation.odom_timeout', 1.0, 's', 'follow_path: no odometry for this long aborts the '
+       'active goal with TF_ERROR (a driver that stopped or restarts)', 0.05, 3600.0),
+    _f('navigation.odom_jump', 0.5, 'm', 'follow_path: odometry moving further than this between '
+       'two messages, beyond its own speed, aborts the active goal with TF_ERROR (a reset)', 0.01, 1e3),
     # error transform, section 3.1
     _s('strategy.name', 'interception', STRATEGIES, 'desired-orientation strategy theta_d1/2/3'),
     _f('strategy.horizon', 0.3, 's', 'interception horizon T_h', 0.0, 100.0, runtime=True),

@@ -13,7 +13,9 @@ speed) is sent.  An ending goal (success, failure, cancel) is announced on
 controller sends its zero, and the result goes out once that zero is seen on ``cmd_vel``
 (at most STOP_WAIT later).  A new goal preempts the active one as Nav2's controller server
 does: the old one is aborted (error_code NONE, "preempted"), the robot goes on along the
-new path without stopping.  Without nav2_msgs the node logs one line and idles.
+new path without stopping.  A driver restart (odometry silent beyond
+``navigation.odom_timeout``, or jumping beyond ``navigation.odom_jump``: core.odom_watch)
+aborts the active goal with TF_ERROR.  Without nav2_msgs the node logs one line and idles.
 """
 from geometry_msgs.msg import Twist, TwistStamped
 from nav_msgs.msg import Odometry, Path
@@ -24,15 +26,18 @@ from rclpy.task import Future
 from std_msgs.msg import String
 
 from diffbot_interception.core.navigation import CONTROLLER_IDS, GoalJudge, check_path
+from diffbot_interception.core.odom_watch import OdomWatch
 from diffbot_interception.nav2_interfaces import follow_path, off_line
 from diffbot_interception.nodes.base import ConfiguredNode
+from diffbot_interception.nodes.inputs import InputClock
 from diffbot_interception.nodes.process import run_node
 from diffbot_interception.nodes.topics import DATA_QOS, LATCHED_QOS
 from diffbot_interception.wire.messages import pose_twist, twist_of, yaw_from_quaternion
 
 STOP_WAIT = 1.5  #: [s] longest wait for the controller's zero before a goal's result
 RESULT_NAMES = {'NONE': 'succeeded', 'FAILED_TO_MAKE_PROGRESS': 'failed_to_make_progress',
-                'NO_VALID_CONTROL': 'no_valid_control', 'CANCELED': 'canceled'}
+                'NO_VALID_CONTROL': 'no_valid_control', 'CANCELED': 'canceled',
+                'TF_ERROR': 'odometry_lost'}
 
 
 def goal_points(path):
@@ -51,6 +56,10 @@ class FollowPathNode(ConfiguredNode):
         self.steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.pose = self.speed = self.ref_xy = self.active = None
         self.zero_ns = -1   # steady time of the latest zero command seen on cmd_vel
+        self.cmd_zero = False   # the latest command seen on cmd_vel is a zero
+        self.ages = InputClock.of(self)   # steady, or /clock with use_sim_time
+        nav = self.cfg.navigation
+        self.watch = OdomWatch(nav.odom_timeout, nav.odom_jump)   # a driver restart
         self.plan_pub = self.create_publisher(Path, 'plan', LATCHED_QOS)
         self.end_pub = self.create_publisher(String, 'navigation_end', DATA_QOS)
         # inputs not counted on /diagnostics: idle between goals is this node's normal state
@@ -72,12 +81,14 @@ class FollowPathNode(ConfiguredNode):
     def _on_odom(self, msg) -> None:
         x, y, th, v, _w = pose_twist(msg)
         self.pose, self.speed = (x, y, th), v
+        self.watch.offer(self.ages.monotonic(), x, y, v)
 
     def _on_reference(self, msg) -> None:
         self.ref_xy = (msg.pose.pose.position.x, msg.pose.pose.position.y)
 
     def _on_cmd(self, msg) -> None:
-        if twist_of(msg) == (0.0, 0.0):
+        self.cmd_zero = twist_of(msg) == (0.0, 0.0)
+        if self.cmd_zero:
             self.zero_ns = self.steady.now().nanoseconds
 
     def _now(self) -> float:
@@ -98,6 +109,7 @@ class FollowPathNode(ConfiguredNode):
         goal = {'handle': handle, 'judge': GoalJudge(points, self._now(), self.cfg.navigation),
                 'verdict': Future(), 'stop': None}
         self.active, self.ref_xy = goal, None
+        self.watch.clear()   # the goal's path is in the odometry's frame of now
         req.path.header.stamp = self.get_clock().now().to_msg()   # a repeated path is a new plan
         self.plan_pub.publish(req.path)
         self.get_logger().info(f'goal accepted: {len(points)} poses, forwarded on plan')
@@ -120,6 +132,8 @@ class FollowPathNode(ConfiguredNode):
             self._stopping(goal)
         elif goal['handle'].is_cancel_requested:
             self._stop(goal, 'CANCELED', 'canceled', 'canceled by the navigator')
+        elif self.watch.reason(self.ages.monotonic()):   # README: "a driver restart"
+            self._stop(goal, 'TF_ERROR', 'abort', self.watch.reason(self.ages.monotonic()))
         else:
             code, message = goal['judge'].step(self._now(), self.pose, self.ref_xy)
             if code:
@@ -137,8 +151,9 @@ class FollowPathNode(ConfiguredNode):
     def _stopping(self, goal) -> None:
         since, code, state, message = goal['stop']
         waited = (self.steady.now().nanoseconds - since) * 1e-9
-        if self.zero_ns > since or waited > STOP_WAIT:
-            if self.zero_ns <= since:
+        silent = code == 'TF_ERROR' and self.cmd_zero   # no odometry: the controller's zero came
+        if self.zero_ns > since or waited > STOP_WAIT or silent:
+            if self.zero_ns <= since and not silent:
                 message += f' (no zero command seen on cmd_vel within {STOP_WAIT:g} s)'
             code = 'NONE' if code == 'CANCELED' else code
             goal['verdict'].set_result((code, state, message))
