@@ -171,6 +171,11 @@ WARM_UP = ((0.0, 0.0), (0.5, 0.0), (1.0, 0.2))
 
 
 def load_path_kernels(cfg) -> None:
-    """Compile (or load) the kernels of a path reference now (one path timed and evaluated),
-    not when the first plan comes (a standing reference node)."""
-    reference_state(replan_reference(cfg, None, WARM_UP, 0.0).tp, 0.5)
+    """Compile (or load) the kernels of a path reference now (one path timed and evaluated,
+    then replanned as a preempting plan is), not when the first plan or the first preemption
+    comes (a standing reference node: compiling the replan at the first preemption blocked
+    the reference node 2 s in the standing soak, and the reference left the robot 1.15 m
+    behind)."""
+    first = replan_reference(cfg, None, WARM_UP, 0.0)
+    reference_state(first.tp, 0.5)
+    reference_state(replan_reference(cfg, first, WARM_UP[1:], 0.5, WARM_UP[1]).tp, 0.7)
