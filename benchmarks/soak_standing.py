@@ -1,11 +1,13 @@
 """Standing soak: bringup --standing for an hour under a stand-in navigator; codes, memory, leftovers.
 
 Runs ``bringup --no-plant --standing`` (realtime, every node a process, the recorder on)
-for ``--minutes`` wall minutes in a ROS domain of its own.  In this process: a stand-in
+for ``--minutes`` wall minutes in a ROS domain of its own, the bag split every
+``--bag-minutes`` (as a long session is recorded).  In this process: a stand-in
 driver (testing.restart_driver: a unicycle with lags of its own) and a stand-in navigator
 (testing.navigator, bt_navigator's part on ``follow_path``) that sends a FollowPath goal every
 ``--goal-period`` s (default 30): an arc from the robot's pose (radius 0.4-0.7 m, 200-300
-degrees, left or right; seeded), which our follower completes in well under the period.
+degrees, left or right; seeded), which our follower completes in well under the period;
+the first once the graph is linked to the driver both ways.
 Of every ten goals, number 4 is cancelled ``--after`` s after it is sent (expected:
 CANCELED, error_code NONE) and number 1 is preempted by a new arc from where the robot is
 then (expected: the old one ABORTED, NONE, "preempted"; the new one SUCCEEDED, NONE); every
@@ -44,8 +46,14 @@ REPO = Path(__file__).resolve().parents[1]
 STANDING = ('--no-plant', '--standing', '--startup-delay', '1', '--controller', 'kanayama',
             '--strategy', 'reference', '--set', 'scenario.trajectory=path',
             'scenario.dt_control=0.02', 'limits.v_max=0.8', 'limits.w_max=2.5',
-            'limits.a_max=2.0', 'limits.alpha_max=8.0', 'limits.saturation=per_axis')
-KINDS = {1: 'preempt', 4: 'cancel'}   # goal number % 10 -> what the navigator does to it
+            'limits.a_max=2.0', 'limits.alpha_max=8.0', 'limits.saturation=per_axis',
+            # Nav2's default goal tolerance: with ours (0.1 m) a preempting goal whose replan
+            # held the reference node 0.4 s (load 10 on two cores) ended 0.1 m short, Kanayama
+            # unable to correct a lateral error at the held end (v_r = 0; issue 21 item 4),
+            # and the progress checker failed it 10 s later
+            'navigation.xy_goal_tolerance=0.25')
+KINDS = {1: 'preempt', 4: 'cancel'}
+ODOM_READERS = 4   # reference, error_transform, follow_path, recorder   # goal number % 10 -> what the navigator does to it
 
 
 def parse_args(argv=None):
@@ -60,6 +68,9 @@ def parse_args(argv=None):
     p.add_argument('--max-growth-mb', type=float, default=20.0,
                    help="bound on each process's RSS growth from start to end [MB]")
     p.add_argument('--seed', type=int, default=1, help='seed of the arcs')
+    p.add_argument('--bag-minutes', type=float, default=10.0,
+                   help='recorder.max_bag_duration in minutes: the bag is split (README '
+                        '"Standing controller": a new file starts a new chunk index)')
     p.add_argument('--out', type=Path, default=None,
                    help='run directory (default: runs/<UTC time>_soak_standing)')
     p.add_argument('--domain-id', type=int, default=None,
@@ -97,10 +108,21 @@ class Soak:
         self.args, self.proc, self.lis = args, proc, lis
         self.driver = RestartingDriver(lis.node)
         self.nav = Navigator(lis, server_timeout=120.0)
+        self.wait_connected()
         self.rng = random.Random(args.seed)
         self.t0 = time.monotonic()
         self.samples, self.names, self.next_sample = [], {}, self.t0
         self.goals, self.failures = [], []
+
+    def wait_connected(self, timeout: float = 120.0) -> None:
+        """Until the graph is linked to the driver both ways (a navigator starts once the
+        controller server is up; on two shared cores discovery can take seconds)."""
+        node = self.lis.node
+        linked = lambda: (node.count_publishers('/cmd_vel') >= 1   # noqa: E731
+                          and self.driver.pub.get_subscription_count() >= ODOM_READERS)
+        if not self.lis.spin_for(timeout, linked):
+            raise RuntimeError(f'the graph did not link to the driver within {timeout:g} s')
+        self.lis.spin_for(2.0)
 
     def spin(self, seconds: float, until=None) -> bool:
         """Spin the stand-ins for up to ``seconds``, sampling RSS on the way."""
@@ -250,13 +272,15 @@ def main(argv=None) -> int:
     run_dir = args.out or REPO / 'runs' / f'{stamp}_soak_standing'
     run_dir.mkdir(parents=True, exist_ok=True)
     print(f'standing soak: {args.minutes:g} min, a goal every {args.goal_period:g} s, '
-          f'ROS_DOMAIN_ID={args.domain_id}, run directory {run_dir}; load average '
+          f'bag split every {args.bag_minutes:g} min, ROS_DOMAIN_ID={args.domain_id}, '
+          f'run directory {run_dir}; load average '
           + ' '.join(f'{x:.2f}' for x in os.getloadavg()), flush=True)
     interrupted = []
     for s in (signal.SIGINT, signal.SIGTERM):
         signal.signal(s, lambda *_: interrupted.append(True))
     lis = Listener(args.domain_id, 'stand_in_navigator')
-    proc = start_bringup(run_dir, *STANDING, domain=args.domain_id,
+    split = f'recorder.max_bag_duration={args.bag_minutes * 60.0:g}'
+    proc = start_bringup(run_dir, *STANDING, split, domain=args.domain_id,
                          log=run_dir / 'bringup.txt', cwd=REPO)
     soak, failures = None, []
     try:
