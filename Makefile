@@ -50,8 +50,12 @@ check: lint
 bench: $(STAMP)
 	$(BIN)/python benchmarks/run_all.py
 
+# `make soak`: the lockstep soak (benchmarks/soak.py), then a standing session of SOAK_MINUTES
+# wall minutes under a stand-in navigator (benchmarks/soak_standing.py, issue 21 item 8)
+SOAK_MINUTES ?= 60
 soak: $(STAMP)
 	$(BIN)/python benchmarks/soak.py
+	$(BIN)/python benchmarks/soak_standing.py --minutes $(SOAK_MINUTES)
 
 clean:
 	rm -rf $(VENV) runs bench.json build *.egg-info
