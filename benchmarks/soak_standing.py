@@ -52,8 +52,8 @@ STANDING = ('--no-plant', '--standing', '--startup-delay', '1', '--controller', 
             # unable to correct a lateral error at the held end (v_r = 0; issue 21 item 4),
             # and the progress checker failed it 10 s later
             'navigation.xy_goal_tolerance=0.25')
-KINDS = {1: 'preempt', 4: 'cancel'}
-ODOM_READERS = 4   # reference, error_transform, follow_path, recorder   # goal number % 10 -> what the navigator does to it
+KINDS = {1: 'preempt', 4: 'cancel'}   # goal number % 10 -> what the navigator does to it
+ODOM_READERS = 4   # reference, error_transform, follow_path, recorder
 
 
 def parse_args(argv=None):
