@@ -82,6 +82,8 @@ class FollowPathNode(ConfiguredNode):
         x, y, th, v, _w = pose_twist(msg)
         self.pose, self.speed = (x, y, th), v
         self.watch.offer(self.ages.monotonic(), x, y, v)
+        if self.watch.jumped:   # a reset: end the goal now, not at the next feedback tick
+            self._on_timer()
 
     def _on_reference(self, msg) -> None:
         self.ref_xy = (msg.pose.pose.position.x, msg.pose.pose.position.y)
