@@ -103,6 +103,8 @@ class NavigationParams:
     global_frame: str
     localization_topic: str
     localization_max_age: float  # [s]
+    odom_timeout: float  # [s]
+    odom_jump: float  # [m]
 
 
 @dataclass(frozen=True)

@@ -165,6 +165,10 @@ SPECS: tuple[ParamSpec, ...] = (
               'tf2: map -> odom from this geometry_msgs/PoseWithCovarianceStamped and the odom at its stamp'),
     _f('navigation.localization_max_age', 0.0, 's', 'follow_path: a localization pose older than '
        'this is not used (0: any age; AMCL publishes only when it updates)', 0.0, 1e6),
+    _f('navigation.odom_timeout', 1.0, 's', 'follow_path: no odometry for this long aborts the '
+       'active goal with TF_ERROR (a driver that stopped or restarts)', 0.05, 3600.0),
+    _f('navigation.odom_jump', 0.5, 'm', 'follow_path: odometry moving further than this between '
+       'two messages, beyond its own speed, aborts the active goal with TF_ERROR (a reset)', 0.01, 1e3),
     # error transform, section 3.1
     _s('strategy.name', 'interception', STRATEGIES, 'desired-orientation strategy theta_d1/2/3'),
     _f('strategy.horizon', 0.3, 's', 'interception horizon T_h', 0.0, 100.0, runtime=True),
