@@ -155,8 +155,8 @@ def _check_range(spec: ParamSpec, value: float, where: str) -> None:
 
 
 _CONSISTENCY_KEYS = ('scenario.dt_control', 'scenario.dt_plant', 'scenario.duration',
-                     'scenario.trajectory', 'scenario.w_d', 'perturbation.t_start',
-                     'perturbation.t_end')
+                     'scenario.trajectory', 'scenario.w_d', 'scenario.v_d', 'scenario.lag_slow',
+                     'scenario.lag_stop', 'perturbation.t_start', 'perturbation.t_end')
 
 
 def _check_consistency(flat: Mapping[str, Any]) -> None:

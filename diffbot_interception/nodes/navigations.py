@@ -25,6 +25,9 @@ from diffbot_interception.nodes.topics import DATA_QOS
 
 #: the log line's mark, which bringup's progress output picks up
 MARK = 'navigation '
+#: [ns] a goal the reference node saw reached waits this long for follow_path's own verdict
+#: (its goal checker runs at navigation.feedback_rate, 10 Hz by default)
+REACHED_GRACE_NS = 300_000_000
 
 
 class NavigationLog:
@@ -73,7 +76,19 @@ class Standing:
         self.node = node
         self.log = NavigationLog(node.get_logger(), node.cfg.navigation.log_file)
         node.create_subscription(String, 'navigation_end', self._on_navigation_end, DATA_QOS)
+        self.reached_at = None  # [ns] when the reference node saw the goal reached
         load_path_kernels(node.cfg)  # now, not when the first plan comes
+
+    def reached(self, now_ns: int) -> None:
+        """The reference node saw the goal reached (``path.goal_tolerance``): the navigation
+        ends ``reached``, unless follow_path is in the graph and its verdict comes within
+        REACHED_GRACE_NS: the navigator gets that one, so the record says the same."""
+        if self.reached_at is None:
+            self.reached_at = now_ns
+            self.node.get_logger().info('goal reached: robot within path.goal_tolerance of the end')
+        if (self.node.count_publishers('navigation_end') == 0
+                or now_ns - self.reached_at >= REACHED_GRACE_NS):
+            self.idle('reached')
 
     def _on_navigation_end(self, msg) -> None:
         """follow_path_node ended the goal (its result's name): idle; a plan still being
@@ -86,5 +101,5 @@ class Standing:
     def idle(self, result: str) -> None:
         """No reference until the next plan; the navigation ends with ``result``."""
         node = self.node
-        node.ref = None
+        node.ref, self.reached_at = None, None
         self.log.end(node.time.elapsed(node.get_clock().now().nanoseconds), result)

@@ -154,20 +154,18 @@ class ReferenceNode(ManagedNode):  # realtime: a lifecycle node (README "With Na
             if self.time.scaled and self.time.step(now, self.odom, self.ref.tp):
                 self.plan_pub.publish(plan_message(self.ref.tp, self.time.plan_epoch()))
             self.publish(now)
-            if not self.standing:
-                self.finished = self._at_goal(now)
-            elif self._at_goal(now):
-                self.standing.idle('reached')
+            if self.standing and self._at_goal(now):
+                self.standing.reached(now)
+            elif not self.standing and self._at_goal(now):
+                self.get_logger().info('goal reached: robot within path.goal_tolerance of the end')
+                self.finished = True
 
     def _at_goal(self, now: int) -> bool:
         """realtime: the reference holds a path's end and the last /odom is within
         path.goal_tolerance of it: the run is over (with a real robot nobody else ends it)."""
         end = reference_end(self.ref.tp)
-        if self.odom is None or not goal_reached(end, self.time.of(now), *self.odom[1][:2],
-                                                  self.cfg.path.goal_tolerance):
-            return False
-        self.get_logger().info('goal reached: robot within path.goal_tolerance of the end')
-        return True
+        return self.odom is not None and goal_reached(end, self.time.of(now), *self.odom[1][:2],
+                                                      self.cfg.path.goal_tolerance)
 
     def publish(self, t_ns: int) -> None:
         x, y, th, v, w, _, _ = reference_state(self.ref.tp, self.time.of(t_ns))

@@ -110,9 +110,10 @@ def test_every_rejection_names_a_key(tmp_path_factory, flat):
     _check_loaded(cfg, written, path.parent)
 
 
-# keys the loader checks against each other (dt multiple, duration, window, figure-eight)
+# keys the loader checks against each other (dt multiple, duration, window, figure-eight, time scaling)
 COUPLED = {'scenario.dt_control', 'scenario.dt_plant', 'scenario.duration', 'scenario.w_d',
-           'scenario.trajectory', 'perturbation.t_start', 'perturbation.t_end'}
+           'scenario.trajectory', 'perturbation.t_start', 'perturbation.t_end',
+           'scenario.lag_slow', 'scenario.lag_stop'}
 
 
 def _valid_value(spec):

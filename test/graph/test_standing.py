@@ -15,6 +15,7 @@ import pytest
 
 from diffbot_interception.nav2_interfaces import follow_path
 from diffbot_interception.testing.domains import next_domain
+from diffbot_interception.testing.navigator import Navigator, line
 from diffbot_interception.testing.rosgraph import Listener, start_bringup
 
 FP = follow_path()
@@ -77,55 +78,6 @@ class Driver:
         moving = [c for c in sent if c[1] != 0.0 or c[2] != 0.0]
         return (bool(sent) and bool(moving) and sent[-1][1:] == (0.0, 0.0)
                 and sent[-1][0] >= t_from and sent[-1][0] > moving[-1][0])
-
-
-class Navigator:
-    """bt_navigator's part: send a goal, keep its feedback, cancel, read the result."""
-
-    def __init__(self, lis):
-        from rclpy.action import ActionClient
-        self.lis, self.client = lis, ActionClient(lis.node, FP.cls, 'follow_path')
-        assert lis.spin_for(60.0, lambda: self.client.server_is_ready()), 'no follow_path server'
-
-    def goal(self, points, frame='odom', controller_id=''):
-        from geometry_msgs.msg import PoseStamped
-        goal = FP.cls.Goal(controller_id=controller_id)
-        goal.path.header.frame_id = frame
-        for k, (x, y) in enumerate(points):
-            nx, ny = points[min(k + 1, len(points) - 1)]
-            px, py = points[max(k - 1, 0)]
-            yaw = math.atan2(ny - py, nx - px)
-            pose = PoseStamped()
-            pose.header.frame_id = frame
-            pose.pose.position.x, pose.pose.position.y = float(x), float(y)
-            pose.pose.orientation.z, pose.pose.orientation.w = math.sin(yaw / 2), math.cos(yaw / 2)
-            goal.path.poses.append(pose)
-        return goal
-
-    def send(self, goal) -> dict:
-        g = {'feedback': [], 'sent': time.monotonic()}
-        future = self.client.send_goal_async(goal, feedback_callback=lambda m: g['feedback'].append(
-            (time.monotonic(), m.feedback.distance_to_goal, m.feedback.speed)))
-        assert self.lis.spin_for(30.0, future.done), 'goal not answered'
-        g['handle'] = future.result()
-        assert g['handle'].accepted
-        g['result'] = g['handle'].get_result_async()
-        return g
-
-    def wait(self, g, timeout=40.0) -> dict:
-        assert self.lis.spin_for(timeout, g['result'].done), 'no result in time'
-        answer = g['result'].result()
-        g.update(status=answer.status, code=answer.result.error_code,
-                 msg=answer.result.error_msg, ended=time.monotonic())
-        return g
-
-    def cancel(self, g) -> None:
-        future = g['handle'].cancel_goal_async()
-        assert self.lis.spin_for(20.0, future.done), 'cancel not answered'
-
-
-def line(x0, y0, x1, y1, n=21):
-    return [(x0 + (x1 - x0) * k / (n - 1), y0 + (y1 - y0) * k / (n - 1)) for k in range(n)]
 
 
 def stop(proc, lis):
@@ -191,8 +143,9 @@ def test_standing_session_under_a_navigator(tmp_path):
         out, err = stop(proc, lis)
     assert proc.returncode == 130, err + out
     records = [json.loads(x) for x in (run / 'navigations.jsonl').read_text().splitlines()]
-    # a goal reached ends its navigation by whichever check sees it first: the reference node's
-    # (path.goal_tolerance, 50 Hz: 'reached') or follow_path's goal checker (10 Hz: 'succeeded')
+    # a goal reached: the reference node (path.goal_tolerance, 50 Hz) waits 0.3 s for follow_path's
+    # verdict (10 Hz goal checker: 'succeeded') before it ends the navigation 'reached' itself;
+    # a loaded machine may still let it end first (both are documented ends of a navigation)
     ends = [r['result'] for r in records]
     assert all(e in ('succeeded', 'reached') for e in ends[:3]) and ends[3] == 'canceled', ends
     assert records[2]['plans'] == 2   # the preempted goal and its successor: one navigation
