@@ -135,10 +135,12 @@ def test_tuned_for_the_identified_robot_it_tracks_where_the_papers_gains_do_not(
     g1, g2 = paper.fosmc.gains_interception
     # per-axis clipping, as when this test was written: with the curvature kept (the
     # envelope's default since issue 21) the paper's gains chatter less on this robot
-    # (path error 0.044 m instead of > 0.1), which is the envelope's doing, not the tune's
-    axis = 'limits.saturation=per_axis'
-    runs = {'tuned': ('--set', axis), 'paper': ('--set', f'fosmc.gains.interception=[{g1},{g2}]',
-                                                f'strategy.horizon={paper.strategy.horizon}', axis)}
+    # (path error 0.044 m instead of > 0.1), which is the envelope's doing, not the tune's;
+    # and on the clock, as the tune is (the profile's time scaling lets the reference wait for
+    # the paper's chattering gains: 0.081 m instead of > 0.1, the scaling's doing, not theirs)
+    axis = ('limits.saturation=per_axis', 'scenario.lag_slow=0')
+    runs = {'tuned': ('--set', *axis), 'paper': ('--set', f'fosmc.gains.interception=[{g1},{g2}]',
+                                                 f'strategy.horizon={paper.strategy.horizon}', *axis)}
     domain = quiet_domain()
     driver = start_standin(run_dir, domain, '--seed', '4')
     try:
