@@ -1,6 +1,6 @@
 """Runtime parameters and /diagnostics of a realtime graph (wall-clock timers everywhere).
 
-bringup starts the graph; at scenario t = 2 s the test changes the controller's gains
+bringup starts the graph; at scenario t = 3 s the test changes the controller's gains
 with rclpy's AsyncParameterClient.  Every recorded command that the old and the new gains
 would make differently is matched to the tracking error it was computed from: all before
 one switch time are the old gains', all after it the new ones', and the switch lies
@@ -25,10 +25,10 @@ from diffbot_interception.wire.messages import posture, stamp_ns, twist_of
 
 @pytest.fixture(scope='module')
 def realtime_live(tmp_path_factory):
-    """A 4 s realtime run (reference strategy, FOSMC at 200 Hz) whose gains change at ~2 s."""
+    """A 5 s realtime run (reference strategy, FOSMC at 200 Hz) whose gains change at ~3 s."""
     out = tmp_path_factory.mktemp('live_rt') / 'run'
     domain = next_domain()
-    proc = start_bringup(out, '--processes', '--mode', 'realtime', '--duration', '4', '--strategy',
+    proc = start_bringup(out, '--processes', '--mode', 'realtime', '--duration', '5', '--strategy',
                          'reference',
                          '--set', 'scenario.dt_control=0.005', 'perturbation.enabled=false',
                          '--startup-delay', '3', domain=domain)
@@ -37,7 +37,9 @@ def realtime_live(tmp_path_factory):
         client = AsyncParameterClient(lis.node, 'controller')
         assert client.wait_for_services(30.0), 'no parameter services'
         start = yaml.safe_load((out / 'params.yaml').read_text())['/**']['ros__parameters']['ros']['start_time']
-        while time.time() < start + 2.0 and proc.poll() is None:
+        # at 3 s: the first commands came up to 1.7 s after t = 0 once the nodes were managed
+        # (lifecycle services: more endpoints to discover in the 3 s startup delay)
+        while time.time() < start + 3.0 and proc.poll() is None:
             time.sleep(0.05)
         t_req = time.time()
         good = call(lis, client.set_parameters([Parameter('fosmc.gains.reference', value=NEW_GAINS)]))
