@@ -6,6 +6,7 @@ parameter added to the spec table without regenerating fails the tests.
 """
 from __future__ import annotations
 
+import keyword
 import sys
 from pathlib import Path
 
@@ -34,8 +35,10 @@ from diffbot_interception.core.config_methods import FosmcMethods
 
 
 def field_name(name: str) -> str:
-    """``'fosmc.gains.reference'`` -> ``'gains_reference'``: the attribute of its section."""
-    return name.split('.', 1)[1].replace('.', '_')
+    """``'fosmc.gains.reference'`` -> ``'gains_reference'``: the attribute of its section
+    (a Python keyword gets a trailing underscore: ``graceful.lambda`` -> ``lambda_``)."""
+    field = name.split('.', 1)[1].replace('.', '_')
+    return field + '_' if keyword.iskeyword(field) else field
 
 
 def class_name(section: str) -> str:

@@ -162,6 +162,107 @@ class KanayamaParams:
 
 
 @dataclass(frozen=True)
+class RppParams:
+    """Parameters ``rpp.*``."""
+
+    desired_linear_vel: float  # [m/s]
+    lookahead_dist: float  # [m]
+    min_lookahead_dist: float  # [m]
+    max_lookahead_dist: float  # [m]
+    lookahead_time: float  # [s]
+    use_velocity_scaled_lookahead_dist: bool
+    use_regulated_linear_velocity_scaling: bool
+    regulated_linear_scaling_min_radius: float  # [m]
+    regulated_linear_scaling_min_speed: float  # [m/s]
+    approach_velocity_scaling_dist: float  # [m]
+    min_approach_linear_velocity: float  # [m/s]
+    use_fixed_curvature_lookahead: bool
+    curvature_lookahead_dist: float  # [m]
+    use_rotate_to_heading: bool
+    rotate_to_heading_min_angle: float  # [rad]
+    rotate_to_heading_angular_vel: float  # [rad/s]
+    max_angular_accel: float  # [rad/s^2]
+    max_robot_pose_search_dist: float  # [m]
+    local_extent: float  # [m]
+    xy_goal_tolerance: float  # [m]
+    yaw_goal_tolerance: float  # [rad]
+
+
+@dataclass(frozen=True)
+class GracefulParams:
+    """Parameters ``graceful.*``."""
+
+    k_phi: float
+    k_delta: float
+    beta: float
+    lambda_: float
+    v_linear_min: float  # [m/s]
+    v_linear_max: float  # [m/s]
+    v_angular_max: float  # [rad/s]
+    v_angular_min_in_place: float  # [rad/s]
+    slowdown_radius: float  # [m]
+    min_lookahead: float  # [m]
+    max_lookahead: float  # [m]
+    initial_rotation: bool
+    initial_rotation_tolerance: float  # [rad]
+    prefer_final_rotation: bool
+    rotation_scaling_factor: float
+    max_robot_pose_search_dist: float  # [m]
+    local_extent: float  # [m]
+    xy_goal_tolerance: float  # [m]
+    yaw_goal_tolerance: float  # [rad]
+
+
+@dataclass(frozen=True)
+class MppiParams:
+    """Parameters ``mppi.*``."""
+
+    batch_size: int
+    time_steps: int
+    model_dt: float  # [s]
+    iteration_count: int
+    temperature: float
+    gamma: float
+    vx_std: float  # [m/s]
+    wz_std: float  # [rad/s]
+    vx_max: float  # [m/s]
+    vx_min: float  # [m/s]
+    wz_max: float  # [rad/s]
+    ax_max: float  # [m/s^2]
+    ax_min: float  # [m/s^2]
+    az_max: float  # [rad/s^2]
+    regenerate_noises: bool
+    shift_control_sequence: bool
+    prune_distance: float  # [m]
+    max_robot_pose_search_dist: float  # [m]
+    PathFollowCritic_cost_weight: float
+    PathFollowCritic_cost_power: int
+    PathFollowCritic_offset_from_furthest: int
+    PathFollowCritic_threshold_to_consider: float  # [m]
+    PathAngleCritic_cost_weight: float
+    PathAngleCritic_cost_power: int
+    PathAngleCritic_offset_from_furthest: int
+    PathAngleCritic_threshold_to_consider: float  # [m]
+    PathAngleCritic_max_angle_to_furthest: float  # [rad]
+    PathAngleCritic_mode: int
+    GoalCritic_cost_weight: float
+    GoalCritic_cost_power: int
+    GoalCritic_threshold_to_consider: float  # [m]
+    PathAlignCritic_enabled: bool
+    PathAlignCritic_cost_weight: float
+    PathAlignCritic_cost_power: int
+    PathAlignCritic_offset_from_furthest: int
+    PathAlignCritic_trajectory_point_step: int
+    PathAlignCritic_threshold_to_consider: float  # [m]
+    PathAlignCritic_use_path_orientations: bool
+    xy_goal_tolerance: float  # [m]
+    yaw_goal_tolerance: float  # [rad]
+    model_tau_v: float  # [s]
+    model_tau_w: float  # [s]
+    model_delay: float  # [s]
+
+
+@dataclass(frozen=True)
 class LimitsParams:
     """Parameters ``limits.*``."""
 
@@ -260,6 +361,9 @@ SECTION_TYPES = {
     'fosmc': FosmcParams,
     'hptc': HptcParams,
     'kanayama': KanayamaParams,
+    'rpp': RppParams,
+    'graceful': GracefulParams,
+    'mppi': MppiParams,
     'limits': LimitsParams,
     'dynamics': DynamicsParams,
     'perturbation': PerturbationParams,

@@ -13,7 +13,7 @@ import math
 import numpy as np
 
 from diffbot_interception.core._jit import kernel
-from diffbot_interception.core.spec import CONTROLLERS, STRATEGIES
+from diffbot_interception.core.spec import CONTROLLERS, FOLLOWERS, STRATEGIES
 
 FOSMC, HPTC, KANAYAMA = 0, 1, 2
 # layout of the packed controller vector cp
@@ -36,6 +36,10 @@ def pack_controller(cfg) -> np.ndarray:
     """
     f, h, k = cfg.fosmc, cfg.hptc, cfg.kanayama
     name = cfg.controller.name
+    if name in FOLLOWERS:
+        raise ValueError(f'controller.name={name!r} is a path follower (it follows the pose and '
+                         f'the path, not the tracking error): pack it with '
+                         f'core.followers.from_config.follower_params')
     if name == 'hptc':
         phi, gains = h.phi, h.gains
     else:

@@ -75,6 +75,9 @@ class Config:
     fosmc: ct.FosmcParams
     hptc: ct.HptcParams
     kanayama: ct.KanayamaParams
+    rpp: ct.RppParams
+    graceful: ct.GracefulParams
+    mppi: ct.MppiParams
     limits: ct.LimitsParams
     dynamics: ct.DynamicsParams
     perturbation: ct.PerturbationParams

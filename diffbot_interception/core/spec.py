@@ -68,8 +68,32 @@ def _g(name, default, desc):
     return ParamSpec(name, 'float_array', list(default), '-', desc, 0.0, 1e6, length=2, runtime=True)
 
 
+def _follower_specs(section: str, table) -> tuple:
+    """``<section>.<Nav2 name>`` rows from a follower's parameter table (core.followers)."""
+    kinds = {'float': 'float', 'int': 'int', 'bool': 'bool'}
+    out = []
+    for p in table:
+        default = bool(p.default) if p.kind == 'bool' else (int(p.default) if p.kind == 'int' else float(p.default))
+        lo = None if p.kind == 'bool' or p.lo == -math.inf else p.lo
+        hi = None if p.kind == 'bool' or p.hi == math.inf else p.hi
+        out.append(ParamSpec(f'{section}.{p.name}', kinds[p.kind], default, p.unit,
+                             f'{p.description} (Nav2 {section})', lo, hi))
+    return tuple(out)
+
+
+def _followers() -> tuple:
+    from diffbot_interception.core.followers.mppi_params import TABLE as MPPI_TABLE
+    from diffbot_interception.core.followers.tables import GRACEFUL_TABLE, RPP_TABLE
+    return (_follower_specs('rpp', RPP_TABLE) + _follower_specs('graceful', GRACEFUL_TABLE)
+            + _follower_specs('mppi', MPPI_TABLE))
+
+
 STRATEGIES = ('reference', 'line_of_sight', 'interception')
-CONTROLLERS = ('fosmc', 'hptc', 'kanayama')
+#: the trajectory-tracking laws (they see the tracking error; the strategies apply to them)
+TRACKING_LAWS = ('fosmc', 'hptc', 'kanayama')
+#: the path followers of Nav2 (issue 24; they see the pose and the path, no strategy)
+FOLLOWERS = ('rpp', 'graceful', 'mppi')
+CONTROLLERS = TRACKING_LAWS + FOLLOWERS
 TRAJECTORIES = ('circle', 'line', 'figure_eight', 'path')
 PLANT_MODELS = ('torque', 'velocity_lag')
 ANCHORS = ('world', 'robot')
@@ -179,7 +203,9 @@ SPECS: tuple[ParamSpec, ...] = (
        'virtual reference: along the current velocity, or the exact future p_r(t+T_h) of the '
        'reference source (its /reference_plan; tangent without one)'),
     # controllers
-    _s('controller.name', 'fosmc', CONTROLLERS, 'kinematic control law'),
+    _s('controller.name', 'fosmc', CONTROLLERS, 'kinematic control law (fosmc, hptc, kanayama: '
+       'tracking the reference with the strategy; rpp, graceful, mppi: Nav2\'s path followers, '
+       'no strategy)'),
     _f('fosmc.phi', 0.5, '-', 'boundary layer thickness (Table 2)', 1e-6, 1e6, runtime=True),
     _f('fosmc.lambda1', 1.0, '-', 'sliding surface weight (Table 2)', 1e-6, 1e6, runtime=True),
     _f('fosmc.lambda2', 6.0, '-', 'sliding surface weight (Table 2)', 0.0, 1e6, runtime=True),
@@ -201,6 +227,8 @@ SPECS: tuple[ParamSpec, ...] = (
     _f('kanayama.k_x', 5.0, '1/s', 'Kanayama (1990) K_x', 0.0, 1e6, runtime=True),
     _f('kanayama.k_y', 10.0, '1/m^2', 'Kanayama (1990) K_y', 0.0, 1e6, runtime=True),
     _f('kanayama.k_theta', 4.0, '1/m', 'Kanayama (1990) K_theta', 0.0, 1e6, runtime=True),
+    # Nav2's path followers (issue 24): Regulated Pure Pursuit, Graceful, MPPI; Nav2's names
+    *_followers(),
     # command limits (NaN = none, as diff_drive_controller)
     _f('limits.v_max', NAN, 'm/s', 'limit on |v_c|', 0.0, 1e6, True, runtime=True),
     _f('limits.w_max', NAN, 'rad/s', 'limit on |w_c|', 0.0, 1e6, True, runtime=True),

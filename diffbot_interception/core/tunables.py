@@ -20,10 +20,10 @@ from typing import Mapping, Optional
 from diffbot_interception.core import controllers as ctl
 from diffbot_interception.core import dynamics as dyn
 from diffbot_interception.core import transform as tf
-from diffbot_interception.core.spec import CONTROLLERS, SPEC_BY_NAME, STRATEGIES, ParamSpec
+from diffbot_interception.core.spec import CONTROLLERS, SPEC_BY_NAME, STRATEGIES, TRACKING_LAWS, ParamSpec
 
 
-def _keys(key: str, controllers=CONTROLLERS) -> Mapping[str, str]:
+def _keys(key: str, controllers=TRACKING_LAWS) -> Mapping[str, str]:
     return {c: key for c in controllers}
 
 

@@ -39,7 +39,8 @@ REJECTED, STALE, GUARDS, SATURATED, NONFINITE = EVENTS = (
 
 
 class ControllerNode(ManagedNode):  # realtime: a lifecycle node (README "With Nav2")
-    SECTIONS = ('scenario', 'strategy', 'controller', 'fosmc', 'hptc', 'kanayama', 'limits')
+    SECTIONS = ('scenario', 'strategy', 'controller', 'fosmc', 'hptc', 'kanayama', 'rpp', 'graceful',
+                'mppi', 'limits')
     LIVE = ('fosmc', 'hptc', 'kanayama', 'limits')
     HELD = {'prev': (0.0, 0.0)}   # what cleanup forgets, besides the inputs
 

@@ -7,7 +7,8 @@ import pytest
 from diffbot_interception.core import tunables
 from diffbot_interception.core.params import load_config
 from diffbot_interception.core.simulate import simulate
-from diffbot_interception.core.spec import CONTROLLERS, SPEC_BY_NAME, STRATEGIES
+from diffbot_interception.core.spec import SPEC_BY_NAME, STRATEGIES
+from diffbot_interception.core.spec import TRACKING_LAWS as CONTROLLERS  # the followers: issue 24
 from diffbot_interception.tools import tuning
 
 COMBOS = [(s, c) for s in STRATEGIES for c in CONTROLLERS]

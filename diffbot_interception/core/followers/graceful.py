@@ -42,7 +42,7 @@ import numpy as np
 
 from diffbot_interception.core._jit import kernel
 from diffbot_interception.core.angles import wrap_angle
-from diffbot_interception.core.followers.param_table import Param, pack
+from diffbot_interception.core.followers.param_table import pack
 from diffbot_interception.core.followers.path_follow import (
     FOLLOWING,
     NO_VALID_CONTROL,
@@ -52,28 +52,9 @@ from diffbot_interception.core.followers.path_follow import (
     to_robot,
     window_end,
 )
+from diffbot_interception.core.followers.tables import GRACEFUL_TABLE
 
-TABLE = (
-    Param('k_phi', 2.0, '-', 'gain of the target orientation phi', 0.0, 1e3),
-    Param('k_delta', 1.0, '-', 'gain of the steering angle delta', 0.0, 1e3),
-    Param('beta', 0.4, '-', 'speed reduction with curvature', 0.0, 1e3),
-    Param('lambda', 2.0, '-', 'exponent of |kappa| in the speed law', 0.0, 10.0),
-    Param('v_linear_min', 0.1, 'm/s', 'lowest speed while following', 0.0, 100.0),
-    Param('v_linear_max', 0.5, 'm/s', 'highest speed', 1e-6, 100.0),
-    Param('v_angular_max', 1.0, 'rad/s', 'highest angular speed', 1e-6, 100.0),
-    Param('v_angular_min_in_place', 0.25, 'rad/s', 'lowest in-place rotation speed', 0.0, 100.0),
-    Param('slowdown_radius', 1.5, 'm', 'distance to the target below which it slows', 1e-6, 100.0),
-    Param('min_lookahead', 0.25, 'm', 'nearest motion target', 0.0, 100.0),
-    Param('max_lookahead', 1.0, 'm', 'farthest motion target', 1e-3, 100.0),
-    Param('initial_rotation', True, '-', 'rotate toward the target before moving', kind='bool'),
-    Param('initial_rotation_tolerance', 0.75, 'rad', 'angle below which the initial rotation ends', 0.0, math.pi),
-    Param('prefer_final_rotation', True, '-', 'near the goal ignore its heading (rotate there)', kind='bool'),
-    Param('rotation_scaling_factor', 0.5, '-', 'in-place w = factor * angle * v_angular_max', 0.0, 10.0),
-    Param('max_robot_pose_search_dist', 1.5, 'm', 'arc length searched for the closest pose', 0.0, 1e6),
-    Param('local_extent', 1.5, 'm', 'poses farther than this are dropped (Nav2: half the local costmap)', 1e-3, 1e6),
-    Param('xy_goal_tolerance', 0.25, 'm', 'goal checker and final-rotation distance', 0.0, 100.0),
-    Param('yaw_goal_tolerance', 0.25, 'rad', 'goal checker heading tolerance', 0.0, math.pi),
-)
+TABLE = GRACEFUL_TABLE
 (K_PHI, K_DELTA, BETA, LAMBDA, V_MIN, V_MAX, W_MAX, W_MIN_IN_PLACE, SLOWDOWN_RADIUS,
  MIN_LOOKAHEAD, MAX_LOOKAHEAD, INITIAL_ROTATION, INITIAL_ROTATION_TOL, PREFER_FINAL_ROTATION,
  ROTATION_SCALING, MAX_SEARCH_DIST, LOCAL_EXTENT, XY_GOAL_TOL, YAW_GOAL_TOL) = range(len(TABLE))

@@ -44,7 +44,7 @@ import numpy as np
 
 from diffbot_interception.core._jit import kernel
 from diffbot_interception.core.angles import wrap_angle
-from diffbot_interception.core.followers.param_table import Param, pack, slots
+from diffbot_interception.core.followers.param_table import pack, slots
 from diffbot_interception.core.followers.path_follow import (
     FOLLOWING,
     NO_VALID_CONTROL,
@@ -56,31 +56,10 @@ from diffbot_interception.core.followers.path_follow import (
     to_robot,
     window_end,
 )
+from diffbot_interception.core.followers.tables import RPP_TABLE
 
 INF = math.inf
-TABLE = (
-    Param('desired_linear_vel', 0.5, 'm/s', 'cruise speed', 0.0, 100.0),
-    Param('lookahead_dist', 0.6, 'm', 'lookahead distance (fixed)', 1e-3, 100.0),
-    Param('min_lookahead_dist', 0.3, 'm', 'lower clip of the velocity-scaled lookahead', 1e-3, 100.0),
-    Param('max_lookahead_dist', 0.9, 'm', 'upper clip of the velocity-scaled lookahead', 1e-3, 100.0),
-    Param('lookahead_time', 1.5, 's', 'lookahead = |v| * lookahead_time when scaled', 0.0, 100.0),
-    Param('use_velocity_scaled_lookahead_dist', False, '-', 'scale the lookahead with |v|', kind='bool'),
-    Param('use_regulated_linear_velocity_scaling', True, '-', 'slow down on curvature', kind='bool'),
-    Param('regulated_linear_scaling_min_radius', 0.9, 'm', 'radius below which speed is scaled', 1e-6, 100.0),
-    Param('regulated_linear_scaling_min_speed', 0.25, 'm/s', 'floor of the regulated speed', 0.0, 100.0),
-    Param('approach_velocity_scaling_dist', 0.6, 'm', 'remaining path length below which it slows', 0.0, 100.0),
-    Param('min_approach_linear_velocity', 0.05, 'm/s', 'floor of the approach speed', 0.0, 100.0),
-    Param('use_fixed_curvature_lookahead', False, '-', 'curvature from its own lookahead', kind='bool'),
-    Param('curvature_lookahead_dist', 0.6, 'm', 'that lookahead distance', 1e-3, 100.0),
-    Param('use_rotate_to_heading', True, '-', 'rotate in place toward path / goal heading', kind='bool'),
-    Param('rotate_to_heading_min_angle', 0.785, 'rad', 'angle to the carrot above which it rotates', 0.0, math.pi),
-    Param('rotate_to_heading_angular_vel', 1.8, 'rad/s', 'in-place rotation speed', 0.0, 100.0),
-    Param('max_angular_accel', 3.2, 'rad/s^2', 'in-place rotation acceleration', 1e-6, 1e3),
-    Param('max_robot_pose_search_dist', 1.5, 'm', 'arc length searched for the closest pose', 0.0, 1e6),
-    Param('local_extent', 1.5, 'm', 'poses farther than this are dropped (Nav2: half the local costmap)', 1e-3, 1e6),
-    Param('xy_goal_tolerance', 0.25, 'm', 'goal checker and rotate-to-goal distance', 0.0, 100.0),
-    Param('yaw_goal_tolerance', 0.25, 'rad', 'goal checker heading tolerance', 0.0, math.pi),
-)
+TABLE = RPP_TABLE
 _S = slots(TABLE)
 (DESIRED_LINEAR_VEL, LOOKAHEAD_DIST, MIN_LOOKAHEAD_DIST, MAX_LOOKAHEAD_DIST, LOOKAHEAD_TIME,
  USE_VELOCITY_SCALED_LOOKAHEAD, USE_REGULATED_SCALING, MIN_RADIUS, MIN_SPEED, APPROACH_DIST,

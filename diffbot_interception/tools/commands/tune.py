@@ -12,7 +12,7 @@ import shlex
 import sys
 from pathlib import Path
 
-from diffbot_interception.core.spec import CONTROLLERS, STRATEGIES
+from diffbot_interception.core.spec import CONTROLLERS, STRATEGIES, TRACKING_LAWS
 from diffbot_interception.tools import tuning
 from diffbot_interception.tools.simulation import path_overrides
 
@@ -39,7 +39,7 @@ def _epilog_bounds() -> str:
     """The registry's default bounds and names, as the epilog shows them."""
     from diffbot_interception.core import tunables
     lines = ['default bounds (without --bounds):']
-    for c in CONTROLLERS:
+    for c in TRACKING_LAWS:
         items = ' '.join(f'{n}={lo:g}:{hi:g}' for n, (lo, hi) in tunables.default_bounds(c).items())
         lines.append(f'  {c + ":":<9} {items}')
     lines.append('tunable names: ' + ' '.join(tunables.NAMES) + ' (each where it acts)')
