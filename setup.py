@@ -69,6 +69,8 @@ setup(
         ('share/' + PACKAGE, ['package.xml', 'README.md']),
         ('share/' + PACKAGE + '/config', glob('config/*.yaml')),
         ('share/' + PACKAGE + '/config/foxglove', glob('config/foxglove/*.json')),
+        ('share/' + PACKAGE + '/config/paths', glob('config/paths/*.csv')),
+        ('share/' + PACKAGE + '/config/studies', glob('config/studies/*.yaml')),
     ],
     install_requires=INSTALL_REQUIRES,
     python_requires='>=3.11',

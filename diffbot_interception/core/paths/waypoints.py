@@ -247,3 +247,31 @@ def lemniscate(a: float, n: int = 400) -> np.ndarray:
     out = np.column_stack((a * np.cos(u) / den, a * np.sin(u) * np.cos(u) / den))
     out[-1] = out[0]
     return out
+
+
+def grid_path(corners, resolution: float = 0.05) -> np.ndarray:
+    """A grid planner's path ``(n, 2)`` through ``corners`` [m]: what NavFn or Smac 2D give.
+
+    Straight runs between the corners (each run along x, y or a diagonal of the grid),
+    sampled every grid cell (``resolution`` [m], Nav2's costmap default 0.05 m) and snapped
+    to the cell centres' lattice, so the path turns in place at each corner (a 45 or 90
+    degree kink) as an unsmoothed planner output does.
+    """
+    pts = np.asarray(corners, dtype=np.float64)
+    if pts.ndim != 2 or pts.shape[0] < 2 or pts.shape[1] != 2 or not np.isfinite(pts).all():
+        raise PathError('grid_path: corners must be two or more finite (x, y) rows [m]')
+    if not (resolution > 0 and math.isfinite(resolution)):
+        raise PathError(f'grid_path: resolution must be finite and > 0 [m], got {resolution}')
+    cells = np.round(pts / resolution).astype(np.int64)
+    out = [cells[0]]
+    for a, b in zip(cells[:-1], cells[1:]):
+        d = b - a
+        steps = int(max(abs(d[0]), abs(d[1])))
+        if steps == 0:
+            continue
+        if d[0] != 0 and d[1] != 0 and abs(d[0]) != abs(d[1]):
+            raise PathError(f'grid_path: the run {a * resolution} -> {b * resolution} is neither '
+                            f'along x, along y nor diagonal on the grid')
+        unit = d // steps
+        out.extend(a + unit * k for k in range(1, steps + 1))
+    return np.asarray(out, dtype=np.float64) * resolution
