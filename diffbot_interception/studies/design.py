@@ -6,6 +6,7 @@ A spec is a YAML mapping::
     combos:                               # each combination, its gains from base or config:
       - {strategy: interception, controller: fosmc}
       - {strategy: reference, controller: fosmc, config: tuned_reference.yaml}
+      - {controller: rpp}                 # a path follower: no strategy applies
     samples: 300                          # Monte Carlo draws (>= 1)
     seed: 11
     vary:                                 # any parameter of the table (core.spec.SPECS)
@@ -38,7 +39,7 @@ import yaml
 from diffbot_interception.core.combos import combo_key
 from diffbot_interception.core.errors import UsageError
 from diffbot_interception.core.params import ConfigError, check_value, config_from_flat, load_config
-from diffbot_interception.core.spec import CONTROLLERS, SPEC_BY_NAME, STRATEGIES
+from diffbot_interception.core.spec import CONTROLLERS, FOLLOWERS, SPEC_BY_NAME, STRATEGIES, TRACKING_LAWS
 
 DISTRIBUTIONS = ('uniform', 'normal', 'choice', 'grid')
 TOP_KEYS = ('base', 'combos', 'samples', 'seed', 'vary', 'set', 'design', 'chunk')
@@ -46,6 +47,8 @@ DESIGNS = ('product', 'one_at_a_time')
 DEFAULT_CHUNK = 250
 #: the derived per-sample noise seed (unless the spec sets or varies sensing.seed)
 NOISE_SEED = 'sensing.seed'
+#: a waypoints file: under ``set`` or on a grid it is found from the spec's folder first
+FILE_KEY = 'path.file'
 
 
 @dataclass(frozen=True)
@@ -168,26 +171,38 @@ def _axis(key: str, body) -> tuple:
     return dist, [_value(f'{key}.{dist}', spec, v) for v in values]
 
 
+def _combo_names(key: str, body) -> tuple:
+    """(strategy, controller) of a combo entry: a tracking law needs a strategy, a path
+    follower has none (it is run with the base config's, which it does not read)."""
+    if not isinstance(body, dict) or 'controller' not in body or \
+            set(body) - {'strategy', 'controller', 'config'}:
+        _fail(key, f'needs {{strategy, controller[, config]}} ({{controller[, config]}} for a path '
+              f'follower), got {body!r}')
+    controller = body['controller']
+    if controller not in CONTROLLERS:
+        _fail(f'{key}.controller', f'{controller!r} does not exist; allowed: {", ".join(CONTROLLERS)}')
+    if controller in FOLLOWERS:
+        if 'strategy' in body:
+            _fail(f'{key}.strategy', f'{controller} is a path follower: the strategies apply to the '
+                  f'trajectory-tracking laws ({", ".join(TRACKING_LAWS)}) only; leave it out')
+        return None, controller
+    if body.get('strategy') not in STRATEGIES:
+        _fail(f'{key}.strategy', f'{body.get("strategy")!r} does not exist; allowed: {", ".join(STRATEGIES)}')
+    return body['strategy'], controller
+
+
 def _combo(i: int, body, base_cfg, root: Path, fixed: dict) -> Combo:
     key = f'combos[{i}]'
-    if not isinstance(body, dict) or not {'strategy', 'controller'} <= set(body) or \
-            set(body) - {'strategy', 'controller', 'config'}:
-        _fail(key, f'needs {{strategy, controller[, config]}}, got {body!r}')
-    if body['strategy'] not in STRATEGIES:
-        _fail(f'{key}.strategy', f'{body["strategy"]!r} does not exist; allowed: {", ".join(STRATEGIES)}')
-    if body['controller'] not in CONTROLLERS:
-        _fail(f'{key}.controller',
-              f'{body["controller"]!r} does not exist; allowed: {", ".join(CONTROLLERS)}')
+    strategy, controller = _combo_names(key, body)
     cfg = base_cfg
     if 'config' in body:
         cfg = _load(f'{key}.config', body['config'], root)
+    strategy = strategy or cfg.strategy.name
     try:
-        cfg = cfg.update({**fixed, 'strategy.name': body['strategy'],
-                          'controller.name': body['controller']})
+        cfg = cfg.update({**fixed, 'strategy.name': strategy, 'controller.name': controller})
     except ConfigError as exc:
         _fail('set', str(exc))
-    return Combo(combo_key(body['strategy'], body['controller']), body['strategy'],
-                 body['controller'], cfg)
+    return Combo(combo_key(strategy, controller), strategy, controller, cfg)
 
 
 def _load(key: str, name, root: Path):
@@ -200,6 +215,22 @@ def _load(key: str, name, root: Path):
         return load_config(path)
     except ConfigError as exc:
         _fail(key, str(exc))
+
+
+def _file(root: Path, name):
+    """A ``path.file`` value relative to the spec's folder, as an absolute name (else as given)."""
+    if name and not Path(name).is_absolute() and (root / name).exists():
+        return str((root / name).resolve())
+    return name
+
+
+def _files_from(root: Path, values: dict) -> dict:
+    """``set`` or the grid with ``path.file`` (waypoint files) found from the spec's folder."""
+    out = dict(values)
+    if FILE_KEY in out:
+        out[FILE_KEY] = ([_file(root, v) for v in out[FILE_KEY]] if isinstance(out[FILE_KEY], list)
+                         else _file(root, out[FILE_KEY]))
+    return out
 
 
 def load_spec(path) -> StudySpec:
@@ -235,6 +266,7 @@ def load_spec(path) -> StudySpec:
         if name in fixed:
             _fail(f'vary.{name}', 'is also under set')
         (grid.__setitem__(name, values) if dist == 'grid' else random.__setitem__(name, (dist, values)))
+    fixed, grid = _files_from(path.parent, fixed), _files_from(path.parent, grid)
     combos = doc['combos']
     if not isinstance(combos, list) or not combos:
         _fail('combos', f'needs a non-empty list, got {combos!r}')

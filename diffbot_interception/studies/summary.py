@@ -8,6 +8,7 @@ whole CI lies above one half, "fails" where it lies below, and is "undecided" ot
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 from diffbot_interception.core.combos import HPTC, LOS, NAMES, REF, TVR
 from diffbot_interception.studies.stats import SUMMARY, group_rows, paired, paired_table, summarize_groups, verdict
@@ -66,9 +67,14 @@ def _num(v, digits=4) -> str:
     return f'{v:.{digits}g}'
 
 
+def _value(key: str, v) -> str:
+    if key == 'path.file':  # a waypoints file: its name says which path
+        return Path(v).stem if v else '(none)'
+    return f'{v:g}' if isinstance(v, (int, float)) else str(v)
+
+
 def _point(point: dict) -> str:
-    return ', '.join(f'{k} = {v:g}' if isinstance(v, (int, float)) else f'{k} = {v}'
-                     for k, v in point.items()) or 'all samples'
+    return ', '.join(f'{k} = {_value(k, v)}' for k, v in point.items()) or 'all samples'
 
 
 def _name(key: str) -> str:
