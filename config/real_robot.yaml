@@ -11,12 +11,16 @@
 # loop of 0.1 s, dynamics.k_v = k_w = 10 1/s, a command latency of 40 ms, plant.delay),
 # starting at rest where the circle starts:
 #   diffbot tune --config config/real_robot.yaml --strategy interception --controller fosmc \
-#       --bounds g1=0:20 g2=0:20 T_h=0.05:1.5 --seed 1
-# gave g1 = 2.025, g2 = 1.648, T_h = 1.5 (J_ITSE 0.0042, T_c 1.14 s; with a 60 ms latency
-# J 0.0062, T_c 1.22 s), retuned for the curvature-keeping saturation (limits.saturation:
-# curvature, issue 21 item 5; the former per-axis gains 2.654, 1.096 give J 0.0063 under
-# it); the paper's gains, tuned for its 4 m/s robot at 1 kHz, chatter here:
-# J 155.5, 0.38 m off the path; gains tuned without the latency chatter from 40 ms). The
+#       --bounds g1=0:2.15 g2=0:20 T_h=0.05:1.5 --seed 1
+# (g1 <= phi v_d / (lag_stop - lag_slow) = 0.5 x 0.3 / 0.07 = 2.15 keeps the time scaling's
+# bound on the command after a release, README "A held robot")
+# gave g1 = 2.15 (its bound), g2 = 2.124, T_h = 1.5 (J_ITSE 0.00077, T_c 0.28 s, with
+# the time scaling below, which the simulator applies as the robot does (issue 21 item 4);
+# on the clock, scenario.lag_slow 0: J 0.0043, T_c 1.14 s; with a 60 ms latency J 0.0011
+# scaled, 0.0071 on the clock), tuned for the curvature-keeping saturation
+# (limits.saturation: curvature); the gains tuned before the simulator scaled time, 2.025,
+# 1.648, give J 0.00084 here; the paper's gains, tuned for its 4 m/s robot at 1 kHz, chatter
+# here: J 61 scaled (70 and 0.39 m off the path on the clock). The
 # robot and dynamics values only matter to the simulated plant (bringup without
 # --no-plant); x0, y0, theta0 are the simulated robot's start, where the circle starts too.
 # For your own robot: record, identify and tune (README "On your robot"): diffbot identify
@@ -49,7 +53,7 @@
     controller: {name: fosmc}
     fosmc:
       gains:
-        interception: [2.024692666552983, 1.647885861569628]
+        interception: [2.15, 2.1241172612273744]
     limits: {v_max: 0.5, w_max: 2.0, a_max: 1.0, alpha_max: 4.0}
     dynamics: {k_v: 10.0, k_w: 10.0}
     plant: {delay: 0.04}

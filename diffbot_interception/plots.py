@@ -92,7 +92,7 @@ def series_from_sim(result, i: int, label: str) -> RunSeries:
     """
     torque = np.array(result.torque[i], dtype=np.float64)
     torque[-1] = np.nan
-    return RunSeries(label=label, t=result.t, pose=result.state[i, :, :3], ref=result.ref[:, :3],
+    return RunSeries(label=label, t=result.t, pose=result.state[i, :, :3], ref=result.reference(i)[:, :3],
                      err=result.err[i], cmd=result.cmd[i], torque=torque)
 
 

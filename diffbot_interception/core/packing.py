@@ -13,6 +13,7 @@ from diffbot_interception.core.driver import pack_driver
 from diffbot_interception.core.dynamics import pack_dynamics, pack_perturbation, pack_robot
 from diffbot_interception.core.metrics import pack_metrics
 from diffbot_interception.core.reference import build_reference, offline_anchor
+from diffbot_interception.core.time_scaling import SP_LAG_SLOW, pack_time_scaling
 from diffbot_interception.core.transform import pack_strategy
 from diffbot_interception.core.tunables import tunable
 
@@ -25,10 +26,14 @@ VECTOR_OF = {'cp': 'CP', 'sp': 'SP', 'dp': 'DP'}
 
 def config_vectors(cfg) -> dict:
     """Every packed vector of one config, ``{name: (k,)}`` (see :data:`VECTORS`), and TP
-    (:func:`.reference.build_reference`: a path from ``path.file``, anchored as configured)."""
+    (:func:`.reference.build_reference`: a path from ``path.file``, anchored as configured).
+    SP is the strategy's vector and the reference's time scaling (core.time_scaling)."""
     sc = cfg.scenario
+    sp = pack_strategy(cfg.strategy)
+    assert sp.shape[0] == SP_LAG_SLOW  # the reference's time scaling follows (core.time_scaling)
     return dict(S0=np.array([sc.x0, sc.y0, sc.theta0, 0.0, 0.0, 0.0, 0.0]),
-                TP=build_reference(cfg, anchor_pose=offline_anchor(cfg)).tp, SP=pack_strategy(cfg.strategy),
+                TP=build_reference(cfg, anchor_pose=offline_anchor(cfg)).tp,
+                SP=np.concatenate((sp, pack_time_scaling(sc))),
                 CP=pack_controller(cfg),
                 LP=pack_limits(cfg.limits), RPN=pack_robot(cfg.robot),
                 RPT=pack_robot(cfg.robot, cfg.plant.mass_scale, cfg.plant.inertia_scale),

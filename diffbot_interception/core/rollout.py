@@ -59,12 +59,15 @@ from diffbot_interception.core.metrics import (
     accumulate,
     accumulate_itse,
 )
+from diffbot_interception.core.time_scaling import SP_LAG_SLOW, SP_LAG_STOP, scaled_reference
 from diffbot_interception.core.transform import PREDICTION, STRATEGY_CODE, tracking_error, tracking_error_as
 
 ANY = -1  #: a code the runs of a batch do not share: dispatched per run and step
 DIVERGED = 1e6  # |error| [m, rad] beyond which a run is stopped and costs +inf
-#: S[i]: true plant state (7), previous command (2), held odometry (x, y, theta, v, w)
-NS = 14
+#: S[i]: true plant state (7), previous command (2), held odometry (x, y, theta, v, w),
+#: the reference's time tau [s] and rate of a time-scaled run (core.time_scaling)
+NS = 16
+S_TAU, S_RATE = 14, 15
 
 
 class Variant(NamedTuple):
@@ -73,7 +76,8 @@ class Variant(NamedTuple):
     controller, strategy, prediction, model: the shared code or ANY; sensing, delay: 1 if
     some run has non-ideal odometry / a command delay, else 0; energy, stats: 1 to
     integrate the wheel energy / every in-loop measure (0: only J_own, J_pose, guards,
-    non-finite commands and divergence, what a cost needs).
+    non-finite commands and divergence, what a cost needs); scaling: 1 if some run scales
+    the reference's time (``scenario.lag_slow`` > 0, core.time_scaling), else 0.
     """
 
     controller: int = ANY
@@ -84,6 +88,7 @@ class Variant(NamedTuple):
     model: int = ANY
     energy: int = 1
     stats: int = 1
+    scaling: int = 1
 
 
 GENERIC = Variant()  #: every dispatch at run time: the loop as it was before the variants
@@ -112,15 +117,18 @@ def variant_of(vec, record: bool, measures: str = 'all') -> Variant:
     controller = _shared(vec['CP'][:, CODE])
     if record:  # a recorded run is one to look at, not a swarm: one loop for every law
         controller = strategy = prediction = ANY  # (diffbot simulate compiles it once)
+    scaled = int((sp[:, SP_LAG_SLOW] > 0.0).any())
     return Variant(controller, strategy, prediction, int(not ideal.all()), int(delayed.any()),
-                   _shared(pp[:, P_MODEL]), int(full or record), full)
+                   _shared(pp[:, P_MODEL]), int(full or record), full, scaled)
 
 
 @kernel
-def _record(R, i, k, n_steps, s, ideal, o):
-    """Write run i's sample k (state before the step, odometry, the step's output ``o``)
-    into the record arrays ``R``."""
-    state, odom, err, thp, cmd, torque, pert, energy = R
+def _record(R, i, k, n_steps, s, ideal, o, r):
+    """Write run i's sample k (state before the step, odometry, the step's output ``o``,
+    the reference ``r`` it tracked) into the record arrays ``R``."""
+    state, odom, err, thp, cmd, torque, pert, energy, refs = R
+    for c in range(5):
+        refs[i, k, c] = r[c]
     for c in range(5):
         state[i, k, c] = s[c]
         odom[i, k, c] = s[c] if ideal else s[9 + c]
@@ -131,7 +139,7 @@ def _record(R, i, k, n_steps, s, ideal, o):
         energy[i, k, 0], energy[i, k, 1], energy[i, k, 2], energy[i, k, 3] = o[19], o[20], o[21], o[22]
 
 
-def _make_rollout(CTRL, STRAT, PRED, SENSE, DELAY, MODEL, ENERGY, STATS):  # noqa: C901, N803
+def _make_rollout(CTRL, STRAT, PRED, SENSE, DELAY, MODEL, ENERGY, STATS, SCALE):  # noqa: C901, N803
     """The loop of one :class:`Variant` (its fields as closure constants, pruned by numba)."""
     def rollout(lo, hi, S, H, tp, ref, V, n_steps, n_sub, dtc_ns, dtp_ns, rec, R, stats):
         """Simulate runs lo..hi-1, accumulating stats[i] (slots core.metrics.S_*).
@@ -159,19 +167,25 @@ def _make_rollout(CTRL, STRAT, PRED, SENSE, DELAY, MODEL, ENERGY, STATS):  # noq
                             s[9], s[10], s[11] = sensed_pose(x, y, th, k, pp)
                             s[12], s[13] = v, w
                         mx, my, mth = s[9], s[10], s[11]
+                t_r, xr, yr, thr, vr, wr = t, x_r, y_r, th_r, v_r, w_r
+                if SCALE:
+                    if sp[SP_LAG_SLOW] > 0.0:
+                        t_r, s[S_RATE], xr, yr, thr, vr, wr = scaled_reference(
+                            k, s[S_TAU], s[S_RATE], dt_c, tp, mx, my, sp[SP_LAG_SLOW], sp[SP_LAG_STOP])
+                        s[S_TAU] = t_r
                 if STRAT == ANY:
-                    x_e, y_e, th_e, th_p = tracking_error(sp, tp, t, mx, my, mth, x_r, y_r, th_r, v_r)
+                    x_e, y_e, th_e, th_p = tracking_error(sp, tp, t_r, mx, my, mth, xr, yr, thr, vr)
                 else:
-                    x_e, y_e, th_e, th_p = tracking_error_as(STRAT, PRED, sp, tp, t, mx, my, mth,
-                                                             x_r, y_r, th_r, v_r)
+                    x_e, y_e, th_e, th_p = tracking_error_as(STRAT, PRED, sp, tp, t_r, mx, my, mth,
+                                                             xr, yr, thr, vr)
                 if CTRL == FOSMC:
-                    v_c, w_c, g = fosmc(x_e, y_e, th_e, v_r, w_r, cp)
+                    v_c, w_c, g = fosmc(x_e, y_e, th_e, vr, wr, cp)
                 elif CTRL == HPTC:
-                    v_c, w_c, g = hptc(t, x_e, y_e, th_e, v_r, w_r, cp)
+                    v_c, w_c, g = hptc(t_r, x_e, y_e, th_e, vr, wr, cp)
                 elif CTRL == KANAYAMA:
-                    v_c, w_c, g = kanayama(x_e, y_e, th_e, v_r, w_r, cp)
+                    v_c, w_c, g = kanayama(x_e, y_e, th_e, vr, wr, cp)
                 else:
-                    v_c, w_c, g = control(t, x_e, y_e, th_e, v_r, w_r, cp)
+                    v_c, w_c, g = control(t_r, x_e, y_e, th_e, vr, wr, cp)
                 v_c, w_c, nf = limit_command(v_c, w_c, v_prev, w_prev, dt_c, LP[i])
                 plant = (x, y, th, v, w, p_r, p_l, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
                 if k < n_steps:
@@ -202,7 +216,8 @@ def _make_rollout(CTRL, STRAT, PRED, SENSE, DELAY, MODEL, ENERGY, STATS):  # noq
                         st[S_E1_R] += plant[13]
                         st[S_E1_L] += plant[14]
                 if rec:
-                    _record(R, i, k, n_steps, s, ideal, (x_e, y_e, th_e, th_p, v_c, w_c, g, nf) + plant)
+                    _record(R, i, k, n_steps, s, ideal, (x_e, y_e, th_e, th_p, v_c, w_c, g, nf) + plant,
+                            (xr, yr, thr, vr, wr))
                 s[0], s[1], s[2], s[3], s[4], s[5], s[6], s[7], s[8] = (
                     plant[0], plant[1], plant[2], plant[3], plant[4], plant[5], plant[6], v_c, w_c)
                 if not (abs(x_e) < DIVERGED and abs(y_e) < DIVERGED and math.isfinite(plant[2])):

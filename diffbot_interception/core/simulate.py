@@ -8,7 +8,8 @@ Shapes (n runs, N = duration / dt_control control steps, samples at t_0..t_N):
 ``t`` (N+1,), ``ref`` (N+1, 5) = (x_r, y_r, theta_r, v_r, w_r), ``state`` (n, N+1, 5) =
 (x, y, theta, v, w), ``err`` (n, N+1, 3) = (x_e, y_e, theta_e), ``theta_e_pose``
 (n, N+1), ``cmd`` (n, N+1, 2) = (v_c, w_c), ``torque`` (n, N+1, 2) = (tau_R, tau_L),
-``perturb`` (n, N+1, 2) = (dv, dw), ``odom`` (n, N+1, 5) = the odometry the loop saw
+``perturb`` (n, N+1, 2) = (dv, dw), ``run_ref`` (n, N+1, 5) = the reference each run
+tracked (``ref`` unless its time is scaled), ``odom`` (n, N+1, 5) = the odometry the loop saw
 (noisy, held: core.driver), ``energy`` (n, N+1, 4) = interval k's integrals of tau^2 dt
 (R, L) and |tau omega| dt (R, L).  The state is the true one.
 """
@@ -87,6 +88,16 @@ class SimResult:
     stats: np.ndarray
     dtc_ns: int
     measures: str = 'all'
+    #: (n, N+1, 5) recorded: the reference each run tracked (its own under time scaling)
+    run_ref: np.ndarray | None = None
+
+    def reference(self, i: int = 0) -> np.ndarray:
+        """The reference (N+1, 5) run ``i`` tracked: ``ref``, or under time scaling
+        (``scenario.lag_slow`` > 0, core.time_scaling) its own, p_r(tau_k) with the twist
+        times the rate."""
+        if self.run_ref is None or self.run_ref.shape[1] != self.ref.shape[0]:
+            return self.ref
+        return self.run_ref[i]
 
     def value(self, name: str, i: int = 0) -> float:
         """The value tunable ``name`` had in run ``i`` (from the packed vectors)."""
@@ -107,7 +118,8 @@ def batch_arguments(vec, timing, record) -> tuple:
     n_steps, n_sub, dtc, dtp = timing.n_steps, timing.n_sub, timing.dtc_ns, timing.dtp_ns
     m = n_steps + 1 if record else 1
     R = (np.zeros((n, m, 5)), np.zeros((n, m, 5)), np.zeros((n, m, 3)), np.zeros((n, m)),
-         np.zeros((n, m, 2)), np.zeros((n, m, 2)), np.zeros((n, m, 2)), np.zeros((n, m, 4)))
+         np.zeros((n, m, 2)), np.zeros((n, m, 2)), np.zeros((n, m, 2)), np.zeros((n, m, 4)),
+         np.zeros((n, m, 5)))
     stats = np.zeros((n, N_STATS))
     init_stats(stats)
     S = np.zeros((n, NS))
@@ -140,12 +152,12 @@ def simulate_vectors(vec, timing, record=True, names=(), X=None, threads=None,
     bad_row = ~np.isfinite(vec['CP']).all(axis=1) | ~np.isfinite(vec['SP']).all(axis=1)
     n = vec['CP'].shape[0]
     X = np.zeros((n, 0)) if X is None else np.atleast_2d(np.asarray(X, dtype=np.float64))
-    state, odom, err, thp, cmd, torque, pert, energy = R
+    state, odom, err, thp, cmd, torque, pert, energy, refs = R
     return SimResult(t, ref if record else ref[:1], state, odom, err, thp, cmd, torque, pert,
                      energy, stats[:, J_OWN], stats[:, J_POSE], stats[:, GUARDS].astype(int),
                      stats[:, NONFINITE].astype(int), (stats[:, DIVERGED_FLAG] > 0) | bad_row,
                      n_valid=stats[:, N_VALID].astype(int), names=tuple(names), X=X,
-                     vectors=vec, stats=stats, dtc_ns=dtc, measures=measures)
+                     vectors=vec, stats=stats, dtc_ns=dtc, measures=measures, run_ref=refs)
 
 
 def simulate(cfg, names=(), X=None, record=True) -> SimResult:

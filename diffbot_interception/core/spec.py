@@ -150,9 +150,9 @@ SPECS: tuple[ParamSpec, ...] = (
     _f('scenario.duration', 10.0, 's', 'simulated time T (also the ITSE horizon)', 1e-3, 1e5),
     _f('scenario.dt_control', 0.001, 's', 'control period (multiple of dt_plant)', 1e-4, 1.0),
     _f('scenario.dt_plant', 0.001, 's', 'plant integration step', 1e-5, 0.1),
-    _f('scenario.lag_slow', 0.0, 'm', 'realtime time scaling: the reference slows once it leads the robot '
+    _f('scenario.lag_slow', 0.0, 'm', 'time scaling: the reference slows once it leads the robot '
        'along its heading by more than this (0: off, the reference runs on the clock)', 0.0, 100.0),
-    _f('scenario.lag_stop', 0.1, 'm', 'realtime time scaling: the reference waits while it leads the robot '
+    _f('scenario.lag_stop', 0.1, 'm', 'time scaling: the reference waits while it leads the robot '
        'by this much (more than scenario.lag_slow)', 1e-6, 100.0),
     # a path as the reference (issue 11): core.path times it
     ParamSpec('path.topic', 'str', 'plan', '-', 'nav_msgs/Path topic (latched or not), when path.file is empty'),

@@ -26,22 +26,45 @@ exceed the nominal speed by more than that gain times l_s.  A projection of the 
 the path (time = the nearest point's) was not chosen: a closed curve has several nearest
 points, and the robot's noise would move the reference backwards.
 
-Realtime only: the offline simulator and lockstep run the reference on the clock
-(``lag_slow`` 0 there keeps the paper's numbers; a lockstep run ignores it with a warning).
+Realtime runs the rule on the wall clock (:class:`TimeScaling`: the shift in ns, the rate
+from the latest odometry at each publish tick).  The offline simulator and lockstep run it
+per control step k with the step's odometry (:func:`scaled_reference`, one kernel for both):
+
+.. math:: \\tau_0 = 0, \\quad \\tau_k = \\tau_{k-1} + r_{k-1}\\,\\Delta t, \\quad
+          r_k = r(\\ell(\\hat p_k, p_r(\\tau_k)))
+
+and the reference of step k is p_r(tau_k) with its twist times r_k.  ``lag_slow`` 0 (the
+paper's scenario) compiles the rule out of the simulator: its numbers do not change.
 """
 import math
+
+import numpy as np
+
+from diffbot_interception.core._jit import kernel
+from diffbot_interception.core.trajectories import reference_state
+
+#: slots of the time-scaling parameters in the simulator's strategy vector SP, after
+#: core.transform's four (core.packing appends :func:`pack_time_scaling`)
+SP_LAG_SLOW, SP_LAG_STOP = 4, 5
 
 #: [ns] least move of the epoch that republishes the plan, and [ns] the least time between
 #: two such republishes while the rate is below one (the final epoch is always published)
 PLAN_SHIFT_NS, PLAN_EVERY_NS = 1_000_000, 100_000_000
 
 
+def pack_time_scaling(scenario) -> np.ndarray:
+    """[lag_slow, lag_stop] [m] of ``cfg.scenario`` (the SP slots above)."""
+    return np.array([scenario.lag_slow, scenario.lag_stop], dtype=np.float64)
+
+
+@kernel
 def along_lag(x, y, x_r, y_r, th_r) -> float:
     """How far [m] the reference at (x_r, y_r) heading th_r leads the robot at (x, y)
     along its heading (negative: the robot is ahead)."""
     return (x_r - x) * math.cos(th_r) + (y_r - y) * math.sin(th_r)
 
 
+@kernel
 def progress_rate(lag, lag_slow, lag_stop) -> float:
     """The rate r in [0, 1] of the reference's time at lead ``lag`` [m] (module docstring)."""
     if lag <= lag_slow:
@@ -49,6 +72,18 @@ def progress_rate(lag, lag_slow, lag_stop) -> float:
     if lag >= lag_stop:
         return 0.0
     return 1.0 - (lag - lag_slow) / (lag_stop - lag_slow)
+
+
+@kernel
+def scaled_reference(k, tau, rate, dt, tp, x, y, lag_slow, lag_stop):
+    """Control step k of the offline rule (module docstring): from the previous step's
+    (tau [s], rate) and the step's odometry position (x, y) [m], the step's
+    (tau_k [s], r_k, x_r [m], y_r [m], theta_r [rad], v_r [m/s], w_r [rad/s]), the twist
+    times r_k; dt [s] the control period, tp the trajectory (core.trajectories)."""
+    tau = tau + rate * dt if k > 0 else 0.0
+    ref = reference_state(tp, tau)
+    r = progress_rate(along_lag(x, y, ref[0], ref[1], ref[2]), lag_slow, lag_stop)
+    return tau, r, ref[0], ref[1], ref[2], ref[3] * r, ref[4] * r
 
 
 class TimeScaling:

@@ -17,7 +17,9 @@ plant ends it, at a step the simulator agrees on), or, standing, idles (:mod:`.n
 realtime, ``scenario.lag_slow`` > 0: the reference's time is scaled by the robot's lag
 (:mod:`..core.time_scaling`), the plan latched again with its moved epoch.
 lockstep: on each /clock tick the reference of that step and, ahead of need, of the next
-(:class:`.lockstep_steps.TickSchedule`).  realtime: a wall timer at ``ros.odom_rate``.
+(:class:`.lockstep_steps.TickSchedule`); with ``scenario.lag_slow`` > 0 each step's on its
+/odom instead, scaled as the simulator does (:mod:`.lockstep_scaling`).  realtime: a wall
+timer at ``ros.odom_rate``.
 """
 from nav_msgs.msg import Odometry, Path
 from rosgraph_msgs.msg import Clock as ClockMsg
@@ -29,6 +31,7 @@ from diffbot_interception.core.reference import build_reference, offline_anchor
 from diffbot_interception.core.timebase import ns, seconds
 from diffbot_interception.core.trajectories import goal_reached, reference_end, reference_state
 from diffbot_interception.nodes.inputs import all_finite
+from diffbot_interception.nodes.lockstep_scaling import LockstepScaling
 from diffbot_interception.nodes.lockstep_steps import TickSchedule
 from diffbot_interception.nodes.managed import ManagedNode
 from diffbot_interception.nodes.navigations import Standing
@@ -52,6 +55,7 @@ class ReferenceNode(ManagedNode):  # realtime: a lifecycle node (README "With Na
         self.ref, self.odom = None, None
         self.time = ReferenceTime(self, self.t0_ns, self.lockstep)  # epoch, realtime time scaling
         self.ticks = TickSchedule(ns(sc.dt_control))  # lockstep: what each /clock tick publishes
+        self.stepped = LockstepScaling(sc) if self.lockstep and sc.lag_slow > 0 else None
         self.pub = self.publisher(Odometry, 'reference', DATA_QOS)
         self.path_pub = self.publisher(Path, 'reference_path', LATCHED_QOS)
         self.plan_pub = self.publisher(Float64MultiArray, 'reference_plan', LATCHED_QOS)
@@ -68,8 +72,8 @@ class ReferenceNode(ManagedNode):  # realtime: a lifecycle node (README "With Na
         # standing (README "Standing controller"): a goal reached or ended idles until the next plan
         standing = cfg.navigation.standing and self.from_topic and not self.lockstep
         self.standing = Standing(self) if standing else None
-        if self.from_topic or (not self.lockstep and (sc.anchor == 'robot' or sc.trajectory == 'path'
-                                                       or self.time.scaled)):
+        if self.from_topic or self.stepped or (not self.lockstep and (
+                sc.anchor == 'robot' or sc.trajectory == 'path' or self.time.scaled)):
             self.subscription(Odometry, 'odom', self._on_odom, DATA_QOS)
         if not self.from_topic:  # realtime anchored at the robot: built once /odom is in
             try:
@@ -90,6 +94,8 @@ class ReferenceNode(ManagedNode):  # realtime: a lifecycle node (README "With Na
         messages, if prepared already, ``plan`` with epoch ``plan_epoch``), log what was done."""
         self.ref = ref
         self.time.scaling.restart()
+        if self.stepped:
+            self.stepped.restart()
         epoch = self.time.plan_epoch() if plan is None else plan_epoch
         self.plan_pub.publish(plan or plan_message(ref.tp, epoch))
         self.time.latched(epoch)  # a scaling that moved since: latched again at the next tick
@@ -106,11 +112,14 @@ class ReferenceNode(ManagedNode):  # realtime: a lifecycle node (README "With Na
         pose = pose_twist(msg)[:3]
         if all_finite(*pose):
             self.odom = (stamp_ns(msg.header.stamp), pose)
+            if self.stepped:
+                self._answer_step()
 
     def _on_path(self, points) -> None:
         """A new path's waypoints (n, 2) [m] (:class:`.reference_paths.PlannerPaths`): replan."""
         now = self.ticks.now_ns() if self.lockstep else self.get_clock().now().nanoseconds
-        t_now = max(0.0, self.time.of(now)) if not self.lockstep else seconds(now)
+        t_now = max(0.0, self.time.of(now)) if not self.lockstep else (
+            self.stepped.tau if self.stepped and self.stepped.step >= 0 else seconds(now))
         robot_xy = None if self.odom is None else self.odom[1][:2]
         job = (points, t_now, robot_xy, self.time.plan_epoch(), self.time.elapsed(now))
         if self.replanner is not None:  # realtime: prepared off the control path (.replanner)
@@ -130,13 +139,18 @@ class ReferenceNode(ManagedNode):  # realtime: a lifecycle node (README "With Na
         self._follow(ref, plan, path, plan_epoch)
         if self.standing:
             self.standing.log.plan(elapsed, poses)
-        if self.ticks.pending_ns is not None:  # lockstep: the tick that waited for a reference
+        if self.stepped:  # lockstep, scaled: the step whose odometry waited for a reference
+            self._answer_step()
+        elif self.ticks.pending_ns is not None:  # lockstep: the tick that waited for a reference
             self._on_clock_ns(self.ticks.pending_ns)
 
     def _on_clock(self, msg: ClockMsg) -> None:
         self._on_clock_ns(stamp_ns(msg.clock))
 
     def _on_clock_ns(self, t_ns: int) -> None:
+        if self.stepped:  # each step is answered on its /odom (:mod:`.lockstep_scaling`)
+            self.ticks.sent_ns = max(self.ticks.sent_ns, t_ns)
+            return
         for stamp in self.ticks.stamps(t_ns, ready=self.ref is not None):
             self.publish(stamp)
 
@@ -167,9 +181,26 @@ class ReferenceNode(ManagedNode):  # realtime: a lifecycle node (README "With Na
         return self.odom is not None and goal_reached(end, self.time.of(now), *self.odom[1][:2],
                                                       self.cfg.path.goal_tolerance)
 
+    def _answer_step(self) -> None:
+        """lockstep, scaled: the reference of the latest /odom's step, the plan moved with it."""
+        if self.ref is None or self.odom is None:
+            return
+        t_ns, pose = self.odom
+        state = self.stepped.answer(t_ns, pose[:2], self.ref.tp)
+        if state is None:
+            return
+        scaling = self.time.scaling
+        scaling.shift_ns, scaling.rate = self.stepped.shift_ns(t_ns, self.time.epoch_ns), self.stepped.rate
+        if scaling.replan_due(t_ns):
+            self.plan_pub.publish(plan_message(self.ref.tp, self.time.plan_epoch()))
+        self.send(t_ns, *state)
+
     def publish(self, t_ns: int) -> None:
         x, y, th, v, w, _, _ = reference_state(self.ref.tp, self.time.of(t_ns))
-        v, w = self.time.twist(v, w)
+        self.send(t_ns, x, y, th, *self.time.twist(v, w))
+
+    def send(self, t_ns: int, x, y, th, v, w) -> None:
+        """/reference of stamp ``t_ns`` [ns] (a non-finite one is refused with an error)."""
         if not all_finite(x, y, th, v, w):
             self.get_logger().error('non-finite reference not published', throttle_duration_sec=2.0)
             return

@@ -2,7 +2,8 @@
 
 :class:`ReferenceTime` owns the stamp [ns] of the reference's t = 0 (``epoch_ns``) and the
 :class:`..core.time_scaling.TimeScaling` of a realtime run with ``scenario.lag_slow`` > 0
-(off in lockstep, which says so once: the simulator runs the reference on the clock).
+(lockstep scales each step as the simulator does, :mod:`.lockstep_scaling`, and sets the
+shift here for the plan's epoch).
 ``of(t_ns)`` is the reference's (warped) time at a stamp, what its pose, the replans and
 the goal are evaluated at; ``elapsed(t_ns)`` the clock's, what navigations are logged in;
 ``plan_epoch()`` the epoch the latched /reference_plan carries, moved by the scaling, so
@@ -19,10 +20,8 @@ class ReferenceTime:
     def __init__(self, node, epoch_ns: int, lockstep: bool):
         sc = node.cfg.scenario
         self.epoch_ns = epoch_ns
+        # lockstep scales per step (:mod:`.lockstep_scaling`) and only moves the plan's epoch here
         self.scaling = TimeScaling(0.0 if lockstep else sc.lag_slow, sc.lag_stop)
-        if sc.lag_slow > 0 and lockstep:
-            node.get_logger().warn('scenario.lag_slow ignored in lockstep (the simulator runs the '
-                                   'reference on the clock)')
 
     @property
     def scaled(self) -> bool:

@@ -18,11 +18,11 @@ def stamp_of(msg) -> int:
     return msg.header.stamp.sec * 10**9 + msg.header.stamp.nanosec
 
 
-def odom_states(bag) -> tuple[np.ndarray, np.ndarray]:
-    """Stamps (n,) [ns] and states (n, 5) (x, y, theta, v, w) of ``bag``'s /odom, the
-    first message of each stamp."""
+def odom_states(bag, topic: str = '/odom') -> tuple[np.ndarray, np.ndarray]:
+    """Stamps (n,) [ns] and states (n, 5) (x, y, theta, v, w) of ``bag``'s /odom (or another
+    nav_msgs/Odometry ``topic``: /reference), the first message of each stamp."""
     rows = {}
-    for m in read_ros2_messages(str(bag / 'bag_0.mcap'), topics=['/odom']):
+    for m in read_ros2_messages(str(bag / 'bag_0.mcap'), topics=[topic]):
         msg = m.ros_msg
         p, tw = msg.pose.pose, msg.twist.twist
         rows.setdefault(stamp_of(msg), (p.position.x, p.position.y, yaw(p.orientation),

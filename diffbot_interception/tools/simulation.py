@@ -52,7 +52,7 @@ def simulate_combo(cfg, strategy, controller, config_path):
                         cfg, res.guard_activations[0], res.nonfinite[0],
                         wheel_energy(*res.energy[0, :n].sum(axis=0), cfg.plant.model),
                         path_distance=distance,
-                        stop_time=math.inf if end is None else final_stop_time(res.t[:n], res.ref[:n, 3]))
+                        stop_time=math.inf if end is None else final_stop_time(res.t[:n], res.reference(0)[:n, 3]))
     entry.update(source='simulate', label=f'{strategy}+{controller}', config=str(config_path),
                  gains=gains_used(res, controller), diverged=bool(res.diverged[0]),
                  T_h=cfg.strategy.horizon if strategy == 'interception' else None)

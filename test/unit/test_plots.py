@@ -91,6 +91,10 @@ def test_series_from_sim_shapes():
         err = np.zeros((2, 5, 3))
         cmd = np.zeros((2, 5, 2))
         torque = np.ones((2, 5, 2))
+
+        @staticmethod
+        def reference(i):  # the reference run i tracked (SimResult.reference)
+            return Fake.ref
     s = series_from_sim(Fake, 1, 'run 1')
     assert s.pose.shape == (5, 3) and s.ref.shape == (5, 3) and s.torque.shape == (5, 2)
     assert np.isnan(s.torque[-1]).all() and (s.torque[:-1] == 1).all()
