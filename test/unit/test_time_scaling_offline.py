@@ -1,7 +1,6 @@
 """The offline simulator's time scaling (issue 21 item 4): the rule of core.time_scaling per
 control step, cross-checked in Python from the run's own odometry; a robot that cannot keep
 up is waited for; the clock's runs (lag_slow 0, the paper) are untouched."""
-import math
 
 import numpy as np
 import pytest
