@@ -56,7 +56,7 @@ class CommandClock:
             self.stale_since = now
         if now - self.stale_since > limit:
             return  # silent until fresh inputs return: another source may drive
-        if node.inputs.latest('error') is not None:
+        if node.inputs.latest(node.inputs.trigger) is not None:
             node.get_logger().warn(f'inputs older than {ros.input_timeout} s: zero '
                                    f'command (for at most {limit:g} s)',
                                    throttle_duration_sec=WARN_PERIOD)

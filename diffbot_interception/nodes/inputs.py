@@ -133,7 +133,8 @@ class InputPolicy:
     node : ConfiguredNode
         Its ``cfg.ros`` gives the mode, ``input_timeout`` and ``stamp_tolerance``.
     kinds : tuple of str
-        The two inputs in pairing order; samples hand their values in this order.
+        The two inputs in pairing order; samples hand their values in this order.  One
+        input (a path follower's /odom): lockstep hands each on as it comes.
     trigger : str
         realtime: the kind whose arrival makes a sample (the other is its latest).
     on_sample : callable
@@ -156,6 +157,9 @@ class InputPolicy:
         """Take one input.  lockstep: a sample once both of a stamp are in (returns None);
         realtime: KEPT, REFUSED, STALE (the trigger came while another input is older
         than ros.input_timeout: no sample) or SAMPLE."""
+        if self.lockstep and len(self.kinds) == 1:  # one input (a path follower's /odom)
+            self.on_sample(t_ns, (values,))
+            return None
         if self.lockstep:
             pair = self.pairs.offer(self.kinds.index(kind), t_ns, values)
             if pair is not None:

@@ -37,7 +37,8 @@ REJECTED, TIMEOUTS, RESENT = EVENTS = ('non-finite /cmd_vel', 'cmd_vel timeouts 
 
 
 class PlantNode(ConfiguredNode):
-    SECTIONS = ('robot', 'plant', 'sensing', 'scenario', 'path', 'dynamics', 'perturbation')
+    SECTIONS = ('robot', 'plant', 'sensing', 'scenario', 'path', 'dynamics', 'perturbation',
+                'controller')  # controller.name: who listens at the start gate
     LIVE = ('dynamics',)
 
     def __init__(self, node_name: str = 'plant', **kwargs):

@@ -12,10 +12,14 @@ from __future__ import annotations
 import time
 
 from diffbot_interception.contract import START_GATE
+from diffbot_interception.core.spec import FOLLOWERS
 
 #: subscribers the graph's own nodes have on each topic
 GRAPH_SUBSCRIBERS = {'odom': 1, 'clock': 1, 'reference': 2, 'tracking_error': 1, 'cmd_vel': 1,
                      'wheel_states': 0, 'perturbation': 0, 'markers': 0}
+#: the same with a path follower as the controller (``controller.name``: rpp, graceful,
+#: mppi): it hears /odom (beside the error transform) and neither /reference nor /tracking_error
+FOLLOWER_SUBSCRIBERS = dict(GRAPH_SUBSCRIBERS, odom=2, reference=1, tracking_error=0)
 START_WAIT, SETTLE = START_GATE, 0.3  # [s] (the stall watch allows for the gate)
 
 
@@ -24,7 +28,8 @@ class StartGate:
 
     def __init__(self, node, with_tf: bool):
         self.node, self.extra = node, node.cfg.ros.wait_for_subscribers
-        self.gate = dict(GRAPH_SUBSCRIBERS, **({'tf': 0} if with_tf else {}))
+        graph = FOLLOWER_SUBSCRIBERS if node.cfg.controller.name in FOLLOWERS else GRAPH_SUBSCRIBERS
+        self.gate = dict(graph, **({'tf': 0} if with_tf else {}))
         self.ready_at, self.created_at = None, time.monotonic()
 
     def missing(self) -> list:

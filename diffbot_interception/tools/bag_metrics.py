@@ -19,6 +19,7 @@ import numpy as np
 from diffbot_interception.core.controllers import control, pack_controller
 from diffbot_interception.core.metrics import energy_of_samples, final_stop_time, run_metrics
 from diffbot_interception.core.paths.timed import path_error
+from diffbot_interception.core.spec import FOLLOWERS
 from diffbot_interception.core.timebase import ns, scenario_start_ns, seconds
 from diffbot_interception.core.trajectories import PATH_START, goal_step, reference_end, unicycle_arc
 from diffbot_interception.core.transform import PREDICTION, TANGENT, pack_strategy, tracking_error, wrap_angle
@@ -145,7 +146,10 @@ def align(series, cfg) -> dict:
 
 
 def guard_count(a, cfg) -> int:
-    """Singularity-guard activations of the config's law on the recorded errors."""
+    """Singularity-guard activations of the config's law on the recorded errors (a path
+    follower has no guard: 0)."""
+    if cfg.controller.name in FOLLOWERS:
+        return 0
     cp = pack_controller(cfg)
     return int(sum(control(t, *e, r[3], r[4], cp)[2] for t, e, r in
                    zip(a['t'][:-1], a['err'][:-1], a['ref'][:-1])))

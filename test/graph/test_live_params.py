@@ -61,8 +61,8 @@ def _sample(node, t_ns, err=(0.3, -0.2, 0.1), twist=(4.0, 1.0)):
     sent = []
     node.publish = lambda stamp, v, w: sent.append((stamp, v, w))
     e, r = lockstep_sample(t_ns, err, twist)
-    node._on_reference(r)
-    node._on_error(e)
+    node.law._on_reference(r)
+    node.law._on_error(e)
     assert len(sent) == 1 and sent[0][0] == t_ns
     return sent[0][1:]
 
