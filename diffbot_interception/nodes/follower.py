@@ -18,7 +18,8 @@ refused, the stale-input watchdog; lockstep, each step's stamp answered once fro
 step's /odom, a non-finite one with zero).  GOAL_REACHED and NO_VALID_CONTROL give zero
 (through the limits, so the robot brakes as it would from a law's zero).  The follower's
 status (following, rotating, goal reached, no valid control) is logged when it changes and
-shown on /diagnostics (``follower status``, and a WARN count of no-valid-control commands).
+shown on /diagnostics (``follower status``, and a WARN count of no-valid-control commands); a
+managed node's cleanup restarts the follower on its path.
 MPPI: :data:`..core.followers.follower.MPPI_SEED`, the control period the time since the last
 command (lockstep: ``scenario.dt_control``).
 """
@@ -50,7 +51,7 @@ class FollowerInput:
         load_plan_path()  # us on /odom (its lockstep start gate waits for that subscriber)
         node.subscription(Odometry, 'odom', self._on_odom, input_qos(cfg.ros.mode == 'lockstep'),
                           qos_overriding_options=qos_overrides())
-        self.inputs = InputPolicy(node, ('odom',), 'odom', on_sample)
+        self.inputs = OdomInput(self, node, ('odom',), 'odom', on_sample)
         node.get_logger().info(f'path follower {self.law.name}: /odom and /reference_plan in, '
                                f'no strategy (strategy.* unused)')
 
@@ -75,7 +76,17 @@ class FollowerInput:
 
     @property
     def ready(self) -> bool:
+        """True once there is a path (before it: no command, said in the log)."""
+        if self.law.path is None:
+            self.node.get_logger().warn('no path yet (waiting for /reference_plan): no command',
+                                        throttle_duration_sec=WARN_PERIOD)
         return self.law.path is not None
+
+    def restart(self) -> None:
+        """The follower from a fresh state on its path (a managed node's cleanup)."""
+        if self.law.path is not None:
+            self.law.set_path(self.law.path)
+        self.status = None
 
     def command(self, t_ns, sample, prev, dt, lp) -> tuple:
         """(v [m/s], w [rad/s], guarded (False), nonfinite, saturated), as
@@ -101,6 +112,20 @@ class FollowerInput:
 
     def values(self) -> dict:
         """/diagnostics values: the status and the path's size."""
-        return {'follower status': STATUS.get(self.status, 'waiting for /reference_plan'),
+        waiting = 'waiting for /reference_plan' if self.law.path is None else 'waiting for /odom'
+        return {'follower status': STATUS.get(self.status, waiting),
                 'path poses': 0 if self.law.path is None else self.law.path.shape[0]}
 
+
+
+class OdomInput(InputPolicy):
+    """The follower's one input, /odom; forgetting it (cleanup, :mod:`.managed`) also
+    restarts the follower on its path (the robot may be elsewhere when it is activated again)."""
+
+    def __init__(self, follower: FollowerInput, *args):
+        super().__init__(*args)
+        self.follower = follower
+
+    def clear(self) -> None:
+        super().clear()
+        self.follower.restart()
