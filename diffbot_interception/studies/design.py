@@ -18,6 +18,7 @@ A spec is a YAML mapping::
     design: product                       # grid points: the product of the grid axes, or
                                           # one_at_a_time (each axis alone, the others at base)
     chunk: 250                            # runs per chunk (resume granularity; optional)
+    report: {...}                         # the measures reported and compared (.compare)
 
 Every error is a :class:`~diffbot_interception.core.errors.UsageError` of one line
 naming the key.  Draws are a function of (seed, sample index) only, so every
@@ -26,6 +27,7 @@ design) and a sample's values do not depend on chunking, order or machine.
 """
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import itertools
 import json
@@ -42,7 +44,7 @@ from diffbot_interception.core.params import ConfigError, check_value, config_fr
 from diffbot_interception.core.spec import CONTROLLERS, FOLLOWERS, SPEC_BY_NAME, STRATEGIES, TRACKING_LAWS
 
 DISTRIBUTIONS = ('uniform', 'normal', 'choice', 'grid')
-TOP_KEYS = ('base', 'combos', 'samples', 'seed', 'vary', 'set', 'design', 'chunk')
+TOP_KEYS = ('base', 'combos', 'samples', 'seed', 'vary', 'set', 'design', 'chunk', 'report')
 DESIGNS = ('product', 'one_at_a_time')
 DEFAULT_CHUNK = 250
 #: the derived per-sample noise seed (unless the spec sets or varies sensing.seed)
@@ -83,6 +85,7 @@ class StudySpec:
     chunk: int
     doc: dict         # the spec as read, for study.json and the resume check
     design: str = 'product'
+    report: dict = dataclasses.field(default_factory=dict)  # checked ``report`` (.compare)
 
     @property
     def grid_points(self) -> list:
@@ -277,7 +280,11 @@ def load_spec(path) -> StudySpec:
     design = doc.get('design', 'product')
     if design not in DESIGNS:
         _fail('design', f'{design!r}; allowed: {", ".join(DESIGNS)}')
-    spec = StudySpec(path, built, samples, seed, random, grid, fixed, chunk, doc, design)
+    from diffbot_interception.studies.compare import check_report
+    from diffbot_interception.studies.run import MEASURES
+    from diffbot_interception.studies.stats import DERIVED
+    report = check_report(doc.get('report'), [c.key for c in built], list(MEASURES) + list(DERIVED))
+    spec = StudySpec(path, built, samples, seed, random, grid, fixed, chunk, doc, design, report)
     _check_one_sample(spec)
     return spec
 

@@ -20,6 +20,8 @@ SUMMARY = (('J_itse_pose', '-', 'J_ITSE with theta_r - theta (equal terms)'),
            ('peak_during_position', 'm', 'peak max(|x_e|, |y_e|) during the perturbation window'),
            ('w_total_variation', 'rad/s', 'total variation of w_c (oscillation)'))
 BOOTSTRAP = 1000
+#: columns computed from others (:func:`derived`)
+DERIVED = ('peak_during_position',)
 
 
 def derived(row: dict) -> dict:
@@ -103,8 +105,9 @@ def group_rows(rows: list) -> dict:
     return out
 
 
-def summarize_groups(spec, rows: list) -> list:
-    """One entry per combo and grid point: n, n_diverged and :data:`SUMMARY` distributions."""
+def summarize_groups(spec, rows: list, measures=SUMMARY) -> list:
+    """One entry per combo and grid point: n, n_diverged and the distributions of
+    ``measures`` ((column, unit, meaning), default :data:`SUMMARY`)."""
     rng = np.random.default_rng([spec.seed, 7])
     groups = group_rows(rows)
     out = []
@@ -113,7 +116,7 @@ def summarize_groups(spec, rows: list) -> list:
             members = list(groups.get((g, combo.key), {}).values())
             ok = [r for r in members if not r['diverged']]
             stats = {}
-            for name, unit, _ in SUMMARY:
+            for name, unit, _ in measures:
                 vals = [derived(r)[name] if name == 'peak_during_position' else r[name] for r in ok]
                 stats[name] = {**describe(vals, rng), 'unit': unit}
             out.append({'grid_point': g, 'grid': point, 'combo': combo.key, 'n': len(members),

@@ -11,6 +11,7 @@ import math
 from pathlib import Path
 
 from diffbot_interception.core.combos import HPTC, LOS, NAMES, REF, TVR
+from diffbot_interception.studies.compare import compare, compare_markdown, unit
 from diffbot_interception.studies.stats import SUMMARY, group_rows, paired, paired_table, summarize_groups, verdict
 
 #: (id, text, metric, higher is the claim, the claimed combo, the combos it is compared with)
@@ -48,14 +49,23 @@ def judge_claims(spec, rows: list) -> list:
     return out
 
 
+def measures(spec) -> tuple:
+    """(column, unit, meaning) of the distributions reported: ``report.measures`` or SUMMARY."""
+    names = spec.report.get('measures')
+    meaning = {m: text for m, _, text in SUMMARY}
+    return tuple((m, unit(m), meaning.get(m, m)) for m in names) if names else SUMMARY
+
+
 def build_summary(spec, rows: list, timing: dict) -> dict:
     """The summary.json document."""
+    pairs = tuple(spec.report.get('paired', ('J_itse_pose', 'J_itse_own', 'T_c')))
     return {'spec': str(spec.path), 'digest': spec.digest(), 'samples': spec.samples,
             'seed': spec.seed, 'combos': [c.key for c in spec.combos],
             'random': {k: {d: v} for k, (d, v) in spec.random.items()}, 'grid': spec.grid,
-            'fixed': spec.fixed, 'rows': len(rows), 'groups': summarize_groups(spec, rows),
-            'paired': paired_table(spec, rows), 'claims': judge_claims(spec, rows),
-            'timing': timing,
+            'fixed': spec.fixed, 'rows': len(rows), 'measures': [list(m) for m in measures(spec)],
+            'groups': summarize_groups(spec, rows, measures(spec)),
+            'paired': paired_table(spec, rows, pairs), 'claims': judge_claims(spec, rows),
+            'compare': compare(spec, rows), 'timing': timing,
             'notes': {'ci95': 'bootstrap (1000 resamples, percentile) CI of the mean; paired '
                       'fractions: Wilson score CI', 'diverged': 'left out of distributions, '
                       'lose every paired comparison'}}
@@ -82,18 +92,19 @@ def _name(key: str) -> str:
 
 
 def _groups_md(summary: dict) -> list:
+    shown = [tuple(m) for m in summary.get('measures', SUMMARY)][:4]
     head = ('| combo | n | diverged | ' + ' | '.join(f'{m} [{u}] mean (95 % CI); q50'
-                                                    for m, u, _ in SUMMARY[:4]) + ' |')
+                                                    for m, u, _ in shown) + ' |')
     lines = []
     by_point: dict = {}
     for grp in summary['groups']:
         by_point.setdefault(grp['grid_point'], []).append(grp)
     for _g, groups in by_point.items():
         lines += ['', f'### {_point(groups[0]["grid"])}', '', head,
-                  '|' + ' --- |' * (3 + 4)]
+                  '|' + ' --- |' * (3 + len(shown))]
         for grp in groups:
             cells = []
-            for m, _, _ in SUMMARY[:4]:
+            for m, _, _ in shown:
                 d = grp['metrics'][m]
                 cells.append(f'{_num(d["mean"])} ({_num(d["ci95"][0])}, {_num(d["ci95"][1])}); '
                              f'{_num(d["q50"])}' + (f' [n = {d["n"]}]' if m == 'T_c' else ''))
@@ -134,6 +145,7 @@ def study_markdown(summary: dict, figures: list) -> str:
              '', '## Distributions', '',
              'Means with a bootstrap 95 % CI, medians; diverged runs are counted apart.']
     lines += _groups_md(summary)
+    lines += compare_markdown(summary.get('compare', []), _name, _point)
     lines += ['', "## The paper's claims, judged sample by sample", '',
               'Fraction of samples in which the claim holds against one opponent, with its '
               'Wilson 95 % CI: "holds" when the whole CI is above 1/2, "fails" when below.']
