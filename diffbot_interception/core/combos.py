@@ -25,8 +25,12 @@ STRATEGY_LABELS = {'reference': r'$\theta_{d1}=\theta_r$',
                    'line_of_sight': r'$\theta_{d2}=\theta_{TR}$',
                    'interception': r'$\theta_{d3}=\theta_{TVR}$'}
 CONTROLLER_LABELS = {'fosmc': 'FOSMC', 'hptc': 'HPTC', 'kanayama': 'Kanayama'}
+#: Nav2's path followers: no strategy applies to them, their label is theirs alone
+FOLLOWER_LABELS = {'rpp': 'Regulated Pure Pursuit', 'graceful': 'Graceful', 'mppi': 'MPPI'}
 
 
 def combo_label(strategy: str, controller: str) -> str:
-    """Legend label of a combination, in the paper's notation."""
+    """Legend label of a combination, in the paper's notation (a path follower: its name)."""
+    if controller in FOLLOWER_LABELS:
+        return FOLLOWER_LABELS[controller]
     return f'{STRATEGY_LABELS[strategy]} + {CONTROLLER_LABELS[controller]}'

@@ -310,6 +310,7 @@ class MetricsParams:
     """Parameters ``metrics.*``."""
 
     eps_c: float  # [m, rad]
+    progress_weight: float  # [s^2]
 
 
 @dataclass(frozen=True)

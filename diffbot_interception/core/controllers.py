@@ -251,7 +251,8 @@ def limit_command(v, w, v_prev, w_prev, dt, lp):
 SATURATION_TOL = 1e-9
 
 
-def saturated(v0, w0, v, w, lp) -> bool:
+@kernel
+def saturated(v0, w0, v, w, lp):
     """True if a limit of ``lp`` acted on the control law's (v0, w0) [m/s, rad/s] to give the
     command (v, w) of :func:`limit_command`: the gain compensation (``lp[GAIN_V]``,
     ``lp[GAIN_W]``) is no limit, and a change below SATURATION_TOL of (1 + |v0| + |w0|) is

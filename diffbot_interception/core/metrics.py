@@ -131,16 +131,21 @@ def run_metrics(t, err, theta_e_pose, cmd, cfg, guard_activations=0, nonfinite=0
  S_LAST_WINDOW, S_PEAK) = range(10)
 (S_V_PEAK, S_W_PEAK, S_V_INT, S_W_INT, S_V_TV, S_W_TV, S_E2_R, S_E2_L, S_E1_R,
  S_E1_L) = range(S_PEAK + 9, S_PEAK + 19)
-N_STATS = S_E1_L + 1
-#: mp: per-run metric parameters: T_c until t_stop [s], window [t_start, t_end) [s], eps_c
-M_T_STOP, M_T_START, M_T_END, M_EPS = range(4)
+#: path measures (core.path_cost): accumulated (1) or not (0), sum t d^2 dt [m^2 s], the foot
+#: point's segment and arc length [m], peak and sum of d [m], steps a limit acted on the command
+(S_PATH_ON, S_J_CROSS, S_FOOT, S_S_ROB, S_D_MAX, S_D_SUM, S_SAT) = range(S_E1_L + 1, S_E1_L + 8)
+N_STATS = S_SAT + 1
+#: mp: per-run metric parameters: T_c until t_stop [s], window [t_start, t_end) [s], eps_c,
+#: J_path's progress weight [s^2]
+M_T_STOP, M_T_START, M_T_END, M_EPS, M_PROGRESS = range(5)
 SEGMENTS, CHANNELS = ('before', 'during', 'after'), ('x_e', 'y_e', 'theta_e')
 
 
 def pack_metrics(cfg) -> np.ndarray:
     """``mp`` of a config: T_c stops where the perturbation window opens (if enabled)."""
     p = cfg.perturbation
-    return np.array([p.t_start if p.enabled else math.inf, p.t_start, p.t_end, cfg.metrics.eps_c])
+    return np.array([p.t_start if p.enabled else math.inf, p.t_start, p.t_end, cfg.metrics.eps_c,
+                     cfg.metrics.progress_weight])
 
 
 def init_stats(stats) -> None:

@@ -8,19 +8,32 @@ from __future__ import annotations
 
 import numpy as np
 
-from diffbot_interception.core.controllers import pack_controller, pack_limits
+from diffbot_interception.core.controllers import CODE, pack_controller, pack_limits
 from diffbot_interception.core.driver import pack_driver
 from diffbot_interception.core.dynamics import pack_dynamics, pack_perturbation, pack_robot
 from diffbot_interception.core.metrics import pack_metrics
 from diffbot_interception.core.reference import build_reference, offline_anchor
+from diffbot_interception.core.spec import CONTROLLERS, FOLLOWERS, TRACKING_LAWS
 from diffbot_interception.core.transform import pack_strategy
 from diffbot_interception.core.tunables import tunable
 
 #: the packed vectors of a batch, each (n, k): one row per run (TP, the trajectory, is one)
 VECTORS = ('S0', 'SP', 'CP', 'LP', 'RPN', 'RPT', 'DP', 'QP', 'PP', 'MP')
 
-#: the batch vector holding each registry vector name
-VECTOR_OF = {'cp': 'CP', 'sp': 'SP', 'dp': 'DP'}
+#: the batch vector holding each registry vector name (FP: a path follower's parameters,
+#: core.followers.from_config; present only when ``controller.name`` is a follower)
+VECTOR_OF = {'cp': 'CP', 'sp': 'SP', 'dp': 'DP', 'fp': 'FP'}
+
+
+def _controller_vectors(cfg) -> dict:
+    """CP (and FP for a path follower: its own vector; CP then only carries its code)."""
+    name = cfg.controller.name
+    if name not in FOLLOWERS:
+        return {'CP': pack_controller(cfg)}
+    from diffbot_interception.core.followers.from_config import follower_params
+    cp = pack_controller(cfg.replace(**{'controller.name': TRACKING_LAWS[0]}))
+    cp[CODE] = CONTROLLERS.index(name)
+    return {'CP': cp, 'FP': follower_params(cfg)}
 
 
 def config_vectors(cfg) -> dict:
@@ -29,7 +42,7 @@ def config_vectors(cfg) -> dict:
     sc = cfg.scenario
     return dict(S0=np.array([sc.x0, sc.y0, sc.theta0, 0.0, 0.0, 0.0, 0.0]),
                 TP=build_reference(cfg, anchor_pose=offline_anchor(cfg)).tp, SP=pack_strategy(cfg.strategy),
-                CP=pack_controller(cfg),
+                **_controller_vectors(cfg),
                 LP=pack_limits(cfg.limits), RPN=pack_robot(cfg.robot),
                 RPT=pack_robot(cfg.robot, cfg.plant.mass_scale, cfg.plant.inertia_scale),
                 DP=pack_dynamics(cfg.dynamics), QP=pack_perturbation(cfg.perturbation),
@@ -46,7 +59,7 @@ def batch_vectors(cfg, names=(), X=None) -> dict:
     X = np.zeros((1, 0)) if X is None else np.atleast_2d(np.asarray(X, dtype=np.float64))
     n = X.shape[0]
     out = {'TP': one['TP']}
-    out.update({k: np.tile(one[k], (n, 1)) for k in VECTORS})
+    out.update({k: np.tile(one[k], (n, 1)) for k in VECTORS + (('FP',) if 'FP' in one else ())})
     for j, name in enumerate(names):
         t = tunable(name)
         _check_column(t, X[:, j], cfg.strategy.name, cfg.controller.name)

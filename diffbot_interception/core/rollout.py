@@ -59,6 +59,7 @@ from diffbot_interception.core.metrics import (
     accumulate,
     accumulate_itse,
 )
+from diffbot_interception.core.path_cost import accumulate_path
 from diffbot_interception.core.transform import PREDICTION, STRATEGY_CODE, tracking_error, tracking_error_as
 
 ANY = -1  #: a code the runs of a batch do not share: dispatched per run and step
@@ -73,7 +74,8 @@ class Variant(NamedTuple):
     controller, strategy, prediction, model: the shared code or ANY; sensing, delay: 1 if
     some run has non-ideal odometry / a command delay, else 0; energy, stats: 1 to
     integrate the wheel energy / every in-loop measure (0: only J_own, J_pose, guards,
-    non-finite commands and divergence, what a cost needs).
+    non-finite commands and divergence, what a cost needs); path: 1 to accumulate the
+    path measures of core.path_cost (J_path), 0 to leave them out.
     """
 
     controller: int = ANY
@@ -84,6 +86,7 @@ class Variant(NamedTuple):
     model: int = ANY
     energy: int = 1
     stats: int = 1
+    path: int = 0
 
 
 GENERIC = Variant()  #: every dispatch at run time: the loop as it was before the variants
@@ -97,9 +100,10 @@ def _shared(column) -> int:
     return int(col[0])
 
 
-def variant_of(vec, record: bool, measures: str = 'all') -> Variant:
+def variant_of(vec, record: bool, measures: str = 'all', path: bool = False) -> Variant:
     """The :class:`Variant` for packed vectors ``vec`` (core.packing); ``measures`` 'all' or
-    'cost' (J and divergence only, for PSO: no energy, no peaks, no T_c)."""
+    'cost' (J and divergence only, for PSO: no energy, no peaks, no T_c); ``path``: the
+    path measures too."""
     if measures not in ('all', 'cost'):
         raise ValueError(f"measures must be 'all' or 'cost', got {measures!r}")
     sp, pp = vec['SP'], vec['PP']
@@ -113,7 +117,7 @@ def variant_of(vec, record: bool, measures: str = 'all') -> Variant:
     if record:  # a recorded run is one to look at, not a swarm: one loop for every law
         controller = strategy = prediction = ANY  # (diffbot simulate compiles it once)
     return Variant(controller, strategy, prediction, int(not ideal.all()), int(delayed.any()),
-                   _shared(pp[:, P_MODEL]), int(full or record), full)
+                   _shared(pp[:, P_MODEL]), int(full or record), full, int(bool(path)))
 
 
 @kernel
@@ -131,15 +135,16 @@ def _record(R, i, k, n_steps, s, ideal, o):
         energy[i, k, 0], energy[i, k, 1], energy[i, k, 2], energy[i, k, 3] = o[19], o[20], o[21], o[22]
 
 
-def _make_rollout(CTRL, STRAT, PRED, SENSE, DELAY, MODEL, ENERGY, STATS):  # noqa: C901, N803
+def _make_rollout(CTRL, STRAT, PRED, SENSE, DELAY, MODEL, ENERGY, STATS, PATHC):  # noqa: C901, N803
     """The loop of one :class:`Variant` (its fields as closure constants, pruned by numba)."""
-    def rollout(lo, hi, S, H, tp, ref, V, n_steps, n_sub, dtc_ns, dtp_ns, rec, R, stats):
+    def rollout(lo, hi, S, H, tp, ref, V, n_steps, n_sub, dtc_ns, dtp_ns, rec, R, stats, P, PS):
         """Simulate runs lo..hi-1, accumulating stats[i] (slots core.metrics.S_*).
 
         Step-major (each control step, every run of the chunk): the reference row is read
         once per step; run i's state lives in S[i] between steps (see NS), its command
         history in H[i].  With ideal sensing the error transform is given the true pose
-        itself, so that the compiler shares its sin/cos(theta) with the plant step.
+        itself, so that the compiler shares its sin/cos(theta) with the plant step.  ``P``,
+        ``PS``: the reference's path and arc lengths (core.path_cost), read if PATHC.
         """
         SP, CP, LP, RPN, RPT, DP, QP, PP, MP = V
         dt_c = dtc_ns * 1e-9
@@ -193,6 +198,8 @@ def _make_rollout(CTRL, STRAT, PRED, SENSE, DELAY, MODEL, ENERGY, STATS):  # noq
                                w_prev, MP[i])
                 else:
                     accumulate_itse(st, k, n_steps, t, dt_c, x_e, y_e, th_e, th_p)
+                if PATHC:
+                    accumulate_path(st, k, n_steps, t, dt_c, P, PS, x, y)
                 if k < n_steps:
                     st[S_GUARDS] += g
                     st[S_NONFINITE] += nf

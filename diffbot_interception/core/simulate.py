@@ -19,8 +19,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from diffbot_interception.core._jit import numba
+from diffbot_interception.core.controllers import CODE
 from diffbot_interception.core.driver import history_length
 from diffbot_interception.core.metrics import (
+    M_PROGRESS,
     N_STATS,
     S_DIVERGED,
     S_GUARDS,
@@ -32,6 +34,7 @@ from diffbot_interception.core.metrics import (
     stats_metrics,
 )
 from diffbot_interception.core.packing import VECTOR_OF, VECTORS, batch_vectors, config_vectors  # noqa: F401
+from diffbot_interception.core.path_cost import reference_path, stats_path
 from diffbot_interception.core.rollout import DIVERGED, NS, run_batch, variant_of  # noqa: F401 (re-export)
 from diffbot_interception.core.timebase import Timing
 from diffbot_interception.core.trajectories import reference_state
@@ -87,6 +90,16 @@ class SimResult:
     stats: np.ndarray
     dtc_ns: int
     measures: str = 'all'
+    path: np.ndarray = None
+    path_s: np.ndarray = None
+
+    @property
+    def J_path(self) -> np.ndarray:
+        """J_path (core.path_cost) per run from the in-loop sums, shape (n,); NaN where the
+        loop did not accumulate them (a tracking law's batch without ``path=True``)."""
+        w = self.vectors['MP'][:, M_PROGRESS]
+        return np.array([stats_path(self.stats[i], float(self.path_s[-1]), w[i])[0]
+                         for i in range(self.stats.shape[0])])
 
     def value(self, name: str, i: int = 0) -> float:
         """The value tunable ``name`` had in run ``i`` (from the packed vectors)."""
@@ -116,11 +129,23 @@ def batch_arguments(vec, timing, record) -> tuple:
     ref = np.zeros((n_steps + 1, 5))
     _reference_table(vec['TP'], n_steps, dtc, ref)
     V = tuple(np.ascontiguousarray(vec[k], dtype=np.float64) for k in VECTORS[1:])
-    return S, H, vec['TP'], ref, V, n_steps, n_sub, dtc, dtp, bool(record), R, stats
+    path, s = reference_path(ref)
+    return S, H, vec['TP'], ref, V, n_steps, n_sub, dtc, dtp, bool(record), R, stats, path, s
+
+
+def _run(vec, args, record, measures, path, threads) -> None:
+    """The loop of the batch: a path follower's (core.follow_rollout, when ``vec`` has FP)
+    or the tracking laws' (core.rollout)."""
+    if 'FP' in vec:
+        from diffbot_interception.core.follow_rollout import follow_variant_of, follower_arrays, run_follow_batch
+        F = follower_arrays(int(vec['CP'][0, CODE]), vec['FP'], vec['PP'], args[12], args[13])
+        run_follow_batch(follow_variant_of(vec), args[:12], F, threads)
+    else:
+        run_batch(variant_of(vec, record, measures, path), args, threads)
 
 
 def simulate_vectors(vec, timing, record=True, names=(), X=None, threads=None,
-                     measures='all') -> SimResult:
+                     measures='all', path=False) -> SimResult:
     """Run the closed loop for each row of the packed vectors ``vec`` ({name: (n, k)} for
     :data:`VECTORS`, one ``TP`` (k,)) under one :class:`~.timebase.Timing`.
 
@@ -129,15 +154,19 @@ def simulate_vectors(vec, timing, record=True, names=(), X=None, threads=None,
     threads split the rows.  ``measures='cost'`` accumulates only what a cost needs (J,
     guards, non-finite commands, divergence; no energy, peaks or T_c: :meth:`SimResult.metrics`
     then refuses); the loop is compiled for what the batch uses (:mod:`.rollout`).
+    ``path``: accumulate J_path (:mod:`.path_cost`) in the loop too (a path follower's loop
+    always does).
     """
     args = batch_arguments(vec, timing, record)
     if threads is None:
         threads = numba.get_num_threads() if numba is not None else 1
-    run_batch(variant_of(vec, record, measures), args, threads)
+    _run(vec, args, record, measures, path, threads)
     ref, R, stats, dtc, m = args[3], args[10], args[11], timing.dtc_ns, args[10][0].shape[1]
     t = np.arange(m) * dtc * 1e-9  # = timing.step_time(k), vectorised
     # a row with a non-finite parameter is no controller at all: it costs +inf
     bad_row = ~np.isfinite(vec['CP']).all(axis=1) | ~np.isfinite(vec['SP']).all(axis=1)
+    if 'FP' in vec:
+        bad_row |= ~np.isfinite(vec['FP']).all(axis=1)
     n = vec['CP'].shape[0]
     X = np.zeros((n, 0)) if X is None else np.atleast_2d(np.asarray(X, dtype=np.float64))
     state, odom, err, thp, cmd, torque, pert, energy = R
@@ -145,7 +174,8 @@ def simulate_vectors(vec, timing, record=True, names=(), X=None, threads=None,
                      energy, stats[:, J_OWN], stats[:, J_POSE], stats[:, GUARDS].astype(int),
                      stats[:, NONFINITE].astype(int), (stats[:, DIVERGED_FLAG] > 0) | bad_row,
                      n_valid=stats[:, N_VALID].astype(int), names=tuple(names), X=X,
-                     vectors=vec, stats=stats, dtc_ns=dtc, measures=measures)
+                     vectors=vec, stats=stats, dtc_ns=dtc, measures=measures, path=args[12],
+                     path_s=args[13])
 
 
 def simulate(cfg, names=(), X=None, record=True) -> SimResult:
@@ -155,8 +185,15 @@ def simulate(cfg, names=(), X=None, record=True) -> SimResult:
 
 
 def cost(cfg, names, X, variant='own') -> np.ndarray:
-    """J_ITSE (27) for each row of X, shape (n,); +inf where a run diverged. For PSO."""
+    """The cost of each row of X, shape (n,); +inf where a run diverged. For PSO.
+
+    ``variant``: 'own' / 'pose' J_ITSE (27) with the strategy's / the pose's heading error,
+    'path' J_path (:mod:`.path_cost`).
+    """
+    if variant not in ('own', 'pose', 'path'):
+        raise ValueError(f"cost variant must be 'own', 'pose' or 'path', got {variant!r}")
     vec = batch_vectors(cfg, names, X)
-    res = simulate_vectors(vec, Timing.of(cfg.scenario), False, names, X, measures='cost')
-    J = res.J_own if variant == 'own' else res.J_pose
+    res = simulate_vectors(vec, Timing.of(cfg.scenario), False, names, X, measures='cost',
+                           path=variant == 'path')
+    J = {'own': res.J_own, 'pose': res.J_pose}[variant] if variant != 'path' else res.J_path
     return np.where(res.diverged | ~np.isfinite(J), np.inf, J)

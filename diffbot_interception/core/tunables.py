@@ -2,7 +2,8 @@
 
 Each :class:`Tunable` names one quantity of the closed loop (``g1``, ``T_h``, ``k_v``...)
 and says where it lives: its slot in a packed vector of the simulator (``cp`` of
-:mod:`.controllers`, ``sp`` of :mod:`.transform`, ``dp`` of :mod:`.dynamics`), the
+:mod:`.controllers`, ``sp`` of :mod:`.transform`, ``dp`` of :mod:`.dynamics`, ``fp`` of a
+path follower, core.followers), the
 config key it is read from for each controller (a strategy-dependent key is written with
 ``{strategy}``), which strategies it acts on, and its default PSO bounds per controller.
 The tuning tools, the simulator's column overrides, the "gains" of metrics.json and the
@@ -20,6 +21,9 @@ from typing import Mapping, Optional
 from diffbot_interception.core import controllers as ctl
 from diffbot_interception.core import dynamics as dyn
 from diffbot_interception.core import transform as tf
+from diffbot_interception.core.followers.mppi_params import TABLE as _MPPI_TABLE
+from diffbot_interception.core.followers.param_table import slots as _slots
+from diffbot_interception.core.followers.tables import GRACEFUL_TABLE, RPP_TABLE
 from diffbot_interception.core.spec import CONTROLLERS, SPEC_BY_NAME, STRATEGIES, TRACKING_LAWS, ParamSpec
 
 
@@ -53,6 +57,38 @@ class Tunable:
         return SPEC_BY_NAME[self.config_key(strategy, controller)]
 
 
+def _follower(follower: str, table, name: str, lo: float, hi: float) -> Tunable:
+    """A follower's parameter (Nav2's name, slot of its table in ``fp``), tuned in [lo, hi]."""
+    return Tunable(name, 'fp', _slots(table)[name], {follower: f'{follower}.{name}'},
+                   bounds={follower: (lo, hi)})
+
+
+def _follower_tunables() -> tuple:
+    """The followers' main parameters.  Default bounds from Nav2's meanings: speeds 0.1-5 m/s
+    (Nav2's 0.5 m/s default to the paper's 4 m/s reference); RPP's lookahead 0.1-3 m and
+    curvature-scaling radius 0.1-5 m (defaults 0.6 m, 0.9 m); Graceful's gains 0.1-10 around
+    Park and Kuipers' k_phi = 2, k_delta = 1, beta 0-2 and lambda 0.5-4 (defaults 0.4, 2);
+    MPPI's temperature 0.01-2 (0.3), gamma 0-0.1 (0.015), sampling stds 0.05-1 m/s and
+    0.05-2 rad/s (0.2, 0.4) and its three critics' weights 0-20 (5, 2.2, 5)."""
+    r, g, m = RPP_TABLE, GRACEFUL_TABLE, _MPPI_TABLE
+    return (_follower('rpp', r, 'desired_linear_vel', 0.1, 5.0),
+            _follower('rpp', r, 'lookahead_dist', 0.1, 3.0),
+            _follower('rpp', r, 'regulated_linear_scaling_min_radius', 0.1, 5.0),
+            _follower('graceful', g, 'k_phi', 0.1, 10.0),
+            _follower('graceful', g, 'k_delta', 0.1, 10.0),
+            _follower('graceful', g, 'beta', 0.0, 2.0),
+            _follower('graceful', g, 'lambda', 0.5, 4.0),
+            _follower('graceful', g, 'v_linear_max', 0.1, 5.0),
+            _follower('mppi', m, 'temperature', 0.01, 2.0),
+            _follower('mppi', m, 'gamma', 0.0, 0.1),
+            _follower('mppi', m, 'vx_std', 0.05, 1.0),
+            _follower('mppi', m, 'wz_std', 0.05, 2.0),
+            _follower('mppi', m, 'vx_max', 0.1, 5.0),
+            _follower('mppi', m, 'PathFollowCritic.cost_weight', 0.0, 20.0),
+            _follower('mppi', m, 'PathAngleCritic.cost_weight', 0.0, 20.0),
+            _follower('mppi', m, 'GoalCritic.cost_weight', 0.0, 20.0))
+
+
 _G = {'fosmc': 'fosmc.gains.{strategy}', 'hptc': 'hptc.gains'}
 _GAIN_BOUNDS = {'fosmc': (0.0, 100.0), 'hptc': (0.0, 100.0)}  # all of Tables 3-4 lies inside
 _FOSMC_HPTC = ('fosmc', 'hptc')
@@ -76,7 +112,7 @@ TUNABLES: tuple[Tunable, ...] = (
     Tunable('T_h', 'sp', tf.T_H, _keys('strategy.horizon'), strategies=('interception',), gain=False),
     Tunable('k_v', 'dp', dyn.K_V, _keys('dynamics.k_v'), gain=False),
     Tunable('k_w', 'dp', dyn.K_W, _keys('dynamics.k_w'), gain=False),
-)
+) + _follower_tunables()
 
 BY_NAME: Mapping[str, Tunable] = MappingProxyType({t.name: t for t in TUNABLES})
 NAMES: tuple[str, ...] = tuple(BY_NAME)

@@ -66,6 +66,8 @@ COLUMNS = (
     ('perturbed', '', 9, ('perturbed',), 'b'),
     ('J_own', '[-]', 9, ('J_itse_own',), '.4f'),
     ('J_pose', '[-]', 9, ('J_itse_pose',), '.4f'),
+    ('J_path', '[m2 s]', 9, ('path', 'J_path'), '.4f'),
+    ('d95', '[m]', 6, ('path', 'cross_track', 'p95'), '.3f'),
     ('T_c', '[s]', 6, ('T_c',), '.3f'),
     ('|x_e|w', '[m]', 7, ('peak_error', 'during', 'x_e'), '.3f'),
     ('|y_e|w', '[m]', 7, ('peak_error', 'during', 'y_e'), '.3f'),
@@ -77,7 +79,9 @@ COLUMNS = (
     ('guards', '[-]', 6, ('guard_activations',), 'd'),
 )
 
-TABLE_NOTE = ('J = J_ITSE (27); |x_e|w, |y_e|w, |th_e|w: peak errors during the perturbation '
+TABLE_NOTE = ('J = J_ITSE (27); J_path: cross-track and progress (core.path_cost), d95 its '
+              '95th-percentile cross-track error;\n'
+              '|x_e|w, |y_e|w, |th_e|w: peak errors during the perturbation '
               'window;\n'
               'TV: total variation of the command (oscillation); guards: singularity floor '
               'activations; -: none/not available.')

@@ -7,13 +7,19 @@ from __future__ import annotations
 import math
 
 from diffbot_interception.core.combos import PAPER_COMBOS, combo_label
+from diffbot_interception.core.spec import FOLLOWERS
 
 
 def combinations(cfg, strategy=None, controller=None) -> list[tuple[str, str]]:
-    """The (strategy, controller) pairs to run: the paper's four, or the one asked for."""
+    """The (strategy, controller) pairs to run: the paper's four, or the one asked for.
+
+    A path follower runs with strategy ``reference`` whatever is asked: no strategy applies
+    to it, and its J_ITSE is measured with theta_e = theta_r - theta (J_own = J_pose).
+    """
     if strategy is None and controller is None:
         return list(PAPER_COMBOS)
-    return [(strategy or cfg.strategy.name, controller or cfg.controller.name)]
+    controller = controller or cfg.controller.name
+    return [('reference' if controller in FOLLOWERS else strategy or cfg.strategy.name, controller)]
 
 
 def path_overrides(path_file) -> dict:
@@ -55,7 +61,8 @@ def simulate_combo(cfg, strategy, controller, config_path):
                         stop_time=math.inf if end is None else final_stop_time(res.t[:n], res.ref[:n, 3]))
     entry.update(source='simulate', label=f'{strategy}+{controller}', config=str(config_path),
                  gains=gains_used(res, controller), diverged=bool(res.diverged[0]),
-                 T_h=cfg.strategy.horizon if strategy == 'interception' else None)
+                 T_h=cfg.strategy.horizon if strategy == 'interception' and controller not in FOLLOWERS
+                 else None, path=path_measures(cfg, res, n))
     if end is not None:
         entry['goal'] = goal_entry(end, res.t[n - 1], res.state[0, n - 1, :2], goal is not None)
     series = series_from_sim(res, 0, combo_label(strategy, controller))
@@ -63,6 +70,25 @@ def simulate_combo(cfg, strategy, controller, config_path):
                        series.err[:n], series.cmd[:n], series.torque[:n],
                        path=polyline if ref.timed is not None else None)
     return entry, series
+
+
+def path_measures(cfg, res, n: int, i: int = 0) -> dict:
+    """metrics.json ``path`` (core.path_cost.path_entry) of run ``i``'s first ``n`` samples.
+
+    The end counts as reached within ``path.goal_tolerance``, or for a follower within its
+    own goal checker's ``xy_goal_tolerance`` (it stops there); the saturation time is
+    measured by the follower's loop only (None for a tracking law).
+    """
+    from diffbot_interception.core.metrics import S_SAT
+    from diffbot_interception.core.path_cost import path_entry
+    name = cfg.controller.name
+    tol = cfg.path.goal_tolerance
+    sat = None
+    if name in FOLLOWERS:
+        tol = max(tol, getattr(cfg, name).xy_goal_tolerance)
+        sat = float(res.stats[i, S_SAT]) * res.dtc_ns * 1e-9
+    return path_entry(res.t[:n], res.state[i, :n, :2], res.path, res.path_s,
+                      cfg.metrics.progress_weight, tol, sat)
 
 
 def goal_entry(end, t_last, xy_last, reached: bool) -> dict:

@@ -1,6 +1,6 @@
 """Shared logic of ``diffbot tune`` and ``diffbot reproduce``: bounds, objective, one tune.
 
-A tune minimises J_ITSE (27) of one (strategy, controller) combination over box
+A tune minimises J_ITSE (27), or J_path (core.path_cost), of one (strategy, controller) combination over box
 bounds on some of the tunables of :mod:`diffbot_interception.core.tunables` with the
 MATLAB-style PSO of :mod:`diffbot_interception.core.pso` (paper section 3.5, eq. 28).
 The configuration's current values of the tuned names (the paper's gains in
@@ -25,6 +25,47 @@ from diffbot_interception.core.errors import UsageError
 from diffbot_interception.core.params import dump_config
 from diffbot_interception.core.pso import PSOOptions, PSOResult, particleswarm
 from diffbot_interception.core.simulate import VECTOR_OF, batch_vectors, cost
+
+#: the costs a tune minimises: J_ITSE (27) with the strategy's / the pose's heading error, J_path
+COSTS = ('own', 'pose', 'path')
+#: what each cost is called in reports
+COST_LABELS = {'own': 'J_ITSE own', 'pose': 'J_ITSE pose', 'path': 'J_path (cross-track and progress)'}
+
+
+def cost_variant(cost: Optional[str], controller: str) -> str:
+    """The cost of ``--cost`` (itse = own; None: own for a tracking law, path for a follower)."""
+    from diffbot_interception.core.spec import FOLLOWERS
+    if cost is None:
+        return 'path' if controller in FOLLOWERS else 'own'
+    return 'own' if cost == 'itse' else cost
+
+
+def budget_text(cfg, bounds, options, variant: str) -> str:
+    """One line on what the tune will cost: one simulation timed here (after compiling),
+    times the most simulations the budget allows (PSO's stall stop usually ends sooner)."""
+    from diffbot_interception.core._jit import numba
+    d = len(bounds.names)
+    swarm = options.swarm_size or min(100, 10 * d)
+    iters = options.max_iterations or 200 * d
+    x = np.clip(current_values(cfg, bounds.names), bounds.lb, bounds.ub)[None, :]
+    cost(cfg, bounds.names, x, variant)  # compile or load the loop
+    t0 = time.perf_counter()
+    cost(cfg, bounds.names, x, variant)
+    one = time.perf_counter() - t0
+    threads = numba.get_num_threads() if numba is not None else 1
+    worst = swarm * (iters + 1) * one / threads
+    return (f'budget: one simulation {one:.3g} s; up to {swarm} particles x {iters + 1} iterations '
+            f'= {swarm * (iters + 1)} simulations, at most about {_duration(worst)} on {threads} '
+            f'thread(s) (the stall stop usually ends it sooner; --swarm, --max-iterations, '
+            f'--stall-iterations bound it)')
+
+
+def _duration(seconds: float) -> str:
+    if seconds < 120:
+        return f'{seconds:.0f} s'
+    if seconds < 7200:
+        return f'{seconds / 60:.0f} min'
+    return f'{seconds / 3600:.1f} h'
 
 
 @dataclass(frozen=True)
@@ -144,8 +185,8 @@ class Objective:
     """Batch objective ``X (n, d) -> J (n,)`` of PSO, counting simulations and time."""
 
     def __init__(self, cfg, names: Sequence[str], variant: str = 'own'):
-        if variant not in ('own', 'pose'):
-            raise UsageError(f"cost variant must be 'own' or 'pose', got {variant!r}")
+        if variant not in COSTS:
+            raise UsageError(f"cost variant must be one of {', '.join(COSTS)}, got {variant!r}")
         self.cfg, self.names, self.variant = cfg, tuple(names), variant
         self.simulations, self.seconds = 0, 0.0
 

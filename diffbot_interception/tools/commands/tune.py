@@ -12,14 +12,20 @@ import shlex
 import sys
 from pathlib import Path
 
-from diffbot_interception.core.spec import CONTROLLERS, STRATEGIES, TRACKING_LAWS
+from diffbot_interception.core.spec import CONTROLLERS, FOLLOWERS, STRATEGIES
 from diffbot_interception.tools import tuning
 from diffbot_interception.tools.simulation import path_overrides
 
 DESCRIPTION = """\
 Tune the gains of one strategy/controller combination by particle swarm optimisation
-(paper section 3.5: MATLAB's particleswarm, eq. 28; cost J_ITSE, eq. 27), simulating
-the whole swarm per iteration with the compiled batch simulator.
+(paper section 3.5: MATLAB's particleswarm, eq. 28; cost J_ITSE, eq. 27, or J_path),
+simulating the whole swarm per iteration with the compiled batch simulator.
+A path follower (rpp, graceful, mppi: Nav2's) is tuned on J_path by default: the
+cross-track error to the reference's path and the arc length it has fallen behind at the
+end, not the clock it never sees; the strategy does not apply to it. Before the swarm
+starts, one simulation is timed and the budget's worst case printed: MPPI samples
+batch_size x time_steps rollouts per control step, so its tune costs hours at MATLAB's
+default budget (set scenario.dt_control to its rate, e.g. 0.02, and bound the budget).
 
 The tuning scenario is the config's (duration, robot, trajectory). By default it runs
 WITHOUT the perturbation (30): the paper's Tables 3-4 are the "optimal gains" tuned on
@@ -31,7 +37,8 @@ paper's gains) are the first particle of the initial swarm, clipped into the bou
 Output: a params YAML holding the full input config with the tuned values at their
 keys (g1, g2 -> fosmc.gains.<strategy>, or hptc.gains for hptc; T_h ->
 strategy.horizon; gamma1, gamma2, t_p -> hptc.*; phi -> fosmc.phi or hptc.phi;
-lambda1-3 -> fosmc.*; k_x, k_y, k_theta -> kanayama.*) and strategy.name and
+lambda1-3 -> fosmc.*; k_x, k_y, k_theta -> kanayama.*; a path follower's parameters ->
+rpp.*, graceful.*, mppi.*, Nav2's names) and strategy.name and
 controller.name set; everything else, perturbation.enabled included, as in the input,
 so that `bringup --config FILE` runs the tuned combination on the input's scenario."""
 
@@ -39,7 +46,7 @@ def _epilog_bounds() -> str:
     """The registry's default bounds and names, as the epilog shows them."""
     from diffbot_interception.core import tunables
     lines = ['default bounds (without --bounds):']
-    for c in TRACKING_LAWS:
+    for c in CONTROLLERS:
         items = ' '.join(f'{n}={lo:g}:{hi:g}' for n, (lo, hi) in tunables.default_bounds(c).items())
         lines.append(f'  {c + ":":<9} {items}')
     lines.append('tunable names: ' + ' '.join(tunables.NAMES) + ' (each where it acts)')
@@ -71,9 +78,11 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     p.add_argument('--bounds', nargs='+', metavar='NAME=LO:HI', default=None,
                    help='parameters to tune and their bounds, e.g. g1=0:100 g2=0:100 T_h=0.05:1 '
                    '(default: see below)')
-    p.add_argument('--cost', choices=('own', 'pose'), default='own',
-                   help="J_ITSE variant: 'own' uses the strategy's theta_e (what the paper tunes), "
-                   "'pose' theta_r - theta (default: %(default)s)")
+    p.add_argument('--cost', choices=('itse', 'own', 'pose', 'path'), default=None,
+                   help="cost: 'itse' (= 'own') J_ITSE with the strategy's theta_e (what the paper "
+                   "tunes), 'pose' J_ITSE with theta_r - theta, 'path' J_path: cross-track error "
+                   'and progress along the reference\'s path, not its clock (core.path_cost) '
+                   '(default: itse for fosmc, hptc, kanayama; path for rpp, graceful, mppi)')
     p.add_argument('--perturb', action=argparse.BooleanOptionalAction, default=False,
                    help='tune with the perturbation (30) injected (default: without, as the '
                    "paper's optimal gains)")
@@ -91,11 +100,11 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
 
 
 def _row(label, names, values, entry) -> str:
-    cells = ''.join(f'{values[n]:>11.5g}' for n in names)
+    cells = ''.join(f'{values[n]:>{max(11, len(n) + 2)}.5g}' for n in names)
     tc = entry['T_c']
     tc_text = '-' if tc is None or not math.isfinite(tc) else f'{tc:.3f}'
     return (f'{label:<8}{cells}{entry["J_itse_own"]:>11.5g}{entry["J_itse_pose"]:>11.5g}'
-            f'{tc_text:>9}')
+            f'{entry["path"]["J_path"]:>11.5g}{tc_text:>9}')
 
 
 def _setting(cfg) -> str:
@@ -119,15 +128,15 @@ def _report(outcome, cfg, config_path) -> tuple[str, dict]:
     tuned, _ = simulate_combo(outcome.cfg, s, c, config_path)
     start, _ = simulate_combo(tuning.apply_values(cfg, names, outcome.start), s, c, config_path)
     res = outcome.result
-    lines = [f'tuned {s} + {c}: cost J_ITSE {outcome.variant}, '
+    lines = [f'tuned {s} + {c}: cost {tuning.COST_LABELS[outcome.variant]}, '
              f'{"with" if cfg.perturbation.enabled else "without"} perturbation, '
              f'T = {cfg.scenario.duration:g} s, bounds {outcome.bounds.text()}',
              _setting(cfg),
              f'PSO: {res.iterations} iterations, {res.evaluations} simulations in '
              f'{outcome.seconds:.1f} s ({outcome.sims_per_second:.0f} sims/s); {res.message}',
              '',
-             f'{"":<8}' + ''.join(f'{n:>11}' for n in names)
-             + f'{"J_own":>11}{"J_pose":>11}{"T_c [s]":>9}',
+             f'{"":<8}' + ''.join(f'{n:>{max(11, len(n) + 2)}}' for n in names)
+             + f'{"J_own":>11}{"J_pose":>11}{"J_path":>11}{"T_c [s]":>9}',
              _row('start', names, dict(zip(names, outcome.start)), start),
              _row('tuned', names, outcome.values, tuned),
              "start: the config's values (clipped into the bounds), the first particle; "
@@ -149,14 +158,16 @@ def run(args) -> int:
     from diffbot_interception.core.params import load_config
     from diffbot_interception.identification.driver_topics import read_remaps, remap_comment_of
     base = load_config(args.config, path_overrides(args.path))
-    strategy = args.strategy or base.strategy.name
     controller = args.controller or base.controller.name
+    strategy = 'reference' if controller in FOLLOWERS else args.strategy or base.strategy.name
     bounds = tuning.parse_bounds(args.bounds, strategy, controller)
     options = tuning.pso_options(len(bounds.names), args.swarm, args.max_iterations,
                                  args.stall_iterations)
     cfg = tuning.combo_config(base, strategy, controller, perturb=args.perturb)
     out = args.out or Path(f'tuned_{strategy}_{controller}.yaml')
-    outcome = tuning.run_tune(cfg, bounds, variant=args.cost, seed=args.seed, options=options,
+    variant = tuning.cost_variant(args.cost, controller)
+    print(tuning.budget_text(cfg, bounds, options, variant), flush=True)
+    outcome = tuning.run_tune(cfg, bounds, variant=variant, seed=args.seed, options=options,
                               progress_label=f'tune {strategy}+{controller}')
     text, entry = _report(outcome, cfg, args.config)
     remaps = read_remaps(args.config)
@@ -169,7 +180,8 @@ def run(args) -> int:
               f'{outcome.result.iterations} PSO iterations, {outcome.result.evaluations} '
               f'simulations, stop: {outcome.result.stop_reason}. Tuned on '
               f'{"the perturbed" if args.perturb else "the unperturbed"} scenario: '
-              f'J_own = {entry["J_itse_own"]:.6g}, J_pose = {entry["J_itse_pose"]:.6g}.',
+              f'J_own = {entry["J_itse_own"]:.6g}, J_pose = {entry["J_itse_pose"]:.6g}, '
+              f'J_path = {entry["path"]["J_path"]:.6g} (tuned on {tuning.COST_LABELS[variant]}).',
               'Tuned values: ' + ', '.join(f'{n} = {v:.6g}' for n, v in outcome.values.items()),
               'The rest is the input config (plant, sensing, limits, scenario); '
               + _run_hint('<this file>', final, remaps)]

@@ -1,0 +1,154 @@
+"""The path-based cost: cross-track error and progress along the reference's geometric path.
+
+A path follower (core.followers) is not told the reference's clock, so ITSE (27), which
+charges the distance to where the clock's point is, charges it for lagging a clock it never
+saw.  J_path charges what a path follower is for, and applies to every controller alike:
+
+- the path P: the reference's positions p_r(t_k) over the whole run (k = 0..N, every
+  control step of :func:`.simulate._reference_table`), thinned to one point per
+  ``spacing`` [m] of arc length (the first and the last kept), with the arc length
+  s_j [m] of point j measured along the reference (s_0 = 0, s_end = s_r(T)); a periodic
+  curve is unrolled over the whole duration (a circle's laps follow each other);
+- the foot point of the robot at (x, y) [m]: the nearest point of P found by a forward
+  local search from the previous foot point (segment j advances while segment j + 1 is
+  strictly nearer), so progress is monotone and a path that crosses itself is measured on
+  the lap the robot is on; its distance is the cross-track error d(t) [m] and its arc
+  length the progress s(t) [m] (first sample: the search starts at the path's start);
+- the cost, over the samples t_k = k dt of the control loop (left rectangles, as ITSE):
+
+      J_path = sum_{k<N} t_k d_k^2 dt  +  w_p max(0, s_end - s_N)^2     [m^2 s]
+
+  w_p = ``metrics.progress_weight`` [s^2]: the arc length the robot has not reached by the
+  end that the reference had, squared.  A robot on the path behind the clock by a fixed
+  arc length pays w_p times its square once, where ITSE pays t times it at every step.
+
+Reported beside it (metrics.json ``path``): d's mean, 95th percentile and max, the progress
+deficit, the time to the end (first t with s_end - s(t) <= the end tolerance), and, where the
+loop measures it, the saturation time (steps at which a limit changed the command, times dt).
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from diffbot_interception.core._jit import JIT_OPTIONS, kernel, numba
+from diffbot_interception.core.metrics import S_D_MAX, S_D_SUM, S_FOOT, S_J_CROSS, S_PATH_ON, S_S_ROB
+
+#: [m] arc length between the path's points (prepare_path's default: Nav2's 0.05 m cell)
+SPACING = 0.05
+
+
+def reference_path(ref, spacing: float = SPACING) -> tuple[np.ndarray, np.ndarray]:
+    """The path P of the reference table ``ref`` (N+1, 5) = (x_r, y_r, theta_r, ...):
+    ``(path (m, 3) = (x [m], y [m], yaw [rad]), s (m,) [m])``, C-contiguous float64.
+
+    ``path`` is what a follower gets (core.followers; yaw = theta_r, the reference's
+    heading); ``s`` the arc length along the reference.  A reference that never moves gives
+    one point.
+    """
+    ref = np.asarray(ref, dtype=np.float64)
+    step = np.hypot(np.diff(ref[:, 0]), np.diff(ref[:, 1]))
+    arc = np.concatenate(([0.0], np.cumsum(step)))
+    keep = [0]
+    for k in range(1, arc.shape[0]):
+        if arc[k] - arc[keep[-1]] >= spacing - 1e-9:  # (round-off of the sums)
+            keep.append(k)
+    last = arc.shape[0] - 1
+    if arc[last] - arc[keep[-1]] > 1e-9:
+        keep.append(last)
+    idx = np.array(keep)
+    yaw = (ref[idx, 2] + math.pi) % (2.0 * math.pi) - math.pi
+    path = np.ascontiguousarray(np.column_stack([ref[idx, 0], ref[idx, 1], yaw]))
+    return path, np.ascontiguousarray(arc[idx])
+
+
+@kernel
+def _segment(path, s, j, x, y):
+    """(squared distance [m^2], arc length [m]) of the point of segment j nearest (x, y)."""
+    ax, ay = path[j, 0], path[j, 1]
+    dx, dy = path[j + 1, 0] - ax, path[j + 1, 1] - ay
+    dd = dx * dx + dy * dy
+    f = 0.0
+    if dd > 0.0:
+        f = min(max(((x - ax) * dx + (y - ay) * dy) / dd, 0.0), 1.0)
+    ex, ey = x - ax - f * dx, y - ay - f * dy
+    return ex * ex + ey * ey, s[j] + f * (s[j + 1] - s[j])
+
+
+@kernel
+def foot_point(path, s, j, x, y):
+    """The foot point of (x, y) [m] from segment j on: (segment, d [m], arc length [m])."""
+    m = path.shape[0]
+    if m < 2:
+        return 0, math.hypot(x - path[0, 0], y - path[0, 1]), 0.0
+    j = min(max(j, 0), m - 2)
+    d2, sj = _segment(path, s, j, x, y)
+    while j + 1 < m - 1:
+        d2n, sn = _segment(path, s, j + 1, x, y)
+        if not d2n < d2:
+            break
+        j, d2, sj = j + 1, d2n, sn
+    return j, math.sqrt(d2), sj
+
+
+@kernel
+def accumulate_path(st, k, n_steps, t, dt, path, s, x, y):
+    """Add sample k (time t [s], period dt [s], true position (x, y) [m]) to the path
+    sums of one run's stats row ``st`` (slots core.metrics.S_*): returns d [m]."""
+    j, d, sj = foot_point(path, s, int(st[S_FOOT]), x, y)
+    st[S_PATH_ON] = 1.0
+    st[S_FOOT], st[S_S_ROB] = j, sj
+    st[S_D_MAX] = max(st[S_D_MAX], d)
+    st[S_D_SUM] += d
+    if k < n_steps:
+        st[S_J_CROSS] += t * d * d * dt
+    return d
+
+
+def _track(path, s, xy, d_out, s_out):
+    j = 0
+    for k in range(xy.shape[0]):
+        j, d_out[k], s_out[k] = foot_point(path, s, j, xy[k, 0], xy[k, 1])
+
+
+if numba is not None:
+    _track = numba.njit(**JIT_OPTIONS)(_track)
+
+
+def track(path, s, xy) -> tuple[np.ndarray, np.ndarray]:
+    """d (n,) [m] and s (n,) [m] of positions ``xy`` (n, 2) [m], foot point after foot point
+    (the same search as the compiled loop's :func:`accumulate_path`)."""
+    xy = np.ascontiguousarray(xy, dtype=np.float64)
+    d, sr = np.zeros(xy.shape[0]), np.zeros(xy.shape[0])
+    _track(path, s, xy, d, sr)
+    return d, sr
+
+
+def j_path(j_cross: float, deficit: float, weight: float) -> float:
+    """J_path [m^2 s] from the cross-track sum and the progress deficit [m] (module docstring)."""
+    return float(j_cross + weight * deficit * deficit)
+
+
+def path_entry(t, xy, path, s, weight, end_tolerance, saturation_time=None) -> dict:
+    """metrics.json ``path`` of one recorded run: ``t`` (n,) [s], true ``xy`` (n, 2) [m]."""
+    t = np.asarray(t, dtype=np.float64)
+    d, sr = track(path, s, xy)
+    dt = np.diff(t)
+    j_cross = float(np.sum(t[:-1] * d[:-1] ** 2 * dt))
+    deficit = max(0.0, float(s[-1] - sr[-1])) if sr.size else math.nan
+    at_end = np.flatnonzero(s[-1] - sr <= end_tolerance)
+    return {'J_path': j_path(j_cross, deficit, weight), 'J_cross': j_cross,
+            'progress_deficit': deficit, 'progress': float(sr[-1]), 'length': float(s[-1]),
+            'cross_track': {'mean': float(d.mean()), 'p95': float(np.percentile(d, 95)),
+                            'max': float(d.max())},
+            'time_to_end': float(t[at_end[0]]) if at_end.size else None,
+            'saturation_time': saturation_time}
+
+
+def stats_path(st, s_end, weight) -> tuple[float, float]:
+    """(J_path [m^2 s], deficit [m]) of one run's in-loop stats row (NaN if not accumulated)."""
+    if st[S_PATH_ON] == 0.0:
+        return math.nan, math.nan
+    deficit = max(0.0, s_end - st[S_S_ROB])
+    return j_path(st[S_J_CROSS], deficit, weight), deficit
