@@ -16,11 +16,15 @@ saw.  J_path charges what a path follower is for, and applies to every controlle
   length the progress s(t) [m] (first sample: the search starts at the path's start);
 - the cost, over the samples t_k = k dt of the control loop (left rectangles, as ITSE):
 
-      J_path = sum_{k<N} t_k d_k^2 dt  +  w_p max(0, s_end - s_N)^2     [m^2 s]
+      J_path = sum_{k<N} t_k d_k^2 dt  +  w_p (s_end - s_N)^2     [m^2 s]
 
-  w_p = ``metrics.progress_weight`` [s^2]: the arc length the robot has not reached by the
-  end that the reference had, squared.  A robot on the path behind the clock by a fixed
-  arc length pays w_p times its square once, where ITSE pays t times it at every step.
+  w_p = ``metrics.progress_weight`` [s^2]; s_end - s_N, the progress deficit [m], is the arc
+  length the robot is behind (> 0) or ahead of (< 0) the reference at the end: a follower
+  is charged for the pace it kept over the run, not for where the clock's point was on the
+  way, and running ahead of the reference's pace costs as much as falling behind it (on a
+  path with an end the foot point stops at the end, so arriving early costs nothing).  A
+  robot on the path behind the clock by a fixed arc length pays w_p times its square once,
+  where ITSE pays t times it at every step.
 
 Reported beside it (metrics.json ``path``): d's mean, 95th percentile and max, the progress
 deficit, the time to the end (first t with s_end - s(t) <= the end tolerance), and, where the
@@ -32,7 +36,7 @@ import math
 
 import numpy as np
 
-from diffbot_interception.core._jit import JIT_OPTIONS, kernel, numba
+from diffbot_interception.core._jit import kernel
 from diffbot_interception.core.metrics import S_D_MAX, S_D_SUM, S_FOOT, S_J_CROSS, S_PATH_ON, S_S_ROB
 
 #: [m] arc length between the path's points (prepare_path's default: Nav2's 0.05 m cell)
@@ -64,32 +68,34 @@ def reference_path(ref, spacing: float = SPACING) -> tuple[np.ndarray, np.ndarra
 
 
 @kernel
-def _segment(path, s, j, x, y):
-    """(squared distance [m^2], arc length [m]) of the point of segment j nearest (x, y)."""
-    ax, ay = path[j, 0], path[j, 1]
-    dx, dy = path[j + 1, 0] - ax, path[j + 1, 1] - ay
-    dd = dx * dx + dy * dy
-    f = 0.0
-    if dd > 0.0:
-        f = min(max(((x - ax) * dx + (y - ay) * dy) / dd, 0.0), 1.0)
-    ex, ey = x - ax - f * dx, y - ay - f * dy
-    return ex * ex + ey * ey, s[j] + f * (s[j + 1] - s[j])
-
-
-@kernel
 def foot_point(path, s, j, x, y):
-    """The foot point of (x, y) [m] from segment j on: (segment, d [m], arc length [m])."""
+    """The foot point of (x, y) [m] from segment j on: (segment, d [m], arc length [m]).
+
+    Segment jj's nearest point is p_jj + f (p_jj+1 - p_jj), f clipped to [0, 1]; the search
+    moves to jj + 1 while that segment is strictly nearer.  Plain ``math``: the recorded
+    runs' measures call it uncompiled (:func:`track`), so no run compiles it but the loop.
+    """
     m = path.shape[0]
     if m < 2:
         return 0, math.hypot(x - path[0, 0], y - path[0, 1]), 0.0
-    j = min(max(j, 0), m - 2)
-    d2, sj = _segment(path, s, j, x, y)
-    while j + 1 < m - 1:
-        d2n, sn = _segment(path, s, j + 1, x, y)
-        if not d2n < d2:
+    jj = min(max(j, 0), m - 2)
+    best_j, best_d2, best_s = jj, math.inf, 0.0
+    while True:
+        ax, ay = path[jj, 0], path[jj, 1]
+        dx, dy = path[jj + 1, 0] - ax, path[jj + 1, 1] - ay
+        dd = dx * dx + dy * dy
+        f = 0.0
+        if dd > 0.0:
+            f = min(max(((x - ax) * dx + (y - ay) * dy) / dd, 0.0), 1.0)
+        ex, ey = x - ax - f * dx, y - ay - f * dy
+        d2 = ex * ex + ey * ey
+        if not d2 < best_d2:
             break
-        j, d2, sj = j + 1, d2n, sn
-    return j, math.sqrt(d2), sj
+        best_j, best_d2, best_s = jj, d2, s[jj] + f * (s[jj + 1] - s[jj])
+        if jj + 1 >= m - 1:
+            break
+        jj += 1
+    return best_j, math.sqrt(best_d2), best_s
 
 
 @kernel
@@ -106,22 +112,16 @@ def accumulate_path(st, k, n_steps, t, dt, path, s, x, y):
     return d
 
 
-def _track(path, s, xy, d_out, s_out):
-    j = 0
-    for k in range(xy.shape[0]):
-        j, d_out[k], s_out[k] = foot_point(path, s, j, xy[k, 0], xy[k, 1])
-
-
-if numba is not None:
-    _track = numba.njit(**JIT_OPTIONS)(_track)
-
-
 def track(path, s, xy) -> tuple[np.ndarray, np.ndarray]:
     """d (n,) [m] and s (n,) [m] of positions ``xy`` (n, 2) [m], foot point after foot point
     (the same search as the compiled loop's :func:`accumulate_path`)."""
-    xy = np.ascontiguousarray(xy, dtype=np.float64)
-    d, sr = np.zeros(xy.shape[0]), np.zeros(xy.shape[0])
-    _track(path, s, xy, d, sr)
+    foot = getattr(foot_point, 'py_func', foot_point)  # uncompiled: nothing to compile here
+    xy = np.asarray(xy, dtype=np.float64).tolist()
+    p, sl = np.asarray(path, dtype=np.float64), np.asarray(s, dtype=np.float64)
+    d, sr = np.zeros(len(xy)), np.zeros(len(xy))
+    j = 0
+    for k, (x, y) in enumerate(xy):
+        j, d[k], sr[k] = foot(p, sl, j, x, y)
     return d, sr
 
 
@@ -136,7 +136,7 @@ def path_entry(t, xy, path, s, weight, end_tolerance, saturation_time=None) -> d
     d, sr = track(path, s, xy)
     dt = np.diff(t)
     j_cross = float(np.sum(t[:-1] * d[:-1] ** 2 * dt))
-    deficit = max(0.0, float(s[-1] - sr[-1])) if sr.size else math.nan
+    deficit = float(s[-1] - sr[-1]) if sr.size else math.nan
     at_end = np.flatnonzero(s[-1] - sr <= end_tolerance)
     return {'J_path': j_path(j_cross, deficit, weight), 'J_cross': j_cross,
             'progress_deficit': deficit, 'progress': float(sr[-1]), 'length': float(s[-1]),
@@ -150,5 +150,5 @@ def stats_path(st, s_end, weight) -> tuple[float, float]:
     """(J_path [m^2 s], deficit [m]) of one run's in-loop stats row (NaN if not accumulated)."""
     if st[S_PATH_ON] == 0.0:
         return math.nan, math.nan
-    deficit = max(0.0, s_end - st[S_S_ROB])
+    deficit = s_end - st[S_S_ROB]
     return j_path(st[S_J_CROSS], deficit, weight), deficit

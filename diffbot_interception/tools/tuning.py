@@ -53,11 +53,11 @@ def budget_text(cfg, bounds, options, variant: str) -> str:
     cost(cfg, bounds.names, x, variant)
     one = time.perf_counter() - t0
     threads = numba.get_num_threads() if numba is not None else 1
-    worst = swarm * (iters + 1) * one / threads
+    worst = swarm * (iters + 1) * one
     return (f'budget: one simulation {one:.3g} s; up to {swarm} particles x {iters + 1} iterations '
-            f'= {swarm * (iters + 1)} simulations, at most about {_duration(worst)} on {threads} '
-            f'thread(s) (the stall stop usually ends it sooner; --swarm, --max-iterations, '
-            f'--stall-iterations bound it)')
+            f'= {swarm * (iters + 1)} simulations, at most about {_duration(worst)} on one thread '
+            f'(up to {threads}x less on {threads} threads if the cores are free; the stall stop '
+            f'usually ends it sooner; --swarm, --max-iterations, --stall-iterations bound it)')
 
 
 def _duration(seconds: float) -> str:

@@ -29,7 +29,7 @@ def changed_keys(a, b) -> set:
 
 
 def tuned_row(stdout) -> list:
-    """The cells of the printed 'tuned' row: name, values..., J_own, J_pose, T_c."""
+    """The cells of the printed 'tuned' row: name, values..., J_own, J_pose, J_path, T_c."""
     rows = [ln.split() for ln in stdout.splitlines() if re.match(r'tuned\s+[-\d.]', ln)]
     assert len(rows) == 1, stdout
     return rows[0]
@@ -167,7 +167,7 @@ def cli_tune(short_yaml, tmp_path_factory):
 def test_cli_tune_output(cli_tune):
     out, proc, _, _ = cli_tune
     assert 'best J' in proc.stderr and 'sims/s' in proc.stderr and ' W ' in proc.stderr
-    assert len(tuned_row(proc.stdout)) == 7 and 'J_own' in proc.stdout and 'T_c' in proc.stdout
+    assert len(tuned_row(proc.stdout)) == 8 and 'J_own' in proc.stdout and 'T_c' in proc.stdout
     assert 'without perturbation' in proc.stdout and str(out) in proc.stdout
 
 
