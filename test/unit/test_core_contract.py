@@ -331,6 +331,7 @@ def _draws(rng, cfgs):
                                                 pick(sps), pick(tps), u(0, 20))
         + tuple(a() for _ in range(7)),
         'controllers.sat': lambda: (a(), u(1e-3, 5)),
+        'controllers.saturated': lambda: (a(), a(), a(), a(), pick(lps)),
         'controllers.sliding_surface': lambda: tuple(a() for _ in range(6)),
         'controllers.fosmc': lambda: (pick([a(), -1 / 6]), a(), a(math.pi), a(), a(), pick(cps)),
         'controllers.hptc': lambda: (pick([u(0, 2e-3), 0.001]), pick([a(), 0.0]), a(), a(3), a(),
