@@ -59,6 +59,7 @@ from diffbot_interception.core.metrics import (
     accumulate,
     accumulate_itse,
 )
+from diffbot_interception.core.path_cost import accumulate_path
 from diffbot_interception.core.time_scaling import SP_LAG_SLOW, SP_LAG_STOP, scaled_reference
 from diffbot_interception.core.transform import PREDICTION, STRATEGY_CODE, tracking_error, tracking_error_as
 
@@ -77,7 +78,8 @@ class Variant(NamedTuple):
     some run has non-ideal odometry / a command delay, else 0; energy, stats: 1 to
     integrate the wheel energy / every in-loop measure (0: only J_own, J_pose, guards,
     non-finite commands and divergence, what a cost needs); scaling: 1 if some run scales
-    the reference's time (``scenario.lag_slow`` > 0, core.time_scaling), else 0.
+    the reference's time (``scenario.lag_slow`` > 0, core.time_scaling), else 0; path: 1 to
+    accumulate the path measures of core.path_cost (J_path), 0 to leave them out.
     """
 
     controller: int = ANY
@@ -89,6 +91,7 @@ class Variant(NamedTuple):
     energy: int = 1
     stats: int = 1
     scaling: int = 1
+    path: int = 0
 
 
 GENERIC = Variant()  #: every dispatch at run time: the loop as it was before the variants
@@ -102,9 +105,10 @@ def _shared(column) -> int:
     return int(col[0])
 
 
-def variant_of(vec, record: bool, measures: str = 'all') -> Variant:
+def variant_of(vec, record: bool, measures: str = 'all', path: bool = False) -> Variant:
     """The :class:`Variant` for packed vectors ``vec`` (core.packing); ``measures`` 'all' or
-    'cost' (J and divergence only, for PSO: no energy, no peaks, no T_c)."""
+    'cost' (J and divergence only, for PSO: no energy, no peaks, no T_c); ``path``: the
+    path measures too."""
     if measures not in ('all', 'cost'):
         raise ValueError(f"measures must be 'all' or 'cost', got {measures!r}")
     sp, pp = vec['SP'], vec['PP']
@@ -119,7 +123,7 @@ def variant_of(vec, record: bool, measures: str = 'all') -> Variant:
         controller = strategy = prediction = ANY  # (diffbot simulate compiles it once)
     scaled = int((sp[:, SP_LAG_SLOW] > 0.0).any())
     return Variant(controller, strategy, prediction, int(not ideal.all()), int(delayed.any()),
-                   _shared(pp[:, P_MODEL]), int(full or record), full, scaled)
+                   _shared(pp[:, P_MODEL]), int(full or record), full, scaled, int(bool(path)))
 
 
 @kernel
@@ -139,15 +143,16 @@ def _record(R, i, k, n_steps, s, ideal, o, r):
         energy[i, k, 0], energy[i, k, 1], energy[i, k, 2], energy[i, k, 3] = o[19], o[20], o[21], o[22]
 
 
-def _make_rollout(CTRL, STRAT, PRED, SENSE, DELAY, MODEL, ENERGY, STATS, SCALE):  # noqa: C901, N803
+def _make_rollout(CTRL, STRAT, PRED, SENSE, DELAY, MODEL, ENERGY, STATS, SCALE, PATHC):  # noqa: C901, N803
     """The loop of one :class:`Variant` (its fields as closure constants, pruned by numba)."""
-    def rollout(lo, hi, S, H, tp, ref, V, n_steps, n_sub, dtc_ns, dtp_ns, rec, R, stats):
+    def rollout(lo, hi, S, H, tp, ref, V, n_steps, n_sub, dtc_ns, dtp_ns, rec, R, stats, P, PS):
         """Simulate runs lo..hi-1, accumulating stats[i] (slots core.metrics.S_*).
 
         Step-major (each control step, every run of the chunk): the reference row is read
         once per step; run i's state lives in S[i] between steps (see NS), its command
         history in H[i].  With ideal sensing the error transform is given the true pose
-        itself, so that the compiler shares its sin/cos(theta) with the plant step.
+        itself, so that the compiler shares its sin/cos(theta) with the plant step.  ``P``,
+        ``PS``: the reference's path and arc lengths (core.path_cost), read if PATHC.
         """
         SP, CP, LP, RPN, RPT, DP, QP, PP, MP = V
         dt_c = dtc_ns * 1e-9
@@ -207,6 +212,8 @@ def _make_rollout(CTRL, STRAT, PRED, SENSE, DELAY, MODEL, ENERGY, STATS, SCALE):
                                w_prev, MP[i])
                 else:
                     accumulate_itse(st, k, n_steps, t, dt_c, x_e, y_e, th_e, th_p)
+                if PATHC:
+                    accumulate_path(st, k, n_steps, t, dt_c, P, PS, x, y)
                 if k < n_steps:
                     st[S_GUARDS] += g
                     st[S_NONFINITE] += nf
