@@ -13,9 +13,11 @@ J_own = J_pose: the strategies do not apply to a follower) plus the path measure
 A status other than FOLLOWING / ROTATING (goal reached, no valid control) commands (0, 0),
 as Nav2's controller server stops the robot; no valid control is counted as a guard.
 
-The follower's path is the reference's geometric path (:func:`.path_cost.reference_path`),
-the same path J_path is measured on.  MPPI's noise is seeded per run by ``sensing.seed``, so a
-run gives the same numbers alone or in any batch; it uses the identified lag of
+The follower's path is the reference's plan laid out as the controller node lays it out
+(:func:`.followers.plan_path.plan_path` over the run's samples), so a lockstep run with a
+follower equals this loop; J_path is measured on the reference's path
+(:func:`.path_cost.reference_path`), as for every controller.  MPPI's noise is seeded per run
+by ``sensing.seed`` (in the node too), so a run gives the same numbers alone or in any batch; it uses the identified lag of
 ``mppi.model_*`` when set (its own kernel).  Runs are simulated run after run (each run's
 follower state stays in cache); one loop is compiled per :class:`FollowVariant`, lazily: a
 batch of tracking laws never compiles it.
@@ -91,11 +93,12 @@ def _make_follow(FOLLOWER, MODEL, SENSE, DELAY, ENERGY):  # noqa: C901, N803
     call = _follower_call(FOLLOWER)
 
     def follow(lo, hi, S, H, tp, ref, V, F, n_steps, n_sub, dtc_ns, dtp_ns, rec, R, stats):
-        """Simulate runs lo..hi-1 (``F`` = (path, s, FP, FST, SEQ, AUX, NOISE, CV, SUMM, COSTS):
-        the path, its arc lengths, per-run follower parameters and state, and one set of
-        MPPI work arrays, shared by the runs in turn)."""
+        """Simulate runs lo..hi-1 (``F`` = (path, s, fpath, FP, FST, SEQ, AUX, NOISE, CV, SUMM,
+        COSTS): the path J_path is measured on and its arc lengths, the follower's path
+        (core.followers.plan_path, as the controller node lays it out), per-run follower
+        parameters and state, and one set of MPPI work arrays, shared by the runs in turn)."""
         SP, CP, LP, RPN, RPT, DP, QP, PP, MP = V
-        path, s_path, FP, FST, SEQ, AUX, NOISE, CV, SUMM, COSTS = F
+        path, s_path, fpath, FP, FST, SEQ, AUX, NOISE, CV, SUMM, COSTS = F
         dt_c = dtc_ns * 1e-9
         for i in range(lo, hi):
             st, s, pp, sp = stats[i], S[i], PP[i], SP[i]
@@ -112,7 +115,7 @@ def _make_follow(FOLLOWER, MODEL, SENSE, DELAY, ENERGY):  # noqa: C901, N803
                         mx, my, mth, mv, mw = s[9], s[10], s[11], s[12], s[13]
                 x_e, y_e, th_e, th_p = tracking_error_as(REFERENCE, 0.0, sp, tp, t, mx, my, mth,
                                                          ref[k, 0], ref[k, 1], ref[k, 2], ref[k, 3])
-                v0, w0, status = call(mx, my, mth, mv, mw, dt_c, path, FP[i], FST[i], SEQ[i],
+                v0, w0, status = call(mx, my, mth, mv, mw, dt_c, fpath, FP[i], FST[i], SEQ[i],
                                       AUX[i], NOISE[i], CV, SUMM, COSTS)
                 g = 1 if status == NO_VALID_CONTROL else 0
                 v_c, w_c, nf = limit_command(v0, w0, v_prev, w_prev, dt_c, LP[i])
@@ -161,7 +164,7 @@ def follow_kernel(variant: FollowVariant):
     return _make_follow(*(int(f) for f in variant))
 
 
-def follower_arrays(code: int, FP: np.ndarray, PP: np.ndarray, path, s) -> tuple:
+def follower_arrays(code: int, FP: np.ndarray, PP: np.ndarray, path, s, fpath) -> tuple:
     """``F`` of the loop: per-run state from each follower's own constructor (MPPI's seeded by
     the run's ``sensing.seed``), and the MPPI work arrays (one set; empty for RPP, Graceful)."""
     n = FP.shape[0]
@@ -179,7 +182,7 @@ def follower_arrays(code: int, FP: np.ndarray, PP: np.ndarray, path, s) -> tuple
                              'and mppi.PathAlignCritic.trajectory_point_step')
         states = [mppi_state(FP[i], int(PP[i, P_SEED])) for i in range(n)]
         SEQ, AUX, NOISE = (np.ascontiguousarray(np.stack(a)) for a in zip(*states))
-    return (path, s, np.ascontiguousarray(FP), FST, SEQ, AUX, NOISE)
+    return (path, s, np.ascontiguousarray(fpath), np.ascontiguousarray(FP), FST, SEQ, AUX, NOISE)
 
 
 def _scratch(code: int, FP) -> tuple:
@@ -208,12 +211,12 @@ def run_follow_batch(variant: FollowVariant, args: tuple, F: tuple, n_chunks: in
     m = max(1, min(int(n_chunks), n))
 
     def chunk(c):
-        Fc = F + _scratch(variant.follower, F[2])
+        Fc = F + _scratch(variant.follower, F[3])
         fn(c * n // m, (c + 1) * n // m, S, H, tp, ref, V, Fc, n_steps, n_sub, dtc, dtp, rec, R, stats)
 
     if m == 1:
         chunk(0)
         return
-    fn(0, 0, S, H, tp, ref, V, F + _scratch(variant.follower, F[2]), n_steps, n_sub, dtc, dtp, rec, R, stats)
+    fn(0, 0, S, H, tp, ref, V, F + _scratch(variant.follower, F[3]), n_steps, n_sub, dtc, dtp, rec, R, stats)
     for f in [_pool(m).submit(chunk, c) for c in range(m)]:
         f.result()

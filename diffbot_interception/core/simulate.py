@@ -37,7 +37,7 @@ from diffbot_interception.core.metrics import (
 from diffbot_interception.core.packing import VECTOR_OF, VECTORS, batch_vectors, config_vectors  # noqa: F401
 from diffbot_interception.core.path_cost import reference_path, stats_path
 from diffbot_interception.core.rollout import DIVERGED, NS, run_batch, variant_of  # noqa: F401 (re-export)
-from diffbot_interception.core.timebase import Timing
+from diffbot_interception.core.timebase import Timing, seconds
 from diffbot_interception.core.trajectories import reference_state
 from diffbot_interception.core.tunables import tunable
 
@@ -145,12 +145,15 @@ def batch_arguments(vec, timing, record) -> tuple:
     return S, H, vec['TP'], ref, V, n_steps, n_sub, dtc, dtp, bool(record), R, stats, path, s
 
 
-def _run(vec, args, record, measures, path, threads) -> None:
-    """The loop of the batch: a path follower's (core.follow_rollout, when ``vec`` has FP)
+def _run(vec, args, record, measures, path, threads, timing) -> None:
+    """The loop of the batch: a path follower's (core.follow_rollout, when ``vec`` has FP;
+    its path laid out from the plan as the controller node does, core.followers.plan_path)
     or the tracking laws' (core.rollout)."""
     if 'FP' in vec:
         from diffbot_interception.core.follow_rollout import follow_variant_of, follower_arrays, run_follow_batch
-        F = follower_arrays(int(vec['CP'][0, CODE]), vec['FP'], vec['PP'], args[12], args[13])
+        from diffbot_interception.core.followers.plan_path import plan_path
+        fpath = plan_path(vec['TP'], seconds(timing.end_ns))
+        F = follower_arrays(int(vec['CP'][0, CODE]), vec['FP'], vec['PP'], args[12], args[13], fpath)
         run_follow_batch(follow_variant_of(vec), args[:12], F, threads)
     else:
         run_batch(variant_of(vec, record, measures, path), args, threads)
@@ -172,7 +175,7 @@ def simulate_vectors(vec, timing, record=True, names=(), X=None, threads=None,
     args = batch_arguments(vec, timing, record)
     if threads is None:
         threads = numba.get_num_threads() if numba is not None else 1
-    _run(vec, args, record, measures, path, threads)
+    _run(vec, args, record, measures, path, threads, timing)
     ref, R, stats, dtc, m = args[3], args[10], args[11], timing.dtc_ns, args[10][0].shape[1]
     t = np.arange(m) * dtc * 1e-9  # = timing.step_time(k), vectorised
     # a row with a non-finite parameter is no controller at all: it costs +inf

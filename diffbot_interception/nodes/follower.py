@@ -32,6 +32,7 @@ from diffbot_interception.core.followers.follower import STATUS, Follower
 from diffbot_interception.core.followers.from_config import follower_params
 from diffbot_interception.core.followers.path_follow import NO_VALID_CONTROL
 from diffbot_interception.core.followers.plan_path import load_plan_path, plan_path, same_plan
+from diffbot_interception.core.timebase import Timing, seconds
 from diffbot_interception.nodes.inputs import InputPolicy, input_qos, qos_overrides
 from diffbot_interception.nodes.topics import WARN_PERIOD
 from diffbot_interception.wire.messages import pose_twist, stamp_ns
@@ -45,8 +46,11 @@ class FollowerInput:
 
     def __init__(self, node, on_sample):
         cfg, self.node = node.cfg, node
-        self.law = Follower(cfg.controller.name, follower_params(cfg))
-        self.duration, self.tp, self.status = cfg.scenario.duration, None, None
+        # MPPI's noise seeded by sensing.seed and the curve laid out over the run's samples,
+        # as the simulator does them (core.simulate): lockstep equals it
+        self.law = Follower(cfg.controller.name, follower_params(cfg), seed=cfg.sensing.seed)
+        self.duration = seconds(Timing.of(cfg.scenario).end_ns)
+        self.tp, self.status = None, None
         self.law.load()  # compile now, not on the first sample, and before the plant hears
         load_plan_path()  # us on /odom (its lockstep start gate waits for that subscriber)
         node.subscription(Odometry, 'odom', self._on_odom, input_qos(cfg.ros.mode == 'lockstep'),

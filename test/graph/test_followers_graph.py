@@ -113,13 +113,25 @@ def test_rpp_reaches_the_end_of_the_path_and_stops_there(runs):
     assert all(vw == (0.0, 0.0) for vw in tail), tail
 
 
-def test_a_lockstep_run_with_mppi_gives_the_same_commands_twice(runs, tmp_path_factory):
-    first = stamped_commands(runs('mppi') / 'bag')
-    second = stamped_commands(_run(tmp_path_factory, 'mppi', '_again') / 'bag')
-    assert len(first) > 200 and first.keys() == second.keys()
-    moving = [t for t in first if first[t] != (0.0, 0.0)]
-    assert len(moving) > 200, 'MPPI hardly commanded anything'
-    assert all(first[t] == second[t] for t in first), 'MPPI is not deterministic in lockstep'
+@pytest.mark.parametrize('name', ['rpp', 'graceful', 'mppi'])
+def test_lockstep_equals_the_offline_simulator(runs, name):
+    """The node and the batch simulator call the same kernels on the same path
+    (core.followers.plan_path) with MPPI seeded alike (sensing.seed): every odometry and
+    every command of the lockstep run is the simulator's (MPPI: so it is deterministic)."""
+    from diffbot_interception.core.simulate import simulate
+    out = runs(name)
+    cfg = load_config(out / 'params.yaml')
+    sim = simulate(cfg)
+    stamps, odom = odom_states(out / 'bag')
+    steps = np.rint(stamps / (cfg.scenario.dt_control * 1e9)).astype(int)
+    assert list(steps) == list(range(len(sim.t))), 'a control step is missing from the bag'
+    diff = np.abs(odom - sim.odom[0])
+    diff[:, 2] = np.abs((odom[:, 2] - sim.odom[0][:, 2] + np.pi) % (2 * np.pi) - np.pi)
+    assert diff.max() < 1e-9, f'{name}: odometry deviates by {diff.max():.3g} at step {diff.max(1).argmax()}'
+    cmds = stamped_commands(out / 'bag')
+    vw = np.array([cmds[t] for t in sorted(cmds)])[:len(sim.t)]
+    assert np.abs(vw - sim.cmd[0][:len(vw)]).max() < 1e-9
+    assert np.abs(vw).max() > 0.1, f'{name} hardly commanded anything'
 
 
 def _odom_at(t_ns, pose):

@@ -113,7 +113,12 @@ def test_the_loops_first_commands_are_the_kernels_on_the_same_poses(base, name):
                           'limits.a_max': 2.0})
     res = simulate(cfg)
     assert not res.diverged[0]
-    fp, path = follower_params(cfg), res.path
+    from diffbot_interception.core.followers.plan_path import plan_path
+    from diffbot_interception.core.reference import build_reference, offline_anchor
+    from diffbot_interception.core.timebase import Timing, seconds
+    # the follower's path is laid out as the controller node does it (J_path's is res.path)
+    tp = build_reference(cfg, anchor_pose=offline_anchor(cfg)).tp
+    fp, path = follower_params(cfg), plan_path(tp, seconds(Timing.of(cfg.scenario).end_ns))
     if name == 'rpp':
         from diffbot_interception.core.followers.rpp import rpp_state, rpp_step
         st = rpp_state()

@@ -8,7 +8,8 @@ path (Nav2's controller server ends the goal there: the kernels' goal checker al
 wake again once the robot's heading drifts out of ``yaw_goal_tolerance``).  The controller node
 (:mod:`diffbot_interception.nodes.follower`) calls it once per command.
 
-MPPI is seeded with :data:`MPPI_SEED` unless told otherwise: its noise is drawn from that seed
+MPPI is seeded with :data:`MPPI_SEED` unless told otherwise (the controller node and the
+batch simulator give it ``sensing.seed``): its noise is drawn from that seed
 on the first call and, after a new path, from where the generator stood (Nav2's ``reset``),
 so a run is reproducible (a lockstep run with MPPI gives the same commands every time).
 With ``mppi.model_tau_v``, ``mppi.model_tau_w`` or ``mppi.model_delay`` > 0 (the identified
