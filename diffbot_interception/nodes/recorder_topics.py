@@ -8,26 +8,27 @@ node's :class:`..bag.recording.Recording` and takes further queued messages dire
 Every ``recorder.discovery_period`` the node calls :meth:`RecordedTopics.discover`,
 which looks at each topic's publishers: a topic that appears late is subscribed to; a
 publisher whose QoS the subscription cannot match (best effort, volatile) gets a second
-subscription that hears every publisher, and the first is removed once the second has
-matched them all (repeats in between are dropped); a publisher of another type on a
+subscription that hears every publisher, and the first is removed once messages show that
+every publisher it hears sends to the second too (:class:`..bag.handover.Handover`; the
+repeats in between are dropped); a publisher of another type on a
 recorded topic is reported once and not recorded (a bag holds one type per topic).
 """
-import functools
 import inspect
 import time
 from collections import Counter
 
 from diffbot_interception.bag import msgdefs
+from diffbot_interception.bag.handover import Handover
 from diffbot_interception.bag.qos import adapt_request_qos, request_refuses
 
 QUEUE_DEPTH = 1000
 #: Further queued messages taken per callback: rclpy's executor costs ~0.1 ms per
 #: callback, so draining the queue directly multiplies the drop-free rate.
 BATCH = 100
-#: A replaced subscription stays this long after its successor matched every
-#: publisher, and repeats are looked for this long after it went [s].
+#: A replaced subscription stays this long after its successor was shown to hear every
+#: publisher it hears, and repeats are looked for this long after it went [s].
 OVERLAP = 1.0
-#: ... but no longer than this, matched or not [s].
+#: ... but no longer than this, shown or not (a publisher that sends nothing) [s].
 OVERLAP_LIMIT = 10.0
 
 
@@ -37,6 +38,8 @@ class _Topic:
     def __init__(self, type_str, cls, qos, sub):
         self.type, self.cls, self.qos, self.sub = type_str, cls, qos, sub
         self.old = None            # the subscription being replaced
+        self.handover = None       # its Handover while it is replaced
+        self.heard_at = None       # [s, monotonic] since the successor hears every publisher
         self.since = self.until = 0.0  # [s, monotonic] replaced at / repeats looked for until
         self.publishers = 0        # publishers of the recorded type
 
@@ -106,8 +109,10 @@ class RecordedTopics:
         self._check_types(name, entry, offers)
 
     def _create(self, name, cls, qos):
-        callback = _WithInfo(functools.partial(self._on_message, name))
-        return self.node.create_subscription(cls, name, callback, qos, raw=True)
+        made = []  # the callback names the subscription that delivered
+        callback = _WithInfo(lambda data, info: self._on_message(name, made[0], data, info))
+        made.append(self.node.create_subscription(cls, name, callback, qos, raw=True))
+        return made[0]
 
     def _check_types(self, name, entry, offers):
         for type_str in sorted({o.topic_type for o in offers} - {entry.type}):
@@ -126,7 +131,7 @@ class RecordedTopics:
         qos = adapt_request_qos(mine, QUEUE_DEPTH)
         self.recording.start_overlap(name)
         entry.old, entry.sub, entry.qos = entry.sub, self._create(name, entry.cls, qos), qos
-        entry.since = time.monotonic()
+        entry.since, entry.handover, entry.heard_at = time.monotonic(), Handover(), None
         self.node.get_logger().info(
             f'{name}: a publisher offers QoS the subscription cannot match; subscribing again '
             f'({qos.reliability.name.lower()}, {qos.durability.name.lower()})')
@@ -137,22 +142,47 @@ class RecordedTopics:
         for name, entry in self._topics.items():
             if entry is None:
                 continue
-            if entry.old is not None and now - entry.since >= OVERLAP and (
-                    entry.sub.get_publisher_count() >= entry.publishers
-                    or now - entry.since >= OVERLAP_LIMIT):
+            if entry.old is not None and self._handed_over(entry, now):
                 self._drain(name, entry.old)
                 self.node.destroy_subscription(entry.old)
-                entry.old, entry.until = None, now + OVERLAP
+                self.node.get_logger().info(
+                    f'{name}: the replaced subscription removed after {now - entry.since:.1f} s '
+                    f'({entry.handover.repeats} repeats dropped)')
+                entry.old, entry.handover, entry.until = None, None, now + OVERLAP
             elif entry.until and now >= entry.until:
                 self.recording.end_overlap(name)
                 entry.until = 0.0
 
-    def _on_message(self, topic, data, info):
+    def _handed_over(self, entry, now):
+        """True once every publisher of the old subscription has been heard on the new one
+        for OVERLAP (or at OVERLAP_LIMIT, with a warning)."""
+        entry.handover.forget(now)
+        if entry.handover.heard() < entry.old.get_publisher_count():
+            entry.heard_at = None
+        elif entry.heard_at is None:
+            entry.heard_at = now
+        if entry.heard_at is not None and now - entry.heard_at >= OVERLAP:
+            return True
+        if now - entry.since < OVERLAP_LIMIT:
+            return False
+        self.node.get_logger().warning(
+            f'{entry.old.topic_name}: not every publisher was heard on the new subscription '
+            f'within {OVERLAP_LIMIT:g} s; removing the replaced one anyway')
+        return True
+
+    def _on_message(self, topic, sub, data, info):
+        self._take(topic, sub, data, info)
+        entry = self._topics[topic]
+        for other in (entry.sub, entry.old):
+            if other is not None:
+                self._drain(topic, other)
+
+    def _take(self, topic, sub, data, info):
         self.recording.record(topic, data, info)
         entry = self._topics[topic]
-        for sub in (entry.sub, entry.old):
-            if sub is not None:
-                self._drain(topic, sub)
+        if entry.handover is not None:
+            key = (info.get('source_timestamp'), info.get('publication_sequence_number'))
+            entry.handover.take(key, sub is entry.old, time.monotonic())
 
     def _drain(self, topic, sub):
         with sub.handle:
@@ -160,4 +190,4 @@ class RecordedTopics:
                 taken = sub.handle.take_message(sub.msg_type, True)
                 if taken is None:
                     break
-                self.recording.record(topic, *taken)
+                self._take(topic, sub, *taken)

@@ -6,6 +6,7 @@ topic, and the discovery defaults of the standalone recorder. The publishers are
 script of test_recorder_graph.py. Each test claims its own domain.
 """
 import os
+import signal
 import subprocess
 import time
 
@@ -48,20 +49,35 @@ def test_two_publishers_on_one_topic_give_no_false_gaps(spawn, tmp_path):
 
 def test_best_effort_publisher_joining_a_reliable_one_is_heard(spawn, tmp_path):
     """The recorder subscribed reliable; a best-effort publisher cannot match that, so the
-    recorder subscribes again (best effort) and drops what both subscriptions deliver."""
+    recorder subscribes again (best effort) and drops what both subscriptions deliver.
+
+    The reliable publisher is stopped (SIGSTOP) while the recorder subscribes again, so
+    its process learns of the new subscription only after the best-effort publisher is
+    done: the race of a loaded machine, every time. Removing the old subscription before
+    the writer sends to the new one loses the writer's next messages."""
     domain = next_domain()
     bag = tmp_path / 'bag'
     recorder = spawn('recorder', recorder_args(bag, DATA_ONLY), domain)
-    reliable = spawn('reliable', publisher_args(600, 200, ['/odom'], '--hold-at', '100'), domain)
-    wait_for_log(reliable, 'HOLDING')  # the reliable one is publishing when the other joins
-    best = spawn('best_effort', publisher_args(200, 200, ['/odom'], '--offset', '10000',
-                                               '--best-effort'), domain)
-    assert wait_exit(reliable) == 0 and wait_exit(best) == 0, best.log_path.read_text()
+    reliable = spawn('reliable', publisher_args(600, 200, ['/odom']), domain)
+    wait_for_log(reliable, 'PUBLISHING')
+    reliable.send_signal(signal.SIGSTOP)
+    try:
+        best = spawn('best_effort', publisher_args(200, 200, ['/odom'], '--offset', '10000',
+                                                   '--best-effort'), domain)
+        assert wait_exit(best) == 0, best.log_path.read_text()
+        wait_for_log(recorder, 'subscribing again (best_effort, volatile)')
+    finally:
+        reliable.send_signal(signal.SIGCONT)
+    assert wait_exit(reliable) == 0, reliable.log_path.read_text()
+    wait_for_log(recorder, 'the replaced subscription removed after')  # the handover ends
     assert stop(recorder) == 0
     log = recorder.log_path.read_text()
     assert log.count('subscribing again (best_effort, volatile)') == 1
+    assert 'DONE 600' in reliable.log_path.read_text() and 'DONE 200' in best.log_path.read_text()
     xs = xs_by_topic(bag)['/odom']
-    assert [x for x in xs if x < 10000] == list(range(600)), 'reliable messages lost or repeated'
+    mine = [x for x in xs if x < 10000]
+    assert sorted(mine) == list(range(600)), \
+        f'reliable messages lost {sorted(set(range(600)) - set(mine))[:20]} or repeated'
     heard = [x for x in xs if x >= 10000]
     assert heard == sorted(set(heard)) and len(heard) >= 190  # best effort may drop a few
     assert closing_line(recorder, '/odom').startswith(f'/odom: {600 + len(heard)} received')
