@@ -6,7 +6,8 @@ curve, path, anchored, and its epoch: the stamp of its t = 0), never from the er
 transform's own parameters.  A reference stream without a plan (another node's) has no
 known future: the prediction is then along the tangent (``sp[PREDICTION] = TANGENT``)
 until a plan comes.  lockstep waits up to :data:`PLAN_WAIT` (steady clock) for the plan
-before it falls back, holding its samples meanwhile; those are then computed as they are.
+before it falls back, holding its samples meanwhile; those are then computed as they are
+(at the next sample or when the node's timer polls :meth:`PlanPrediction.overdue`).
 :class:`PlanPrediction` keeps the plan and makes these decisions; the node
 (:mod:`diffbot_interception.nodes.error_transform_node`) says them in its log.
 """
@@ -75,6 +76,16 @@ class PlanPrediction:
             return True, False
         sp[PREDICTION] = TANGENT
         return False, True
+
+    def overdue(self, sp) -> tuple:
+        """Polled once the wait may have ended: (the held samples to compute now, True if
+        prediction just fell back to the tangent); nothing while it still waits.  In
+        lockstep the next sample waits for this one's answer, so a held sample must not
+        wait for it."""
+        if not self.held:
+            return [], False
+        waits, falls_back = self._waits(sp)
+        return ([], falls_back) if waits else (self.release(), falls_back)
 
     def sample(self, sp, t_ns: int, sample) -> tuple:
         """A sample of stamp ``t_ns`` [ns]: (the samples to compute now ``[(stamp, sample)]``,

@@ -15,12 +15,13 @@ for the plan before it falls back (:class:`..core.plan_prediction.PlanPrediction
 """
 from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import Odometry
+from rclpy.clock import Clock, ClockType
 from std_msgs.msg import Float64MultiArray
 
 from diffbot_interception.core.plan_prediction import PlanPrediction
 from diffbot_interception.core.timebase import seconds
 from diffbot_interception.core.trajectories import unicycle_arc
-from diffbot_interception.core.transform import PREDICTION, T_H, pack_strategy, tracking_error_aim
+from diffbot_interception.core.transform import PREDICTION, T_H, TANGENT, pack_strategy, tracking_error_aim
 from diffbot_interception.nodes.diagnostics import WARN
 from diffbot_interception.nodes.inputs import STALE, InputGate, InputPolicy, all_finite, input_qos, qos_overrides
 from diffbot_interception.nodes.managed import ManagedNode
@@ -50,6 +51,9 @@ class ErrorTransformNode(ManagedNode):  # realtime: a lifecycle node (README "Wi
         self.inputs = InputPolicy(self, ('odom', 'reference'), 'odom', self._on_sample,
                                   gates=self._gates())
         self.plan = PlanPrediction(self.sp, self.t0_ns, self.lockstep)  # no plan yet
+        if self.lockstep and self.plan.needs_plan:  # a held step is answered when the wait ends
+            self._plan_wait = self.create_timer(0.1, self._on_plan_wait,
+                                                clock=Clock(clock_type=ClockType.STEADY_TIME))
         tracking_error_aim(self.sp, self.plan.tp, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 1.0)  # load kernels
         unicycle_arc(0.0, 0.0, 0.0, 1.0, 1.0, 0.01)
 
@@ -115,7 +119,16 @@ class ErrorTransformNode(ManagedNode):  # realtime: a lifecycle node (README "Wi
             x_r, y_r, th_r, v_r, w_r = pair[1]
             x_r, y_r, th_r = unicycle_arc(x_r, y_r, th_r, v_r, w_r, seconds(t_ns - r_ns))
             pair = (pair[0], (x_r, y_r, th_r, v_r, w_r))
-        ready, fell_back = self.plan.sample(self.sp, t_ns, pair)
+        self._compute(*self.plan.sample(self.sp, t_ns, pair))
+
+    def _on_plan_wait(self) -> None:
+        """lockstep: samples held for the plan go once the wait ends, not at the next sample
+        (the plant sends it only once this one is answered)."""
+        self._compute(*self.plan.overdue(self.sp))
+        if self.plan.has_plan or self.sp[PREDICTION] == TANGENT:
+            self._plan_wait.cancel()
+
+    def _compute(self, ready, fell_back) -> None:
         if fell_back:
             self.get_logger().warn('strategy.prediction trajectory, but the /reference source '
                                    'publishes no /reference_plan (its future is unknown): predicting '

@@ -12,6 +12,7 @@ import time
 
 import numpy as np
 import pytest
+from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped, TwistStamped
 from nav_msgs.msg import Odometry
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
@@ -72,19 +73,22 @@ def external(tmp_path):
     lis = Listener(domain)
     errors, commands = {}, {}
     stamp = lambda h: h.stamp.sec * 10**9 + h.stamp.nanosec  # noqa: E731 (a local callable kept short)
-    lis.node.create_subscription(PoseStamped, 'tracking_error', lambda m: errors.setdefault(
-        stamp(m.header), posture(m)), 100)
-    lis.node.create_subscription(TwistStamped, 'cmd_vel', lambda m: commands.setdefault(
-        stamp(m.header), (m.twist.linear.x, m.twist.angular.z)), 100)
+    outputs = [lis.node.create_subscription(PoseStamped, 'tracking_error', lambda m: errors.setdefault(
+        stamp(m.header), posture(m)), 100),
+        lis.node.create_subscription(TwistStamped, 'cmd_vel', lambda m: commands.setdefault(
+            stamp(m.header), (m.twist.linear.x, m.twist.angular.z)), 100)]
+    spinning = set()  # nodes past their start (kernels loaded): they publish /diagnostics
+    lis.node.create_subscription(DiagnosticArray, '/diagnostics', lambda m: spinning.update(
+        s.name for s in m.status), 10)
     lis.odom = lis.node.create_publisher(Odometry, 'odom', 100)
     lis.ref = lis.node.create_publisher(Odometry, 'reference', 100)
     lis.plan = lis.node.create_publisher(Float64MultiArray, 'reference_plan', LATCHED)
     assert lis.spin_for(30.0, until=lambda: lis.ref.get_subscription_count() >= 2 and
                         lis.odom.get_subscription_count() >= 1 and
-                        lis.node.count_publishers('tracking_error') >= 1 and
-                        lis.node.count_publishers('cmd_vel') >= 1), \
-        'the nodes never subscribed the fed topics, or their outputs never appeared'
-    lis.spin_for(0.5)  # discovered both ways: let the readers and writers match
+                        all(sub.get_publisher_count() >= 1 for sub in outputs) and
+                        {'error_transform', 'controller'} <= spinning), \
+        f'the nodes never subscribed the fed topics, or their outputs never appeared ({spinning=})'
+    lis.spin_for(0.5)  # our readers matched; the nodes' writers match them in their processes
     try:
         yield lis, cfg, errors, commands, procs
     finally:

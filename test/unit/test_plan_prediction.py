@@ -58,3 +58,25 @@ def test_realtime_never_waits_and_other_strategies_need_no_plan():
         assert plan.sample(sp, 1, 'a') == ([(1, 'a')], False)
         assert not plan.take(sp, np.ones(3), 5)
         assert sp[PREDICTION] == (TANGENT if sp[STRATEGY_CODE] == INTERCEPTION else TRAJECTORY)
+
+
+def test_a_held_sample_goes_when_the_wait_ends_without_a_next_one():
+    """lockstep: the plant sends the next step only once this one is answered, so the
+    node's timer polls overdue(): nothing while it waits, the held samples after."""
+    clock, sp = Clock(), _sp()
+    plan = PlanPrediction(sp, 0, lockstep=True, monotonic=clock)
+    assert plan.overdue(sp) == ([], False)  # nothing held
+    assert plan.sample(sp, 1, 'a') == ([], False)
+    clock.now += PLAN_WAIT / 2
+    assert plan.overdue(sp) == ([], False) and sp[PREDICTION] == TRAJECTORY
+    clock.now += PLAN_WAIT / 2
+    assert plan.overdue(sp) == ([(1, 'a')], True) and sp[PREDICTION] == TANGENT
+    assert plan.overdue(sp) == ([], False) and plan.sample(sp, 2, 'b') == ([(2, 'b')], False)
+
+
+def test_samples_held_when_the_plan_comes_are_not_released_twice():
+    clock, sp = Clock(), _sp()
+    plan = PlanPrediction(sp, 0, lockstep=True, monotonic=clock)
+    plan.sample(sp, 1, 'a')
+    plan.take(sp, np.ones(3), 5)
+    assert plan.release() == [(1, 'a')] and plan.overdue(sp) == ([], False)
