@@ -12,39 +12,25 @@ frame, is followed to SUCCEEDED / NONE.
 """
 import json
 import math
-import signal
 import time
 
 import pytest
 
 from diffbot_interception.nav2_interfaces import follow_path
-from diffbot_interception.testing.domains import next_domain
-from diffbot_interception.testing.navigator import Navigator, line
+from diffbot_interception.testing.navigator import line
 from diffbot_interception.testing.restart_driver import RestartingDriver
-from diffbot_interception.testing.rosgraph import Listener, start_bringup
+from diffbot_interception.testing.standing import standing_graph
 
 FP = follow_path()
 pytestmark = pytest.mark.skipif(not FP, reason=FP.reason)
-STANDING = ('--no-plant', '--standing', '--startup-delay', '1', '--controller', 'kanayama',
-            '--strategy', 'reference', '--set', 'scenario.trajectory=path',
-            'scenario.dt_control=0.02', 'limits.v_max=0.8', 'limits.w_max=2.5',
-            'limits.a_max=2.0', 'limits.alpha_max=8.0', 'limits.saturation=per_axis',
-            # a graph slow to connect under load must not end the first goal before the restart
-            'navigation.max_tracking_error=5.0')
+# a graph slow to connect under load must not end the first goal before the restart
+SLOW_TO_CONNECT = 'navigation.max_tracking_error=5.0'
 OUTAGE = 5.0   # [s] the driver is away
 INPUT_TIMEOUT, STALE_ZERO, ODOM_TIMEOUT = 0.2, 1.0, 1.0   # the defaults (ros.*, navigation.*)
 
 
 def moving(c) -> bool:
     return c[1] != 0.0 or c[2] != 0.0
-
-
-def stop(proc, lis):
-    if proc.poll() is None:
-        proc.send_signal(signal.SIGINT)
-    out, err = proc.communicate(timeout=60)
-    lis.close()
-    return out, err
 
 
 def results(run):
@@ -68,12 +54,8 @@ def follow_next_goal(lis, nav, driver):
 def test_a_driver_that_restarts_mid_goal(tmp_path):
     from action_msgs.msg import GoalStatus
     R = FP.cls.Result
-    domain, run = next_domain(), tmp_path / 'run'
-    lis = Listener(domain, 'stand_in_navigator')
-    driver = RestartingDriver(lis.node)
-    proc = start_bringup(run, *STANDING, domain=domain)
-    try:
-        nav = Navigator(lis)
+    with standing_graph(tmp_path, RestartingDriver, SLOW_TO_CONNECT) as graph:
+        lis, driver, nav = graph.lis, graph.stand_ins, graph.nav
         first = nav.send(nav.goal(line(0.0, 0.0, 4.0, 0.0, 41)))
         assert lis.spin_for(30.0, lambda: driver.s[0] > 0.6 and driver.s[3] > 0.2), driver.s
         t_out = driver.restart(OUTAGE)
@@ -92,22 +74,15 @@ def test_a_driver_that_restarts_mid_goal(tmp_path):
         assert [c for c in away if c[0] > silent_from] == [], 'not silent while the driver is away'
         second = follow_next_goal(lis, nav, driver)
         assert (second['status'], second['code']) == (GoalStatus.STATUS_SUCCEEDED, R.NONE), second
-    finally:
-        out, err = stop(proc, lis)
-    assert proc.returncode == 130, err + out
-    assert results(run) == ['odometry_lost', 'succeeded']
+    assert results(graph.run) == ['odometry_lost', 'succeeded']
 
 
 def test_odometry_reset_in_place(tmp_path):
     """No pause: the odometry jumps to the origin mid-goal (navigation.odom_jump)."""
     from action_msgs.msg import GoalStatus
     R = FP.cls.Result
-    domain, run = next_domain(), tmp_path / 'run'
-    lis = Listener(domain, 'stand_in_navigator')
-    driver = RestartingDriver(lis.node)
-    proc = start_bringup(run, *STANDING, domain=domain)
-    try:
-        nav = Navigator(lis)
+    with standing_graph(tmp_path, RestartingDriver, SLOW_TO_CONNECT) as graph:
+        lis, driver, nav = graph.lis, graph.stand_ins, graph.nav
         first = nav.send(nav.goal(line(0.0, 0.0, 4.0, 0.0, 41)))
         assert lis.spin_for(30.0, lambda: driver.s[0] > 0.8 and driver.s[3] > 0.2), driver.s
         driver.reset()
@@ -117,7 +92,4 @@ def test_odometry_reset_in_place(tmp_path):
         assert driver.commands[-1][1:] == (0.0, 0.0), 'no zero before the result'
         second = follow_next_goal(lis, nav, driver)
         assert (second['status'], second['code']) == (GoalStatus.STATUS_SUCCEEDED, R.NONE), second
-    finally:
-        out, err = stop(proc, lis)
-    assert proc.returncode == 130, err + out
-    assert results(run) == ['odometry_lost', 'succeeded']
+    assert results(graph.run) == ['odometry_lost', 'succeeded']

@@ -8,29 +8,16 @@ Real processes over Fast DDS, each test in a domain of its own.
 """
 import json
 import math
-import signal
 import time
 
 import pytest
 
 from diffbot_interception.nav2_interfaces import follow_path
-from diffbot_interception.testing.domains import next_domain
-from diffbot_interception.testing.navigator import Navigator, line
-from diffbot_interception.testing.rosgraph import Listener, start_bringup
+from diffbot_interception.testing.navigator import line
+from diffbot_interception.testing.standing import standing_graph
 
 FP = follow_path()
 pytestmark = pytest.mark.skipif(not FP, reason=FP.reason)
-# per-axis clipping: with the curvature kept (the default), Kanayama slowed through the
-# second plan's corner, the reference reached the end and held it at zero speed, and a law
-# that cannot correct a lateral error at v_r = 0 left the robot short of the goal tolerance
-# (the held-robot time scaling, scenario.lag_slow, would keep the reference beside the robot);
-# these tests are about the navigation protocol, not the envelope
-STANDING = ('--no-plant', '--standing', '--startup-delay', '1', '--controller', 'kanayama',
-            '--strategy', 'reference', '--set', 'scenario.trajectory=path',
-            'scenario.dt_control=0.02', 'limits.v_max=0.8', 'limits.w_max=2.5',
-            'limits.a_max=2.0', 'limits.alpha_max=8.0', 'limits.saturation=per_axis')
-
-
 class Driver:
     """The stand-in driver: cmd_vel (TwistStamped) in, odom out; ``frozen``: never moves."""
 
@@ -80,23 +67,11 @@ class Driver:
                 and sent[-1][0] >= t_from and sent[-1][0] > moving[-1][0])
 
 
-def stop(proc, lis):
-    if proc.poll() is None:
-        proc.send_signal(signal.SIGINT)
-    out, err = proc.communicate(timeout=60)
-    lis.close()
-    return out, err
-
-
 def test_standing_session_under_a_navigator(tmp_path):
     from action_msgs.msg import GoalStatus
     R = FP.cls.Result
-    domain, run = next_domain(), tmp_path / 'run'
-    lis = Listener(domain, 'stand_in_navigator')
-    driver = Driver(lis.node)
-    proc = start_bringup(run, *STANDING, domain=domain)
-    try:
-        nav = Navigator(lis)
+    with standing_graph(tmp_path, Driver) as graph:
+        lis, driver, nav, run = graph.lis, graph.stand_ins, graph.nav, graph.run
         # 1. success: feedback at >= 5 Hz, distance shrinking, NONE, the robot at the end
         first = nav.wait(nav.send(nav.goal(line(0.0, 0.0, 1.2, 0.0))))
         assert (first['status'], first['code']) == (GoalStatus.STATUS_SUCCEEDED, R.NONE), first['msg']
@@ -139,9 +114,7 @@ def test_standing_session_under_a_navigator(tmp_path):
         assert driver.stopped_before(t_cancel, far['ended']), 'no zero command before CANCELED'
         lis.spin_for(2.0)
         assert abs(driver.s[3]) < 0.05, 'the robot still moves after the cancel'
-    finally:
-        out, err = stop(proc, lis)
-    assert proc.returncode == 130, err + out
+    out, err = graph.out, graph.err
     records = [json.loads(x) for x in (run / 'navigations.jsonl').read_text().splitlines()]
     # a goal reached: the reference node (path.goal_tolerance, 50 Hz) waits 0.3 s for follow_path's
     # verdict (10 Hz goal checker: 'succeeded') before it ends the navigation 'reached' itself;
@@ -165,12 +138,8 @@ def test_a_robot_that_does_not_move(tmp_path, settings, code, says, result):
     """A driver that never moves: the progress checker (allowance 3 s) or, sooner, the
     tracking error (the reference leaves the robot behind) ends the goal."""
     from action_msgs.msg import GoalStatus
-    domain, run = next_domain(), tmp_path / 'run'
-    lis = Listener(domain, 'stand_in_navigator')
-    driver = Driver(lis.node, frozen=True)
-    proc = start_bringup(run, *STANDING, *settings, domain=domain)
-    try:
-        nav = Navigator(lis)
+    with standing_graph(tmp_path, lambda node: Driver(node, frozen=True), *settings) as graph:
+        driver, nav = graph.stand_ins, graph.nav
         g = nav.wait(nav.send(nav.goal(line(0.0, 0.0, 3.0, 0.0))), timeout=30.0)
         assert (g['status'], g['code']) == (GoalStatus.STATUS_ABORTED,
                                             getattr(FP.cls.Result, code)), g['msg']
@@ -178,10 +147,7 @@ def test_a_robot_that_does_not_move(tmp_path, settings, code, says, result):
         if code == 'FAILED_TO_MAKE_PROGRESS':
             assert 2.5 < g['ended'] - g['sent'] < 15.0
         assert driver.stopped_before(g['sent'], g['ended'])
-    finally:
-        out, err = stop(proc, lis)
-    assert proc.returncode == 130, err + out
-    records = [json.loads(x) for x in (run / 'navigations.jsonl').read_text().splitlines()]
+    records = [json.loads(x) for x in (graph.run / 'navigations.jsonl').read_text().splitlines()]
     assert [r['result'] for r in records] == [result]
 
 
@@ -191,17 +157,15 @@ def test_plans_on_the_topic_are_followed_one_after_another(tmp_path):
     same topic starts the next navigation of the same session."""
     from nav_msgs.msg import Path
     from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
-    domain, run = next_domain(), tmp_path / 'run'
-    lis = Listener(domain, 'stand_in_planner')
-    driver = Driver(lis.node)
     qos = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
-    planner = lis.node.create_publisher(Path, 'plan', qos)
-    proc = start_bringup(run, *STANDING, 'path.goal_tolerance=0.08', domain=domain)
-    log = run / 'navigations.jsonl'
+    stand_ins = lambda node: (Driver(node), node.create_publisher(Path, 'plan', qos))  # noqa: E731
+    log = tmp_path / 'run' / 'navigations.jsonl'
     results = lambda: log.read_text().splitlines() if log.exists() else []  # noqa: E731
-    try:
-        nav = Navigator(lis)   # the graph is up once follow_path is (it starts last)
+    # the graph is up once follow_path is (it starts last; the navigator waits for it)
+    with standing_graph(tmp_path, stand_ins, 'path.goal_tolerance=0.08',
+                        node_name='stand_in_planner') as graph:
+        lis, (driver, planner), nav = graph.lis, graph.stand_ins, graph.nav
         for k, points in enumerate((line(0.0, 0.0, 1.0, 0.0), line(1.0, 0.0, 1.0, 0.8))):
             planner.publish(nav.goal(points).path)
             assert lis.spin_for(40.0, lambda: len(results()) > k), f'plan {k} not ended'  # noqa: B023 (called within this iteration)
@@ -209,11 +173,8 @@ def test_plans_on_the_topic_are_followed_one_after_another(tmp_path):
             assert math.hypot(driver.s[0] - end[0], driver.s[1] - end[1]) < 0.1
             lis.spin_for(1.0)
             assert driver.commands[-1][1:] == (0.0, 0.0), 'no zero after the goal'
-    finally:
-        out, err = stop(proc, lis)
-    assert proc.returncode == 130, err + out
     assert [json.loads(x)['result'] for x in results()] == ['reached', 'reached']
-    assert out.count('bringup: navigation ') == 2, out
+    assert graph.out.count('bringup: navigation ') == 2, graph.out
 
 
 @pytest.mark.parametrize('extra, says', [
@@ -266,13 +227,12 @@ def test_a_path_in_map_is_followed_in_odom_by_the_localization_pose(tmp_path):
     """No tf2 here: follow_path takes map -> odom from amcl_pose and the odometry at its
     stamp; the robot ends where the map goal is in odom (not at the map coordinates)."""
     from action_msgs.msg import GoalStatus
-    domain, run = next_domain(), tmp_path / 'run'
-    lis = Listener(domain, 'stand_in_navigator')
-    driver = Driver(lis.node)
-    amcl = Localization(lis.node, driver)
-    proc = start_bringup(run, *STANDING, domain=domain)
-    try:
-        nav = Navigator(lis)
+    def stand_ins(node):
+        driver = Driver(node)
+        return driver, Localization(node, driver)
+
+    with standing_graph(tmp_path, stand_ins) as graph:
+        lis, (driver, amcl), nav = graph.lis, graph.stand_ins, graph.nav
         lis.spin_for(2.0)   # a few localization poses, matched to the odometry
         in_odom = line(0.0, 0.0, 1.2, 0.5)   # where the robot is to go, as its odometry has it
         in_map = [amcl.in_map(x, y)[:2] for x, y in in_odom]
@@ -281,6 +241,3 @@ def test_a_path_in_map_is_followed_in_odom_by_the_localization_pose(tmp_path):
         x, y = driver.s[:2]
         assert math.hypot(x - 1.2, y - 0.5) < 0.25, (x, y)
         assert math.hypot(x - in_map[-1][0], y - in_map[-1][1]) > 0.5   # not the map coordinates
-    finally:
-        out, err = stop(proc, lis)
-    assert proc.returncode == 130, err + out
