@@ -54,6 +54,10 @@ def progress_rate(lag, lag_slow, lag_stop) -> float:
 class TimeScaling:
     """The reference's warped time: the epoch shift [ns] and the rate now.
 
+    The reference's time tau after ``elapsed_ns`` of the clock from its epoch is
+    ``elapsed_ns - shift_ns``.  Off (``lag_slow`` 0, :attr:`on` False) :meth:`step` leaves
+    the rate at one and the shift at zero.
+
     Parameters
     ----------
     lag_slow, lag_stop : float
@@ -78,15 +82,13 @@ class TimeScaling:
     def step(self, now_ns: int, robot_xy, pose_at) -> bool:
         """:meth:`advance` to ``now_ns`` [ns], :meth:`set_rate` from the robot's position
         (None: no odometry yet, the rate stays) and ``pose_at(now_ns)``, the reference's pose
-        at the warped time; returns :meth:`replan_due`."""
+        at the warped time; returns :meth:`replan_due` (False while off)."""
+        if not self.on:
+            return False
         self.advance(now_ns)
         if robot_xy is not None:
             self.set_rate(robot_xy, pose_at(now_ns))
         return self.replan_due(now_ns)
-
-    def reference_time_ns(self, elapsed_ns: int) -> int:
-        """The reference's time tau [ns] after ``elapsed_ns`` [ns] of the clock from its epoch."""
-        return elapsed_ns - self.shift_ns
 
     def advance(self, now_ns: int) -> None:
         """Advance to ``now_ns`` [ns] at the rate in force since the last call."""

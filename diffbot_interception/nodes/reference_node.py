@@ -69,7 +69,7 @@ class ReferenceNode(ManagedNode):  # realtime: a lifecycle node (README "With Na
         standing = cfg.navigation.standing and self.from_topic and not self.lockstep
         self.standing = Standing(self) if standing else None
         if self.from_topic or (not self.lockstep and (sc.anchor == 'robot' or sc.trajectory == 'path'
-                                                       or self.time.scaled)):
+                                                       or self.time.scaling.on)):
             self.subscription(Odometry, 'odom', self._on_odom, DATA_QOS)
         if not self.from_topic:  # realtime anchored at the robot: built once /odom is in
             try:
@@ -151,7 +151,7 @@ class ReferenceNode(ManagedNode):  # realtime: a lifecycle node (README "With Na
             self.get_logger().info('anchored at the robot: (%.3f, %.3f, %.3f)' % self.odom[1])
             self._follow(build_reference(self.cfg, anchor_pose=self.odom[1]))
         if self.ref is not None:
-            if self.time.scaled and self.time.step(now, self.odom, self.ref.tp):
+            if self.time.step(now, self.odom, self.ref.tp):
                 self.plan_pub.publish(plan_message(self.ref.tp, self.time.plan_epoch()))
             self.publish(now)
             if self.standing and self._at_goal(now):

@@ -24,13 +24,9 @@ class ReferenceTime:
             node.get_logger().warn('scenario.lag_slow ignored in lockstep (the simulator runs the '
                                    'reference on the clock)')
 
-    @property
-    def scaled(self) -> bool:
-        return self.scaling.on
-
     def of(self, t_ns: int) -> float:
         """The reference's time [s] at stamp ``t_ns`` [ns]."""
-        return seconds(self.scaling.reference_time_ns(t_ns - self.epoch_ns))
+        return seconds(t_ns - self.epoch_ns - self.scaling.shift_ns)
 
     def elapsed(self, t_ns: int) -> float:
         """The clock's time [s] since the epoch at stamp ``t_ns`` [ns] (not warped)."""
@@ -46,12 +42,12 @@ class ReferenceTime:
         self.scaling.published_shift_ns = plan_epoch - self.epoch_ns
 
     def twist(self, v: float, w: float) -> tuple:
-        """The reference's real motion: its twist at the rate of its time."""
-        rate = self.scaling.rate if self.scaling.on else 1.0
-        return v * rate, w * rate
+        """The reference's real motion: its twist at the rate of its time (one while off)."""
+        return v * self.scaling.rate, w * self.scaling.rate
 
     def step(self, now_ns: int, odom, tp) -> bool:
         """Scale the time to ``now_ns`` [ns] by the robot's lag (``odom``: (stamp, pose) or
-        None) behind the trajectory ``tp``; True when the plan is to be latched again."""
+        None) behind the trajectory ``tp``; True when the plan is to be latched again
+        (never while the scaling is off)."""
         robot = None if odom is None else odom[1][:2]
         return self.scaling.step(now_ns, robot, lambda t: reference_state(tp, self.of(t))[:3])

@@ -32,14 +32,14 @@ def test_a_held_robot_stops_the_reference_and_the_time_resumes_at_its_rate():
     assert s.step(0, (0.0, 0.0), lambda t: (0.06, 0.0, 0.0)) is False  # nothing moved yet
     assert s.rate == pytest.approx(0.5)
     s.step(20 * MS, (0.0, 0.0), lambda t: (0.2, 0.0, 0.0))
-    assert s.reference_time_ns(20 * MS) == 10 * MS
+    assert 20 * MS - s.shift_ns == 10 * MS  # the reference's time
     assert s.rate == 0.0
     s.step(1020 * MS, (0.0, 0.0), lambda t: (0.2, 0.0, 0.0))
-    assert s.reference_time_ns(1020 * MS) == 10 * MS  # waited a second
+    assert 1020 * MS - s.shift_ns == 10 * MS  # waited a second
     s.step(1040 * MS, (0.195, 0.0), lambda t: (0.2, 0.0, 0.0))  # released: 5 mm behind
     assert s.rate == 1.0
     s.step(1060 * MS, (0.2, 0.0), lambda t: (0.2, 0.0, 0.0))
-    assert s.reference_time_ns(1060 * MS) == 30 * MS  # on the clock again
+    assert 1060 * MS - s.shift_ns == 30 * MS  # on the clock again
 
 
 def test_the_plan_is_republished_while_the_epoch_moves_and_once_when_it_settles():
@@ -65,5 +65,8 @@ def test_restart_does_not_scale_the_time_no_reference_was_followed():
 def test_off_by_default_and_lag_stop_must_exceed_lag_slow():
     cfg = load_config()
     assert cfg.scenario.lag_slow == 0.0 and not TimeScaling(0.0, 0.1).on
+    off = TimeScaling(0.0, 0.1)  # off: the clock's time, the twist as it is, no replans
+    assert [off.step(k * 20 * MS, (0.0, 0.0), lambda t: (5.0, 0.0, 0.0)) for k in range(3)] == [False] * 3
+    assert off.rate == 1.0 and off.shift_ns == 0
     with pytest.raises(ConfigError, match=r"'scenario.lag_stop' = 0.05 must be more than 'scenario.lag_slow' = 0.05"):
         load_config(overrides={'scenario.lag_slow': 0.05, 'scenario.lag_stop': 0.05})
