@@ -79,16 +79,18 @@ class TimeScaling:
         none was followed, idle, is not scaled)."""
         self.rate, self.last_ns = 1.0, None
 
-    def step(self, now_ns: int, robot_xy, pose_at) -> bool:
-        """:meth:`advance` to ``now_ns`` [ns], :meth:`set_rate` from the robot's position
-        (None: no odometry yet, the rate stays) and ``pose_at(now_ns)``, the reference's pose
-        at the warped time; returns :meth:`replan_due` (False while off)."""
+    def step(self, now_ns: int, robot_xy, state_at) -> tuple:
+        """:meth:`advance` to ``now_ns`` [ns], then :meth:`set_rate` from the robot's position
+        (None: no odometry yet, the rate stays) and ``state_at(now_ns)``, the reference's state
+        at the warped time (x [m], y [m], theta [rad] first), evaluated once here; returns
+        (:meth:`replan_due`, False while off; that state, for the caller to publish)."""
         if not self.on:
-            return False
+            return False, state_at(now_ns)
         self.advance(now_ns)
+        state = state_at(now_ns)
         if robot_xy is not None:
-            self.set_rate(robot_xy, pose_at(now_ns))
-        return self.replan_due(now_ns)
+            self.set_rate(robot_xy, state[:3])
+        return self.replan_due(now_ns), state
 
     def advance(self, now_ns: int) -> None:
         """Advance to ``now_ns`` [ns] at the rate in force since the last call."""

@@ -151,9 +151,10 @@ class ReferenceNode(ManagedNode):  # realtime: a lifecycle node (README "With Na
             self.get_logger().info('anchored at the robot: (%.3f, %.3f, %.3f)' % self.odom[1])
             self._follow(build_reference(self.cfg, anchor_pose=self.odom[1]))
         if self.ref is not None:
-            if self.time.step(now, self.odom, self.ref.tp):
+            replan, state = self.time.step(now, self.odom, self.ref.tp)
+            if replan:
                 self.plan_pub.publish(plan_message(self.ref.tp, self.time.plan_epoch()))
-            self.publish(now)
+            self.publish(now, state)
             if self.standing and self._at_goal(now):
                 self.standing.reached(now)
             elif not self.standing and self._at_goal(now):
@@ -167,8 +168,9 @@ class ReferenceNode(ManagedNode):  # realtime: a lifecycle node (README "With Na
         return self.odom is not None and goal_reached(end, self.time.of(now), *self.odom[1][:2],
                                                       self.cfg.path.goal_tolerance)
 
-    def publish(self, t_ns: int) -> None:
-        x, y, th, v, w, _, _ = reference_state(self.ref.tp, self.time.of(t_ns))
+    def publish(self, t_ns: int, state=None) -> None:
+        """The reference at stamp ``t_ns``; ``state``: its reference_state there, if known."""
+        x, y, th, v, w, _, _ = reference_state(self.ref.tp, self.time.of(t_ns)) if state is None else state
         v, w = self.time.twist(v, w)
         if not all_finite(x, y, th, v, w):
             self.get_logger().error('non-finite reference not published', throttle_duration_sec=2.0)

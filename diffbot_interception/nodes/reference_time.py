@@ -45,9 +45,11 @@ class ReferenceTime:
         """The reference's real motion: its twist at the rate of its time (one while off)."""
         return v * self.scaling.rate, w * self.scaling.rate
 
-    def step(self, now_ns: int, odom, tp) -> bool:
+    def step(self, now_ns: int, odom, tp) -> tuple:
         """Scale the time to ``now_ns`` [ns] by the robot's lag (``odom``: (stamp, pose) or
-        None) behind the trajectory ``tp``; True when the plan is to be latched again
-        (never while the scaling is off)."""
+        None) behind the trajectory ``tp``; returns (True when the plan is to be latched
+        again, never while the scaling is off; the reference's state at ``now_ns``, from
+        :func:`..core.trajectories.reference_state`, evaluated once for the lag and the
+        message)."""
         robot = None if odom is None else odom[1][:2]
-        return self.scaling.step(now_ns, robot, lambda t: reference_state(tp, self.of(t))[:3])
+        return self.scaling.step(now_ns, robot, lambda t: reference_state(tp, self.of(t)))

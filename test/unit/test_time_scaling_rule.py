@@ -29,7 +29,7 @@ def test_a_held_robot_stops_the_reference_and_the_time_resumes_at_its_rate():
     """Robot held at the origin; the reference on +x.  At a lead of 0.06 m (rate 0.5) the
     next 20 ms advance the reference's time by 10 ms; at 0.2 m (rate 0) by nothing."""
     s = TimeScaling(0.01, 0.11)
-    assert s.step(0, (0.0, 0.0), lambda t: (0.06, 0.0, 0.0)) is False  # nothing moved yet
+    assert s.step(0, (0.0, 0.0), lambda t: (0.06, 0.0, 0.0)) == (False, (0.06, 0.0, 0.0))  # nothing moved yet
     assert s.rate == pytest.approx(0.5)
     s.step(20 * MS, (0.0, 0.0), lambda t: (0.2, 0.0, 0.0))
     assert 20 * MS - s.shift_ns == 10 * MS  # the reference's time
@@ -44,14 +44,26 @@ def test_a_held_robot_stops_the_reference_and_the_time_resumes_at_its_rate():
 
 def test_the_plan_is_republished_while_the_epoch_moves_and_once_when_it_settles():
     s = TimeScaling(0.01, 0.11)
-    due = [s.step(k * 20 * MS, (0.0, 0.0), lambda t: (1.0, 0.0, 0.0)) for k in range(26)]
+    due = [s.step(k * 20 * MS, (0.0, 0.0), lambda t: (1.0, 0.0, 0.0))[0] for k in range(26)]
     # rate 0 from the first step: the epoch moves 20 ms per step, republished every 100 ms
     assert sum(due) == 500 * MS // PLAN_EVERY_NS
     # released at 520 ms: back to full speed at once, so the final epoch is latched at once
     # (20 ms after the last republish), then nothing moves
-    assert s.step(520 * MS, (1.0, 0.0), lambda t: (1.0, 0.0, 0.0)) is True
+    assert s.step(520 * MS, (1.0, 0.0), lambda t: (1.0, 0.0, 0.0))[0] is True
     assert s.shift_ns == 520 * MS
-    assert s.step(540 * MS, (1.0, 0.0), lambda t: (1.0, 0.0, 0.0)) is False
+    assert s.step(540 * MS, (1.0, 0.0), lambda t: (1.0, 0.0, 0.0))[0] is False
+
+
+def test_the_state_is_evaluated_once_per_step_after_the_time_moved():
+    """One evaluation per tick serves the lag and the message (the reference node's)."""
+    s, calls = TimeScaling(0.01, 0.11), []
+
+    def state_at(t):
+        calls.append((t, s.shift_ns))
+        return (0.2, 0.0, 0.0, 0.5, 0.0)
+    s.step(0, (0.0, 0.0), state_at)  # rate 0 from here
+    assert s.step(20 * MS, None, state_at)[1] == (0.2, 0.0, 0.0, 0.5, 0.0)  # no odometry
+    assert calls == [(0, 0), (20 * MS, 20 * MS)]  # at the warped time: the shift moved first
 
 
 def test_restart_does_not_scale_the_time_no_reference_was_followed():
@@ -66,7 +78,8 @@ def test_off_by_default_and_lag_stop_must_exceed_lag_slow():
     cfg = load_config()
     assert cfg.scenario.lag_slow == 0.0 and not TimeScaling(0.0, 0.1).on
     off = TimeScaling(0.0, 0.1)  # off: the clock's time, the twist as it is, no replans
-    assert [off.step(k * 20 * MS, (0.0, 0.0), lambda t: (5.0, 0.0, 0.0)) for k in range(3)] == [False] * 3
+    assert [off.step(k * 20 * MS, (0.0, 0.0), lambda t: (5.0, 0.0, 0.0)) for k in range(3)] == \
+        [(False, (5.0, 0.0, 0.0))] * 3
     assert off.rate == 1.0 and off.shift_ns == 0
     with pytest.raises(ConfigError, match=r"'scenario.lag_stop' = 0.05 must be more than 'scenario.lag_slow' = 0.05"):
         load_config(overrides={'scenario.lag_slow': 0.05, 'scenario.lag_stop': 0.05})
