@@ -41,7 +41,6 @@ class _Topic:
         self.handover = None       # its Handover while it is replaced
         self.heard_at = None       # [s, monotonic] since the successor hears every publisher
         self.since = self.until = 0.0  # [s, monotonic] replaced at / repeats looked for until
-        self.publishers = 0        # publishers of the recorded type
 
 
 class _WithInfo:
@@ -104,7 +103,6 @@ class RecordedTopics:
             return
         qos = adapt_request_qos([o.qos_profile for o in mine], QUEUE_DEPTH)
         entry = self._topics[name] = _Topic(type_str, cls, qos, self._create(name, cls, qos))
-        entry.publishers = len(mine)
         self.node.get_logger().info(f'recording {name} [{type_str}]')
         self._check_types(name, entry, offers)
 
@@ -125,7 +123,6 @@ class RecordedTopics:
         """A recorded topic: report other types; subscribe again if a QoS is not matched."""
         self._check_types(name, entry, offers)
         mine = [o.qos_profile for o in offers if o.topic_type == entry.type]
-        entry.publishers = len(mine)
         if entry.old is not None or not request_refuses(entry.qos, mine):
             return
         qos = adapt_request_qos(mine, QUEUE_DEPTH)
