@@ -73,7 +73,7 @@ class ReferenceNode(ManagedNode):  # realtime: a lifecycle node (README "With Na
         standing = cfg.navigation.standing and self.from_topic and not self.lockstep
         self.standing = Standing(self) if standing else None
         if self.from_topic or self.stepped or (not self.lockstep and (
-                sc.anchor == 'robot' or sc.trajectory == 'path' or self.time.scaled)):
+                sc.anchor == 'robot' or sc.trajectory == 'path' or self.time.scaling.on)):
             self.subscription(Odometry, 'odom', self._on_odom, DATA_QOS)
         if not self.from_topic:  # realtime anchored at the robot: built once /odom is in
             try:
@@ -165,9 +165,10 @@ class ReferenceNode(ManagedNode):  # realtime: a lifecycle node (README "With Na
             self.get_logger().info('anchored at the robot: (%.3f, %.3f, %.3f)' % self.odom[1])
             self._follow(build_reference(self.cfg, anchor_pose=self.odom[1]))
         if self.ref is not None:
-            if self.time.scaled and self.time.step(now, self.odom, self.ref.tp):
+            replan, state = self.time.step(now, self.odom, self.ref.tp)
+            if replan:
                 self.plan_pub.publish(plan_message(self.ref.tp, self.time.plan_epoch()))
-            self.publish(now)
+            self.publish(now, state)
             if self.standing and self._at_goal(now):
                 self.standing.reached(now)
             elif not self.standing and self._at_goal(now):
@@ -195,8 +196,9 @@ class ReferenceNode(ManagedNode):  # realtime: a lifecycle node (README "With Na
             self.plan_pub.publish(plan_message(self.ref.tp, self.time.plan_epoch()))
         self.send(t_ns, *state)
 
-    def publish(self, t_ns: int) -> None:
-        x, y, th, v, w, _, _ = reference_state(self.ref.tp, self.time.of(t_ns))
+    def publish(self, t_ns: int, state=None) -> None:
+        """The reference at stamp ``t_ns``; ``state``: its reference_state there, if known."""
+        x, y, th, v, w, _, _ = reference_state(self.ref.tp, self.time.of(t_ns)) if state is None else state
         self.send(t_ns, x, y, th, *self.time.twist(v, w))
 
     def send(self, t_ns: int, x, y, th, v, w) -> None:

@@ -23,13 +23,9 @@ class ReferenceTime:
         # lockstep scales per step (:mod:`.lockstep_scaling`) and only moves the plan's epoch here
         self.scaling = TimeScaling(0.0 if lockstep else sc.lag_slow, sc.lag_stop)
 
-    @property
-    def scaled(self) -> bool:
-        return self.scaling.on
-
     def of(self, t_ns: int) -> float:
         """The reference's time [s] at stamp ``t_ns`` [ns]."""
-        return seconds(self.scaling.reference_time_ns(t_ns - self.epoch_ns))
+        return seconds(t_ns - self.epoch_ns - self.scaling.shift_ns)
 
     def elapsed(self, t_ns: int) -> float:
         """The clock's time [s] since the epoch at stamp ``t_ns`` [ns] (not warped)."""
@@ -45,12 +41,14 @@ class ReferenceTime:
         self.scaling.published_shift_ns = plan_epoch - self.epoch_ns
 
     def twist(self, v: float, w: float) -> tuple:
-        """The reference's real motion: its twist at the rate of its time."""
-        rate = self.scaling.rate if self.scaling.on else 1.0
-        return v * rate, w * rate
+        """The reference's real motion: its twist at the rate of its time (one while off)."""
+        return v * self.scaling.rate, w * self.scaling.rate
 
-    def step(self, now_ns: int, odom, tp) -> bool:
+    def step(self, now_ns: int, odom, tp) -> tuple:
         """Scale the time to ``now_ns`` [ns] by the robot's lag (``odom``: (stamp, pose) or
-        None) behind the trajectory ``tp``; True when the plan is to be latched again."""
+        None) behind the trajectory ``tp``; returns (True when the plan is to be latched
+        again, never while the scaling is off; the reference's state at ``now_ns``, from
+        :func:`..core.trajectories.reference_state`, evaluated once for the lag and the
+        message)."""
         robot = None if odom is None else odom[1][:2]
-        return self.scaling.step(now_ns, robot, lambda t: reference_state(tp, self.of(t))[:3])
+        return self.scaling.step(now_ns, robot, lambda t: reference_state(tp, self.of(t)))
