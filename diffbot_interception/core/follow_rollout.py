@@ -19,8 +19,8 @@ follower equals this loop; J_path is measured on the reference's path
 (:func:`.path_cost.reference_path`), as for every controller.  MPPI's noise is seeded per run
 by ``sensing.seed`` (in the node too), so a run gives the same numbers alone or in any
 batch; it uses the identified lag of ``mppi.model_*`` when set (its own kernel).  Runs are
-simulated run after run (each run's follower state stays in cache); one loop is compiled per :class:`FollowVariant`, lazily: a
-batch of tracking laws never compiles it.
+simulated run after run (each run's follower state stays in cache); one loop is compiled
+per :class:`FollowVariant`, lazily: a batch of tracking laws never compiles it.
 """
 from __future__ import annotations
 
