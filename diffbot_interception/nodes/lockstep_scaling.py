@@ -12,6 +12,7 @@ from __future__ import annotations
 
 from diffbot_interception.core.time_scaling import scaled_reference
 from diffbot_interception.core.timebase import ns
+from diffbot_interception.nodes.reference_paths import plan_message
 
 #: answers kept for re-sent steps
 KEPT = 4
@@ -58,3 +59,18 @@ class LockstepScaling:
     def shift_ns(self, t_ns: int, epoch_ns: int) -> int:
         """The epoch shift [ns] at step ``t_ns``: the clock's time since ``epoch_ns`` minus tau."""
         return (t_ns - epoch_ns) - ns(self.tau)
+
+    def answer_latest(self, node) -> None:
+        """Publish the reference node ``node``'s answer to its latest /odom's step, and its
+        plan again when the epoch moved (TimeScaling's rule)."""
+        if node.ref is None or node.odom is None:
+            return
+        t_ns, pose = node.odom
+        state = self.answer(t_ns, pose[:2], node.ref.tp)
+        if state is None:
+            return
+        scaling = node.time.scaling
+        scaling.shift_ns, scaling.rate = self.shift_ns(t_ns, node.time.epoch_ns), self.rate
+        if scaling.replan_due(t_ns):
+            node.plan_pub.publish(plan_message(node.ref.tp, node.time.plan_epoch()))
+        node.send(t_ns, *state)

@@ -113,7 +113,7 @@ class ReferenceNode(ManagedNode):  # realtime: a lifecycle node (README "With Na
         if all_finite(*pose):
             self.odom = (stamp_ns(msg.header.stamp), pose)
             if self.stepped:
-                self._answer_step()
+                self.stepped.answer_latest(self)
 
     def _on_path(self, points) -> None:
         """A new path's waypoints (n, 2) [m] (:class:`.reference_paths.PlannerPaths`): replan."""
@@ -140,7 +140,7 @@ class ReferenceNode(ManagedNode):  # realtime: a lifecycle node (README "With Na
         if self.standing:
             self.standing.log.plan(elapsed, poses)
         if self.stepped:  # lockstep, scaled: the step whose odometry waited for a reference
-            self._answer_step()
+            self.stepped.answer_latest(self)
         elif self.ticks.pending_ns is not None:  # lockstep: the tick that waited for a reference
             self._on_clock_ns(self.ticks.pending_ns)
 
@@ -181,20 +181,6 @@ class ReferenceNode(ManagedNode):  # realtime: a lifecycle node (README "With Na
         end = reference_end(self.ref.tp)
         return self.odom is not None and goal_reached(end, self.time.of(now), *self.odom[1][:2],
                                                       self.cfg.path.goal_tolerance)
-
-    def _answer_step(self) -> None:
-        """lockstep, scaled: the reference of the latest /odom's step, the plan moved with it."""
-        if self.ref is None or self.odom is None:
-            return
-        t_ns, pose = self.odom
-        state = self.stepped.answer(t_ns, pose[:2], self.ref.tp)
-        if state is None:
-            return
-        scaling = self.time.scaling
-        scaling.shift_ns, scaling.rate = self.stepped.shift_ns(t_ns, self.time.epoch_ns), self.stepped.rate
-        if scaling.replan_due(t_ns):
-            self.plan_pub.publish(plan_message(self.ref.tp, self.time.plan_epoch()))
-        self.send(t_ns, *state)
 
     def publish(self, t_ns: int, state=None) -> None:
         """The reference at stamp ``t_ns``; ``state``: its reference_state there, if known."""
