@@ -122,6 +122,11 @@ class ControllerParams:
     """Parameters ``controller.*``."""
 
     name: str
+    ki_v: float  # [1/s^2]
+    ki_w: float  # [1/s^2]
+    ki_y: float  # [rad/m]
+    i_max_v: float  # [m/s]
+    i_max_w: float  # [rad/s]
 
 
 @dataclass(frozen=True)

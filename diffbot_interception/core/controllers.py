@@ -14,6 +14,7 @@ import numpy as np
 
 from diffbot_interception.core._jit import kernel
 from diffbot_interception.core.spec import CONTROLLERS, FOLLOWERS, STRATEGIES
+from diffbot_interception.core.steady_error import KI_V, mark_limited, pack_steady_error, steady_error, steady_error_on
 
 FOSMC, HPTC, KANAYAMA = 0, 1, 2
 # layout of the packed controller vector cp
@@ -45,10 +46,12 @@ def pack_controller(cfg) -> np.ndarray:
     else:
         phi, gains = f.phi, f.gains_for(cfg.strategy.name)
     assert cfg.strategy.name in STRATEGIES
-    return np.array([phi, f.lambda1, f.lambda2, f.lambda3, gains[0], gains[1],
-                     f.singularity_floor, 1.0 if f.lambda2_schedule == 'bounded' else 0.0,
-                     h.gamma1, h.gamma2, h.t_p, h.eps_x, h.eps_t,
-                     k.k_x, k.k_y, k.k_theta, CONTROLLERS.index(name)], dtype=np.float64)
+    cp = np.array([phi, f.lambda1, f.lambda2, f.lambda3, gains[0], gains[1],
+                   f.singularity_floor, 1.0 if f.lambda2_schedule == 'bounded' else 0.0,
+                   h.gamma1, h.gamma2, h.t_p, h.eps_x, h.eps_t,
+                   k.k_x, k.k_y, k.k_theta, CONTROLLERS.index(name)], dtype=np.float64)
+    assert cp.shape[0] == KI_V  # the steady-error term's slots follow (core.steady_error)
+    return np.concatenate((cp, pack_steady_error(cfg.controller)))
 
 
 @kernel
@@ -261,8 +264,10 @@ def saturated(v0, w0, v, w, lp):
         SATURATION_TOL * (1.0 + abs(v0) + abs(w0))
 
 
-def safe_command(t, err, ref, prev, dt, cp, lp) -> tuple:
-    """The command of the control law ``cp`` through the limits ``lp`` (:func:`limit_command`).
+def safe_command(t, err, ref, prev, dt, cp, lp, integ=None) -> tuple:
+    """The command of the control law ``cp``, its steady-error term (``integ``: its state,
+    :mod:`.steady_error`; None or gains zero: none), through the limits ``lp``
+    (:func:`limit_command`).
 
     ``t`` [s] scenario time, ``err`` the posture error (x_e [m], y_e [m], th_e [rad]), ``ref``
     the feed-forward (v_r [m/s], w_r [rad/s]), ``prev`` the previous command (v, w), ``dt`` [s]
@@ -270,5 +275,12 @@ def safe_command(t, err, ref, prev, dt, cp, lp) -> tuple:
     floor acted, the law's command was not finite (zero given), a limit acted (:func:`saturated`).
     """
     v0, w0, guarded = control(t, err[0], err[1], err[2], ref[0], ref[1], cp)
+    term = integ is not None and steady_error_on(cp)
+    if term:
+        dv, dw = steady_error(err[0], err[1], err[2], dt, cp, integ, 0)
+        v0, w0 = v0 + dv, w0 + dw
     v, w, nonfinite = limit_command(v0, w0, prev[0], prev[1], dt, lp)
-    return v, w, guarded, nonfinite, not nonfinite and saturated(v0, w0, v, w, lp)
+    limited = not nonfinite and saturated(v0, w0, v, w, lp)
+    if term:
+        mark_limited(integ, 0, limited or nonfinite)
+    return v, w, guarded, nonfinite, limited

@@ -34,6 +34,7 @@ from diffbot_interception.core.controllers import (
     hptc,
     kanayama,
     limit_command,
+    saturated,
 )
 from diffbot_interception.core.driver import (
     P_CONTROL_DELAY,
@@ -60,6 +61,7 @@ from diffbot_interception.core.metrics import (
     accumulate_itse,
 )
 from diffbot_interception.core.path_cost import accumulate_path
+from diffbot_interception.core.steady_error import KI_V, KI_W, mark_limited, steady_error, steady_error_on
 from diffbot_interception.core.time_scaling import SP_LAG_SLOW, SP_LAG_STOP, scaled_reference
 from diffbot_interception.core.transform import PREDICTION, STRATEGY_CODE, tracking_error, tracking_error_as
 
@@ -67,8 +69,10 @@ ANY = -1  #: a code the runs of a batch do not share: dispatched per run and ste
 DIVERGED = 1e6  # |error| [m, rad] beyond which a run is stopped and costs +inf
 #: S[i]: true plant state (7), previous command (2), held odometry (x, y, theta, v, w),
 #: the reference's time tau [s] and rate of a time-scaled run (core.time_scaling)
-NS = 16
+NS = 19
 S_TAU, S_RATE = 14, 15
+#: and the steady-error term's state (core.steady_error: two integrals, limited last step)
+S_INT = 16
 
 
 class Variant(NamedTuple):
@@ -79,7 +83,8 @@ class Variant(NamedTuple):
     integrate the wheel energy / every in-loop measure (0: only J_own, J_pose, guards,
     non-finite commands and divergence, what a cost needs); scaling: 1 if some run scales
     the reference's time (``scenario.lag_slow`` > 0, core.time_scaling), else 0; path: 1 to
-    accumulate the path measures of core.path_cost (J_path), 0 to leave them out.
+    accumulate the path measures of core.path_cost (J_path), 0 to leave them out;
+    integral: 1 if some run has the steady-error term on (core.steady_error), else 0.
     """
 
     controller: int = ANY
@@ -92,6 +97,7 @@ class Variant(NamedTuple):
     stats: int = 1
     scaling: int = 1
     path: int = 0
+    integral: int = 1
 
 
 GENERIC = Variant()  #: every dispatch at run time: the loop as it was before the variants
@@ -123,7 +129,8 @@ def variant_of(vec, record: bool, measures: str = 'all', path: bool = False) -> 
         controller = strategy = prediction = ANY  # (diffbot simulate compiles it once)
     scaled = int((sp[:, SP_LAG_SLOW] > 0.0).any())
     return Variant(controller, strategy, prediction, int(not ideal.all()), int(delayed.any()),
-                   _shared(pp[:, P_MODEL]), int(full or record), full, scaled, int(bool(path)))
+                   _shared(pp[:, P_MODEL]), int(full or record), full, scaled, int(bool(path)),
+                   int(((vec['CP'][:, KI_V] != 0.0) | (vec['CP'][:, KI_W] != 0.0)).any()))
 
 
 @kernel
@@ -143,7 +150,7 @@ def _record(R, i, k, n_steps, s, ideal, o, r):
         energy[i, k, 0], energy[i, k, 1], energy[i, k, 2], energy[i, k, 3] = o[19], o[20], o[21], o[22]
 
 
-def _make_rollout(CTRL, STRAT, PRED, SENSE, DELAY, MODEL, ENERGY, STATS, SCALE, PATHC):  # noqa: C901, N803
+def _make_rollout(CTRL, STRAT, PRED, SENSE, DELAY, MODEL, ENERGY, STATS, SCALE, PATHC, INTEG):  # noqa: C901, N803
     """The loop of one :class:`Variant` (its fields as closure constants, pruned by numba)."""
     def rollout(lo, hi, S, H, tp, ref, V, n_steps, n_sub, dtc_ns, dtp_ns, rec, R, stats, P, PS):
         """Simulate runs lo..hi-1, accumulating stats[i] (slots core.metrics.S_*).
@@ -191,7 +198,16 @@ def _make_rollout(CTRL, STRAT, PRED, SENSE, DELAY, MODEL, ENERGY, STATS, SCALE, 
                     v_c, w_c, g = kanayama(x_e, y_e, th_e, vr, wr, cp)
                 else:
                     v_c, w_c, g = control(t_r, x_e, y_e, th_e, vr, wr, cp)
+                integ = False
+                if INTEG:
+                    integ = steady_error_on(cp)
+                if integ:  # the steady-error term (core.steady_error), before the limits
+                    dv, dw = steady_error(x_e, y_e, th_e, dt_c, cp, s, S_INT)
+                    v_c, w_c = v_c + dv, w_c + dw
+                v_law, w_law = v_c, w_c
                 v_c, w_c, nf = limit_command(v_c, w_c, v_prev, w_prev, dt_c, LP[i])
+                if integ:
+                    mark_limited(s, S_INT, nf != 0 or saturated(v_law, w_law, v_c, w_c, LP[i]))
                 plant = (x, y, th, v, w, p_r, p_l, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
                 if k < n_steps:
                     if DELAY:

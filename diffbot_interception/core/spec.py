@@ -206,6 +206,15 @@ SPECS: tuple[ParamSpec, ...] = (
     _s('controller.name', 'fosmc', CONTROLLERS, 'kinematic control law (fosmc, hptc, kanayama: '
        'tracking the reference with the strategy; rpp, graceful, mppi: Nav2\'s path followers, '
        'no strategy)'),
+    # the steady-error term (issue 22 item 3; README "Steady errors"): integral action
+    _f('controller.ki_v', 0.0, '1/s^2', 'steady-error term: integral gain on x_e, added to v_c '
+       'before the gain compensation and the limits (0: off)', 0.0, 1e4),
+    _f('controller.ki_w', 0.0, '1/s^2', 'steady-error term: integral gain on theta_e + ki_y y_e, '
+       'added to w_c (0: off)', 0.0, 1e4),
+    _f('controller.ki_y', 1.0, 'rad/m', 'steady-error term: weight of y_e in what w_c integrates', 0.0, 1e4),
+    _f('controller.i_max_v', 0.5, 'm/s', 'steady-error term: the most it adds to v_c (clamp: '
+       'anti-windup, with no integration while a limit acts)', 0.0, 1e3),
+    _f('controller.i_max_w', 1.0, 'rad/s', 'steady-error term: the most it adds to w_c', 0.0, 1e3),
     _f('fosmc.phi', 0.5, '-', 'boundary layer thickness (Table 2)', 1e-6, 1e6, runtime=True),
     _f('fosmc.lambda1', 1.0, '-', 'sliding surface weight (Table 2)', 1e-6, 1e6, runtime=True),
     _f('fosmc.lambda2', 6.0, '-', 'sliding surface weight (Table 2)', 0.0, 1e6, runtime=True),
