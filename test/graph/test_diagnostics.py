@@ -41,8 +41,8 @@ def make():
 def _feed(node, t_ns, err, twist=(4.0, 1.0)):
     """One lockstep sample through the controller's own subscription callbacks (counted)."""
     e, r = lockstep_sample(t_ns, err, twist)
-    node.diagnostics.counted('reference', node._on_reference)(r)
-    node.diagnostics.counted('tracking_error', node._on_error)(e)
+    node.diagnostics.counted('reference', node.law._on_reference)(r)
+    node.diagnostics.counted('tracking_error', node.law._on_error)(e)
 
 
 def _status(node):
