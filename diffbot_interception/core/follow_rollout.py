@@ -32,6 +32,7 @@ from diffbot_interception.core._jit import JIT_OPTIONS, numba
 from diffbot_interception.core.controllers import CODE, limit_command, saturated
 from diffbot_interception.core.driver import P_ODOM_EVERY, P_SEED, delays, drive_interval_as, ideal_sensing, sensed_pose
 from diffbot_interception.core.metrics import (
+    M_GOAL_TOL,
     S_DIVERGED,
     S_E1_L,
     S_E1_R,
@@ -43,7 +44,7 @@ from diffbot_interception.core.metrics import (
     S_SAT,
     accumulate,
 )
-from diffbot_interception.core.path_cost import accumulate_path
+from diffbot_interception.core.path_cost import accumulate_path, accumulate_path_stats
 from diffbot_interception.core.rollout import DIVERGED, _record
 from diffbot_interception.core.spec import CONTROLLERS
 from diffbot_interception.core.transform import REFERENCE, tracking_error_as
@@ -130,7 +131,8 @@ def _make_follow(FOLLOWER, MODEL, SENSE, DELAY, ENERGY):  # noqa: C901, N803
                 st[S_N_VALID] = k + 1
                 accumulate(st, k, n_steps, t, dt_c, x_e, y_e, th_e, th_p, v_c, w_c, v_prev,
                            w_prev, MP[i])
-                accumulate_path(st, k, n_steps, t, dt_c, path, s_path, x, y)
+                d = accumulate_path(st, k, n_steps, t, dt_c, path, s_path, x, y)
+                accumulate_path_stats(st, t, d, s_path[s_path.shape[0] - 1], MP[i][M_GOAL_TOL])
                 if k < n_steps:
                     st[S_GUARDS] += g
                     st[S_NONFINITE] += nf

@@ -134,10 +134,15 @@ def run_metrics(t, err, theta_e_pose, cmd, cfg, guard_activations=0, nonfinite=0
 #: path measures (core.path_cost): accumulated (1) or not (0), sum t d^2 dt [m^2 s], the foot
 #: point's segment and arc length [m], peak and sum of d [m], steps a limit acted on the command
 (S_PATH_ON, S_J_CROSS, S_FOOT, S_S_ROB, S_D_MAX, S_D_SUM, S_SAT) = range(S_E1_L + 1, S_E1_L + 8)
-N_STATS = S_SAT + 1
+#: full-stats path measures (core.path_cost.accumulate_path_stats): the first time [s] the
+#: progress deficit was within the end tolerance (-1: not yet), and a histogram of d:
+#: N_HIST bins of D_BIN [m] from 0, then one bin for d >= N_HIST * D_BIN (the cap, 1 m)
+S_T_GOAL, S_D_HIST = S_SAT + 1, S_SAT + 2
+D_BIN, N_HIST = 1e-3, 1000
+N_STATS = S_D_HIST + N_HIST + 1
 #: mp: per-run metric parameters: T_c until t_stop [s], window [t_start, t_end) [s], eps_c,
-#: J_path's progress weight [s^2]
-M_T_STOP, M_T_START, M_T_END, M_EPS, M_PROGRESS = range(5)
+#: J_path's progress weight [s^2], the end tolerance of time_to_goal [m] (:func:`end_tolerance`)
+M_T_STOP, M_T_START, M_T_END, M_EPS, M_PROGRESS, M_GOAL_TOL = range(6)
 SEGMENTS, CHANNELS = ('before', 'during', 'after'), ('x_e', 'y_e', 'theta_e')
 
 
@@ -145,7 +150,16 @@ def pack_metrics(cfg) -> np.ndarray:
     """``mp`` of a config: T_c stops where the perturbation window opens (if enabled)."""
     p = cfg.perturbation
     return np.array([p.t_start if p.enabled else math.inf, p.t_start, p.t_end, cfg.metrics.eps_c,
-                     cfg.metrics.progress_weight])
+                     cfg.metrics.progress_weight, end_tolerance(cfg)])
+
+
+def end_tolerance(cfg) -> float:
+    """[m] progress deficit within which the path's end counts as reached (time to goal):
+    ``path.goal_tolerance``, or for a path follower at least its own goal checker's
+    ``xy_goal_tolerance`` (it stops there)."""
+    from diffbot_interception.core.spec import FOLLOWERS
+    name, tol = cfg.controller.name, cfg.path.goal_tolerance
+    return max(tol, getattr(cfg, name).xy_goal_tolerance) if name in FOLLOWERS else tol
 
 
 def init_stats(stats) -> None:
@@ -153,6 +167,7 @@ def init_stats(stats) -> None:
     stats[:, :] = 0.0
     stats[:, S_LAST_BAD:S_LAST_WINDOW + 1] = -1.0
     stats[:, S_PEAK:S_PEAK + 9] = -1.0
+    stats[:, S_T_GOAL] = -1.0
 
 
 @kernel

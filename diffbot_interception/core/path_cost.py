@@ -29,6 +29,13 @@ saw.  J_path charges what a path follower is for, and applies to every controlle
 Reported beside it (metrics.json ``path``): d's mean, 95th percentile and max, the progress
 deficit, the time to the end (first t with s_end - s(t) <= the end tolerance), and, where the
 loop measures it, the saturation time (steps at which a limit changed the command, times dt).
+
+The compiled loop (full measures only, :func:`accumulate_path_stats`; a cost-only batch
+skips it) keeps the same measures without the arrays: mean = sum_k d_k / (N + 1), max, the
+first t_k with s_end - s_k <= tol, and the 95th percentile from a histogram of d with bins
+of D_BIN = 1 mm up to 1 m: :func:`histogram_percentile` gives the centre of the bin that
+holds the order statistic numpy's linear percentile starts from, so it is within 0.5 mm
+plus the gap to the next sample of ``np.percentile(d, 95)``; NaN if that bin is d >= 1 m.
 """
 from __future__ import annotations
 
@@ -37,7 +44,20 @@ import math
 import numpy as np
 
 from diffbot_interception.core._jit import kernel
-from diffbot_interception.core.metrics import S_D_MAX, S_D_SUM, S_FOOT, S_J_CROSS, S_PATH_ON, S_S_ROB
+from diffbot_interception.core.metrics import (
+    D_BIN,
+    N_HIST,
+    S_D_HIST,
+    S_D_MAX,
+    S_D_SUM,
+    S_FOOT,
+    S_J_CROSS,
+    S_N_VALID,
+    S_PATH_ON,
+    S_S_ROB,
+    S_SAT,
+    S_T_GOAL,
+)
 
 #: [m] arc length between the path's points (prepare_path's default: Nav2's 0.05 m cell)
 SPACING = 0.05
@@ -152,3 +172,45 @@ def stats_path(st, s_end, weight) -> tuple[float, float]:
         return math.nan, math.nan
     deficit = s_end - st[S_S_ROB]
     return j_path(st[S_J_CROSS], deficit, weight), deficit
+
+
+@kernel
+def accumulate_path_stats(st, t, d, s_end, tol):
+    """The full-measures part of sample k at time t [s] with cross-track error d [m] (after
+    :func:`accumulate_path`): d's histogram, and the first t within ``tol`` [m] of the end
+    (progress deficit s_end - s_k <= tol, s_end [m] the path's length)."""
+    b = int(d / D_BIN) if d < N_HIST * D_BIN else N_HIST
+    st[S_D_HIST + b] += 1.0
+    if st[S_T_GOAL] < 0.0 and s_end - st[S_S_ROB] <= tol:
+        st[S_T_GOAL] = t
+
+
+def histogram_percentile(hist, q: float) -> float:
+    """The q-th percentile [m] of the samples of histogram ``hist`` (N_HIST + 1,) of
+    D_BIN bins (last: overflow): the centre of the bin of order statistic floor(q/100 (n-1)),
+    NaN if it is the overflow bin or there are no samples (module docstring)."""
+    hist = np.asarray(hist)
+    n = int(hist.sum())
+    if n == 0:
+        return math.nan
+    rank = int(math.floor(q / 100.0 * (n - 1)))
+    b = int(np.searchsorted(np.cumsum(hist), rank + 1))  # first bin holding > rank samples
+    return math.nan if b >= N_HIST else (b + 0.5) * D_BIN
+
+
+def stats_path_measures(st, s_end, weight, dtc_ns) -> dict:
+    """The path columns of one run's full in-loop stats row ``st`` (NaN where the loop did
+    not accumulate them): J_path [m^2 s], path_error_mean / _p95 / _max [m],
+    progress_deficit [m], time_to_goal [s] (NaN if never), saturation_time [s]."""
+    nan = math.nan
+    if st[S_PATH_ON] == 0.0:
+        return dict(J_path=nan, path_error_mean=nan, path_error_p95=nan, path_error_max=nan,
+                    progress_deficit=nan, time_to_goal=nan,
+                    saturation_time=float(st[S_SAT]) * dtc_ns * 1e-9)
+    J, deficit = stats_path(st, s_end, weight)
+    n = max(int(st[S_N_VALID]), 1)
+    return dict(J_path=J, path_error_mean=float(st[S_D_SUM]) / n,
+                path_error_p95=histogram_percentile(st[S_D_HIST:S_D_HIST + N_HIST + 1], 95.0),
+                path_error_max=float(st[S_D_MAX]), progress_deficit=deficit,
+                time_to_goal=float(st[S_T_GOAL]) if st[S_T_GOAL] >= 0.0 else nan,
+                saturation_time=float(st[S_SAT]) * dtc_ns * 1e-9)

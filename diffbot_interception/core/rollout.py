@@ -34,6 +34,7 @@ from diffbot_interception.core.controllers import (
     hptc,
     kanayama,
     limit_command,
+    saturated,
 )
 from diffbot_interception.core.driver import (
     P_CONTROL_DELAY,
@@ -48,6 +49,7 @@ from diffbot_interception.core.driver import (
     sensed_pose,
 )
 from diffbot_interception.core.metrics import (
+    M_GOAL_TOL,
     S_DIVERGED,
     S_E1_L,
     S_E1_R,
@@ -56,10 +58,11 @@ from diffbot_interception.core.metrics import (
     S_GUARDS,
     S_N_VALID,
     S_NONFINITE,
+    S_SAT,
     accumulate,
     accumulate_itse,
 )
-from diffbot_interception.core.path_cost import accumulate_path
+from diffbot_interception.core.path_cost import accumulate_path, accumulate_path_stats
 from diffbot_interception.core.time_scaling import SP_LAG_SLOW, SP_LAG_STOP, scaled_reference
 from diffbot_interception.core.transform import PREDICTION, STRATEGY_CODE, tracking_error, tracking_error_as
 
@@ -184,14 +187,14 @@ def _make_rollout(CTRL, STRAT, PRED, SENSE, DELAY, MODEL, ENERGY, STATS, SCALE, 
                     x_e, y_e, th_e, th_p = tracking_error_as(STRAT, PRED, sp, tp, t_r, mx, my, mth,
                                                              xr, yr, thr, vr)
                 if CTRL == FOSMC:
-                    v_c, w_c, g = fosmc(x_e, y_e, th_e, vr, wr, cp)
+                    v0, w0, g = fosmc(x_e, y_e, th_e, vr, wr, cp)
                 elif CTRL == HPTC:
-                    v_c, w_c, g = hptc(t_r, x_e, y_e, th_e, vr, wr, cp)
+                    v0, w0, g = hptc(t_r, x_e, y_e, th_e, vr, wr, cp)
                 elif CTRL == KANAYAMA:
-                    v_c, w_c, g = kanayama(x_e, y_e, th_e, vr, wr, cp)
+                    v0, w0, g = kanayama(x_e, y_e, th_e, vr, wr, cp)
                 else:
-                    v_c, w_c, g = control(t_r, x_e, y_e, th_e, vr, wr, cp)
-                v_c, w_c, nf = limit_command(v_c, w_c, v_prev, w_prev, dt_c, LP[i])
+                    v0, w0, g = control(t_r, x_e, y_e, th_e, vr, wr, cp)
+                v_c, w_c, nf = limit_command(v0, w0, v_prev, w_prev, dt_c, LP[i])
                 plant = (x, y, th, v, w, p_r, p_l, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
                 if k < n_steps:
                     if DELAY:
@@ -213,10 +216,14 @@ def _make_rollout(CTRL, STRAT, PRED, SENSE, DELAY, MODEL, ENERGY, STATS, SCALE, 
                 else:
                     accumulate_itse(st, k, n_steps, t, dt_c, x_e, y_e, th_e, th_p)
                 if PATHC:
-                    accumulate_path(st, k, n_steps, t, dt_c, P, PS, x, y)
+                    d = accumulate_path(st, k, n_steps, t, dt_c, P, PS, x, y)
+                    if STATS:
+                        accumulate_path_stats(st, t, d, PS[PS.shape[0] - 1], MP[i][M_GOAL_TOL])
                 if k < n_steps:
                     st[S_GUARDS] += g
                     st[S_NONFINITE] += nf
+                    if STATS and nf == 0 and saturated(v0, w0, v_c, w_c, LP[i]):
+                        st[S_SAT] += 1.0
                     if ENERGY:
                         st[S_E2_R] += plant[11]
                         st[S_E2_L] += plant[12]

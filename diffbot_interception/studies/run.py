@@ -3,9 +3,12 @@
 Row r of a study is (grid point g, sample s, combo c) with
 r = (g * samples + s) * n_combos + c; chunks are contiguous ranges of rows of the spec's
 ``chunk`` size.  A chunk builds each row's config (combo config + the sample's draws +
-the grid point), packs it, groups rows that share the timing and the trajectory (one
-batch each: dt_control, dt_plant, duration or the reference curve may vary), runs the
-compiled simulator without recording and reads every measure from its in-loop stats.
+the grid point), packs it, groups rows that share the timing, the trajectory and, for a path
+follower (core.follow_rollout), the follower (one batch each: dt_control, dt_plant, duration
+or the reference curve may vary; a batch never mixes followers with each other or with the
+tracking laws), runs the compiled simulator without recording, with the path measures
+(``path=True``: J_path and PATH_MEASURES for every controller), and reads every measure
+from its in-loop stats.
 Each run's result depends on its own parameters only, so a chunk gives the same numbers
 wherever, in whatever order and with however many threads it runs.
 """
@@ -22,16 +25,22 @@ from diffbot_interception.core.errors import UsageError
 from diffbot_interception.core.metrics import CHANNELS, SEGMENTS
 from diffbot_interception.core.packing import VECTORS, config_vectors
 from diffbot_interception.core.params import ConfigError
+from diffbot_interception.core.path_cost import stats_path_measures
 from diffbot_interception.core.simulate import simulate_vectors
 from diffbot_interception.core.timebase import Timing
 
+#: the path measures of a row (core.path_cost.stats_path_measures: every controller's loop
+#: accumulates them in a study, path=True)
+PATH_MEASURES = ('J_path', 'path_error_mean', 'path_error_p95', 'path_error_max',
+                 'progress_deficit', 'time_to_goal', 'saturation_time')
 #: the measures of a row, in samples.csv order
 MEASURES = (('J_itse_own', 'J_itse_pose', 'T_c', 'T_c_pose')
             + tuple(f'peak_{s}_{c}' for s in SEGMENTS for c in CHANNELS)
             + ('v_peak', 'w_peak', 'v_integral', 'w_integral', 'v_total_variation',
                'w_total_variation', 'energy_tau2_R', 'energy_tau2_L', 'energy_abs_R',
                'energy_abs_L', 'energy_total', 'guard_activations', 'nonfinite_commands',
-               'diverged'))
+               'diverged')
+            + PATH_MEASURES)
 
 
 def row_index(spec, r: int) -> tuple:
@@ -92,19 +101,24 @@ def run_chunk(spec, lo: int, hi: int, threads: int | None = None) -> dict:
             raise UsageError(f'row {r} ({combo.key}, {values}): {exc}') from None
         cfgs[r] = cfg
         vec = config_vectors(cfg)
-        key = (Timing.of(cfg.scenario), vec['TP'].tobytes())
+        follower = cfg.controller.name if 'FP' in vec else ''  # one loop per follower
+        key = (Timing.of(cfg.scenario), vec['TP'].tobytes(), follower)
         groups.setdefault(key, []).append((r, vec))
     rows = {}
-    for (timing, _), members in groups.items():
-        batch = {k: np.stack([v[k] for _, v in members]) for k in VECTORS}
+    for (timing, _, follower), members in groups.items():
+        names = VECTORS + (('FP',) if follower else ())
+        batch = {k: np.stack([v[k] for _, v in members]) for k in names}
         batch['TP'] = members[0][1]['TP']
-        res = simulate_vectors(batch, timing, record=False, threads=threads)
+        res = simulate_vectors(batch, timing, record=False, threads=threads, path=True)
+        s_end = float(res.path_s[-1])
         for i, (r, _) in enumerate(members):
             combo, values = row_values(spec, r)
             axes = {name: _config_value(cfgs[r], name) for name in spec.grid}  # one_at_a_time
             rows[r] = {'row': r, 'sample': row_index(spec, r)[1], 'grid_point': row_index(spec, r)[0],
                        'combo': combo.key, **axes, **values,
-                       **_flat_measures(res.metrics(i, cfgs[r]), bool(res.diverged[i]))}
+                       **_flat_measures(res.metrics(i, cfgs[r]), bool(res.diverged[i])),
+                       **stats_path_measures(res.stats[i], s_end, cfgs[r].metrics.progress_weight,
+                                             res.dtc_ns)}
     return {'lo': lo, 'hi': hi, 'rows': [rows[r] for r in range(lo, hi)],
             'seconds': time.perf_counter() - t0}
 

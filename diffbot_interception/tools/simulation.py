@@ -75,20 +75,15 @@ def simulate_combo(cfg, strategy, controller, config_path):
 def path_measures(cfg, res, n: int, i: int = 0) -> dict:
     """metrics.json ``path`` (core.path_cost.path_entry) of run ``i``'s first ``n`` samples.
 
-    The end counts as reached within ``path.goal_tolerance``, or for a follower within its
-    own goal checker's ``xy_goal_tolerance`` (it stops there); the saturation time is
-    measured by the follower's loop only (None for a tracking law).
+    The end counts as reached within core.metrics.end_tolerance (``path.goal_tolerance``,
+    or for a follower at least its own goal checker's ``xy_goal_tolerance``: it stops
+    there); the saturation time is the loop's count of steps a limit acted (full measures).
     """
-    from diffbot_interception.core.metrics import S_SAT
+    from diffbot_interception.core.metrics import S_SAT, end_tolerance
     from diffbot_interception.core.path_cost import path_entry
-    name = cfg.controller.name
-    tol = cfg.path.goal_tolerance
-    sat = None
-    if name in FOLLOWERS:
-        tol = max(tol, getattr(cfg, name).xy_goal_tolerance)
-        sat = float(res.stats[i, S_SAT]) * res.dtc_ns * 1e-9
+    sat = float(res.stats[i, S_SAT]) * res.dtc_ns * 1e-9 if res.measures == 'all' else None
     return path_entry(res.t[:n], res.state[i, :n, :2], res.path, res.path_s,
-                      cfg.metrics.progress_weight, tol, sat)
+                      cfg.metrics.progress_weight, end_tolerance(cfg), sat)
 
 
 def goal_entry(end, t_last, xy_last, reached: bool) -> dict:

@@ -88,7 +88,8 @@ def test_in_loop_J_path_equals_the_recorded_runs(base):
     J = cost(cfg, (), np.zeros((1, 0)), 'path')
     res = simulate(cfg)
     e = path_measures(cfg, res, int(res.n_valid[0]))
-    assert e['cross_track']['max'] >= 0.29 and e['saturation_time'] is None
+    assert e['cross_track']['max'] >= 0.29
+    assert e['saturation_time'] is not None  # the tracking laws' loop counts it too (full measures)
     assert J[0] == pytest.approx(e['J_path'], rel=1e-12, abs=1e-15)
     assert math.isnan(res.J_path[0])  # a record run of a tracking law leaves the loop's sums out
 

@@ -109,7 +109,7 @@ from diffbot_interception.core.followers.mppi_params import (
     mppi_state,
 )
 from diffbot_interception.core.followers.mppi_rollout import rollout_lag, rollout_nav2, savitzky_golay
-from diffbot_interception.core.followers.path_follow import FOLLOWING, first_after_distance, step_start
+from diffbot_interception.core.followers.path_follow import FOLLOWING, first_after_distance, goal_distance, step_start
 
 
 def _njit(fn):
@@ -147,9 +147,7 @@ def draw_noise(noise, aux, std_v, std_w):
 @_njit
 def score(x, y, th, path, i0, i1, summ, costs, mp):
     """costs[b] = the critics' sum for the trajectory summaries ``summ`` (see mppi_critics)."""
-    n = path.shape[0]
-    gx, gy = path[n - 1, 0], path[n - 1, 1]
-    d_goal = math.hypot(gx - x, gy - y)
+    d_goal = goal_distance(path, i0, x, y)  # along the path too (core.followers.path_follow)
     for b in range(costs.shape[0]):
         costs[b] = 0.0
     pf_on = mp[PF_WEIGHT] > 0.0 and i1 - i0 >= 2 and not d_goal < mp[PF_THRESHOLD]
@@ -267,7 +265,7 @@ def mppi_step(x, y, th, v, w, period, path, mp, seq, aux, noise, cv, summ, costs
     lag = mp[MODEL_TAU_V] > 0.0 or mp[MODEL_TAU_W] > 0.0 or mp[MODEL_DELAY] > 0.0
     n = path.shape[0]
     gx, gy = path[n - 1, 0], path[n - 1, 1]
-    goal_on = mp[G_WEIGHT] > 0.0 and math.hypot(gx - x, gy - y) < mp[G_THRESHOLD]  # as score's
+    goal_on = mp[G_WEIGHT] > 0.0 and goal_distance(path, i0, x, y) < mp[G_THRESHOLD]  # as score's
     for _ in range(int(mp[ITERATION_COUNT])):
         if aux[A_NOISE_READY] == 0.0 or mp[REGENERATE_NOISES] != 0.0:
             draw_noise(noise, aux, mp[VX_STD], mp[WZ_STD])

@@ -11,6 +11,15 @@ Sources (ros-navigation/navigation2, branch jazzy, commit f4108e5b1c2b):
 ``calculate_path_length``), ``nav2_regulated_pure_pursuit_controller/src/path_handler.cpp``
 and ``nav2_graceful_controller/src/path_handler.cpp`` (``transformGlobalPlan``),
 ``nav2_controller/plugins/simple_goal_checker.cpp`` (the goal check).
+
+One deviation from Nav2, for paths that come back near their start (a closed circle, a
+figure-eight, a lap): Nav2 measures the distance to the goal (the path's last pose) in the
+plane, so on a closed path the robot is "at the goal" before it has moved.  Here the goal is
+near only when it is near along the path too: :func:`goal_distance` is the larger of the
+plane distance and the arc length from the follower's path index to the end, and the goal
+check latches only once that arc length is within 2 xy_tol (a pose nearer the robot than a
+goal within xy_tol lies within 2 xy_tol of that goal).  On an open path that does not
+return on itself the two agree where it matters (near the end), as in Nav2.
 """
 from __future__ import annotations
 
@@ -122,26 +131,38 @@ def to_robot(path, i, x, y, c, s):
 
 
 @kernel
-def goal_check(x, y, th, path, xy_tol, yaw_tol, st, slot):
+def goal_distance(path, i0, x, y):
+    """Distance [m] from (x, y) to the goal (the last pose) for the near-goal tests: the
+    larger of the plane distance and the arc length from pose i0 to the end (module
+    docstring: a closed path's goal is not near at its start)."""
+    n = path.shape[0]
+    return max(math.hypot(path[n - 1, 0] - x, path[n - 1, 1] - y), path_length(path, max(i0, 0), n))
+
+
+@kernel
+def goal_check(x, y, th, path, xy_tol, yaw_tol, st, slot, i0):
     """Nav2's SimpleGoalChecker (stateful): True once the robot has come within xy_tol [m]
-    of the last pose (latched in ``st[slot]``) and its yaw is within yaw_tol [rad]."""
+    of the last pose, with the path index i0 within 2 xy_tol of arc length of it (latched
+    in ``st[slot]``), and its yaw is within yaw_tol [rad]."""
     n = path.shape[0]
     if st[slot] == 0.0:
         if math.hypot(path[n - 1, 0] - x, path[n - 1, 1] - y) > xy_tol:
+            return False
+        if first_after_distance(path, max(i0, 0), 2.0 * xy_tol) < n:  # far along the path
             return False
         st[slot] = 1.0
     return abs(wrap_angle(path[n - 1, 2] - th)) <= yaw_tol
 
 
 @kernel
-def step_status(x, y, th, v, w, path, xy_tol, yaw_tol, st, goal_slot):
+def step_status(x, y, th, v, w, path, xy_tol, yaw_tol, st, goal_slot, i0):
     """What every follower checks first: NO_VALID_CONTROL for a non-finite pose or velocity
     (a NaN never reaches the state or the wheels), GOAL_REACHED once :func:`goal_check`
     says so, else FOLLOWING."""
     if not (math.isfinite(x) and math.isfinite(y) and math.isfinite(th) and math.isfinite(v)
             and math.isfinite(w)):
         return NO_VALID_CONTROL
-    if goal_check(x, y, th, path, xy_tol, yaw_tol, st, goal_slot):
+    if goal_check(x, y, th, path, xy_tol, yaw_tol, st, goal_slot, i0):
         return GOAL_REACHED
     return FOLLOWING
 
@@ -151,10 +172,10 @@ def step_start(x, y, th, v, w, path, xy_tol, yaw_tol, search_dist, st, goal_slot
     """:func:`step_status`, then (while FOLLOWING) the pose of ``path`` closest to the robot
     within ``search_dist`` [m] of arc length after the last one (kept in ``st[index_slot]``):
     (status, its index; -1 unless FOLLOWING)."""
-    status = step_status(x, y, th, v, w, path, xy_tol, yaw_tol, st, goal_slot)
+    start = int(st[index_slot])
+    status = step_status(x, y, th, v, w, path, xy_tol, yaw_tol, st, goal_slot, start)
     if status != FOLLOWING:
         return status, -1
-    start = int(st[index_slot])
     i0 = closest_index(path, start, first_after_distance(path, start, search_dist), x, y)
     st[index_slot] = i0
     return FOLLOWING, i0

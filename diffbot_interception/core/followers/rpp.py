@@ -165,7 +165,8 @@ def rpp_step(x, y, th, v, w, dt, path, rp, st):
     """
     if path.shape[0] < 1 or path.shape[1] < 3 or st.shape[0] < N_STATE:
         raise ValueError('path must be (n, 3) with n >= 1 and st a state vector of N_STATE')
-    status = step_status(x, y, th, v, w, path, rp[XY_GOAL_TOL], rp[YAW_GOAL_TOL], st, ST_GOAL_XY)
+    status = step_status(x, y, th, v, w, path, rp[XY_GOAL_TOL], rp[YAW_GOAL_TOL], st, ST_GOAL_XY,
+                         int(st[ST_INDEX]))
     if status != FOLLOWING:
         return 0.0, 0.0, status
     i0, i1 = rpp_window(x, y, path, rp, st)
