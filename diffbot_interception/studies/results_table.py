@@ -41,6 +41,8 @@ def groups_markdown(summary: dict) -> list:
                       '| --- | --- | --- | --- | --- |']
         m = g['metrics']
         cells = [_cell(m[name], scale, 1 if scale > 1 else 2) for name, scale in COLUMNS]
+        if m['path_error_p95']['n'] < g['n']:  # the histogram's p95 is NaN beyond 1 m
+            cells[1] += f" [{g['n'] - m['path_error_p95']['n']} runs > 1 m left out]"
         reached = m['time_to_goal']['n']
         lines.append(f"| {g['combo']} | {cells[0]} | {cells[1]} | {cells[2]} | {cells[3]} "
                      f"({reached}/{g['n']}) |")
