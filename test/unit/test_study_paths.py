@@ -13,7 +13,7 @@ import yaml
 from diffbot_interception.core.metrics import S_SAT, end_tolerance
 from diffbot_interception.core.simulate import simulate
 from diffbot_interception.studies.design import load_spec
-from diffbot_interception.studies.run import PATH_MEASURES, run_chunk, row_values
+from diffbot_interception.studies.run import PATH_MEASURES, row_values, run_chunk
 
 CONFIG = Path(__file__).resolve().parents[2] / 'config'
 
