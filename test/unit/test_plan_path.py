@@ -63,12 +63,16 @@ def test_bad_spacing_and_duration_are_refused_by_name():
 
 @pytest.mark.parametrize('name', ['rpp', 'graceful', 'mppi'])
 def test_the_follower_latches_goal_reached_until_a_new_path(name):
-    """On the goal pose of a short straight path every follower says GOAL_REACHED; then a
-    pose off the goal heading still gets (0, 0, GOAL_REACHED) until set_path."""
+    """Walked along a short straight path to its goal pose every follower says GOAL_REACHED;
+    then a pose off the goal heading still gets (0, 0, GOAL_REACHED) until set_path."""
     cfg = load_config(None, {'controller.name': name})
     f = Follower(name, follower_params(cfg))
     path = np.column_stack((np.linspace(0.0, 1.0, 21), np.zeros(21), np.zeros(21)))
+    def walk():  # along the path to its end: the goal is near along the path too (path_follow)
+        for x in np.linspace(0.0, 0.95, 20):
+            f.step(float(x), 0.0, 0.0, 0.2, 0.0, 0.02)
     f.set_path(path)
+    walk()
     assert f.step(1.0, 0.0, 0.0, 0.0, 0.0, 0.02)[2] == GOAL_REACHED
     assert f.step(1.0, 0.0, 1.0, 0.0, 0.0, 0.02) == (0.0, 0.0, GOAL_REACHED)  # 1 rad off
     f.set_path(path)
