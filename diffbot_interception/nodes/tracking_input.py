@@ -8,7 +8,8 @@ the reference's own: since the stamp of t = 0 of the latched ``/reference_plan``
 reference_node), or, for a /reference stream without a plan, since its first message.
 The law's packed vector is the node's ``cp`` (runtime changes land there, :mod:`.live_params`).
 The steady-error term's integrals (:mod:`..core.steady_error`) are kept here, reset by a new
-plan (a plan latched again with only its epoch moved, time scaling, is not new).
+plan (a plan latched again with only its epoch moved, time scaling, is not new) and by a
+managed node's cleanup.
 :mod:`.follower` is the same interface for a path follower.
 """
 from __future__ import annotations
@@ -37,7 +38,7 @@ class TrackingInput:
         qos, over = input_qos(node.cfg.ros.mode == 'lockstep'), qos_overrides()
         node.subscription(PoseStamped, 'tracking_error', self._on_error, qos, qos_overriding_options=over)
         node.subscription(Odometry, 'reference', self._on_reference, qos, qos_overriding_options=over)
-        self.inputs = InputPolicy(node, ('error', 'reference'), 'error', on_sample)
+        self.inputs = TrackingInputs(self, node, ('error', 'reference'), 'error', on_sample)
         # load the compiled kernels (control law, limits) now, not on the first real sample
         safe_command(0.0, (0.1, 0.1, 0.1), (1.0, 0.0), (0.0, 0.0), 1e-3, node.cp, node.lp, steady_error_state())
 
@@ -66,3 +67,16 @@ class TrackingInput:
 
     def values(self) -> dict:
         return {}
+
+
+class TrackingInputs(InputPolicy):
+    """The tracking law's inputs; forgetting them (cleanup, :mod:`.managed`) also resets the
+    steady-error term (the robot may be elsewhere when the node is activated again)."""
+
+    def __init__(self, owner: TrackingInput, *args):
+        super().__init__(*args)
+        self.owner = owner
+
+    def clear(self) -> None:
+        super().clear()
+        self.owner.integ = steady_error_state()

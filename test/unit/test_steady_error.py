@@ -60,3 +60,25 @@ def test_a_gain_50_percent_off_leaves_an_error_that_the_term_removes(gain):
     assert without > 0.02, f'the law alone already tracks ({without:.4f} m): nothing to remove'
     assert with_term < 0.1 * without, (without, with_term)
     assert math.isfinite(with_term)
+
+
+def test_the_nodes_cleanup_and_a_new_plan_reset_the_term():
+    """nodes/tracking_input.py: the integrals start again on a managed node's cleanup and on
+    a new plan, not on the same plan latched again with its epoch moved (time scaling)."""
+    from types import SimpleNamespace
+
+    from diffbot_interception.nodes.tracking_input import TrackingInput, TrackingInputs
+    owner = SimpleNamespace(integ=steady_error_state())
+    owner.integ[I_X] = 1.0
+    inputs = TrackingInputs.__new__(TrackingInputs)
+    inputs.owner, inputs.pairs, inputs.gates = owner, None, {}
+    inputs.clear()
+    assert owner.integ[I_X] == 0.0
+    law = SimpleNamespace(tp=None, integ=steady_error_state(), epoch_ns=None)
+    tp = np.arange(5.0)
+    TrackingInput.on_plan(law, tp, 1)
+    law.integ[I_X] = 1.0
+    TrackingInput.on_plan(law, tp.copy(), 2)  # the same plan, its epoch moved
+    assert law.integ[I_X] == 1.0 and law.epoch_ns == 2
+    TrackingInput.on_plan(law, tp + 1.0, 3)  # a new plan
+    assert law.integ[I_X] == 0.0
