@@ -3,7 +3,9 @@
 The node classes are the very ones each process of ``bringup --processes`` runs; here
 they share one rclpy context, one DDS participant and one executor (rclpy's
 EventsExecutor where available, see :func:`.process.make_executor`), which saves the
-per-message cost of crossing processes.  The ROS arguments after ``--ros-args``
+per-message cost of crossing processes.  In realtime the recorder has an executor and a
+thread of its own (:mod:`.side_spin`: what it writes and compresses does not hold the control
+chain's commands back); lockstep keeps the one executor.  The ROS arguments after ``--ros-args``
 (``--params-file``, ``-r`` remaps, ``-r __ns:=...``) apply to every node, as they do
 when bringup passes them to every process.
 
@@ -38,6 +40,7 @@ from diffbot_interception.contract import PERIOD as PROGRESS_PERIOD
 from diffbot_interception.core.params import ConfigError
 from diffbot_interception.nodes.lifeline import tie_to_supervisor
 from diffbot_interception.nodes.process import apply_discovery_defaults, make_executor
+from diffbot_interception.nodes.side_spin import SideSpin
 
 SPIN_SLICE = 0.05  # [s] the loop looks at signals, a finished plant and stopped nodes this often
 DRAIN_QUIET, DRAIN_LIMIT = 0.05, 0.5  # [s] the recorder drains until idle this long, at most
@@ -92,9 +95,10 @@ def culprit(exc: BaseException, nodes: dict) -> str | None:
     return found
 
 
-def stopped(nodes: dict, executor) -> list[str]:
-    """Nodes that no longer run: destroyed, or taken off the executor."""
+def stopped(nodes: dict, executor, side: SideSpin | None = None) -> list[str]:
+    """Nodes that no longer run: destroyed, or taken off the executor (or ``side``'s)."""
     spun = {id(n) for n in executor.get_nodes()}
+    spun |= {id(n) for n in side.executor.get_nodes()} if side is not None else set()
     out = []
     for name, node in nodes.items():
         try:
@@ -117,7 +121,7 @@ def on_signal(stop: dict, signum: int) -> None:
             node.halted = True
 
 
-def beat_progress(nodes: dict):
+def beat_progress(nodes: dict, host):
     """Each node's progress for bringup's stall watch (:mod:`diffbot_interception.contract`), written by a
     steady-clock timer on the executor: the EventsExecutor does not return from a spin
     while callbacks keep coming (a lockstep chain never idles), but its timers fire."""
@@ -130,11 +134,11 @@ def beat_progress(nodes: dict):
     def write() -> None:
         for name, writer in writers.items():
             writer.maybe_write(nodes[name].latest_stamps)
-    host = next(iter(nodes.values()))
     return host.create_timer(PROGRESS_PERIOD, write, clock=Clock(clock_type=ClockType.STEADY_TIME))
 
 
-def spin(nodes: dict, executor, stop: dict, watch=None) -> tuple[int, str]:
+def spin(nodes: dict, executor, stop: dict, watch=None,
+         side: SideSpin | None = None) -> tuple[int, str]:
     """Spin until a signal, a node's end of the run (the plant's scenario, a realtime
     reference at a path's goal), a failure or the loss of bringup (``watch``); returns
     (exit code, why).
@@ -142,9 +146,11 @@ def spin(nodes: dict, executor, stop: dict, watch=None) -> tuple[int, str]:
     A callback that raises ends the spin naming its node (traceback to stderr); so does
     a node that stops (SystemExit in its callback, destroyed, or taken off the executor).
     Each node's progress goes where bringup's stall watch reads it (:mod:`diffbot_interception.contract`).
+    ``side``: the recorder's own executor and thread (realtime), watched the same way.
     """
     never = rclpy.task.Future()  # spin_until_future_complete returns each SPIN_SLICE (if idle)
-    beat_progress(nodes)
+    beat_progress(nodes, next((n for n in nodes.values() if side is None or n is not side.node),
+                              next(iter(nodes.values()))))
     while stop['signal'] is None:
         done = [name for name, node in nodes.items() if node.finished]
         if done:
@@ -153,17 +159,24 @@ def spin(nodes: dict, executor, stop: dict, watch=None) -> tuple[int, str]:
             return 0, 'bringup is gone'
         try:
             executor.spin_until_future_complete(never, timeout_sec=SPIN_SLICE)
+            if side is not None and side.error is not None:
+                raise side.error
         except (Exception, SystemExit) as exc:  # noqa: BLE001 - any node's end ends the run
-            name = culprit(exc, nodes)
-            who = f'node {name!r}' if name else 'a node (not identified)'
-            if isinstance(exc, SystemExit):
-                return 1, f'{who} stopped (SystemExit({exc.code!r}) in a callback)'
-            traceback.print_exc()
-            return 1, f'{who} failed: {type(exc).__name__}: {exc}'
-        gone = stopped(nodes, executor)
+            return failure(exc, nodes)
+        gone = stopped(nodes, executor, side)
         if gone:
             return 1, f'node {gone[0]!r} stopped'
     return 0, f'stopped by signal {stop["signal"]}'
+
+
+def failure(exc: BaseException, nodes: dict) -> tuple[int, str]:
+    """(1, why) for the exception a node's callback raised (traceback to stderr)."""
+    name = culprit(exc, nodes)
+    who = f'node {name!r}' if name else 'a node (not identified)'
+    if isinstance(exc, SystemExit):
+        return 1, f'{who} stopped (SystemExit({exc.code!r}) in a callback)'
+    traceback.print_exception(exc)
+    return 1, f'{who} failed: {type(exc).__name__}: {exc}'
 
 
 def _guarded(what: str, call) -> None:
@@ -175,9 +188,10 @@ def _guarded(what: str, call) -> None:
               file=sys.stderr, flush=True)
 
 
-def shut_down(nodes: dict, executor) -> None:
+def shut_down(nodes: dict, executor, side: SideSpin | None = None) -> None:
     """Stop as bringup stops processes: the nodes (the controller's final zero) first, then
-    the recorder, which takes what is still queued and finalises the bag."""
+    the recorder, which takes what is still queued and finalises the bag (``side``: its
+    thread ends first, and the drain spins its executor here)."""
     recorder = nodes.get('recorder')
     others = [(n, node) for n, node in nodes.items() if node is not recorder]
     for name, node in others:
@@ -186,11 +200,19 @@ def shut_down(nodes: dict, executor) -> None:
         _guarded(f'{name} counts', node.log_counts)
         _guarded(f'removing {name}', lambda: executor.remove_node(node))  # noqa: B023 (called within this iteration)
         _guarded(f'destroying {name}', node.destroy_node)
+    own = executor
+    if side is not None:
+        if not side.stop():
+            print('composed: the recorder thread is still in a callback; finalising anyway',
+                  file=sys.stderr, flush=True)
+        own = side.executor
     if recorder is not None:
-        _guarded('recorder drain', lambda: recorder.drain(executor, DRAIN_QUIET, DRAIN_LIMIT))
+        _guarded('recorder drain', lambda: recorder.drain(own, DRAIN_QUIET, DRAIN_LIMIT))
         _guarded('closing the bag', recorder.close)
         _guarded('destroying recorder', recorder.destroy_node)
     _guarded('executor shutdown', executor.shutdown)
+    if side is not None:
+        _guarded('recorder executor shutdown', side.executor.shutdown)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -228,14 +250,20 @@ def main(argv=None) -> int:
         print(f'error: {exc}', file=sys.stderr)
         rclpy.try_shutdown()
         return 2
+    side = None
+    if 'recorder' in nodes and not args.sim_time:  # realtime: the recorder on its own thread
+        side = SideSpin(nodes['recorder'], 'recorder')
     for node in nodes.values():
-        executor.add_node(node)
+        if side is None or node is not side.node:
+            executor.add_node(node)
     stop['nodes'] = nodes
     t0 = time.monotonic()
+    if side is not None:
+        side.start()
     try:
-        code, why = spin(nodes, executor, stop, watch)
+        code, why = spin(nodes, executor, stop, watch, side)
     finally:
-        shut_down(nodes, executor)
+        shut_down(nodes, executor, side)
         rclpy.try_shutdown()
     print(f'{END_MARK}{why} after {time.monotonic() - t0:.2f} s', file=sys.stderr, flush=True)
     return code
