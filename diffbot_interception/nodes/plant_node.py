@@ -91,7 +91,7 @@ class PlantNode(ConfiguredNode):
                 self.diagnostics.count(REJECTED)
                 self.get_logger().warn('non-finite /cmd_vel dropped', throttle_duration_sec=WARN_PERIOD)
             return
-        if self.halted:
+        if self.halted or self.finished:  # the run is over (its goal logged once)
             return
         if not self.started or (hasattr(msg, 'header') and stamp_ns(msg.header.stamp) != self.robot.t_ns):
             return  # a command for another step (a re-sent one)
@@ -146,7 +146,7 @@ class PlantNode(ConfiguredNode):
             self._integrate(v, w, n_sub)
         else:
             self._publish_state(self.robot.t_ns)
-        self.finished = self.robot.over or self._at_goal()
+        self.finished = self.finished or self.robot.over or self._at_goal()  # goal logged once
 
     def _publish_state(self, t_ns: int) -> None:
         """/odom (and /tf, and /clock in lockstep) of what the odometry reports at t_ns."""
