@@ -131,17 +131,19 @@ def run_metrics(t, err, theta_e_pose, cmd, cfg, guard_activations=0, nonfinite=0
  S_LAST_WINDOW, S_PEAK) = range(10)
 (S_V_PEAK, S_W_PEAK, S_V_INT, S_W_INT, S_V_TV, S_W_TV, S_E2_R, S_E2_L, S_E1_R,
  S_E1_L) = range(S_PEAK + 9, S_PEAK + 19)
-#: path measures (core.path_cost): accumulated (1) or not (0), sum t d^2 dt [m^2 s], the foot
-#: point's segment and arc length [m], peak and sum of d [m], steps a limit acted on the command
-(S_PATH_ON, S_J_CROSS, S_FOOT, S_S_ROB, S_D_MAX, S_D_SUM, S_SAT) = range(S_E1_L + 1, S_E1_L + 8)
+#: path measures (core.path_cost): accumulated (1) or not (0), sum t d^2 dt [m^2 s^2], the foot
+#: point's segment and arc length [m], peak and sum of d [m], steps a limit acted on the command,
+#: the reference's arc length so far s_r [m] and sum t l^2 dt [m^2 s^2] of the lag l behind it
+(S_PATH_ON, S_J_CROSS, S_FOOT, S_S_ROB, S_D_MAX, S_D_SUM, S_SAT, S_S_REF,
+ S_J_LAG) = range(S_E1_L + 1, S_E1_L + 10)
 #: full-stats path measures (core.path_cost.accumulate_path_stats): the first time [s] the
 #: progress deficit was within the end tolerance (-1: not yet), and a histogram of d:
 #: N_HIST bins of D_BIN [m] from 0, then one bin for d >= N_HIST * D_BIN (the cap, 1 m)
-S_T_GOAL, S_D_HIST = S_SAT + 1, S_SAT + 2
+S_T_GOAL, S_D_HIST = S_J_LAG + 1, S_J_LAG + 2
 D_BIN, N_HIST = 1e-3, 1000
 N_STATS = S_D_HIST + N_HIST + 1
 #: mp: per-run metric parameters: T_c until t_stop [s], window [t_start, t_end) [s], eps_c,
-#: J_path's progress weight [s^2], the end tolerance of time_to_goal [m] (:func:`end_tolerance`)
+#: J_path's progress weight [-], the end tolerance of time_to_goal [m] (:func:`end_tolerance`)
 M_T_STOP, M_T_START, M_T_END, M_EPS, M_PROGRESS, M_GOAL_TOL = range(6)
 SEGMENTS, CHANNELS = ('before', 'during', 'after'), ('x_e', 'y_e', 'theta_e')
 

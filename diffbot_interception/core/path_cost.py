@@ -14,21 +14,30 @@ saw.  J_path charges what a path follower is for, and applies to every controlle
   strictly nearer), so progress is monotone and a path that crosses itself is measured on
   the lap the robot is on; its distance is the cross-track error d(t) [m] and its arc
   length the progress s(t) [m] (first sample: the search starts at the path's start);
+- the reference's progress s_r(t_k) [m]: its arc length so far (the sum of |p_r(t_j) -
+  p_r(t_j-1)| over j <= k, so s_r(T) = s_end), and the robot's lag behind it
+  l_k = max(0, min(s_r(t_k), s_end - tol) - s_k) [m]: the arc length it is behind the
+  reference's pace, where within the end tolerance tol [m] of the path's end counts as
+  arrived (core.metrics.end_tolerance, as time_to_goal: a follower's goal checker stops it
+  up to its xy_goal_tolerance short of the end);
 - the cost, over the samples t_k = k dt of the control loop (left rectangles, as ITSE):
 
-      J_path = sum_{k<N} t_k d_k^2 dt  +  w_p (s_end - s_N)^2     [m^2 s]
+      J_path = sum_{k<N} t_k (d_k^2 + w_p l_k^2) dt     [m^2 s^2]
 
-  w_p = ``metrics.progress_weight`` [s^2]; s_end - s_N, the progress deficit [m], is the arc
-  length the robot is behind (> 0) or ahead of (< 0) the reference at the end: a follower
-  is charged for the pace it kept over the run, not for where the clock's point was on the
-  way, and running ahead of the reference's pace costs as much as falling behind it (on a
-  path with an end the foot point stops at the end, so arriving early costs nothing).  A
-  robot on the path behind the clock by a fixed arc length pays w_p times its square once,
-  where ITSE pays t times it at every step.
+  w_p = ``metrics.progress_weight`` [-] (default 1: a metre behind the pace costs what a
+  metre beside the path costs).  Both controllers that do not make progress pay: a path
+  follower driving slower than the reference's pace (its speed bound, or creeping) and a
+  tracking law that lags its clock (no along-track feedback) pay for the lag at every step,
+  and more the longer it lasts; on a path with an end, a robot that has not arrived when
+  the reference has keeps paying l = s_end - s until it arrives.  Running ahead of the
+  pace costs nothing (l >= 0), and nothing charges the distance to the clock's point
+  itself, as ITSE (27) does: a follower on the path at or ahead of the pace pays only its
+  cross-track error.  (Under time scaling, scenario.lag_slow, the pace is the nominal
+  reference's.)
 
-Reported beside it (metrics.json ``path``): d's mean, 95th percentile and max, the progress
-deficit, the time to the end (first t with s_end - s(t) <= the end tolerance), and, where the
-loop measures it, the saturation time (steps at which a limit changed the command, times dt).
+Reported beside it (metrics.json ``path``): J_cross and J_lag (the two sums), d's mean,
+95th percentile and max, the progress deficit s_end - s_N [m], the time to the end (first
+t with s_end - s(t) <= the end tolerance), and, where the loop measures it, the saturation time (steps at which a limit changed the command, times dt).
 
 The compiled loop (full measures only, :func:`accumulate_path_stats`; a cost-only batch
 skips it) keeps the same measures without the arrays: mean = sum_k d_k / (N + 1), max, the
@@ -52,10 +61,12 @@ from diffbot_interception.core.metrics import (
     S_D_SUM,
     S_FOOT,
     S_J_CROSS,
+    S_J_LAG,
     S_N_VALID,
     S_PATH_ON,
     S_S_ROB,
     S_SAT,
+    S_S_REF,
     S_T_GOAL,
 )
 
@@ -119,16 +130,21 @@ def foot_point(path, s, j, x, y):
 
 
 @kernel
-def accumulate_path(st, k, n_steps, t, dt, path, s, x, y):
-    """Add sample k (time t [s], period dt [s], true position (x, y) [m]) to the path
-    sums of one run's stats row ``st`` (slots core.metrics.S_*): returns d [m]."""
+def accumulate_path(st, k, n_steps, t, dt, path, s, ref, tol, x, y):
+    """Add sample k (time t [s], period dt [s], reference table ``ref`` (N+1, >=2), end
+    tolerance ``tol`` [m], true position (x, y) [m]) to the path sums of one run's stats
+    row ``st`` (slots core.metrics.S_*): returns d [m]."""
+    if k > 0:
+        st[S_S_REF] += math.hypot(ref[k, 0] - ref[k - 1, 0], ref[k, 1] - ref[k - 1, 1])
     j, d, sj = foot_point(path, s, int(st[S_FOOT]), x, y)
     st[S_PATH_ON] = 1.0
     st[S_FOOT], st[S_S_ROB] = j, sj
     st[S_D_MAX] = max(st[S_D_MAX], d)
     st[S_D_SUM] += d
     if k < n_steps:
+        lag = max(min(st[S_S_REF], s[s.shape[0] - 1] - tol) - sj, 0.0)
         st[S_J_CROSS] += t * d * d * dt
+        st[S_J_LAG] += t * lag * lag * dt
     return d
 
 
@@ -145,20 +161,31 @@ def track(path, s, xy) -> tuple[np.ndarray, np.ndarray]:
     return d, sr
 
 
-def j_path(j_cross: float, deficit: float, weight: float) -> float:
-    """J_path [m^2 s] from the cross-track sum and the progress deficit [m] (module docstring)."""
-    return float(j_cross + weight * deficit * deficit)
+def j_path(j_cross: float, j_lag: float, weight: float) -> float:
+    """J_path [m^2 s^2] from the cross-track and the lag sums (module docstring)."""
+    return float(j_cross + weight * j_lag)
 
 
-def path_entry(t, xy, path, s, weight, end_tolerance, saturation_time=None) -> dict:
-    """metrics.json ``path`` of one recorded run: ``t`` (n,) [s], true ``xy`` (n, 2) [m]."""
+def reference_progress(ref_xy) -> np.ndarray:
+    """s_r (n,) [m]: the reference's arc length so far at each of its positions (n, 2) [m]."""
+    ref_xy = np.asarray(ref_xy, dtype=np.float64)
+    step = [math.hypot(a, b) for a, b in np.diff(ref_xy[:, :2], axis=0).tolist()]
+    return np.concatenate(([0.0], np.cumsum(step)))
+
+
+def path_entry(t, xy, ref_xy, path, s, weight, end_tolerance, saturation_time=None) -> dict:
+    """metrics.json ``path`` of one recorded run: ``t`` (n,) [s], true ``xy`` (n, 2) [m],
+    the reference's positions ``ref_xy`` (n, >=2) [m] at the same times (the pace)."""
     t = np.asarray(t, dtype=np.float64)
     d, sr = track(path, s, xy)
     dt = np.diff(t)
+    s_ref = reference_progress(ref_xy)[:t.shape[0]]
+    lag = np.maximum(np.minimum(s_ref, s[-1] - end_tolerance) - sr, 0.0)
     j_cross = float(np.sum(t[:-1] * d[:-1] ** 2 * dt))
+    j_lag = float(np.sum(t[:-1] * lag[:-1] ** 2 * dt))
     deficit = float(s[-1] - sr[-1]) if sr.size else math.nan
     at_end = np.flatnonzero(s[-1] - sr <= end_tolerance)
-    return {'J_path': j_path(j_cross, deficit, weight), 'J_cross': j_cross,
+    return {'J_path': j_path(j_cross, j_lag, weight), 'J_cross': j_cross, 'J_lag': j_lag,
             'progress_deficit': deficit, 'progress': float(sr[-1]), 'length': float(s[-1]),
             'cross_track': {'mean': float(d.mean()), 'p95': float(np.percentile(d, 95)),
                             'max': float(d.max())},
@@ -167,11 +194,11 @@ def path_entry(t, xy, path, s, weight, end_tolerance, saturation_time=None) -> d
 
 
 def stats_path(st, s_end, weight) -> tuple[float, float]:
-    """(J_path [m^2 s], deficit [m]) of one run's in-loop stats row (NaN if not accumulated)."""
+    """(J_path [m^2 s^2], deficit [m]) of one run's in-loop stats row (NaN if not accumulated)."""
     if st[S_PATH_ON] == 0.0:
         return math.nan, math.nan
     deficit = s_end - st[S_S_ROB]
-    return j_path(st[S_J_CROSS], deficit, weight), deficit
+    return j_path(st[S_J_CROSS], st[S_J_LAG], weight), deficit
 
 
 @kernel
@@ -200,7 +227,7 @@ def histogram_percentile(hist, q: float) -> float:
 
 def stats_path_measures(st, s_end, weight, dtc_ns) -> dict:
     """The path columns of one run's full in-loop stats row ``st`` (NaN where the loop did
-    not accumulate them): J_path [m^2 s], path_error_mean / _p95 / _max [m],
+    not accumulate them): J_path [m^2 s^2], path_error_mean / _p95 / _max [m],
     progress_deficit [m], time_to_goal [s] (NaN if never), saturation_time [s]."""
     nan = math.nan
     if st[S_PATH_ON] == 0.0:

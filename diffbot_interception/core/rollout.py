@@ -230,7 +230,7 @@ def _make_rollout(CTRL, STRAT, PRED, SENSE, DELAY, MODEL, ENERGY, STATS, SCALE, 
                 else:
                     accumulate_itse(st, k, n_steps, t, dt_c, x_e, y_e, th_e, th_p)
                 if PATHC:
-                    d = accumulate_path(st, k, n_steps, t, dt_c, P, PS, x, y)
+                    d = accumulate_path(st, k, n_steps, t, dt_c, P, PS, ref, MP[i][M_GOAL_TOL], x, y)
                     if STATS:
                         accumulate_path_stats(st, t, d, PS[PS.shape[0] - 1], MP[i][M_GOAL_TOL])
                 if k < n_steps:

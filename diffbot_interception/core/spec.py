@@ -280,8 +280,9 @@ SPECS: tuple[ParamSpec, ...] = (
     _f('perturbation.torque_freq', 0.0, 'rad/s', 'torque disturbance frequency (0: constant)', -1e3, 1e3),
     # metrics
     _f('metrics.eps_c', 0.05, 'm, rad', 'convergence band for T_c', 1e-9, 1e3),
-    _f('metrics.progress_weight', 1.0, 's^2', 'J_path: weight of the squared arc length the robot is '
-       'behind or ahead of the reference at the end (core.path_cost)', 0.0, 1e6),
+    _f('metrics.progress_weight', 1.0, '-', 'J_path: weight of the lag l (the arc length the robot is '
+       'behind the reference\'s pace) beside the cross-track error d: sum t (d^2 + w l^2) dt (core.path_cost)',
+       0.0, 1e6),
     # ROS graph (nodes only; ignored offline)
     _s('ros.mode', 'realtime', ('lockstep', 'realtime'),
        'plant owns /clock, or wall-clock timers (bringup: lockstep when it starts the plant and '

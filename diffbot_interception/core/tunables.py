@@ -139,6 +139,29 @@ def default_bounds(controller: str) -> dict[str, tuple]:
     return {t.name: t.bounds[controller] for t in TUNABLES if controller in t.bounds}
 
 
+#: the followers' speed bounds [m/s], held to what the robot can do by :func:`robot_bounds`
+SPEEDS = frozenset({'desired_linear_vel', 'v_linear_max', 'vx_max'})
+
+
+def robot_bounds(bounds: Mapping[str, tuple], v_max: float, v_finish: float) -> dict[str, tuple]:
+    """``bounds`` with each speed of :data:`SPEEDS` held to [max(lo, v_finish), v_max] for a
+    robot of top speed ``v_max`` [m/s] (``limits.v_max``) on a path it must finish at an
+    average of at least ``v_finish`` [m/s] (its length over the scenario's duration): a
+    speed above v_max is the same command as v_max once limited (a flat cost, whose optimum
+    sits anywhere on it), and one below v_finish cannot reach the end in time.  ValueError
+    if v_finish > v_max (the path cannot be driven in time)."""
+    if not v_finish <= v_max:
+        raise ValueError(f'the path needs {v_finish:.3g} m/s on average to finish in time, above '
+                         f'limits.v_max = {v_max:.3g} m/s: lengthen scenario.duration')
+    out = {}
+    for name, (lo, hi) in bounds.items():
+        if name in SPEEDS:
+            hi = min(hi, v_max)
+            lo = min(max(lo, v_finish), hi)
+        out[name] = (lo, hi)
+    return out
+
+
 def gain_names(controller: str) -> tuple[str, ...]:
     """The control law's own constants, reported as its "gains" in metrics.json."""
     return tuple(t.name for t in TUNABLES if t.gain and controller in t.keys)

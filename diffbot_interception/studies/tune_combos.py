@@ -32,7 +32,7 @@ from diffbot_interception.core.params import load_config
 from diffbot_interception.core.simulate import batch_vectors, simulate_vectors
 from diffbot_interception.core.spec import FOLLOWERS
 from diffbot_interception.core.timebase import Timing
-from diffbot_interception.core.tunables import default_bounds
+from diffbot_interception.core.tunables import default_bounds, robot_bounds
 from diffbot_interception.tools import tuning
 
 #: the interception strategy's horizon T_h [s] is tuned with its controller's gains
@@ -48,8 +48,8 @@ def _parser() -> argparse.ArgumentParser:
                    'with a config: file name, where its tuned params go)')
     p.add_argument('--train-path', default=DEFAULT_TRAIN, metavar='FILE',
                    help='waypoints of the training scenario, relative to the spec (default: %(default)s)')
-    p.add_argument('--swarm', type=int, default=10, help='particles, every combo (default: %(default)s)')
-    p.add_argument('--max-iterations', type=int, default=12, metavar='N',
+    p.add_argument('--swarm', type=int, default=12, help='particles, every combo (default: %(default)s)')
+    p.add_argument('--max-iterations', type=int, default=15, metavar='N',
                    help='PSO iterations, every combo (default: %(default)s)')
     p.add_argument('--stall-iterations', type=int, default=20, metavar='N',
                    help='stop after N iterations without improvement (default: %(default)s)')
@@ -74,25 +74,35 @@ def _combos(spec: Path) -> tuple[Path, list]:
     return root / doc['base'], out
 
 
-def _bounds(strategy: str, controller: str) -> tuning.Bounds:
-    items = [f'{n}={lo:g}:{hi:g}' for n, (lo, hi) in default_bounds(controller).items()]
+def _bounds(strategy: str, controller: str, v_max: float, v_finish: float) -> tuning.Bounds:
+    """The controller's default bounds, speeds held to the robot (core.tunables.robot_bounds)."""
+    own = robot_bounds(default_bounds(controller), v_max, v_finish)
+    items = [f'{n}={lo:.6g}:{hi:.6g}' for n, (lo, hi) in own.items()]
     if strategy == 'interception':
         items.append(HORIZON_BOUNDS)
     return tuning.parse_bounds(items, strategy, controller)
 
 
 def costs(cfg) -> dict:
-    """J_path [m^2 s] and J_ITSE (27) own / pose of one run of ``cfg`` (the loop's sums)."""
+    """J_path [m^2 s^2] and J_ITSE (27) own / pose of one run of ``cfg`` (the loop's sums)."""
     res = simulate_vectors(batch_vectors(cfg), Timing.of(cfg.scenario), record=False,
                            measures='cost', path=True)
     return {'J_path': float(res.J_path[0]), 'J_itse_own': float(res.J_own[0]),
             'J_itse_pose': float(res.J_pose[0]), 'diverged': bool(res.diverged[0])}
 
 
-def tune_one(base_cfg, key, strategy, controller, options, seed) -> dict:
+def finish_speed(cfg) -> float:
+    """[m/s] the average speed that drives the reference's path (its arc length) in the
+    scenario's duration: the least a follower's speed bound may be."""
+    res = simulate_vectors(batch_vectors(cfg), Timing.of(cfg.scenario), record=False,
+                           measures='cost', path=True)
+    return float(res.path_s[-1]) / cfg.scenario.duration
+
+
+def tune_one(base_cfg, key, strategy, controller, options, seed, v_finish) -> dict:
     """Tune one combination on J_path; its entry of tuning.json and the tuned config."""
     cfg = base_cfg.replace(**{'strategy.name': strategy, 'controller.name': controller})
-    bounds = _bounds(strategy, controller)
+    bounds = _bounds(strategy, controller, cfg.limits.v_max, v_finish)
     t0 = time.perf_counter()
     outcome = tuning.run_tune(cfg, bounds, variant='path', seed=seed, options=options,
                               progress_label=key)
@@ -112,7 +122,7 @@ def _header(entry, args, train) -> list:
             f"seed {args.seed}; {entry['simulations']} simulations in {entry['seconds']:.1f} s",
             f'cost J_path on {train} (the base\'s conditions and noise seed); bounds '
             + ' '.join(f'{n}={lo:g}:{hi:g}' for n, (lo, hi) in entry['bounds'].items()),
-            f"J_path {s['J_path']:.4g} -> {t['J_path']:.4g} m^2 s; J_ITSE own {s['J_itse_own']:.4g} -> "
+            f"J_path {s['J_path']:.4g} -> {t['J_path']:.4g} m^2 s^2; J_ITSE own {s['J_itse_own']:.4g} -> "
             f"{t['J_itse_own']:.4g}, pose {s['J_itse_pose']:.4g} -> {t['J_itse_pose']:.4g}"]
 
 
@@ -129,10 +139,11 @@ def main(argv=None) -> int:
         print(f'error: {exc}', file=sys.stderr)
         return 2
     entries, t_all = [], time.perf_counter()
+    v_finish = finish_speed(base_cfg)
     for key, strategy, controller, out in combos:
         if args.only and key not in args.only:
             continue
-        entry, cfg = tune_one(base_cfg, key, strategy, controller, options, args.seed)
+        entry, cfg = tune_one(base_cfg, key, strategy, controller, options, args.seed, v_finish)
         out.parent.mkdir(parents=True, exist_ok=True)
         rel = os.path.relpath(train, out.parent.resolve())  # found beside the file (load_config)
         tuning.write_params(cfg.replace(**{'path.file': rel}), out, _header(entry, args, train.name))

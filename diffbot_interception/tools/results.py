@@ -66,7 +66,7 @@ COLUMNS = (
     ('perturbed', '', 9, ('perturbed',), 'b'),
     ('J_own', '[-]', 9, ('J_itse_own',), '.4f'),
     ('J_pose', '[-]', 9, ('J_itse_pose',), '.4f'),
-    ('J_path', '[m2 s]', 9, ('path', 'J_path'), '.4f'),
+    ('J_path', '[m2 s2]', 9, ('path', 'J_path'), '.4f'),
     ('d95', '[m]', 6, ('path', 'cross_track', 'p95'), '.3f'),
     ('T_c', '[s]', 6, ('T_c',), '.3f'),
     ('|x_e|w', '[m]', 7, ('peak_error', 'during', 'x_e'), '.3f'),

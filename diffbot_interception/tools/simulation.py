@@ -82,7 +82,7 @@ def path_measures(cfg, res, n: int, i: int = 0) -> dict:
     from diffbot_interception.core.metrics import S_SAT, end_tolerance
     from diffbot_interception.core.path_cost import path_entry
     sat = float(res.stats[i, S_SAT]) * res.dtc_ns * 1e-9 if res.measures == 'all' else None
-    return path_entry(res.t[:n], res.state[i, :n, :2], res.path, res.path_s,
+    return path_entry(res.t[:n], res.state[i, :n, :2], res.ref[:n, :2], res.path, res.path_s,
                       cfg.metrics.progress_weight, end_tolerance(cfg), sat)
 
 

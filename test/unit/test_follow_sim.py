@@ -63,23 +63,45 @@ def test_a_robot_off_the_path_by_d_has_cross_track_d_and_its_foot_point_as_progr
     np.testing.assert_allclose(sr, [0.0, 1.234, 2.5, 5.0], atol=1e-12)
 
 
-def test_on_the_path_behind_the_clock_costs_only_the_end_deficit_where_itse_charges_it_all_along():
+def test_on_the_path_behind_the_pace_pays_its_lag_at_every_step_ahead_of_it_nothing():
+    """J_lag = sum_k t_k l_k^2 dt, l_k = max(0, s_r(t_k) - s_k): a robot on the line tau late
+    lags by l = v min(t, tau), so J_lag ~ int_0^tau t (v t)^2 dt + int_tau^T t (v tau)^2 dt
+    = v^2 (tau^4 / 4 + tau^2 (T^2 - tau^2) / 2); one tau early lags by nothing."""
     ref, t = line_table()
     path, s = reference_path(ref)
-    tau, v, w_p = 0.2, 1.0, 1.0
+    tau, v, w_p, T = 0.2, 1.0, 1.0, 5.0
     xy = np.column_stack([v * np.maximum(t - tau, 0.0), 0 * t])  # the reference's motion, tau late
-    e = path_entry(t, xy, path, s, w_p, 0.05)
+    e = path_entry(t, xy, ref, path, s, w_p, 0.05)
     assert e['J_cross'] == pytest.approx(0.0, abs=1e-20)
     assert e['progress_deficit'] == pytest.approx(v * tau, abs=1e-9)
-    assert e['J_path'] == pytest.approx(w_p * (v * tau) ** 2, rel=1e-9)
-    err = np.column_stack([ref[:, 0] - xy[:, 0], 0 * t, 0 * t])  # x_e of a robot heading along x
-    J_itse = itse(t, err)
-    assert J_itse == pytest.approx((v * tau) ** 2 * t[-1] ** 2 / 2, rel=0.05)  # sum t (v tau)^2 dt
-    assert J_itse > 10 * e['J_path']
+    want = v ** 2 * (tau ** 4 / 4 + tau ** 2 * (T ** 2 - tau ** 2) / 2)
+    assert e['J_lag'] == pytest.approx(want, rel=0.01)  # left rectangles of 10 ms
+    assert e['J_path'] == pytest.approx(w_p * e['J_lag'], rel=1e-12)
+    assert path_entry(t, xy, ref, path, s, 3.0, 0.05)['J_path'] == pytest.approx(3.0 * e['J_lag'])
     assert e['time_to_end'] is None  # 0.2 m short of the end at T: not within 0.05 m of it
-    e = path_entry(t, xy, path, s, w_p, 0.25)  # within 0.25 m: from 5 - (t - tau) <= 0.25 on
+    e = path_entry(t, xy, ref, path, s, w_p, 0.25)  # within 0.25 m: from 5 - (t - tau) <= 0.25 on
     assert e['time_to_end'] == pytest.approx(5.0 - 0.25 + tau, abs=1e-9)
     assert max(e['cross_track'].values()) < 1e-15
+    early = np.column_stack([np.minimum(v * (t + tau), 5.0), 0 * t])  # tau ahead, then at the end
+    e = path_entry(t, early, ref, path, s, w_p, 0.05)
+    assert e['J_path'] == pytest.approx(0.0, abs=1e-30) and e['J_lag'] == pytest.approx(0.0, abs=1e-30)
+    stop = np.column_stack([np.minimum(ref[:, 0], 4.8), 0 * t])  # on pace, stops 0.2 m short
+    assert path_entry(t, stop, ref, path, s, w_p, 0.25)['J_lag'] == pytest.approx(0.0, abs=1e-30)
+    short = path_entry(t, stop, ref, path, s, w_p, 0.05)['J_lag']  # l = min(t, 4.95) - 4.8 from 4.8 s
+    want = 4.875 * 0.15 ** 3 / 3 + 4.975 * 0.15 ** 2 * 0.05  # int t l^2 dt (t ~ its middle)
+    assert short == pytest.approx(want, rel=0.15)
+    err = np.column_stack([ref[:, 0] - early[:, 0], 0 * t, 0 * t])  # x_e of a robot heading along x
+    assert itse(t, err) == pytest.approx((v * tau) ** 2 * (T - tau) ** 2 / 2, rel=0.05)  # ITSE charges it
+
+
+def test_beside_the_path_on_the_pace_pays_only_the_cross_track_term():
+    """d = 0.1 m beside the line at the reference's pace: J_path = sum t d^2 dt ~ d^2 T^2 / 2."""
+    ref, t = line_table()
+    path, s = reference_path(ref)
+    xy = np.column_stack([ref[:, 0], 0.1 + 0 * t])
+    e = path_entry(t, xy, ref, path, s, 1.0, 0.05)
+    assert e['J_lag'] == pytest.approx(0.0, abs=1e-20)
+    assert e['J_path'] == pytest.approx(0.1 ** 2 * float(np.sum(t[:-1] * np.diff(t))), rel=1e-9)
 
 
 def test_in_loop_J_path_equals_the_recorded_runs(base):

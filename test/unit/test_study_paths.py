@@ -64,8 +64,10 @@ def _expected(cfg):
     s_end = res.path_s[-1]
     deficit = s_end - sr[-1]
     at_end = np.flatnonzero(s_end - sr <= end_tolerance(cfg))
-    return {'J_path': float(np.sum(t[:-1] * d[:-1] ** 2 * np.diff(t))
-                            + cfg.metrics.progress_weight * deficit ** 2),
+    s_ref = np.concatenate(([0.0], np.cumsum(np.hypot(*np.diff(res.ref[:n, :2], axis=0).T))))
+    lag = np.maximum(np.minimum(s_ref, s_end - end_tolerance(cfg)) - sr, 0.0)
+    return {'J_path': float(np.sum(t[:-1] * (d[:-1] ** 2 + cfg.metrics.progress_weight * lag[:-1] ** 2)
+                                   * np.diff(t))),
             'path_error_mean': float(d.mean()), 'path_error_p95': float(np.percentile(d, 95)),
             'path_error_max': float(d.max()), 'progress_deficit': float(deficit),
             'time_to_goal': float(t[at_end[0]]) if at_end.size else math.nan,

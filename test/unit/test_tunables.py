@@ -69,3 +69,16 @@ def test_out_of_range_column_names_the_key_of_the_combination(paper_yaml):
         simulate(cfg, ('phi',), [[0.0]])
     with pytest.raises(ValueError, match="unknown tunable parameter 'nope'"):
         simulate(cfg, ('nope',), [[1.0]])
+
+
+def test_robot_bounds_hold_the_followers_speeds_to_the_robot_and_the_pace():
+    """By hand: a robot of 0.5 m/s top speed on a path it must drive at 0.2 m/s on average:
+    RPP's desired_linear_vel 0.1-5 becomes 0.2-0.5; a bound already inside stays; the
+    lookahead (not a speed) is left alone; a pace above the top speed is refused."""
+    b = tunables.robot_bounds(tunables.default_bounds('rpp'), 0.5, 0.2)
+    assert b['desired_linear_vel'] == (0.2, 0.5)
+    assert b['lookahead_dist'] == tunables.default_bounds('rpp')['lookahead_dist']
+    assert tunables.robot_bounds({'vx_max': (0.3, 0.4)}, 0.5, 0.2) == {'vx_max': (0.3, 0.4)}
+    assert tunables.robot_bounds({'v_linear_max': (0.1, 5.0)}, 0.15, 0.15) == {'v_linear_max': (0.15, 0.15)}
+    with pytest.raises(ValueError, match='limits.v_max'):
+        tunables.robot_bounds({'vx_max': (0.1, 5.0)}, 0.5, 0.6)

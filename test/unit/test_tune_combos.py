@@ -41,6 +41,8 @@ def test_every_combo_gets_the_same_budget_and_its_tuned_params(spec):
     entries = {e['key']: e for e in summary['combos']}
     assert set(entries) == {'interception+fosmc', 'rpp'}
     assert 'T_h' in entries['interception+fosmc']['values']  # the strategy's horizon is tuned too
+    lo, hi = entries['rpp']['bounds']['desired_linear_vel']  # held to the robot: limits.v_max 0.5
+    assert hi == 0.5 and 0.1 < lo <= 0.3  # and to the reference's mean pace (v_d 0.3 m/s at most)
     for key, name in (('interception+fosmc', 'a.yaml'), ('rpp', 'b.yaml')):
         e = entries[key]
         assert e['simulations'] == 4 * 3  # the same budget: swarm x (iterations + 1)
