@@ -1,7 +1,7 @@
 # graceful tuned by python -m diffbot_interception.studies.tune_combos config/studies/controllers.yaml
-# PSO: swarm 10, at most 12 iterations, stall 20, seed 0; 130 simulations in 5.3 s
-# cost J_path on figure_eight.csv (the base's conditions and noise seed); bounds k_phi=0.1:10 k_delta=0.1:10 beta=0:2 lambda=0.5:4 v_linear_max=0.1:5
-# J_path 25.91 -> 0.0519 m^2 s; J_ITSE own 4877 -> 2148, pose 4877 -> 2148
+# PSO: swarm 12, at most 15 iterations, stall 20, seed 0; 192 simulations in 18.6 s
+# cost J_path on figure_eight.csv (the base's conditions and noise seed); bounds k_phi=0.1:10 k_delta=0.1:10 beta=0:2 lambda=0.5:4 v_linear_max=0.174803:0.5
+# J_path 2496 -> 2.287 m^2 s^2; J_ITSE own 4888 -> 49.08, pose 4888 -> 49.08
 /**:
   ros__parameters:
     robot:
@@ -76,6 +76,11 @@
       prediction: tangent
     controller:
       name: graceful
+      ki_v: 0.0
+      ki_w: 0.0
+      ki_y: 1.0
+      i_max_v: 0.5
+      i_max_w: 1.0
     fosmc:
       phi: 0.5
       lambda1: 1.0
@@ -130,12 +135,12 @@
       xy_goal_tolerance: 0.25
       yaw_goal_tolerance: 0.25
     graceful:
-      k_phi: 0.7147837757649103
-      k_delta: 3.0740797386805703
-      beta: 0.571369727800757
-      lambda: 3.468056711035727
+      k_phi: 0.36820194623713043
+      k_delta: 3.0675111865234683
+      beta: 0.27936408995782724
+      lambda: 0.5240188486601657
       v_linear_min: 0.1
-      v_linear_max: 2.292312934511204
+      v_linear_max: 0.5
       v_angular_max: 1.0
       v_angular_min_in_place: 0.25
       slowdown_radius: 1.5

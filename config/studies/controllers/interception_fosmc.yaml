@@ -1,7 +1,7 @@
 # interception+fosmc tuned by python -m diffbot_interception.studies.tune_combos config/studies/controllers.yaml
-# PSO: swarm 10, at most 12 iterations, stall 20, seed 0; 130 simulations in 1.9 s
+# PSO: swarm 12, at most 15 iterations, stall 20, seed 0; 192 simulations in 0.5 s
 # cost J_path on figure_eight.csv (the base's conditions and noise seed); bounds g1=0:100 g2=0:100 T_h=0.1:3
-# J_path 0.01706 -> 0.004332 m^2 s; J_ITSE own 491.3 -> 605.9, pose 17.49 -> 8.125
+# J_path 0.01728 -> 0.008043 m^2 s^2; J_ITSE own 491.3 -> 489.1, pose 17.49 -> 30.53
 /**:
   ros__parameters:
     robot:
@@ -71,11 +71,16 @@
       odom_jump: 0.5
     strategy:
       name: interception
-      horizon: 1.5199221805944472
+      horizon: 1.5454173842114283
       aim_radius: 0.01
       prediction: tangent
     controller:
       name: fosmc
+      ki_v: 0.0
+      ki_w: 0.0
+      ki_y: 1.0
+      i_max_v: 0.5
+      i_max_w: 1.0
     fosmc:
       phi: 0.5
       lambda1: 1.0
@@ -91,8 +96,8 @@
         - 0.9444
         - 82.9444
         interception:
-        - 0.0
-        - 0.7223933735129253
+        - 3.989308383124838
+        - 2.6985661551717124
     hptc:
       gamma1: 0.01
       gamma2: 0.01

@@ -1,7 +1,7 @@
 # interception+kanayama tuned by python -m diffbot_interception.studies.tune_combos config/studies/controllers.yaml
-# PSO: swarm 10, at most 12 iterations, stall 20, seed 0; 130 simulations in 2.4 s
+# PSO: swarm 12, at most 15 iterations, stall 20, seed 0; 192 simulations in 2.8 s
 # cost J_path on figure_eight.csv (the base's conditions and noise seed); bounds k_x=0:50 k_y=0:50 k_theta=0:50 T_h=0.1:3
-# J_path 0.3506 -> 0.0006138 m^2 s; J_ITSE own 477.5 -> 248.8, pose 1.245 -> 2.472
+# J_path 0.3553 -> 0.006929 m^2 s^2; J_ITSE own 477.5 -> 454.2, pose 1.245 -> 0.7657
 /**:
   ros__parameters:
     robot:
@@ -71,11 +71,16 @@
       odom_jump: 0.5
     strategy:
       name: interception
-      horizon: 1.7858523746469932
+      horizon: 0.7002776513107605
       aim_radius: 0.01
       prediction: tangent
     controller:
       name: kanayama
+      ki_v: 0.0
+      ki_w: 0.0
+      ki_y: 1.0
+      i_max_v: 0.5
+      i_max_w: 1.0
     fosmc:
       phi: 0.5
       lambda1: 1.0
@@ -104,9 +109,9 @@
       - 43.514
       - 92.6234
     kanayama:
-      k_x: 0.0
+      k_x: 8.124291105792096
       k_y: 50.0
-      k_theta: 9.01300765488029
+      k_theta: 30.24926300547861
     rpp:
       desired_linear_vel: 0.5
       lookahead_dist: 0.6

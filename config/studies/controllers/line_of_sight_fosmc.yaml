@@ -1,7 +1,7 @@
 # line_of_sight+fosmc tuned by python -m diffbot_interception.studies.tune_combos config/studies/controllers.yaml
-# PSO: swarm 10, at most 12 iterations, stall 20, seed 0; 130 simulations in 1.8 s
+# PSO: swarm 12, at most 15 iterations, stall 20, seed 0; 192 simulations in 2.7 s
 # cost J_path on figure_eight.csv (the base's conditions and noise seed); bounds g1=0:100 g2=0:100
-# J_path 103.2 -> 0.7868 m^2 s; J_ITSE own 656.8 -> 66.39, pose 2513 -> 28.97
+# J_path 4.822e+04 -> 26.46 m^2 s^2; J_ITSE own 656.8 -> 1152, pose 2513 -> 968.7
 /**:
   ros__parameters:
     robot:
@@ -76,6 +76,11 @@
       prediction: tangent
     controller:
       name: fosmc
+      ki_v: 0.0
+      ki_w: 0.0
+      ki_y: 1.0
+      i_max_v: 0.5
+      i_max_w: 1.0
     fosmc:
       phi: 0.5
       lambda1: 1.0
@@ -88,8 +93,8 @@
         - 32.5166
         - 44.9584
         line_of_sight:
-        - 0.0
-        - 0.0
+        - 23.394455264765877
+        - 31.74346913606441
         interception:
         - 2.024692666552983
         - 1.647885861569628

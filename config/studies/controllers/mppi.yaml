@@ -1,7 +1,7 @@
 # mppi tuned by python -m diffbot_interception.studies.tune_combos config/studies/controllers.yaml
-# PSO: swarm 10, at most 12 iterations, stall 20, seed 0; 130 simulations in 404.6 s
-# cost J_path on figure_eight.csv (the base's conditions and noise seed); bounds temperature=0.01:2 gamma=0:0.1 vx_std=0.05:1 wz_std=0.05:2 vx_max=0.1:5 PathFollowCritic.cost_weight=0:20 PathAngleCritic.cost_weight=0:20 GoalCritic.cost_weight=0:20
-# J_path 366.5 -> 12.24 m^2 s; J_ITSE own 9652 -> 5677, pose 9652 -> 5677
+# PSO: swarm 12, at most 15 iterations, stall 20, seed 0; 192 simulations in 1717.4 s
+# cost J_path on figure_eight.csv (the base's conditions and noise seed); bounds temperature=0.01:2 gamma=0:0.1 vx_std=0.05:1 wz_std=0.05:2 vx_max=0.174803:0.5 PathFollowCritic.cost_weight=0:20 PathAngleCritic.cost_weight=0:20 GoalCritic.cost_weight=0:20
+# J_path 2.103e+04 -> 10.61 m^2 s^2; J_ITSE own 9631 -> 1745, pose 9631 -> 1745
 /**:
   ros__parameters:
     robot:
@@ -76,6 +76,11 @@
       prediction: tangent
     controller:
       name: mppi
+      ki_v: 0.0
+      ki_w: 0.0
+      ki_y: 1.0
+      i_max_v: 0.5
+      i_max_w: 1.0
     fosmc:
       phi: 0.5
       lambda1: 1.0
@@ -154,11 +159,11 @@
       time_steps: 56
       model_dt: 0.05
       iteration_count: 1
-      temperature: 0.16619113076376496
-      gamma: 0.007705501760730005
+      temperature: 0.01
+      gamma: 0.0046424305774030086
       vx_std: 0.05
-      wz_std: 2.0
-      vx_max: 0.1
+      wz_std: 1.4127775392231796
+      vx_max: 0.5
       vx_min: -0.35
       wz_max: 1.9
       ax_max: 3.0
@@ -169,19 +174,19 @@
       prune_distance: 1.5
       max_robot_pose_search_dist: 1.5
       PathFollowCritic:
-        cost_weight: 19.87565253679912
+        cost_weight: 17.45792851783293
         cost_power: 1
         offset_from_furthest: 6
         threshold_to_consider: 1.4
       PathAngleCritic:
-        cost_weight: 18.506223568222627
+        cost_weight: 0.32116003899570167
         cost_power: 1
         offset_from_furthest: 4
         threshold_to_consider: 0.5
         max_angle_to_furthest: 0.785398
         mode: 0
       GoalCritic:
-        cost_weight: 7.440445527062819
+        cost_weight: 17.402606748407337
         cost_power: 1
         threshold_to_consider: 1.4
       PathAlignCritic:

@@ -1,7 +1,7 @@
 # reference+fosmc tuned by python -m diffbot_interception.studies.tune_combos config/studies/controllers.yaml
-# PSO: swarm 10, at most 12 iterations, stall 20, seed 0; 130 simulations in 1.7 s
+# PSO: swarm 12, at most 15 iterations, stall 20, seed 0; 192 simulations in 3.0 s
 # cost J_path on figure_eight.csv (the base's conditions and noise seed); bounds g1=0:100 g2=0:100
-# J_path 2.78 -> 0.003891 m^2 s; J_ITSE own 228.8 -> 2.23, pose 228.8 -> 2.23
+# J_path 10.15 -> 0.0119 m^2 s^2; J_ITSE own 228.8 -> 0.09666, pose 228.8 -> 0.09666
 /**:
   ros__parameters:
     robot:
@@ -76,6 +76,11 @@
       prediction: tangent
     controller:
       name: fosmc
+      ki_v: 0.0
+      ki_w: 0.0
+      ki_y: 1.0
+      i_max_v: 0.5
+      i_max_w: 1.0
     fosmc:
       phi: 0.5
       lambda1: 1.0
@@ -85,8 +90,8 @@
       lambda2_schedule: constant
       gains:
         reference:
-        - 0.0
-        - 1.0764376292881392
+        - 2.326852297497405
+        - 3.3471769763720642
         line_of_sight:
         - 0.9444
         - 82.9444

@@ -1,7 +1,7 @@
 # reference+kanayama tuned by python -m diffbot_interception.studies.tune_combos config/studies/controllers.yaml
-# PSO: swarm 10, at most 12 iterations, stall 20, seed 0; 130 simulations in 1.6 s
+# PSO: swarm 12, at most 15 iterations, stall 20, seed 0; 192 simulations in 2.5 s
 # cost J_path on figure_eight.csv (the base's conditions and noise seed); bounds k_x=0:50 k_y=0:50 k_theta=0:50
-# J_path 1.361 -> 0.0008832 m^2 s; J_ITSE own 4.601 -> 3.047, pose 4.601 -> 3.047
+# J_path 1.375 -> 0.04995 m^2 s^2; J_ITSE own 4.601 -> 0.1208, pose 4.601 -> 0.1208
 /**:
   ros__parameters:
     robot:
@@ -76,6 +76,11 @@
       prediction: tangent
     controller:
       name: kanayama
+      ki_v: 0.0
+      ki_w: 0.0
+      ki_y: 1.0
+      i_max_v: 0.5
+      i_max_w: 1.0
     fosmc:
       phi: 0.5
       lambda1: 1.0
@@ -104,9 +109,9 @@
       - 43.514
       - 92.6234
     kanayama:
-      k_x: 0.0
+      k_x: 1.7620237475697158
       k_y: 50.0
-      k_theta: 7.419295663751515
+      k_theta: 50.0
     rpp:
       desired_linear_vel: 0.5
       lookahead_dist: 0.6

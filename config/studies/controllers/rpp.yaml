@@ -1,7 +1,7 @@
 # rpp tuned by python -m diffbot_interception.studies.tune_combos config/studies/controllers.yaml
-# PSO: swarm 10, at most 12 iterations, stall 20, seed 0; 130 simulations in 3.3 s
-# cost J_path on figure_eight.csv (the base's conditions and noise seed); bounds desired_linear_vel=0.1:5 lookahead_dist=0.1:3 regulated_linear_scaling_min_radius=0.1:5
-# J_path 9.773 -> 0.08432 m^2 s; J_ITSE own 186.3 -> 1579, pose 186.3 -> 1579
+# PSO: swarm 12, at most 15 iterations, stall 20, seed 0; 192 simulations in 17.6 s
+# cost J_path on figure_eight.csv (the base's conditions and noise seed); bounds desired_linear_vel=0.174803:0.5 lookahead_dist=0.1:3 regulated_linear_scaling_min_radius=0.1:5
+# J_path 51.38 -> 0.1149 m^2 s^2; J_ITSE own 186 -> 1562, pose 186 -> 1562
 /**:
   ros__parameters:
     robot:
@@ -76,6 +76,11 @@
       prediction: tangent
     controller:
       name: rpp
+      ki_v: 0.0
+      ki_w: 0.0
+      ki_y: 1.0
+      i_max_v: 0.5
+      i_max_w: 1.0
     fosmc:
       phi: 0.5
       lambda1: 1.0
@@ -108,8 +113,8 @@
       k_y: 10.0
       k_theta: 4.0
     rpp:
-      desired_linear_vel: 5.0
-      lookahead_dist: 0.2580108523309177
+      desired_linear_vel: 0.5
+      lookahead_dist: 0.2612030078200278
       min_lookahead_dist: 0.3
       max_lookahead_dist: 0.9
       lookahead_time: 1.5
