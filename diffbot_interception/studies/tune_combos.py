@@ -3,11 +3,12 @@
     python -m diffbot_interception.studies.tune_combos config/studies/controllers.yaml
 
 reads the spec's ``base`` and ``combos`` (not their ``config:`` files: it writes them) and,
-for each combination, minimises J_path (core.path_cost: cross-track error and progress
-along the reference's path, so a path follower is not charged for lagging a clock) with
+for each combination, minimises J_path (core.path_cost: the cross-track error and the lag
+behind the reference's pace along its path, not the distance to the clock's point) with
 the PSO of core.pso: the same swarm, iterations, stall limit and seed for every
-combination, over the controller's default bounds (core.tunables.default_bounds) and, with
-the interception strategy, its horizon T_h too.  The training scenario is the spec's base
+combination, over the controller's default bounds (core.tunables.default_bounds; a
+follower's speed held to [path length / duration, limits.v_max] by core.tunables.robot_bounds)
+and, with the interception strategy, its horizon T_h too.  The training scenario is the spec's base
 with ``path.file`` = ``--train-path`` (default: the figure-eight) and the base's noise
 seed (``sensing.seed``), without the study's draws: the study then measures the tuned
 gains on paths and plants they were not tuned on.  Each tuned config (the base with the
