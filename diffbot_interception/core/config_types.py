@@ -315,7 +315,7 @@ class MetricsParams:
     """Parameters ``metrics.*``."""
 
     eps_c: float  # [m, rad]
-    progress_weight: float  # [-]
+    progress_weight: float
 
 
 @dataclass(frozen=True)
