@@ -58,6 +58,10 @@ class Recording:
                  publisher_count=None, max_files=0):
         self.bag_path, self._on_error = bag_path, on_error
         self.counts, self.gaps, self.other_types = {}, {}, {}
+        #: name -> (type, offers) of each added topic; ``taps`` get every topic added and
+        #: every message recorded (``tap.add_topic(name, type, offers)``, ``tap.message(topic,
+        #: data)``): the live Foxglove view of a composed run (:mod:`..foxglove.tap`)
+        self.added, self.taps = {}, []
         self._sequences, self._seen = {}, {}
         self._publisher_count = publisher_count or (lambda topic: 1)
         self._cap, self._floor, self._checked = int(max_total_size), int(min_free_space), -1
@@ -149,6 +153,9 @@ class Recording:
                 self._fail(exc)
         self.counts[name], self.gaps[name] = 0, 0
         self._sequences[name] = PublisherSequences(lambda: self._publisher_count(name))
+        self.added[name] = (type_str, offers)
+        for tap in self.taps:
+            tap.add_topic(name, type_str, offers)
 
     def note_other_type(self, topic, type_str):
         """Note a publisher of another type on a recorded topic; True the first time."""
@@ -186,6 +193,8 @@ class Recording:
             if key in seen:
                 return False
             seen.add(key)
+        for tap in self.taps:
+            tap.message(topic, data)
         self.counts[topic] += 1
         self.gaps[topic] += self._sequences[topic].add(seq)
         if self.writer is None:

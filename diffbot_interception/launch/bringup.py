@@ -34,6 +34,7 @@ from diffbot_interception.core.params import (
 )
 from diffbot_interception.core.paths.timed import PathError
 from diffbot_interception.core.spec import CONTROLLERS, STRATEGIES
+from diffbot_interception.foxglove import inprocess as foxglove_view
 from diffbot_interception.launch import excite as excite
 from diffbot_interception.launch import standing
 from diffbot_interception.launch.rosenv import (
@@ -232,11 +233,11 @@ def prepare_run_dir(run_dir: Path, overwrite: bool) -> None:
         shutil.rmtree(path) if path.is_dir() and not path.is_symlink() else path.unlink()
 
 
-def foxglove_process(cfg, args, run_dir: Path, params: Path) -> list[NodeProcess]:
+def foxglove_process(cfg, args, run_dir: Path, params: Path, ros_args=()) -> list[NodeProcess]:
     """``--foxglove``: the live bridge (:mod:`.foxglove`) as one more supervised process, in
     the graph's domain but without its remaps or namespace (it serves every topic as found)."""
-    if args.foxglove is None:
-        return []
+    if args.foxglove is None or foxglove_view.applies(args, ros_args):
+        return []  # in-process: the composed process serves the recorder's stream
     bridge = ['--port', str(args.foxglove), '--address', args.foxglove_address]
     bridge += ['--sim-time'] if cfg.ros.mode == 'lockstep' else []
     return [NodeProcess('foxglove', 'diffbot_interception.foxglove', [], params, run_dir, False,
@@ -379,8 +380,10 @@ def main(argv=None) -> int:
         False if args.excite else args.composed]  # --excite: the excite node and the recorder
     print(f'bringup: {name}, mode {cfg.ros.mode}, {how}, {launch.graph.describe()}, namespace '
           f'{launch.namespace}, run directory {run_dir}', flush=True)
-    procs = foxglove_process(cfg, args, run_dir, params)
+    procs = foxglove_process(cfg, args, run_dir, params, launch.ros_args)
     procs += node_processes(cfg, args, run_dir, params, launch.ros_args, launch.topics)
+    if foxglove_view.applies(args, launch.ros_args):  # the live view on the recorder's stream
+        procs[0].args += foxglove_view.composed_arguments(args)
     if args.standing:
         procs.append(standing.follow_path_process(
             launch.ros_args + lifecycle_args(args, 'follow_path'), params, run_dir))

@@ -36,6 +36,7 @@ from rclpy.signals import SignalHandlerOptions
 from diffbot_interception.contract import END_MARK, NODES, ProgressWriter
 from diffbot_interception.contract import PERIOD as PROGRESS_PERIOD
 from diffbot_interception.core.params import ConfigError
+from diffbot_interception.foxglove import inprocess as foxglove_view
 from diffbot_interception.nodes.lifeline import tie_to_supervisor
 from diffbot_interception.nodes.process import apply_discovery_defaults, make_executor
 
@@ -202,6 +203,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help='topics the recorder records (default: every topic it discovers)')
     p.add_argument('--sim-time', action='store_true',
                    help='lockstep: every node but the plant and the recorder uses /clock')
+    foxglove_view.add_arguments(p)  # --foxglove PORT: the live view on the recorder's stream
     return p
 
 
@@ -231,11 +233,17 @@ def main(argv=None) -> int:
     for node in nodes.values():
         executor.add_node(node)
     stop['nodes'] = nodes
+    view = None  # --foxglove: the live view (a port that cannot be opened: exit 2)
     t0 = time.monotonic()
     try:
+        view = foxglove_view.start(nodes.get('recorder'), executor, args)
         code, why = spin(nodes, executor, stop, watch)
+    except SystemExit as exc:
+        code, why = exc.code, 'the Foxglove view could not start'
     finally:
         shut_down(nodes, executor)
+        if view is not None:
+            view.close()
         rclpy.try_shutdown()
     print(f'{END_MARK}{why} after {time.monotonic() - t0:.2f} s', file=sys.stderr, flush=True)
     return code
