@@ -1,17 +1,23 @@
-"""``composed --foxglove PORT``: the live view served from the composed process (:mod:`.tap`).
+"""``composed --foxglove PORT``: the live view of a composed run, fed by its recorder.
 
-:func:`add_arguments` gives the composed process its two options, :func:`start` starts the
-SDK's server on the recorder's stream (it prints the same "listening on ws://..." line as
-``foxglove_live``, into ``logs/composed.log``) and :meth:`View.close` stops it after the
-recorder finished the bag.  :func:`applies` is bringup's choice: in-process when the graph is
-composed and its recorder records every topic it discovers, the bridge process otherwise.
+:func:`add_arguments` gives the composed process its two options; :func:`start` starts the
+bridge process (:mod:`.feed`, which prints the same "listening on ws://..." line as
+``foxglove_live``, into ``logs/composed.log``) and the tap on the recorder's stream
+(:mod:`.tap`); :meth:`View.close` stops both after the recorder finished the bag.
+:func:`applies` is bringup's choice: the fed bridge when the graph is composed and its
+recorder records every topic it discovers, ``foxglove_live`` with its own readers otherwise.
 """
 from __future__ import annotations
 
 import argparse
+import os
+import select
+import subprocess
 import sys
 
 DEFAULT_ADDRESS = '127.0.0.1'  # as foxglove_live's (cli.DEFAULT_ADDRESS)
+SERVE_PERIOD = 0.05  # [s] the bridge's wanted topics are read this often
+READY_TIMEOUT, STOP_TIMEOUT = 30.0, 3.0  # [s]
 
 
 def applies(args, ros_args) -> bool:
@@ -35,45 +41,79 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 class View:
-    """The server, the tap on the recorder and the parameter gateway of one composed run."""
+    """The bridge process of one composed run (:mod:`.feed`) and the tap on its recorder."""
 
     def __init__(self, recorder, executor, port: int, address: str, sim_time: bool):
-        import foxglove  # the SDK, rclpy and the bridge's modules only when asked for
         from rclpy.node import Node
 
-        from diffbot_interception.foxglove import cli
-        from diffbot_interception.foxglove.bridge import Listener
-        from diffbot_interception.foxglove.params import ParameterGateway
-        from diffbot_interception.foxglove.tap import Tap
+        from diffbot_interception.foxglove.tap import SCAN_PERIOD, Tap
+        back_r, back_w = os.pipe()
+        cmd = [sys.executable, '-m', 'diffbot_interception.foxglove.feed', '--back-fd',
+               str(back_w), '--port', str(port), '--address', address]
+        self.proc = subprocess.Popen(cmd + (['--sim-time'] if sim_time else []),
+                                     stdin=subprocess.PIPE, pass_fds=(back_w,))
+        os.close(back_w)
+        self.back = os.fdopen(back_r, 'rb', buffering=0)
+        first = self._ready()
         context = recorder.context
-        self.node = Node(cli.PROG, context=context)
-        self.idle = Node(f'{cli.PROG}_readers', context=context, start_parameter_services=False,
-                         enable_rosout=False)
-        self.helper = Node(f'{cli.PROG}_parameters', context=context)
-        self.gateway = ParameterGateway(self.helper, skip={
-            n.get_fully_qualified_name() for n in (self.node, self.idle, self.helper)})
-        self.tap = Tap(self.node, self.idle, foxglove.Context(), sim_time)
-        self.listener = Listener(self.tap, self.gateway)
-        self.executor, self.recording = executor, recorder.recording
-        opts = argparse.Namespace(port=port, address=address, sim_time=sim_time)
-        self.server = cli.start_server(opts, self.tap, self.listener, self.tap.fox_context)
+        self.node = Node('foxglove_tap', context=context, start_parameter_services=False)
+        self.idle = Node('foxglove_tap_readers', context=context,
+                         start_parameter_services=False, enable_rosout=False)
+        self.tap = Tap(self.proc.stdin.fileno(), self.node, self.idle)
+        self.recording, self.lines = recorder.recording, first
         for name, (type_str, offers) in list(self.recording.added.items()):
             self.tap.add_topic(name, type_str, offers)
         self.recording.taps.append(self.tap)
+        self.node.create_timer(SERVE_PERIOD, self.serve)
+        self.node.create_timer(SCAN_PERIOD, self.tap.scan)
         executor.add_node(self.node)
-        print(cli.listening(opts, self.server), flush=True)
+
+    def _ready(self) -> bytes:
+        """Wait for the bridge's first line; SystemExit(2) if it could not listen."""
+        ready, _, _ = select.select([self.back], [], [], READY_TIMEOUT)
+        line = os.read(self.back.fileno(), 4096) if ready else b''
+        if not line.startswith(b'ready '):
+            self.proc.kill()
+            self.proc.wait()
+            print('composed: error: the Foxglove bridge did not start: '
+                  f'{line.decode(errors="replace").strip() or "no answer"}', file=sys.stderr,
+                  flush=True)
+            raise SystemExit(2)
+        os.set_blocking(self.back.fileno(), False)
+        return line.split(b'\n', 1)[1]
+
+    def serve(self) -> None:
+        """The bridge's ``want`` lines (the latest counts) and the buffer's idle flush."""
+        try:
+            self.lines += os.read(self.back.fileno(), 65536)
+        except BlockingIOError:
+            pass
+        if b'\n' in self.lines:
+            done, self.lines = self.lines.rsplit(b'\n', 1)
+            wants = [ln for ln in done.split(b'\n') if ln.startswith(b'want ')]
+            if wants:
+                ids = wants[-1][5:].decode().strip()
+                self.tap.want({int(i) for i in ids.split(',') if i})
+        self.tap.flush()
 
     def close(self) -> None:
-        """Stop serving (after the recorder closed the bag)."""
-        from diffbot_interception.foxglove.cli import PROG
-        self.gateway.closing.set()
+        """Stop the bridge (after the recorder closed the bag): its stdin ends."""
         if self.tap in self.recording.taps:
             self.recording.taps.remove(self.tap)
-        self.server.stop()
-        print(f'{PROG}: stopped; {self.tap.forwarded} messages forwarded (in the composed '
-              'process, from the recorder)', flush=True)
-        self.gateway.close()
-        for node in (self.node, self.idle, self.helper):
+        self.tap.flush()
+        try:
+            self.proc.stdin.close()
+        except OSError:
+            pass
+        try:
+            self.proc.wait(STOP_TIMEOUT)
+        except subprocess.TimeoutExpired:
+            self.proc.kill()
+            self.proc.wait()
+        print(f'composed: the Foxglove tap sent {self.tap.sent} messages, dropped '
+              f'{self.tap.dropped}', flush=True)
+        self.back.close()
+        for node in (self.node, self.idle):
             node.destroy_node()
 
 

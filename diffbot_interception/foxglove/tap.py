@@ -1,43 +1,49 @@
-"""The live Foxglove view inside the composed process: the recorder's stream, tapped.
+"""The composed process's side of the live view: the recorder's stream, down a pipe.
 
 ``bringup --foxglove`` on a composed graph that records every topic (the default in
-simulation) serves Foxglove from the composed process itself instead of a bridge process:
-the recorder already takes every topic's CDR bytes (:class:`..bag.recording.Recording`), and
-each message it records is handed to :meth:`Tap.message`, which passes it to the SDK's server
-(one call; the SDK sends on its own threads) only while a client subscribes to that channel.
-A second DDS reader per topic in another process cost the lockstep graph 15 % more CPU per
-step, and the bridge process and the client a core it needed (benchmarks/bench_foxglove.py).
+simulation) does not give the bridge process DDS readers of its own: the recorder already
+takes every topic's CDR bytes (:class:`..bag.recording.Recording`), and each message it records
+is handed to :meth:`Tap.message`, which appends it to a buffer written to the bridge's pipe
+every :data:`FLUSH` seconds (one write for tens of messages).  Only the topics the bridge asks
+for are sent (those a Foxglove client subscribes to, ``/clock`` for the time, ``/parameter_events``
+while parameters are watched, latched topics always), so that with no client the tap costs a
+set lookup per message.  The pipe is non-blocking: a bridge that falls behind loses messages
+(counted), the graph never waits for it.  The bridge process is :mod:`.feed`.
 
-It keeps what the bridge process promises: every recorded topic (every topic of the graph
-but ``/rosout``, as the bag) is a channel with its ``ros2msg`` schema, added as the recorder
-discovers it and removed while it has no publisher; a latched topic's last message goes to
-each client that subscribes; parameters go through the nodes' own services
-(:class:`.params.ParameterGateway`), their changes to the clients that watch them from
-``/parameter_events``; with ``sim_time`` ``/clock`` is the protocol's time and every
-message's log time.  While a client subscribes to a topic, the tap holds a DDS reader on it
-on a node no executor spins (nothing is taken from it: it only counts, so that the plant's
-start gate, ``ros.wait_for_subscribers``, sees the view as it sees the bridge process).
+Records on the pipe: a header ``<BHI`` (kind, topic id, payload length), then the payload:
+:data:`ADVERTISE` ``name\\ntype\\nlatched`` (UTF-8), :data:`MESSAGE` the CDR bytes,
+:data:`UNADVERTISE` nothing.  The bridge answers on its own pipe with lines: ``ready PORT``
+(or ``error TEXT``) once, then the wanted topic ids, ``want 1,4,7``, whenever they change.
+
+While the bridge wants a topic the tap holds a DDS reader on it on a node no executor spins
+(it only counts, so that the plant's start gate, ``ros.wait_for_subscribers``, sees the view
+as it saw the bridge process's readers).
 """
 from __future__ import annotations
 
-import queue
+import fcntl
+import os
+import struct
+import threading
 import time
 
-import foxglove
-from rcl_interfaces.msg import ParameterEvent
-from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
-from rclpy.serialization import deserialize_message
 
 from diffbot_interception.bag.msgdefs import DefinitionNotFoundError, full_definition, message_class
-from diffbot_interception.foxglove.bridge import CLOCK, clock_ns, parameter_updates
 
-PARAMETER_EVENTS = '/parameter_events'
-SERVE_PERIOD = 0.1  # [s] subscriptions and latched re-sends are served this often
+HEADER = struct.Struct('<BHI')
+ADVERTISE, MESSAGE, UNADVERTISE = 1, 2, 3
+FLUSH = 0.01  # [s] the buffer goes down the pipe at least this often while messages come
+FLUSH_BYTES = 1 << 16  # ... or once it holds this much
+PIPE_SIZE = 1 << 20  # [bytes] asked of the kernel for the pipe (F_SETPIPE_SZ)
+BACKLOG = 1 << 22  # [bytes] at most this much waits for the pipe; newer messages are dropped
 SCAN_PERIOD = 1.0  # [s] topics without publishers are looked for this often
+F_SETPIPE_SZ = 1031  # <linux/fcntl.h>
 #: the placeholder readers: one message kept, never taken
 PRESENCE = QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT,
                       history=HistoryPolicy.KEEP_LAST)
+LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                     durability=DurabilityPolicy.TRANSIENT_LOCAL, history=HistoryPolicy.KEEP_LAST)
 
 
 def latched(offers) -> bool:
@@ -45,32 +51,28 @@ def latched(offers) -> bool:
                                 for o in offers)
 
 
+def record(kind: int, topic_id: int, payload: bytes = b'') -> bytes:
+    return HEADER.pack(kind, topic_id, len(payload)) + payload
+
+
 class Tap:
-    """Recorded messages to Foxglove channels on ``context`` (see the module docstring).
+    """Recorded messages into the pipe ``fd`` (see the module docstring); ``node`` (spun by
+    the composed executor) holds the timer, ``idle`` (never spun) the placeholder readers."""
 
-    ``node`` (spun by the composed executor) holds the timers; ``idle`` (never spun) the
-    placeholder readers.  The Listener calls :meth:`client_subscribed` from the SDK's threads.
-    """
-
-    def __init__(self, node: Node, idle: Node, context, sim_time: bool):
-        self.node, self.idle, self.fox_context, self.sim_time = node, idle, context, sim_time
-        self.server = None
+    def __init__(self, fd: int, node, idle):
+        self.fd, self.node, self.idle = fd, node, idle
+        os.set_blocking(fd, False)
+        try:
+            fcntl.fcntl(fd, F_SETPIPE_SZ, PIPE_SIZE)
+        except OSError:
+            pass  # the default 64 KiB: more is dropped on a slow bridge, nothing else
+        self.ids: dict[str, int] = {}
         self.types: dict[str, tuple[str, bool]] = {}  # topic -> (type, latched)
-        self.channels: dict[str, foxglove.Channel] = {}
-        self.logs: dict[str, object] = {}  # topic -> the channel's log (while a client is on)
-        self.by_channel: dict[int, str] = {}
-        self.clients: dict[str, set[int]] = {}
-        self.last: dict[str, bytes] = {}  # latched topics: the message a new client gets
+        self.advertised: set[str] = set()
+        self.wanted: set[str] = set()  # the bridge asks for these (latched ones: always)
         self.presence: dict[str, object] = {}
-        self.requests: queue.Queue = queue.Queue()
-        self.watched_parameters: set[str] = set()
-        self.now_ns = 0
-        self.forwarded = 0
-        node.create_timer(SERVE_PERIOD, self.serve_requests)
-        node.create_timer(SCAN_PERIOD, self.scan)
-
-    def get_logger(self):
-        return self.node.get_logger()
+        self.buffer, self.lock, self.last_flush = bytearray(), threading.Lock(), 0.0
+        self.sent = self.dropped = 0
 
     # ------------------------------------------------------------ the recorder's two calls
     def add_topic(self, name: str, type_str: str, offers) -> None:
@@ -79,101 +81,80 @@ class Tap:
             message_class(type_str)
             full_definition(type_str)
         except (DefinitionNotFoundError, ValueError, OSError) as exc:
-            self.get_logger().warning(f'skipped {name} ({type_str}): not installed here ({exc})')
+            self.node.get_logger().warning(f'skipped {name} ({type_str}): not installed here '
+                                           f'({exc})')
             return
+        self.ids.setdefault(name, len(self.ids))
         self.types[name] = (type_str, latched(offers))
         self._advertise(name)
 
     def message(self, topic: str, data: bytes) -> None:
-        """One recorded message (the recorder's thread): to the clients on its channel."""
-        if topic == CLOCK and self.sim_time:
-            self.now_ns = clock_ns(data)
-            if self.logs and self.server is not None:
-                self.server.broadcast_time(self.now_ns)
-        elif topic == PARAMETER_EVENTS and self.watched_parameters and self.server is not None:
-            self._parameter_event(data)
-        if topic in self.last:
-            self.last[topic] = data
-        log = self.logs.get(topic)
-        if log is not None:
-            log(data, self.now_ns if self.sim_time else time.time_ns())
-            self.forwarded += 1
+        """One recorded message (the recorder's thread): into the buffer if wanted."""
+        if topic not in self.wanted:
+            return
+        now = time.monotonic()
+        with self.lock:
+            if len(self.buffer) > BACKLOG:
+                self.dropped += 1
+                return
+            self.buffer += HEADER.pack(MESSAGE, self.ids[topic], len(data))
+            self.buffer += data
+            self.sent += 1
+            if now - self.last_flush >= FLUSH or len(self.buffer) >= FLUSH_BYTES:
+                self._flush(now)
 
-    # ------------------------------------------------------------------------- channels
+    # ------------------------------------------------------------------------- the pipe
+    def flush(self) -> None:
+        with self.lock:
+            self._flush(time.monotonic())
+
+    def _flush(self, now: float) -> None:
+        self.last_flush = now
+        if not self.buffer:
+            return
+        try:
+            n = os.write(self.fd, self.buffer)
+        except BlockingIOError:
+            return  # the bridge is behind: the buffer waits (up to BACKLOG)
+        except OSError:  # the bridge is gone (EPIPE): nothing more is sent
+            self.wanted = set()
+            self.buffer.clear()
+            return
+        del self.buffer[:n]
+
+    def _send(self, data: bytes) -> None:
+        with self.lock:
+            self.buffer += data
+            self._flush(time.monotonic())
+
     def _advertise(self, name: str) -> None:
         type_str, is_latched = self.types[name]
-        schema = foxglove.Schema(name=type_str, encoding='ros2msg',
-                                 data=full_definition(type_str).encode())
-        channel = foxglove.Channel(name, schema=schema, message_encoding='cdr',
-                                   context=self.fox_context)
-        self.channels[name], self.clients[name] = channel, set()
-        self.by_channel[channel.id()] = name
+        self.advertised.add(name)
         if is_latched:
-            self.last.setdefault(name, None)
-        self.get_logger().info(f'advertised {name} ({type_str})')
+            self.wanted = self.wanted | {name}
+        self._send(record(ADVERTISE, self.ids[name], f'{name}\n{type_str}\n{int(is_latched)}'
+                          .encode()))
 
     def scan(self) -> None:
         """Unadvertise topics whose publishers are gone; advertise them again once back."""
         for name in list(self.types):
             there = self.node.count_publishers(name) > 0
-            if not there and name in self.channels:
-                self._stop_forwarding(name)
-                channel = self.channels.pop(name)
-                self.by_channel.pop(channel.id(), None)
-                channel.close()
-                self.get_logger().info(f'unadvertised {name}: no publisher left')
-            elif there and name not in self.channels:
+            if not there and name in self.advertised:
+                self.advertised.discard(name)
+                self._send(record(UNADVERTISE, self.ids[name]))
+            elif there and name not in self.advertised:
                 self._advertise(name)
 
-    # ----------------------------------------------------------------- client subscriptions
-    def client_subscribed(self, client: int, channel_id: int, on: bool) -> None:
-        """From the SDK's thread: queued for :meth:`serve_requests`."""
-        self.requests.put((on, client, channel_id))
-
-    def serve_requests(self) -> None:
-        while True:
-            try:
-                on, client, channel_id = self.requests.get_nowait()
-            except queue.Empty:
-                return
-            name = self.by_channel.get(channel_id)
-            if name is None:
-                continue
-            clients = self.clients[name]
-            if on:
-                clients.add(client)
-                self._start_forwarding(name)
-            else:
-                clients.discard(client)
-                if not clients:
-                    self._stop_forwarding(name)
-
-    def _start_forwarding(self, name: str) -> None:
-        channel = self.channels[name]
-        self.logs[name] = channel.base.log  # the SDK's own; Channel.log only adds type checks
-        if name not in self.presence:
+    # ----------------------------------------------------------------- what the bridge wants
+    def want(self, ids) -> None:
+        """The bridge's ``want`` line: the topics to send from now on (and hold readers on)."""
+        names = {n for n, i in self.ids.items() if i in ids}
+        names |= {n for n, (_, is_latched) in self.types.items() if is_latched}
+        self.wanted = names
+        for name in [n for n in self.presence if n not in names]:
+            self.idle.destroy_subscription(self.presence.pop(name))
+        for name in sorted(names - set(self.presence)):
             type_str, is_latched = self.types[name]
-            qos = PRESENCE
-            if is_latched:
-                qos = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
-                                 durability=DurabilityPolicy.TRANSIENT_LOCAL,
-                                 history=HistoryPolicy.KEEP_LAST)
             self.presence[name] = self.idle.create_subscription(
-                message_class(type_str), name, lambda _data: None, qos, raw=True)
-        last = self.last.get(name)
-        if last is not None:  # a latched topic: the new client gets its message (others again)
-            channel.base.log(last, self.now_ns if self.sim_time else time.time_ns())
-
-    def _stop_forwarding(self, name: str) -> None:
-        self.clients.get(name, set()).clear()
-        self.logs.pop(name, None)
-        sub = self.presence.pop(name, None)
-        if sub is not None:
-            self.idle.destroy_subscription(sub)
-
-    # ------------------------------------------------------------------------- parameters
-    def _parameter_event(self, data: bytes) -> None:
-        out = parameter_updates(deserialize_message(data, ParameterEvent),
-                                self.watched_parameters)
-        if out:
-            self.server.publish_parameter_values(out)
+                message_class(type_str), name, lambda _data: None,
+                LATCHED if is_latched else PRESENCE, raw=True)
