@@ -94,6 +94,7 @@ class View:
             if wants:
                 ids = wants[-1][5:].decode().strip()
                 self.tap.want({int(i) for i in ids.split(',') if i})
+        self.tap.retire_readers()
         self.tap.flush()
 
     def close(self) -> None:

@@ -15,9 +15,10 @@ Records on the pipe: a header ``<BHI`` (kind, topic id, payload length), then th
 :data:`UNADVERTISE` nothing.  The bridge answers on its own pipe with lines: ``ready PORT``
 (or ``error TEXT``) once, then the wanted topic ids, ``want 1,4,7``, whenever they change.
 
-While the bridge wants a topic the tap holds a DDS reader on it on a node no executor spins
-(it only counts, so that the plant's start gate, ``ros.wait_for_subscribers``, sees the view
-as it saw the bridge process's readers).
+The first time the bridge wants a topic, the tap holds a DDS reader on it on a node no
+executor spins, until the topic's next message: it only counts, so that the plant's start gate
+(``ros.wait_for_subscribers``) sees the view as it saw the bridge process's readers; past the
+gate it would cost every message one more delivery (about 4 % of a lockstep step).
 """
 from __future__ import annotations
 
@@ -71,6 +72,9 @@ class Tap:
         self.advertised: set[str] = set()
         self.wanted: set[str] = set()  # the bridge asks for these (latched ones: always)
         self.presence: dict[str, object] = {}
+        self.held: set[str] = set()  # topics that have had a placeholder reader
+        self.heard: set[str] = set()  # topics sent since their reader was made
+        self.prefix: dict[str, bytes] = {}  # topic -> its records' kind and id
         self.buffer, self.lock, self.last_flush = bytearray(), threading.Lock(), 0.0
         self.sent = self.dropped = 0
 
@@ -85,6 +89,7 @@ class Tap:
                                            f'({exc})')
             return
         self.ids.setdefault(name, len(self.ids))
+        self.prefix[name] = HEADER.pack(MESSAGE, self.ids[name], 0)[:3]
         self.types[name] = (type_str, latched(offers))
         self._advertise(name)
 
@@ -94,14 +99,18 @@ class Tap:
             return
         now = time.monotonic()
         with self.lock:
-            if len(self.buffer) > BACKLOG:
+            buffer = self.buffer
+            if len(buffer) > BACKLOG:
                 self.dropped += 1
                 return
-            self.buffer += HEADER.pack(MESSAGE, self.ids[topic], len(data))
-            self.buffer += data
+            buffer += self.prefix[topic]
+            buffer += len(data).to_bytes(4, 'little')
+            buffer += data
             self.sent += 1
-            if now - self.last_flush >= FLUSH or len(self.buffer) >= FLUSH_BYTES:
+            if now - self.last_flush >= FLUSH or len(buffer) >= FLUSH_BYTES:
                 self._flush(now)
+        if topic in self.presence:
+            self.heard.add(topic)
 
     # ------------------------------------------------------------------------- the pipe
     def flush(self) -> None:
@@ -151,10 +160,15 @@ class Tap:
         names = {n for n, i in self.ids.items() if i in ids}
         names |= {n for n, (_, is_latched) in self.types.items() if is_latched}
         self.wanted = names
-        for name in [n for n in self.presence if n not in names]:
-            self.idle.destroy_subscription(self.presence.pop(name))
-        for name in sorted(names - set(self.presence)):
+        for name in sorted(names - self.held):  # once per topic: for the start gate
+            self.held.add(name)
             type_str, is_latched = self.types[name]
             self.presence[name] = self.idle.create_subscription(
                 message_class(type_str), name, lambda _data: None,
                 LATCHED if is_latched else PRESENCE, raw=True)
+
+    def retire_readers(self) -> None:
+        """Remove the placeholder readers of topics that have had a message since: the
+        graph is past its start gate there (each reader costs every message a delivery)."""
+        for name in [n for n in self.presence if n in self.heard]:
+            self.idle.destroy_subscription(self.presence.pop(name))

@@ -1,7 +1,8 @@
-"""``bringup --foxglove`` on a composed graph: the view served from the recorder's stream.
+"""``bringup --foxglove`` on a composed graph: the view fed by the recorder's stream.
 
-The composed process (the default in simulation) serves Foxglove itself, from what its
-recorder records (:mod:`diffbot_interception.foxglove.tap`), with no bridge process.  The
+The composed process (the default in simulation) hands what its recorder records to a bridge
+process of its own through a pipe (:mod:`diffbot_interception.foxglove.tap`, ``.feed``), not
+to a second DDS reader per topic; the bridge process prints into ``logs/composed.log``.  The
 independent Node client (@foxglove/ws-protocol, diffbot_interception/testing/foxglove_client/)
 must see every topic of the bag as a channel with the schema the bag stores, get every /odom
 the bag holds, a latched topic once it subscribes, and a topic that appears while running.
@@ -38,7 +39,7 @@ def bag_summary(bag: Path) -> tuple[dict, dict]:
     return channels, times
 
 
-def test_a_lockstep_run_is_served_from_the_composed_process_as_recorded(node, tmp_path):
+def test_a_lockstep_run_is_served_from_the_recorders_stream_as_recorded(node, tmp_path):
     out = tmp_path / 'run'
     proc = start_bringup(out, '--duration', 2.0, '--foxglove', 0, '--no-figures', '--set',
                          f'scenario.dt_control={DT_CONTROL}', 'ros.wait_for_subscribers=2',
@@ -50,8 +51,9 @@ def test_a_lockstep_run_is_served_from_the_composed_process_as_recorded(node, tm
     finally:
         proc.stop()
     assert proc.returncode == 0, stdout + stderr
-    assert not (out / 'logs' / 'foxglove.log').exists()  # no bridge process
-    assert 'in the composed process' in bridge_stats(out)
+    assert not (out / 'logs' / 'foxglove.log').exists()  # not foxglove_live's own readers
+    assert 'fed by its recorder' in bridge_stats(out)
+    assert 'dropped 0' in (out / 'logs' / 'composed.log').read_text()
     assert result['errors'] == []
     recorded, times = bag_summary(out / 'bag')
     assert set(result['channels']) == set(recorded)  # every recorded topic, nothing else
@@ -59,7 +61,7 @@ def test_a_lockstep_run_is_served_from_the_composed_process_as_recorded(node, tm
         ch = result['channels'][topic]
         assert (ch['encoding'], ch['schemaEncoding'], ch['schemaName'], ch['schema']) == \
             (encoding, 'ros2msg', name, text), topic
-    # in-process, nothing is lost between the recorder and the server: every step of /odom
+    # nothing is lost between the recorder and the client here: every step of /odom
     stamps = sorted(set(result['stamps']['/odom']))
     assert len(stamps) == len(times['/odom']), (len(stamps), len(times['/odom']))
     assert result['counts']['/reference_path'] >= 1  # latched, published before the client
@@ -90,7 +92,7 @@ def test_a_topic_that_appears_while_running_is_advertised_and_served(node, tmp_p
         late = threading.Thread(target=publish_late, args=(domain, now + 3.0, now + 8.0),
                                 daemon=True)
         late.start()
-        result = run_client(node, {'url': url, 'seconds': 10.0}, timeout=60)
+        result = run_client(node, {'url': url, 'seconds': 10.0, 'keep': [LATE]}, timeout=60)
         late.join(20)
         stdout, stderr = proc.communicate(timeout=120)
     finally:
