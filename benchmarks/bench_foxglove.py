@@ -3,11 +3,13 @@
 Each run is ``bringup`` on the paper scenario (config/paper_circle.yaml: lockstep, composed,
 1 kHz control and plant, recorder on, as ``make run``) for ``STEPS`` control steps.  The
 rate is bench_graph's: control steps per wall second from the bag's /odom log times (DDS
-receive times), start-up steps left out.  With the view: ``--foxglove 0`` (the bridge
-process beside the graph) and the independent Node client of the tests
+receive times), start-up steps left out.  With the view: ``--foxglove 0`` (what a user
+gets: on this composed, recording run the bridge process fed by the recorder's stream through
+a pipe, diffbot_interception/foxglove/tap.py) and the independent Node client of the tests
 (diffbot_interception/testing/foxglove_client/client.js, @foxglove/ws-protocol) subscribed to every channel and
 decoding every message (``--no-decode``: counting only); ``ros.wait_for_subscribers=2``
-holds step 0 until the bridge subscribed for the client, so every step is served.  The graph
+holds step 0 until the view subscribed for the client (the tap's placeholder readers), so
+every step is served.  The graph
 process's CPU time per step is printed beside (its own work, whatever the machine's load).  Configurations
 alternate, ``ROUNDS`` runs each; the figures are
 medians, the cost is 1 - median(with) / median(without).  Target (issue 23): cost <= 10 %.

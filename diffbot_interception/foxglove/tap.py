@@ -34,8 +34,8 @@ from diffbot_interception.bag.msgdefs import DefinitionNotFoundError, full_defin
 
 HEADER = struct.Struct('<BHI')
 ADVERTISE, MESSAGE, UNADVERTISE = 1, 2, 3
-FLUSH = 0.01  # [s] the buffer goes down the pipe at least this often while messages come
-FLUSH_BYTES = 1 << 16  # ... or once it holds this much
+FLUSH = 0.05  # [s] the buffer goes down the pipe at least this often while messages come
+FLUSH_BYTES = 1 << 18  # ... or once it holds this much
 PIPE_SIZE = 1 << 20  # [bytes] asked of the kernel for the pipe (F_SETPIPE_SZ)
 BACKLOG = 1 << 22  # [bytes] at most this much waits for the pipe; newer messages are dropped
 SCAN_PERIOD = 1.0  # [s] topics without publishers are looked for this often
