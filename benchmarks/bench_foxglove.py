@@ -15,7 +15,8 @@ alternate, ``ROUNDS`` runs each; the figures are
 medians, the cost is 1 - median(with) / median(without).  Target (issue 23): cost <= 10 %.
 The machine is shared (2 cores): the load average is printed before and after.
 
-Usage: ``python benchmarks/bench_foxglove.py [--rounds N] [--no-decode] [--out DIR]``
+Usage: ``python benchmarks/bench_foxglove.py [--rounds N] [--no-decode] [--compare] [--out DIR]``
+(``--compare``: a third configuration, the bridge on DDS readers of its own, as before the tap)
 """
 from __future__ import annotations
 
@@ -128,23 +129,31 @@ def one_run(root: Path, name: str, node: str | None, decode: bool, say) -> dict:
     return m
 
 
-def measure(root: Path, rounds: int, decode: bool, say) -> dict:
+def measure(root: Path, rounds: int, decode: bool, say, compare: bool = False) -> dict:
+    from diffbot_interception.foxglove.inprocess import KNOB
     from diffbot_interception.testing.foxglove_node import ensure_client
     node = ensure_client()  # raises pytest's Skipped where Node or the registry is missing
-    runs = {'without': [], 'with': []}
+    runs = {'without': [], 'with': [], **({'dds': []} if compare else {})}
     for r in range(rounds):
         runs['without'].append(one_run(root, f'plain_{r}', None, decode, say))
         runs['with'].append(one_run(root, f'foxglove_{r}', node, decode, say))
+        if compare:  # the bridge process with a DDS reader per topic, as before the tap
+            os.environ[KNOB] = 'dds'
+            try:
+                runs['dds'].append(one_run(root, f'dds_{r}', node, decode, say))
+            finally:
+                os.environ.pop(KNOB, None)
     return runs
 
 
-def run(rounds: int = ROUNDS, decode: bool = True, out: Path | None = None, say=print) -> list:
+def run(rounds: int = ROUNDS, decode: bool = True, out: Path | None = None, say=print,
+        compare: bool = False) -> list:
     """The figures as run_all's entries (name, value, unit, target, meets)."""
     load0 = os.getloadavg()
     with tempfile.TemporaryDirectory(prefix='bench-foxglove-') as tmp:
         root = Path(out) if out is not None else Path(tmp)
         try:
-            runs = measure(root, rounds, decode, say)
+            runs = measure(root, rounds, decode, say, compare)
         except BaseException as exc:  # noqa: BLE001 - pytest's Skipped is a BaseException
             if type(exc).__name__ != 'Skipped':
                 raise
@@ -159,6 +168,12 @@ def run(rounds: int = ROUNDS, decode: bool = True, out: Path | None = None, say=
         f'(median {without:.0f})')
     say(f'steps/s with the bridge and a client {"decoding" if decode else "counting"} '
         f'everything: {", ".join(f"{x:.0f}" for x in rates["with"])} (median {with_:.0f})')
+    if 'dds' in runs:
+        dds = statistics.median(rates['dds'])
+        say(f'steps/s with the bridge on DDS readers of its own (DIFFBOT_FOXGLOVE=dds): '
+            f'{", ".join(f"{x:.0f}" for x in rates["dds"])} (median {dds:.0f}, cost '
+            f'{100 * (1 - dds / without):.1f} %), graph process CPU per step '
+            f'{cpu["dds"] * 1e6:.0f} us ({100 * (cpu["dds"] / cpu["without"] - 1):+.1f} %)')
     more = cpu['with'] / cpu['without'] - 1
     say(f'graph process CPU per step (median): {cpu["without"] * 1e6:.0f} us without, '
         f'{cpu["with"] * 1e6:.0f} us with the bridge ({100 * more:+.1f} %: its own work, '
@@ -181,8 +196,11 @@ def main(argv=None) -> int:
     p.add_argument('--no-decode', action='store_true',
                    help='the client counts messages without decoding them')
     p.add_argument('--out', type=Path, help='keep the run directories here')
+    p.add_argument('--compare', action='store_true',
+                   help='also run the bridge on DDS readers of its own (as before the tap), '
+                        'alternating with the others')
     args = p.parse_args(argv)
-    run(args.rounds, not args.no_decode, args.out)
+    run(args.rounds, not args.no_decode, args.out, compare=args.compare)
     return 0
 
 

@@ -18,13 +18,15 @@ import sys
 DEFAULT_ADDRESS = '127.0.0.1'  # as foxglove_live's (cli.DEFAULT_ADDRESS)
 SERVE_PERIOD = 0.05  # [s] the bridge's wanted topics are read this often
 READY_TIMEOUT, STOP_TIMEOUT = 30.0, 3.0  # [s]
+#: benchmark knob (A/B runs, not for use): ``dds`` gives a composed run foxglove_live's own readers
+KNOB = 'DIFFBOT_FOXGLOVE'
 
 
 def applies(args, ros_args) -> bool:
     """bringup: serve Foxglove from the composed process (``args`` its options; ``ros_args``
     the graph's remaps and namespace, with which the recorder records a topic list)."""
     return (args.foxglove is not None and args.composed is True and not args.no_record
-            and not args.excite and not ros_args)
+            and not args.excite and not ros_args and os.environ.get(KNOB, '') != 'dds')
 
 
 def composed_arguments(args) -> list[str]:
