@@ -85,7 +85,7 @@ class View:
         return line.split(b'\n', 1)[1]
 
     def serve(self) -> None:
-        """The bridge's ``want`` lines (the latest counts) and the buffer's idle flush."""
+        """The bridge's ``want`` lines (the latest counts); the queue is due for writing."""
         try:
             self.lines += os.read(self.back.fileno(), 65536)
         except BlockingIOError:
@@ -97,7 +97,7 @@ class View:
                 ids = wants[-1][5:].decode().strip()
                 self.tap.want({int(i) for i in ids.split(',') if i})
         self.tap.retire_readers()
-        self.tap.flush()
+        self.tap.flush_due = True  # the recorder's thread writes the queue with its next message
 
     def close(self) -> None:
         """Stop the bridge (after the recorder closed the bag): its stdin ends."""

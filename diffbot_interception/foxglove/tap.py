@@ -3,8 +3,8 @@
 ``bringup --foxglove`` on a composed graph that records every topic (the default in
 simulation) does not give the bridge process DDS readers of its own: the recorder already
 takes every topic's CDR bytes (:class:`..bag.recording.Recording`), and each message it records
-is handed to :meth:`Tap.message`, which appends it to a buffer written to the bridge's pipe
-every :data:`FLUSH` seconds (one write for tens of messages).  Only the topics the bridge asks
+is handed to :meth:`Tap.message`, which queues it; the queue goes down the bridge's pipe in
+one write every 50 ms or :data:`FLUSH_COUNT` messages.  Only the topics the bridge asks
 for are sent (those a Foxglove client subscribes to, ``/clock`` for the time, ``/parameter_events``
 while parameters are watched, latched topics always), so that with no client the tap costs a
 set lookup per message.  The pipe is non-blocking: a bridge that falls behind loses messages
@@ -26,7 +26,6 @@ import fcntl
 import os
 import struct
 import threading
-import time
 
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
@@ -34,8 +33,8 @@ from diffbot_interception.bag.msgdefs import DefinitionNotFoundError, full_defin
 
 HEADER = struct.Struct('<BHI')
 ADVERTISE, MESSAGE, UNADVERTISE = 1, 2, 3
-FLUSH = 0.05  # [s] the buffer goes down the pipe at least this often while messages come
-FLUSH_BYTES = 1 << 18  # ... or once it holds this much
+FLUSH_COUNT = 512  # queued messages go down the pipe once there are this many, or once the
+#                    composed process's timer (every 50 ms, inprocess.SERVE_PERIOD) says so
 PIPE_SIZE = 1 << 20  # [bytes] asked of the kernel for the pipe (F_SETPIPE_SZ)
 BACKLOG = 1 << 22  # [bytes] at most this much waits for the pipe; newer messages are dropped
 SCAN_PERIOD = 1.0  # [s] topics without publishers are looked for this often
@@ -75,7 +74,9 @@ class Tap:
         self.held: set[str] = set()  # topics that have had a placeholder reader
         self.heard: set[str] = set()  # topics sent since their reader was made
         self.prefix: dict[str, bytes] = {}  # topic -> its records' kind and id
-        self.buffer, self.lock, self.last_flush = bytearray(), threading.Lock(), 0.0
+        self.pending: list = []  # (topic, data) queued by the recorder's thread
+        self.flush_due = False  # set by the timer: the next message writes the queue
+        self.buffer, self.lock = bytearray(), threading.Lock()  # bytes for the pipe
         self.sent = self.dropped = 0
 
     # ------------------------------------------------------------ the recorder's two calls
@@ -94,31 +95,34 @@ class Tap:
         self._advertise(name)
 
     def message(self, topic: str, data: bytes) -> None:
-        """One recorded message (the recorder's thread): into the buffer if wanted."""
+        """One recorded message (the recorder's thread): queued if wanted, the queue
+        written once it holds FLUSH_COUNT messages or the timer said it is due."""
         if topic not in self.wanted:
             return
-        now = time.monotonic()
-        with self.lock:
-            buffer = self.buffer
-            if len(buffer) > BACKLOG:
-                self.dropped += 1
-                return
-            buffer += self.prefix[topic]
-            buffer += len(data).to_bytes(4, 'little')
-            buffer += data
-            self.sent += 1
-            if now - self.last_flush >= FLUSH or len(buffer) >= FLUSH_BYTES:
-                self._flush(now)
-        if topic in self.presence:
-            self.heard.add(topic)
+        pending = self.pending
+        pending.append((topic, data))
+        if len(pending) >= FLUSH_COUNT or self.flush_due:
+            self.flush()
 
     # ------------------------------------------------------------------------- the pipe
     def flush(self) -> None:
+        """Write the queued messages (the thread that calls :meth:`message`, or any once
+        the recorder has stopped)."""
+        pending, self.pending, self.flush_due = self.pending, [], False
+        if self.presence:
+            self.heard.update(t for t, _ in pending if t in self.presence)
+        if len(self.buffer) > BACKLOG:  # the bridge is far behind: these are dropped
+            self.dropped += len(pending)
+            return
+        prefix, parts = self.prefix, []
+        for topic, data in pending:
+            parts += (prefix[topic], len(data).to_bytes(4, 'little'), data)
+        self.sent += len(pending)
         with self.lock:
-            self._flush(time.monotonic())
+            self.buffer += b''.join(parts)
+            self._write()
 
-    def _flush(self, now: float) -> None:
-        self.last_flush = now
+    def _write(self) -> None:
         if not self.buffer:
             return
         try:
@@ -134,7 +138,7 @@ class Tap:
     def _send(self, data: bytes) -> None:
         with self.lock:
             self.buffer += data
-            self._flush(time.monotonic())
+            self._write()
 
     def _advertise(self, name: str) -> None:
         type_str, is_latched = self.types[name]
