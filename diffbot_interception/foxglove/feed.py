@@ -162,7 +162,7 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
-def serve(args, back, feed, gateway, stop) -> None:
+def serve(back, feed, stop) -> None:
     """Poll loop of the main thread: latched re-sends and the wanted topics, until ``stop``."""
     sent = None
     while not stop.wait(POLL):
@@ -172,6 +172,26 @@ def serve(args, back, feed, gateway, stop) -> None:
             sent = ids
             back.write(f'want {",".join(map(str, sorted(ids)))}\n')
             back.flush()
+
+
+def run(args, back, feed, gateway, server, stop) -> None:
+    """Serve the records on stdin until it ends or a signal; then stop the server."""
+    back.write(f'ready {server.port}\n')
+    print(cli.listening(args, server), flush=True)
+    reader = threading.Thread(target=lambda: (feed.read(sys.stdin.buffer), stop.set()),
+                              daemon=True)
+    reader.start()
+    cpu0 = time.process_time()
+    try:
+        serve(back, feed, stop)
+    except BrokenPipeError:
+        pass  # the composed process is gone
+    finally:
+        gateway.closing.set()
+        server.stop()
+        print(f'{cli.PROG}: stopped; {feed.forwarded} messages forwarded, '
+              f'{time.process_time() - cpu0:.2f} s CPU since listening (a composed run\'s '
+              'bridge, fed by its recorder)', flush=True)
 
 
 def main(argv=None) -> int:
@@ -197,38 +217,18 @@ def main(argv=None) -> int:
     helper = Node(f'{cli.PROG}_parameters')
     gateway = ParameterGateway(helper, skip={helper.get_fully_qualified_name(), *TAP_NODES})
     feed = Feed(foxglove.Context(), args.sim_time, helper.get_logger())
-    listener = Listener(feed, gateway)
-    server = None
     try:
-        server = cli.start_server(args, feed, listener, feed.fox_context)
-    except SystemExit:
+        server = cli.start_server(args, feed, Listener(feed, gateway), feed.fox_context)
+    except SystemExit:  # start_server said why on stderr
         back.write('error cannot listen\n')
         return 2
+    else:
+        run(args, back, feed, gateway, server, stop)
+        return 0
     finally:
-        if server is None:
-            gateway.close()
-            helper.destroy_node()
-            rclpy.try_shutdown()
-    back.write(f'ready {server.port}\n')
-    print(cli.listening(args, server), flush=True)
-    reader = threading.Thread(target=lambda: (feed.read(sys.stdin.buffer), stop.set()),
-                              daemon=True)
-    reader.start()
-    cpu0 = time.process_time()
-    try:
-        serve(args, back, feed, gateway, stop)
-    except BrokenPipeError:
-        pass  # the composed process is gone
-    finally:
-        gateway.closing.set()
-        server.stop()
-        print(f'{cli.PROG}: stopped; {feed.forwarded} messages forwarded, '
-              f'{time.process_time() - cpu0:.2f} s CPU since listening (a composed run\'s '
-              'bridge, fed by its recorder)', flush=True)
         gateway.close()
         helper.destroy_node()
         rclpy.try_shutdown()
-    return 0
 
 
 if __name__ == '__main__':
