@@ -161,8 +161,8 @@ class Tap:
     # ----------------------------------------------------------------- what the bridge wants
     def want(self, ids) -> None:
         """The bridge's ``want`` line: the topics to send from now on (and hold readers on)."""
-        names = {n for n, i in self.ids.items() if i in ids}
-        names |= {n for n, (_, is_latched) in self.types.items() if is_latched}
+        names = {n for n, i in list(self.ids.items()) if i in ids}  # list(): atomic
+        names |= {n for n, (_, is_latched) in list(self.types.items()) if is_latched}
         self.wanted = names
         for name in sorted(names - self.held):  # once per topic: for the start gate
             self.held.add(name)

@@ -237,7 +237,7 @@ def foxglove_process(cfg, args, run_dir: Path, params: Path, ros_args=()) -> lis
     """``--foxglove``: the live bridge (:mod:`.foxglove`) as one more supervised process, in
     the graph's domain but without its remaps or namespace (it serves every topic as found)."""
     if args.foxglove is None or foxglove_view.applies(args, ros_args):
-        return []  # in-process: the composed process serves the recorder's stream
+        return []  # the composed process feeds a bridge of its own from its recorder
     bridge = ['--port', str(args.foxglove), '--address', args.foxglove_address]
     bridge += ['--sim-time'] if cfg.ros.mode == 'lockstep' else []
     return [NodeProcess('foxglove', 'diffbot_interception.foxglove', [], params, run_dir, False,
