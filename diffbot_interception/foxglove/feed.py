@@ -27,6 +27,7 @@ from diffbot_interception.foxglove.tap import ADVERTISE, HEADER, MESSAGE, UNADVE
 CLOCK, PARAMETER_EVENTS = '/clock', '/parameter_events'
 #: the composed process's nodes of the tap (no parameters of their own)
 TAP_NODES = ('/foxglove_tap', '/foxglove_tap_readers')
+DRAIN = 0.3  # [s] the server keeps sending this long after the records end
 POLL = 0.05  # [s] subscriptions, latched re-sends and the wanted topics are served this often
 
 
@@ -188,6 +189,7 @@ def run(args, back, feed, gateway, server, stop) -> None:
         pass  # the composed process is gone
     finally:
         gateway.closing.set()
+        time.sleep(DRAIN)  # the SDK sends on its own threads: the run's last messages too
         server.stop()
         print(f'{cli.PROG}: stopped; {feed.forwarded} messages forwarded, '
               f'{time.process_time() - cpu0:.2f} s CPU since listening (a composed run\'s '

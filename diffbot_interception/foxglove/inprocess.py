@@ -97,6 +97,8 @@ class View:
                 ids = wants[-1][5:].decode().strip()
                 self.tap.want({int(i) for i in ids.split(',') if i})
         self.tap.retire_readers()
+        if self.tap.flush_due:  # no message since the last tick to write the queue: here
+            self.tap.flush()
         self.tap.flush_due = True  # the recorder's thread writes the queue with its next message
 
     def close(self) -> None:

@@ -69,12 +69,13 @@ class Tap:
         self.ids: dict[str, int] = {}
         self.types: dict[str, tuple[str, bool]] = {}  # topic -> (type, latched)
         self.advertised: set[str] = set()
+        self.missing: set[str] = set()  # advertised topics without a publisher at the last scan
         self.wanted: set[str] = set()  # the bridge asks for these (latched ones: always)
         self.presence: dict[str, object] = {}
         self.held: set[str] = set()  # topics that have had a placeholder reader
         self.heard: set[str] = set()  # topics sent since their reader was made
         self.prefix: dict[str, bytes] = {}  # topic -> its records' kind and id
-        self.pending: list = []  # (topic, data) queued by the recorder's thread
+        self.pending: list = []  # (topic, data) queued; (None, record) for the others
         self.flush_due = False  # set by the timer: the next message writes the queue
         self.buffer, self.lock = bytearray(), threading.Lock()  # bytes for the pipe
         self.sent = self.dropped = 0
@@ -98,27 +99,33 @@ class Tap:
         """One recorded message (the recorder's thread): queued if wanted, the queue
         written once it holds FLUSH_COUNT messages or the timer said it is due."""
         if topic not in self.wanted:
+            if self.flush_due:
+                self.flush()
             return
-        pending = self.pending
-        pending.append((topic, data))
+        with self.lock:
+            pending = self.pending
+            pending.append((topic, data))
         if len(pending) >= FLUSH_COUNT or self.flush_due:
             self.flush()
 
     # ------------------------------------------------------------------------- the pipe
     def flush(self) -> None:
-        """Write the queued messages (the thread that calls :meth:`message`, or any once
-        the recorder has stopped)."""
-        pending, self.pending, self.flush_due = self.pending, [], False
-        if self.presence:
-            self.heard.update(t for t, _ in pending if t in self.presence)
-        if len(self.buffer) > BACKLOG:  # the bridge is far behind: these are dropped
-            self.dropped += len(pending)
-            return
-        prefix, parts = self.prefix, []
-        for topic, data in pending:
-            parts += (prefix[topic], len(data).to_bytes(4, 'little'), data)
-        self.sent += len(pending)
+        """Write the queue (messages and, in their order, the advertisements) to the pipe."""
         with self.lock:
+            pending, self.pending, self.flush_due = self.pending, [], False
+            if self.presence:
+                self.heard.update(t for t, _ in pending if t in self.presence)
+            if len(self.buffer) > BACKLOG:  # the bridge is far behind: messages are dropped
+                kept = [(t, d) for t, d in pending if t is None]
+                self.dropped += len(pending) - len(kept)
+                pending = kept
+            prefix, parts = self.prefix, []
+            for topic, data in pending:
+                if topic is None:  # a record of its own (advertise, unadvertise)
+                    parts.append(data)
+                else:
+                    parts += (prefix[topic], len(data).to_bytes(4, 'little'), data)
+                    self.sent += 1
             self.buffer += b''.join(parts)
             self._write()
 
@@ -136,9 +143,10 @@ class Tap:
         del self.buffer[:n]
 
     def _send(self, data: bytes) -> None:
+        """Queue a record behind the messages queued so far (written with the next flush)."""
         with self.lock:
-            self.buffer += data
-            self._write()
+            self.pending.append((None, data))
+        self.flush_due = True
 
     def _advertise(self, name: str) -> None:
         type_str, is_latched = self.types[name]
@@ -149,12 +157,17 @@ class Tap:
                           .encode()))
 
     def scan(self) -> None:
-        """Unadvertise topics whose publishers are gone; advertise them again once back."""
+        """Unadvertise topics without publishers at two scans in a row (not at a run's end,
+        while the recorder still drains what they sent); advertise them again once back."""
         for name in list(self.types):
             there = self.node.count_publishers(name) > 0
+            if there:
+                self.missing.discard(name)
             if not there and name in self.advertised:
-                self.advertised.discard(name)
-                self._send(record(UNADVERTISE, self.ids[name]))
+                if name in self.missing:
+                    self.advertised.discard(name)
+                    self._send(record(UNADVERTISE, self.ids[name]))
+                self.missing.add(name)
             elif there and name not in self.advertised:
                 self._advertise(name)
 
