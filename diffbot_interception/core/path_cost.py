@@ -37,7 +37,8 @@ saw.  J_path charges what a path follower is for, and applies to every controlle
 
 Reported beside it (metrics.json ``path``): J_cross and J_lag (the two sums), d's mean,
 95th percentile and max, the progress deficit s_end - s_N [m], the time to the end (first
-t with s_end - s(t) <= the end tolerance), and, where the loop measures it, the saturation time (steps at which a limit changed the command, times dt).
+t with s_end - s(t) <= the end tolerance), and, where the loop measures it, the saturation
+time (steps at which a limit changed the command, times dt).
 
 The compiled loop (full measures only, :func:`accumulate_path_stats`; a cost-only batch
 skips it) keeps the same measures without the arrays: mean = sum_k d_k / (N + 1), max, the
@@ -64,9 +65,9 @@ from diffbot_interception.core.metrics import (
     S_J_LAG,
     S_N_VALID,
     S_PATH_ON,
+    S_S_REF,
     S_S_ROB,
     S_SAT,
-    S_S_REF,
     S_T_GOAL,
 )
 

@@ -38,6 +38,7 @@ from rclpy.signals import SignalHandlerOptions
 from diffbot_interception.contract import END_MARK, NODES, ProgressWriter
 from diffbot_interception.contract import PERIOD as PROGRESS_PERIOD
 from diffbot_interception.core.params import ConfigError
+from diffbot_interception.foxglove import inprocess as foxglove_view
 from diffbot_interception.nodes.lifeline import tie_to_supervisor
 from diffbot_interception.nodes.process import apply_discovery_defaults, make_executor
 from diffbot_interception.nodes.side_spin import SideSpin
@@ -224,6 +225,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help='topics the recorder records (default: every topic it discovers)')
     p.add_argument('--sim-time', action='store_true',
                    help='lockstep: every node but the plant and the recorder uses /clock')
+    foxglove_view.add_arguments(p)  # --foxglove PORT: the live view on the recorder's stream
     return p
 
 
@@ -257,13 +259,19 @@ def main(argv=None) -> int:
         if side is None or node is not side.node:
             executor.add_node(node)
     stop['nodes'] = nodes
+    view = None  # --foxglove: the live view (a port that cannot be opened: exit 2)
     t0 = time.monotonic()
-    if side is not None:
-        side.start()
-    try:
+    try:  # the view's node on the recorder's executor, added before its thread spins it
+        view = foxglove_view.start(nodes.get('recorder'), executor if side is None else side.executor, args)
+        if side is not None:
+            side.start()
         code, why = spin(nodes, executor, stop, watch, side)
+    except SystemExit as exc:
+        code, why = exc.code, 'the Foxglove view could not start'
     finally:
         shut_down(nodes, executor, side)
+        if view is not None:
+            view.close()
         rclpy.try_shutdown()
     print(f'{END_MARK}{why} after {time.monotonic() - t0:.2f} s', file=sys.stderr, flush=True)
     return code
