@@ -26,7 +26,7 @@ SERIAL = ('test_lockstep_hardening.py', 'test_live_realtime.py', 'test_graph.py'
           'test_faults.py', 'test_controller_manners.py', 'test_identify_graph.py',
           'test_reference_source.py', 'test_composed.py', 'test_live_graph.py',
           'test_robot_env.py', 'test_standing.py', 'test_harness.py', 'test_graph_path.py',
-          'test_identify_bases_graph.py', 'test_identify_names.py', 'test_sim_time.py',
+          'test_identify_bases_graph.py', 'test_sim_time.py',
           'test_foxglove_live.py', 'test_chain.py', 'test_readme_commands.py',
           'test_driver_restart.py', 'test_followers_realtime.py')
 

@@ -1,21 +1,19 @@
-"""The node graph as separate processes over Fast DDS, started by bringup.
+"""The node graph as separate processes over Fast DDS, started by bringup: realtime
+convergence, a killed node, SIGINT (seconds of wall time: in conftest's SERIAL group).
 
 Each test runs a real graph in a ROS domain of its own (see rosgraph.py); bags are
-read back with mcap_ros2 (an independent decoder) where the data matter.
+read back with mcap_ros2 (an independent decoder) where the data matter.  The lockstep
+runs and the refused parameters (nothing timed) are in test_graph_lockstep.py.
 """
 import json
-import math
 import signal
 import time
 
-import numpy as np
 import pytest
-from mcap_ros2.reader import read_ros2_messages
 
 from diffbot_interception.core.metrics import run_metrics
 from diffbot_interception.core.params import load_config
 from diffbot_interception.core.simulate import simulate
-from diffbot_interception.testing.bags import odom_states
 from diffbot_interception.testing.rosgraph import (
     gone,
     run_bringup,
@@ -27,46 +25,6 @@ from diffbot_interception.testing.rosgraph import (
 
 # each test runs a real graph: seconds alone, several times that on a loaded 2-core machine
 pytestmark = pytest.mark.timeout(150)
-
-
-
-
-@pytest.fixture(scope='module', params=['--composed', '--processes'])
-def lockstep_run(tmp_path_factory, request):
-    """The same lockstep run composed (one process, the default) and as processes."""
-    out = tmp_path_factory.mktemp('lockstep') / 'run'
-    proc = run_bringup(out, request.param, '--duration', '2.5', '--strategy', 'reference')
-    assert proc.returncode == 0, proc.stderr + proc.stdout
-    return out, proc
-
-
-def test_lockstep_graph_equals_offline_simulator(lockstep_run):
-    out, _ = lockstep_run
-    cfg = load_config(out / 'params.yaml')
-    sim = simulate(cfg)
-    stamps, odom = odom_states(out / 'bag')
-    steps = np.rint(stamps / (cfg.scenario.dt_control * 1e9)).astype(int)
-    assert list(steps) == list(range(len(sim.t))), 'a control step is missing from the bag'
-    state = sim.state[0]
-    diff = np.abs(odom - state)
-    diff[:, 2] = np.abs((odom[:, 2] - state[:, 2] + np.pi) % (2 * np.pi) - np.pi)
-    assert diff.max() < 1e-9, f'max deviation {diff.max():.3g} at step {diff.max(1).argmax()}'
-    assert sim.guard_activations[0] > 0  # the scenario crosses the FOSMC singularity
-
-
-def test_report_of_lockstep_bag_equals_offline_metrics(lockstep_run):
-    out, proc = lockstep_run
-    cfg = load_config(out / 'params.yaml')
-    sim = simulate(cfg)
-    offline = run_metrics(sim.t, sim.err[0], sim.theta_e_pose[0], sim.cmd[0], cfg,
-                          sim.guard_activations[0])
-    graph = json.loads((out / 'metrics.json').read_text())['runs'][0]
-    for key in ('J_itse_own', 'J_itse_pose', 'T_c', 'guard_activations'):
-        assert graph[key] == pytest.approx(offline[key], rel=1e-9, abs=1e-12), key
-    assert graph['control_effort']['w_total_variation'] == pytest.approx(
-        offline['control_effort']['w_total_variation'], rel=1e-9)
-    assert 'J_own' in proc.stdout and str(out) in proc.stdout  # the table was printed
-    assert (out / 'figures' / 'fig6_xy.png').stat().st_size > 1000
 
 
 def test_realtime_graph_converges(tmp_path):
@@ -87,16 +45,6 @@ def test_realtime_graph_converges(tmp_path):
     # is orders above (line_of_sight on this circle: 36 against 0.005)
     assert run['J_itse_own'] < 3.0 * offline['J_itse_own'], (run['J_itse_own'], offline['J_itse_own'])
     assert run['T_c'] is not None and run['T_c'] < 1.5
-
-
-def test_bad_params_stop_bringup_before_any_node(tmp_path):
-    bad = tmp_path / 'bad.yaml'
-    bad.write_text('/**:\n  ros__parameters:\n    fosmc: {phi: -1.0}\n')
-    out = tmp_path / 'run'
-    proc = run_bringup(out, '--config', str(bad), timeout=60)
-    assert proc.returncode == 2
-    assert "'fosmc.phi'" in proc.stderr and 'Traceback' not in proc.stderr
-    assert not (out / 'logs').exists()  # nothing was started
 
 
 def test_killed_node_stops_the_run(tmp_path):
@@ -130,21 +78,3 @@ def test_sigint_leaves_no_process(tmp_path):
         assert proc.returncode == 130, err
         assert gone(children.values(), timeout=1.0)
         assert (out / 'bag' / 'metadata.yaml').exists()  # the recorder finalised the bag
-
-
-def test_cmd_vel_as_plain_twist(tmp_path):
-    out = tmp_path / 'run'
-    proc = run_bringup(out, '--duration', '1', '--set', 'ros.cmd_vel_stamped=false')
-    assert proc.returncode == 0, proc.stderr + proc.stdout
-    types = {m.channel.topic: m.schema.name for m in
-             read_ros2_messages(str(out / 'bag' / 'bag_0.mcap'), topics=['/cmd_vel'])}
-    assert types == {'/cmd_vel': 'geometry_msgs/msg/Twist'}
-    run = json.loads((out / 'metrics.json').read_text())['runs'][0]
-    assert run['T_c'] is not None and run['T_c'] < 1.0
-
-
-def test_stamped_cmd_vel_is_the_default(lockstep_run):
-    out, _ = lockstep_run
-    msgs = list(read_ros2_messages(str(out / 'bag' / 'bag_0.mcap'), topics=['/cmd_vel']))
-    assert msgs and msgs[0].schema.name == 'geometry_msgs/msg/TwistStamped'
-    assert all(math.isfinite(m.ros_msg.twist.linear.x) for m in msgs)

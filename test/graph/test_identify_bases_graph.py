@@ -8,6 +8,13 @@ Each: ``bringup --no-plant --excite`` -> the ``next:`` identify line -> a circle
 with ``bringup --no-plant --config tuned.yaml`` and the remaps tune prints, beside the
 profile's gains on the same file; path error from the bags (mcap_ros2), largest over the
 last half.
+
+The skid-steer's /husky names are also issue 22 item 1's driver under names of its own
+(this test took over test_identify_names.py's graph run): the names reach every step (the
+bag's counts, identify's topics, found by type without the flags too, robot.yaml's header,
+tune's deploy line, which the deploy runs use), and the excitation began only once the
+recorder recorded the driver's odometry.  The deploy runs start after ``--startup-delay 3``
+(as test_identify_graph.py's; bringup's default 6 s only waits longer for the same graph).
 """
 import shlex
 import time
@@ -17,6 +24,7 @@ import pytest
 
 from diffbot_interception.core.params import default_config_path, dump_config, load_config
 from diffbot_interception.core.paths.timed import path_error
+from diffbot_interception.identification.driver_topics import read_remaps
 from diffbot_interception.testing import standin_bases
 from diffbot_interception.testing.robotgraph import decoded, diffbot, quiet_domain, stop
 from diffbot_interception.testing.rosgraph import graph_env, run_bringup
@@ -24,6 +32,7 @@ from diffbot_interception.testing.rosgraph import graph_env, run_bringup
 EXCITE = {'skid': ('0.6', '1.2'), 'gain': ('0.5', '1.5')}  # --v-max, --w-max
 NAMES = {'skid': ('/husky/cmd_vel', '/husky/odom'), 'gain': ('/cmd_vel', '/odom')}
 SHARE, RUN = 0.6, 12.0  # the circle asks SHARE of what the robot achieved; its length [s]
+STARTUP = '3'  # [s] the deploy runs' --startup-delay
 
 
 def start_base(run_dir, domain, kind, *args):
@@ -73,6 +82,44 @@ def circle_config(robot, out):
     return v_d, w_d, v_ach, w_ach
 
 
+def check_excitation_names(kind, rec, bag):
+    """The excitation under the base's names: bringup's counts name them, the driver's
+    odometry was recorded before the first command and the lead-in (0.5 s) is in the bag."""
+    cmd_topic, odom_topic = NAMES[kind]
+    assert f'({cmd_topic} ' in rec.stdout and f'{odom_topic} ' in rec.stdout, rec.stdout
+    cmd, odom = decoded(bag, cmd_topic), decoded(bag, odom_topic)
+    assert odom[0][0] < cmd[0][0]  # odometry recorded before the first command
+    first_move = next(t for t, m in cmd if m.twist.linear.x != 0.0 or m.twist.angular.z != 0.0)
+    before = [t for t, _ in odom if t < first_move]
+    assert len(before) >= 0.3 * standin_bases.ODOM_RATE  # the lead-in (0.5 s) is in the bag
+
+
+def check_identify_names(kind, ident_args, ident, robot, bag, tmp_path):
+    """identify as printed names the topics (flags on the printed line for names not ours),
+    robot.yaml's header keeps the remaps; without the flags the topics are found by type."""
+    cmd_topic, odom_topic = NAMES[kind]
+    assert ident_args[:2] == ['diffbot', 'identify']
+    assert ('--cmd-topic' in ident_args) == bool(remap_args(kind)), ident_args
+    assert f'{cmd_topic}: ' in ident.stdout and f'{odom_topic}: ' in ident.stdout
+    if not remap_args(kind):
+        assert read_remaps(robot) == ''
+        return
+    assert f'# driver topics: --remap cmd_vel:={cmd_topic} --remap odom:={odom_topic}' in \
+        robot.read_text()
+    plain, _ = diffbot('identify', bag, '--out', tmp_path / 'plain.yaml')
+    assert plain.returncode == 0, plain.stderr
+    assert f'found by type: {cmd_topic} (commands), {odom_topic} (odometry)' in plain.stdout
+
+
+def check_deploy_names(kind, deploy, tuned):
+    """tune's deploy line (and tuned.yaml's header) carry the remaps, nothing else."""
+    cmd_topic, odom_topic = NAMES[kind]
+    remaps = f' --remap cmd_vel:={cmd_topic} --remap odom:={odom_topic}' if remap_args(kind) \
+        else ''
+    assert deploy == ['bringup', '--no-plant', '--config', str(tuned), *remaps.split()]
+    assert read_remaps(tuned) == remaps
+
+
 @pytest.mark.parametrize('kind', ['skid', 'gain'])
 def test_the_readme_steps_on_a_base_unlike_our_models(tmp_path, kind):
     domain = quiet_domain()
@@ -86,12 +133,16 @@ def test_the_readme_steps_on_a_base_unlike_our_models(tmp_path, kind):
                           '--v-max', v_max, '--w-max', w_max, *remaps, domain=domain,
                           timeout=150)
         assert rec.returncode == 0, rec.stdout + rec.stderr
+        bag = tmp_path / 'excite' / 'bag'
+        check_excitation_names(kind, rec, bag)
         ident_args = printed(rec.stdout, 'bringup: next: ')
         robot = tmp_path / 'robot.yaml'
         ident_args[ident_args.index('--out') + 1] = str(robot)
         start = time.perf_counter()
         ident, _ = diffbot(*ident_args[1:])
+        ident_wall = time.perf_counter() - start
         assert ident.returncode == 0, ident.stdout + ident.stderr
+        check_identify_names(kind, ident_args, ident, robot, bag, tmp_path)
         rows = {ln.split()[0]: ln.split() for ln in ident.stdout.splitlines()
                 if ln.startswith(('v ', 'omega '))}
         assert float(rows['v'][-4]) >= 0.9 and float(rows['omega'][-4]) >= 0.9  # held-out
@@ -101,22 +152,22 @@ def test_the_readme_steps_on_a_base_unlike_our_models(tmp_path, kind):
         tune_args[tune_args.index('--config') + 1] = str(circle)
         tuned = tmp_path / 'tuned.yaml'
         tune_args[tune_args.index('--out') + 1] = str(tuned)
-        tune, _ = diffbot(*tune_args[1:])
-        wall = time.perf_counter() - start
+        tune, tune_wall = diffbot(*tune_args[1:])
+        wall = ident_wall + tune_wall  # the plain identify of check_identify_names left out
         print(f'\n{kind}: achieved v {v_ach:.3g} m/s, omega {w_ach:.3g} rad/s; circle '
               f'{v_d:.3g} m/s, radius {v_d / w_d:.3g} m; identify + tune {wall:.1f} s wall')
         print(ident.stdout + tune.stdout)
         assert tune.returncode == 0, tune.stdout + tune.stderr
         deploy = printed(tune.stdout, 'on the robot: ')
-        assert deploy[:4] == ['bringup', '--no-plant', '--config', str(tuned)]
+        check_deploy_names(kind, deploy, tuned)
         profile = load_config(default_config_path('real_robot.yaml'))
         g1, g2 = profile.fosmc.gains_interception
         runs = {'tuned': (), 'profile': ('--set', f'fosmc.gains.interception=[{g1},{g2}]',
                                          f'strategy.horizon={profile.strategy.horizon}')}
         errors = {}
         for name, extra in runs.items():
-            run = run_bringup(tmp_path / name, *deploy[1:], '--no-figures', *extra,
-                              domain=domain, timeout=120)  # bringup's default startup delay
+            run = run_bringup(tmp_path / name, *deploy[1:], '--no-figures', '--startup-delay',
+                              STARTUP, *extra, domain=domain, timeout=120)
             assert run.returncode == 0, run.stdout + run.stderr
             print(''.join(ln + '\n' for ln in (run.stdout + run.stderr).splitlines() if 'warning' in ln))
             errors[name] = path_error_last_half(tmp_path / name / 'bag', NAMES[kind][1])

@@ -1,8 +1,9 @@
-"""Reliability of bringup and the lockstep graph (issue 16 items 1-4): re-sent steps,
-stalls, a reused run directory, the shutdown budget.
+"""Reliability of bringup and the lockstep graph (issue 16 items 1-4): stalls, a reused
+run directory, the shutdown budget (re-sent steps: test_lockstep_resend.py, which times
+nothing).
 
-Real bringup processes over Fast DDS; bags read back with mcap_ros2.  Run under the
-shared lock.
+Real bringup processes over Fast DDS; bags read back with mcap_ros2.  In the serial group
+(test/conftest.py SERIAL): the stall and stop figures are seconds of wall time.
 """
 import math
 import os
@@ -12,16 +13,13 @@ import subprocess
 import sys
 import time
 
-import numpy as np
 import psutil
 import pytest
 from mcap.reader import make_reader
 from mcap_ros2.reader import read_ros2_messages
 
 from diffbot_interception.core.params import load_config
-from diffbot_interception.core.simulate import simulate
 from diffbot_interception.launch.supervisor import RECORDER_GRACE
-from diffbot_interception.testing.bags import odom_states
 from diffbot_interception.testing.rosgraph import (
     Listener,
     bringup_cmd,
@@ -34,70 +32,6 @@ from diffbot_interception.testing.rosgraph import (
     wait_for_logs,
 )
 from diffbot_interception.testing.standin import LagDriver
-
-LIMITS = ('limits.v_max=6.0', 'limits.w_max=20.0', 'limits.a_max=400.0', 'limits.alpha_max=4000.0')
-
-
-
-
-def _published(log, topic):
-    match = re.search(rf'published: .*\b{topic}=(\d+)', log.read_text())
-    assert match, log.read_text()
-    return int(match.group(1))
-
-
-def _pause_repeatedly(pid, until, pause=0.03, gap=0.1):
-    """SIGSTOP / SIGCONT ``pid`` every ``gap`` s for ``pause`` s until ``until()``."""
-    paused = 0
-    try:
-        while not until():
-            os.kill(pid, signal.SIGSTOP)
-            time.sleep(pause)
-            os.kill(pid, signal.SIGCONT)
-            paused += 1
-            time.sleep(gap)
-    except ProcessLookupError:
-        pass
-    finally:
-        try:
-            os.kill(pid, signal.SIGCONT)
-        except ProcessLookupError:
-            pass
-    return paused
-
-
-@pytest.mark.parametrize('stamped', [False, True], ids=['Twist', 'TwistStamped'])
-def test_resent_steps_are_harmless_for_both_command_types(tmp_path, stamped):
-    """The controller is paused again and again while the plant re-sends every 10 ms:
-    the graph still equals the offline simulator (command limits on, so that a command
-    computed twice or out of order would also show)."""
-    out = tmp_path / 'run'
-    proc = start_bringup(out, '--processes', '--duration', '3', '--strategy', 'reference', '--set',
-                         f'ros.cmd_vel_stamped={str(stamped).lower()}', 'ros.lockstep_resend=0.01',
-                         *LIMITS)
-    try:
-        wait_for_logs(out, ['controller'])
-        deadline = time.monotonic() + 30
-        while 'controller' not in node_pids(proc) and time.monotonic() < deadline:
-            time.sleep(0.05)
-        pid = node_pids(proc)['controller'].pid
-        pauses = _pause_repeatedly(pid, lambda: proc.poll() is not None)
-        _, err = proc.communicate(timeout=120)
-    finally:
-        if proc.poll() is None:
-            proc.kill()
-    assert proc.returncode == 0, err
-    cfg = load_config(out / 'params.yaml')
-    sim = simulate(cfg)
-    steps = len(sim.t)
-    resent = _published(out / 'logs' / 'plant.log', 'odom') - steps
-    assert pauses > 10 and resent > 10, (pauses, resent)  # re-sends did happen
-    stamps, odom = odom_states(out / 'bag')
-    k = np.rint(stamps / (cfg.scenario.dt_control * 1e9)).astype(int)
-    assert list(k) == list(range(steps)), 'a control step is missing from the bag'
-    diff = np.abs(odom - sim.state[0])
-    diff[:, 2] = np.abs((odom[:, 2] - sim.state[0, :, 2] + np.pi) % (2 * np.pi) - np.pi)
-    assert diff.max() < 1e-9, f'max deviation {diff.max():.3g} at step {diff.max(1).argmax()}'
 
 
 def test_a_stalled_node_ends_the_run_naming_it(tmp_path):
