@@ -5,7 +5,9 @@ Real graphs over Fast DDS.  Faults are injected into the real nodes by a
 which patches the control law (a core function the controller node calls each step)
 to raise, or to exit, at a given call; the graph, the supervisor and the composed
 runner are the shipped ones.  Bags are read back with
-mcap_ros2.
+mcap_ros2.  In conftest's SERIAL group (seconds to stop, beats); the composed runner's
+arguments (namespace, remaps, an unknown node), which time nothing, are in
+test_composed_runner.py.
 """
 import os
 import re
@@ -17,7 +19,7 @@ import numpy as np
 import pytest
 from mcap_ros2.reader import read_ros2_messages
 
-from diffbot_interception.testing.rosgraph import gone, run_bringup, start_bringup, wait_for_text, wait_until
+from diffbot_interception.testing.rosgraph import gone, run_bringup, start_bringup, wait_for_text
 
 pytestmark = pytest.mark.timeout(150)
 MODES = ('--composed', '--processes')
@@ -151,32 +153,3 @@ def test_killed_composed_process_stops_the_run_naming_its_nodes(tmp_path):
         assert proc.returncode == 1, err
         assert 'composed process (recorder, reference, error_transform, controller, plant)' in err
         assert 'code -9' in err
-
-
-def test_composed_runner_honours_namespace_and_remaps(tmp_path):
-    """The composed process takes the ROS arguments every node process takes."""
-    from diffbot_interception.core.params import dump_config, load_config
-    from diffbot_interception.testing.rosgraph import GraphProcess, next_domain
-    params = tmp_path / 'params.yaml'
-    dump_config(load_config(None, {'scenario.duration': 0.3, 'ros.wait_for_subscribers': 1,
-                                   'ros.mode': 'lockstep'}), params)
-    args = [sys.executable, '-m', 'diffbot_interception.nodes.composed', '--record',
-            str(tmp_path / 'bag'), '--sim-time', '--ros-args', '--params-file', str(params),
-            '-r', '__ns:=/robot1', '-r', 'tracking_error:=posture_error']
-    with GraphProcess(args, next_domain(), log=tmp_path / 'composed.log') as proc:
-        wait_until(lambda: proc.poll() is not None, 60, 'the composed graph to finish')
-    assert proc.returncode == 0, (tmp_path / 'composed.log').read_text()
-    topics = {m.channel.topic for m in read_ros2_messages(str(tmp_path / 'bag' / 'bag_0.mcap'))}
-    assert {'/robot1/odom', '/robot1/cmd_vel', '/robot1/posture_error', '/robot1/clock'} <= topics
-    assert not any(t.endswith('tracking_error') for t in topics)
-    odom = [m for m in read_ros2_messages(str(tmp_path / 'bag' / 'bag_0.mcap'),
-                                          topics=['/robot1/odom'])]
-    assert len(odom) == 301  # every step of 0.3 s at 1 kHz, t = 0 included
-
-
-def test_composed_runner_refuses_an_unknown_node(tmp_path):
-    import subprocess
-    proc = subprocess.run([sys.executable, '-m', 'diffbot_interception.nodes.composed',
-                           '--nodes', 'plant,planner'], capture_output=True, text=True, timeout=60)
-    assert proc.returncode == 2
-    assert "unknown node 'planner'" in proc.stderr and 'Traceback' not in proc.stderr

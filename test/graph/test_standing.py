@@ -4,7 +4,9 @@ The navigator (this test's ActionClient on ``follow_path``, nav2_msgs/action/Fol
 sends, watches feedback, cancels, preempts and reads the error codes; the driver is a
 stand-in of this file: a unicycle whose v and omega follow the command through a first-order
 lag of its own (TAU, limits, a command older than 0.5 s counts as zero), odometry at 50 Hz.
-Real processes over Fast DDS, each test in a domain of its own.
+Real processes over Fast DDS, each test in a domain of its own; in conftest's SERIAL group
+(the navigations are wall time).  bringup's refusals of what a standing session cannot be
+(nothing timed) are in test_standing_refusals.py.
 """
 import json
 import math
@@ -175,19 +177,6 @@ def test_plans_on_the_topic_are_followed_one_after_another(tmp_path):
             assert driver.commands[-1][1:] == (0.0, 0.0), 'no zero after the goal'
     assert [json.loads(x)['result'] for x in results()] == ['reached', 'reached']
     assert graph.out.count('bringup: navigation ') == 2, graph.out
-
-
-@pytest.mark.parametrize('extra, says', [
-    (('--standing', '--set', 'scenario.trajectory=path'), 'needs --no-plant'),
-    (('--standing', '--no-plant', '--duration', '5', '--set', 'scenario.trajectory=path'),
-     'leave out --duration'),
-    (('--standing', '--no-plant'), 'scenario.trajectory'),
-])
-def test_bringup_refuses_what_a_standing_session_cannot_be(tmp_path, extra, says):
-    from diffbot_interception.testing.rosgraph import run_bringup
-    proc = run_bringup(tmp_path / 'run', *extra, timeout=60.0)
-    assert proc.returncode == 2 and says in proc.stderr, proc.stderr
-    assert not (tmp_path / 'run' / 'params.yaml').exists()
 
 
 class Localization:
