@@ -119,6 +119,23 @@ def classify(argv) -> tuple:
     return (None,)
 
 
+
+#: words of a command that runs in wall time or on what such a run made: a realtime graph,
+#: the robot's side (--no-plant), the excitation of the stand-in driver and the robot.yaml /
+#: tuned.yaml made from its bag, the live view
+WALL_TIME = ('--no-plant', '--excite', 'realtime', 'identify', 'robot.yaml', 'tuned.yaml',
+             '--foxglove')
+
+
+def wall_time(argv) -> bool:
+    """Whether a command (its argv) is one of `WALL_TIME`'s: test_readme_commands.py runs
+    those in the serial pass (conftest.SERIAL), test_readme_offline.py the rest (lockstep
+    runs, the offline tools, replay: their results do not depend on the machine's speed).
+    What a command writes (``--out NAME``) does not count, what it reads does."""
+    argv = [w for i, w in enumerate(argv) if not (i and argv[i - 1] == '--out')]
+    words = set(argv) | {w.rpartition('=')[2] for w in argv}
+    return any(w in words for w in WALL_TIME)
+
 def split_words(text: str) -> tuple[list, bool]:
     """``shlex`` words of a shell line with its comment dropped; ``(words, ok)``."""
     try:

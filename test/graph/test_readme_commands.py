@@ -18,6 +18,12 @@ executables or ``make``).  Each falls in a class or the test fails naming it:
   run from within the tests;
 - **external** (``readme_commands.EXTERNAL``): not run, with the reason beside it.
 
+Here (conftest's SERIAL pass) run the commands of ours that run in wall time or on what such
+a run made (``readme_commands.wall_time``: realtime graphs, the robot's side, the excitation
+and identify / tune on its bag); the others (lockstep runs, the offline tools, replay) and
+the make targets run in test_readme_offline.py, in the parallel pass, with a workspace of
+their own.
+
 Graph parts: each graph runs in a ROS domain this test process claimed
 (``diffbot_interception.testing.domains``: a lock file per id), so other test processes
 (xdist workers, other checkouts) never share it.
@@ -35,8 +41,8 @@ from diffbot_interception.testing.readme_commands import (
     classify,
     fenced_commands,
     inline_commands,
-    program_name,
     readme_commands,
+    wall_time,
 )
 from diffbot_interception.testing.readme_runner import Workspace, names_exist, parse, run_ours
 
@@ -52,10 +58,12 @@ MAKE_TARGETS = {
 }
 
 
-def by_class(kind, inline=None):
-    """The README's commands of class ``kind`` (fenced, inline or both) as pytest params."""
+def by_class(kind, inline=None, wall=None):
+    """The README's commands of class ``kind`` (fenced, inline or both; in wall time, not,
+    or both) as pytest params."""
     return [pytest.param(c, id=c.id) for c in COMMANDS
-            if classify(c.argv)[0] == kind and inline in (None, c.inline)]
+            if classify(c.argv)[0] == kind and inline in (None, c.inline)
+            and wall in (None, wall_time(c.argv))]
 
 
 @pytest.fixture(scope='module')
@@ -174,27 +182,7 @@ def test_inline_command_names_what_exists(cmd):
     names_exist(exe, args, cmd)
 
 
-@pytest.mark.parametrize('cmd', by_class('ours', inline=False))
+@pytest.mark.parametrize('cmd', by_class('ours', inline=False, wall=True))
 def test_command_runs(cmd, ws):
     _, exe, args = classify(cmd.argv)
     run_ours(cmd, exe, args, ws)
-
-
-@pytest.mark.parametrize('cmd', by_class('make'))
-def test_make_target_calls_what_the_readme_says(cmd, ws):
-    target = classify(cmd.argv)[1]
-    recipes = makefile()
-    assert target in recipes, f'{cmd.id}: the Makefile has no target {target!r}'
-    words, run = MAKE_TARGETS[target]
-    recipe = ' '.join(recipes[target])
-    said = set(recipe.split()) | {program_name(w) for w in recipe.split()}
-    for word in words:
-        assert word in said, f'{cmd.id}: recipe {recipe!r} lacks {word}'
-        if '/' in word:
-            assert (REPO / word).exists(), f'{cmd.id}: {word} does not exist'
-    if run and not cmd.inline:
-        for line in recipes[target]:
-            argv = tuple(line.split())
-            kind = classify(argv)
-            assert kind[0] == 'ours', f'{cmd.id}: recipe line {line!r} is not one of ours'
-            run_ours(Command(cmd.line, line, argv), kind[1], kind[2], ws)

@@ -8,8 +8,9 @@ error stays within 10 % + 5 mm of the 1x run's.
 The issue asks for the median of 3 runs per rate; on this shared 2-core machine that is 9
 graph start-ups (minutes), so the suite runs one graph driven at each rate in turn (one
 start-up; 1 s of sim time at 1x first, the start-up transient, then 7 s scored per rate, as
-a run of its own scored 7 of its 8 s) and benchmarks/bench_sim_time.py makes the full 3 x 3
-comparison of separate runs.  At 2x the graph must process twice the messages per wall
+a run of its own scored 7 of its 8 s; a rate change is seen by the nodes only as more or
+less sim time per wall second of their latency) and benchmarks/bench_sim_time.py makes the
+full 3 x 3 comparison of separate runs, each starting up at its rate.  At 2x the graph must process twice the messages per wall
 second, and each wall millisecond of its latency is two of sim time: on a machine loaded
 beyond one runnable task per core (measured here: load 8-10 on 2 cores gives 2x path errors
 of 0.06-0.23 m against 1-20 mm at 1x) the 2x comparison is skipped with its figures, after
