@@ -14,7 +14,6 @@ import math
 import signal
 import sys
 import time
-from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
@@ -102,20 +101,20 @@ class ClockSim:
         return (self.t - t0) / (time.monotonic() - start)
 
 
-def path_error(trace, t_from: float, centre=(0.0, 0.5), radius=0.5, t_to=math.inf) -> float:
+def path_error(trace, t_from: float, centre=(0.0, 0.5), radius=0.5) -> float:
     """Mean distance [m] of the robot from the circle (real_robot.yaml's: anchored at the
-    start pose (0, 0, 0), bending left, radius v_d / w_d = 0.5 m) from sim time t_from to
-    t_to."""
-    pts = np.array([(x, y) for t, x, y in trace if t_from <= t < t_to])
+    start pose (0, 0, 0), bending left, radius v_d / w_d = 0.5 m) after sim time t_from."""
+    pts = np.array([(x, y) for t, x, y in trace if t >= t_from])
     if not len(pts):
         return math.inf
     return float(np.mean(np.abs(np.hypot(pts[:, 0] - centre[0], pts[:, 1] - centre[1]) - radius)))
 
 
-@contextmanager
-def graph(spawn, tmp_path, domain: int, rate: float, tag: str = '', overrides=None):
-    """Reference, error transform and controller (processes, use_sim_time) up and matched with
-    the simulator (yielded, at ``rate``; sim time not yet started); stopped on exit."""
+def run_graph(spawn, tmp_path, domain: int, rate: float, sim_seconds: float = 8.0,
+              tag: str = '', overrides=None) -> dict:
+    """One run of reference, error transform and controller (processes, use_sim_time) against
+    the simulator at ``rate``: ``path_error`` [m] (mean, after 1 s of sim time), ``achieved``
+    (sim s per wall s), ``commands`` (non-zero commands heard per sim second)."""
     from diffbot_interception.core.params import dump_config, load_config
     profile = Path(__file__).resolve().parents[2] / 'config' / 'real_robot.yaml'
     cfg = load_config(profile, {'ros.mode': 'realtime', 'ros.start_time': 0.0,
@@ -136,44 +135,14 @@ def graph(spawn, tmp_path, domain: int, rate: float, tag: str = '', overrides=No
                            and node.count_subscribers('/reference') >= 2)
         lis.spin_for(90.0, until=matched)   # the nodes up and matched: then time starts
         assert matched(), '\n'.join(p.log_path.read_text() for p in procs)
-        sim.logs = lambda: '\n'.join(p.log_path.read_text() for p in procs)
-        yield sim
+        t_start = sim.t
+        achieved = sim.run(sim_seconds)
+        assert sim.moving, '\n'.join(p.log_path.read_text() for p in procs)
+        return {'rate': rate, 'achieved': achieved, 'commands': sim.moving / sim_seconds,
+                'path_error': path_error(sim.trace, t_start + 1.0)}
     finally:
         for p in procs:
             p.send_signal(signal.SIGINT)
         for p in procs:
             p.wait(timeout=20)
         lis.close()
-
-
-def run_graph(spawn, tmp_path, domain: int, rate: float, sim_seconds: float = 8.0,
-              tag: str = '', overrides=None) -> dict:
-    """One run of reference, error transform and controller (processes, use_sim_time) against
-    the simulator at ``rate``: ``path_error`` [m] (mean, after 1 s of sim time), ``achieved``
-    (sim s per wall s), ``commands`` (non-zero commands heard per sim second)."""
-    with graph(spawn, tmp_path, domain, rate, tag, overrides) as sim:
-        t_start = sim.t
-        achieved = sim.run(sim_seconds)
-        assert sim.moving, sim.logs()
-        return {'rate': rate, 'achieved': achieved, 'commands': sim.moving / sim_seconds,
-                'path_error': path_error(sim.trace, t_start + 1.0)}
-
-
-def run_rates(spawn, tmp_path, domain: int, rates, sim_seconds: float = 6.0,
-              settle: float = 1.0, tag: str = '') -> dict:
-    """One graph (one start-up) driven at each of ``rates`` in turn, ``sim_seconds`` of sim
-    time each, after ``settle`` s of sim time at the first rate (the start-up transient, not
-    scored; as run_graph's first second): {rate: run_graph's dict of that segment}.  The
-    nodes follow /clock, so the rate changes only how many wall seconds their latency
-    costs in sim time."""
-    runs = {}
-    with graph(spawn, tmp_path, domain, rates[0], tag) as sim:
-        sim.run(settle)
-        for rate in rates:
-            sim.rate, t0, moving = rate, sim.t, sim.moving
-            achieved = sim.run(sim_seconds)
-            assert sim.moving > moving, sim.logs()
-            runs[rate] = {'rate': rate, 'achieved': achieved,
-                          'commands': (sim.moving - moving) / sim_seconds,
-                          'path_error': path_error(sim.trace, t0, t_to=sim.t)}
-    return runs
