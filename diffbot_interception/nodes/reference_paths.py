@@ -16,12 +16,11 @@ from __future__ import annotations
 from nav_msgs.msg import Path
 from rclpy.clock import Clock, ClockType
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
-from std_msgs.msg import Float64MultiArray
 
 from diffbot_interception.core.reference import path_samples
 from diffbot_interception.core.timebase import ns
 from diffbot_interception.wire import path_cdr
-from diffbot_interception.wire.messages import fill_plan
+from diffbot_interception.wire.messages import plan_bytes
 
 DISCOVERY_PERIOD = 0.5  #: [s] (steady clock) how often path.topic's publishers are looked at
 PATH_DURABILITY = (DurabilityPolicy.TRANSIENT_LOCAL, DurabilityPolicy.VOLATILE)
@@ -63,11 +62,11 @@ class PlannerPaths:
         self.on_path(points)
 
 
-def plan_message(tp, epoch_ns: int) -> Float64MultiArray:
-    """``/reference_plan``: the packed trajectory ``tp`` and the stamp [ns] of its t = 0."""
-    msg = Float64MultiArray()
-    fill_plan(msg, tp, epoch_ns)
-    return msg
+def plan_message(tp, epoch_ns: int) -> bytes:
+    """``/reference_plan`` as CDR bytes (:func:`..wire.messages.plan_bytes`, numpy: a big
+    plan's rclpy message held the GIL for 100-250 ms): the packed trajectory ``tp`` and the
+    stamp [ns] of its t = 0."""
+    return plan_bytes(tp, epoch_ns)
 
 
 def path_message(ref, duration: float, epoch_ns: int, frame: str) -> bytes:

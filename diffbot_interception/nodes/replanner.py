@@ -18,8 +18,6 @@ from __future__ import annotations
 import os
 import threading
 
-from rclpy.serialization import serialize_message
-
 from diffbot_interception.core.paths.timed import PathError
 from diffbot_interception.core.reference import replan_reference
 from diffbot_interception.nodes.reference_paths import path_message, plan_message
@@ -100,7 +98,7 @@ def prepare(node, points, t_now: float, robot_xy, plan_epoch: int, elapsed: floa
         ref = replan_reference(node.cfg, node.ref, points, t_now, robot_xy)
     except PathError as exc:
         raise PathError(f'path of {len(points)} poses refused: {exc}') from None
-    plan = serialize_message(plan_message(ref.tp, plan_epoch))   # 9 MB for 1 km: 50 ms
+    plan = plan_message(ref.tp, plan_epoch)   # CDR bytes: 9 MB for 1 km in a few ms
     return (ref, plan,
             path_message(ref, node.cfg.scenario.duration, node.time.epoch_ns, node.cfg.ros.odom_frame),
             plan_epoch, elapsed, len(points))

@@ -83,6 +83,30 @@ def fill_plan(msg, tp, epoch_ns: int) -> None:
     msg.data = data
 
 
+def plan_bytes(tp, epoch_ns: int) -> bytes:
+    """CDR of the /reference_plan that :func:`fill_plan` fills (what rclpy's serialization of
+    it writes), with numpy: a navigator's 100,000-pose plan is 1.1 M doubles, and building
+    rclpy's message and serializing it held the GIL 100 ms and more, on whichever thread,
+    so the control chain beside it (the composed graph, or the reference node's own timer)
+    was late by as much.  Layout: MultiArrayLayout (uint32 1 dimension: string label,
+    uint32 size, uint32 stride; uint32 data_offset), then uint32 count and the float64s
+    from an 8-aligned offset."""
+    import numpy as np
+
+    from diffbot_interception.wire.cdr import _Writer
+    sec, nsec = divmod(int(epoch_ns), NS_PER_S)
+    tp = np.asarray(tp, dtype='<f8').reshape(-1)
+    n = tp.size + 2
+    out = _Writer()
+    out.pack('I', 4, 1)
+    out.string(PLAN_LABEL)
+    out.pack('III', 4, n, n, 0)
+    out.pack('I', 4, n)
+    out.pack('2d', 8, float(sec), float(nsec))
+    out.raw(tp.tobytes())
+    return out.bytes()
+
+
 def plan_of(msg):
     """(tp (k,) float64 ndarray, epoch [ns]) of a /reference_plan message; None if its
     layout is not ours (another publisher's Float64MultiArray)."""

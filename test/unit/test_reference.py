@@ -145,6 +145,25 @@ def test_plan_message_round_trip():
     assert plan_of(other) is None  # someone else's array on that topic
 
 
+def test_plan_bytes_are_the_message_fill_plan_fills():
+    """The reference node publishes /reference_plan as CDR bytes written with numpy
+    (wire.messages.plan_bytes): rclpy reads them as the message fill_plan fills, for a real
+    reference and an empty one; only Fast CDR's padding may differ, so the lengths match."""
+    from rclpy.serialization import deserialize_message, serialize_message
+    from std_msgs.msg import Float64MultiArray
+
+    from diffbot_interception.wire.messages import fill_plan, plan_bytes, plan_of
+    for tp in (build_reference(path_cfg(), lemniscate(2.0, 300)).tp, np.zeros(0)):
+        msg = Float64MultiArray()
+        fill_plan(msg, tp, 1_797_000_123_456_789_012)
+        data = plan_bytes(tp, 1_797_000_123_456_789_012)
+        assert len(data) == len(serialize_message(msg))
+        back = deserialize_message(data, Float64MultiArray)
+        assert back == msg
+    # an empty trajectory (the epoch's 2 values only) is not a plan: plan_of refuses it
+    assert plan_of(deserialize_message(plan_bytes(np.zeros(0), 7), Float64MultiArray)) is None
+
+
 def test_aim_radius_blends_continuously_into_the_reference_heading():
     th_r, x_r, y_r = 0.4, 1.0, 2.0
     for code in (1, 2):  # line of sight (aims at the reference), interception (virtual reference)
