@@ -24,6 +24,7 @@ class Driver:
     """The stand-in driver: cmd_vel (TwistStamped) in, odom out; ``frozen``: never moves."""
 
     TAU, V_MAX, W_MAX, RATE = 0.15, 0.9, 3.0, 50.0
+    REORDER = 0.2  #: [s] a command may be taken this long after a result sent after it
 
     def __init__(self, node, frozen=False):
         from geometry_msgs.msg import TwistStamped
@@ -60,10 +61,15 @@ class Driver:
     def zero_between(self, t0, t1) -> bool:
         return any(t0 <= t <= t1 and v == 0.0 and w == 0.0 for t, v, w in self.commands)
 
-    def stopped_before(self, t_from, t_end) -> bool:
-        """The last command before ``t_end`` is a zero sent after ``t_from``, and a command
-        that moved the robot came before it (the zero stopped a motion)."""
-        sent = [c for c in self.commands if c[0] <= t_end]
+    def stopped_before(self, t_from, t_end, lis=None) -> bool:
+        """The last command received by ``t_end`` + REORDER is a zero received after
+        ``t_from``, and a command that moved the robot came before it (the zero stopped a
+        motion).  follow_path sends the result once it has seen the zero on cmd_vel, but
+        this process hears the result and cmd_vel on two DDS readers, in either order: the
+        zero may be taken up to REORDER after the result (``lis``: spun that long first)."""
+        if lis is not None:
+            lis.spin_for(self.REORDER)
+        sent = [c for c in self.commands if c[0] <= t_end + self.REORDER]
         moving = [c for c in sent if c[1] != 0.0 or c[2] != 0.0]
         return (bool(sent) and bool(moving) and sent[-1][1:] == (0.0, 0.0)
                 and sent[-1][0] >= t_from and sent[-1][0] > moving[-1][0])
@@ -83,7 +89,7 @@ def test_standing_session_under_a_navigator(tmp_path):
         assert sorted(gaps)[len(gaps) // 2] <= 0.2, 'feedback slower than 5 Hz'
         assert max(s for _, _, s in fb) > 0.1
         assert math.hypot(driver.s[0] - 1.2, driver.s[1]) < 0.25
-        assert driver.stopped_before(first['sent'], first['ended']), 'no zero before the result'
+        assert driver.stopped_before(first['sent'], first['ended'], lis), 'no zero before the result'
         # 2. the session goes on: a second goal, back along y
         second = nav.wait(nav.send(nav.goal(line(1.2, 0.0, 1.2, 1.0))))
         assert (second['status'], second['code']) == (GoalStatus.STATUS_SUCCEEDED, R.NONE), second['msg']
@@ -113,7 +119,7 @@ def test_standing_session_under_a_navigator(tmp_path):
         nav.cancel(far)
         nav.wait(far)
         assert far['status'] == GoalStatus.STATUS_CANCELED
-        assert driver.stopped_before(t_cancel, far['ended']), 'no zero command before CANCELED'
+        assert driver.stopped_before(t_cancel, far['ended'], lis), 'no zero command before CANCELED'
         lis.spin_for(2.0)
         assert abs(driver.s[3]) < 0.05, 'the robot still moves after the cancel'
     out, err = graph.out, graph.err
@@ -148,7 +154,7 @@ def test_a_robot_that_does_not_move(tmp_path, settings, code, says, result):
         assert says in g['msg']
         if code == 'FAILED_TO_MAKE_PROGRESS':
             assert 2.5 < g['ended'] - g['sent'] < 15.0
-        assert driver.stopped_before(g['sent'], g['ended'])
+        assert driver.stopped_before(g['sent'], g['ended'], graph.lis)
     records = [json.loads(x) for x in (graph.run / 'navigations.jsonl').read_text().splitlines()]
     assert [r['result'] for r in records] == [result]
 
