@@ -14,6 +14,14 @@ answers when ``odom -> base_link`` is lost; README "Standing controller"):
   between them (``max(|v|) * gap``): a reset to the origin, or any discontinuity larger than
   plausible motion.
 
+A stall of the judging process itself is not the driver's silence: rclpy's ActionServer turns
+a navigator's 100,000-pose goal into Python objects on follow_path's executor for seconds,
+and meanwhile no odometry callback runs, although the driver went on publishing (its messages
+wait in the subscription's queue).  The node's steady timer calls :meth:`tick` whether a goal
+is active or not; when two ticks are further apart than ``timeout``, the silence is counted
+from the later one: a driver that did stop is still found, one timeout after the process runs
+again.
+
 Neither is judged while no goal is active (the caller asks :meth:`reason` only then); the
 watch follows the odometry all the time, so a jump during idle does not count against the
 next goal (its path is in the new frame).
@@ -30,6 +38,8 @@ class OdomWatch:
         self.timeout, self.jump = float(timeout), float(jump)
         self.last = None       # (arrival [s], x [m], y [m], |v| [m/s]) of the latest message
         self.jumped = ''       # the latest jump's description, until :meth:`clear`
+        self.ticked = None     # [s] the judging process's latest :meth:`tick`
+        self.resumed = -math.inf   # [s] the end of the latest stall of the judging process
 
     def offer(self, t: float, x: float, y: float, v: float) -> None:
         """One odometry message: arrival ``t`` [s] (steady or ROS clock), position [m],
@@ -53,8 +63,16 @@ class OdomWatch:
         self.jumped = ''
 
     def silence(self, t: float) -> float:
-        """Seconds [s] since the latest message at ``t``; 0 before any (not judged)."""
-        return 0.0 if self.last is None else max(t - self.last[0], 0.0)
+        """Seconds [s] since the latest message at ``t``, or since the judging process last
+        resumed from a stall if that is later; 0 before any message (not judged)."""
+        return 0.0 if self.last is None else max(t - max(self.last[0], self.resumed), 0.0)
+
+    def tick(self, t: float) -> None:
+        """The judging process runs at ``t`` [s] (its steady timer): a gap beyond the timeout
+        since the last tick was its own stall, not the driver's silence."""
+        if self.ticked is not None and t - self.ticked > self.timeout:
+            self.resumed = t   # held up: what the driver sent meanwhile is taken next
+        self.ticked = t
 
     def reason(self, t: float) -> str:
         """'' while the odometry is continuous at ``t`` [s], else why it is not."""

@@ -139,6 +139,7 @@ class FollowPathNode(ManagedNode):  # realtime: a lifecycle node (README "With N
         return self.action.Result(error_code=code, error_msg=message)
 
     def _on_timer(self) -> None:
+        self.watch.tick(self.ages.monotonic())   # our own stall is not the driver's silence
         goal = self.active
         if goal is None:
             return

@@ -52,3 +52,37 @@ def test_non_finite_odometry_is_ignored():
     watch.offer(0.02, math.nan, 0.0, 0.0)
     watch.offer(0.04, 1.0, 1.0, math.inf)
     assert watch.reason(0.05) == ''
+
+
+def judged(watch, t0, t1, rate=10.0):
+    """The follow_path node's feedback timer: tick() and reason() at ``rate`` [Hz] from t0 to
+    t1 [s]."""
+    out = []
+    for k in range(int(round((t1 - t0) * rate)) + 1):
+        watch.tick(t0 + k / rate)
+        out.append(watch.reason(t0 + k / rate))
+    return out
+
+
+def test_a_stall_of_the_judging_process_is_not_the_drivers_silence():
+    """rclpy's ActionServer converting a 100,000-pose goal held follow_path's executor 4 s
+    (bench_replan): no odometry callback and no judgement ran, while the driver published.
+    The first judgement after it counts the silence from then; the queued odometry is taken
+    next; the goal goes on."""
+    watch = OdomWatch(timeout=1.0, jump=0.5)
+    driven(watch, 0.0, 2.0)
+    assert set(judged(watch, 0.1, 2.0)) == {''}
+    watch.clear()                        # the goal that came with the stall starts
+    assert judged(watch, 6.0, 6.0) == ['']   # the first tick after the 4 s stall
+    driven(watch, 6.0, 8.0)             # the queue (what the driver sent meanwhile), then on
+    assert set(judged(watch, 6.1, 8.0)) == {''}
+
+
+def test_a_driver_that_stopped_during_a_stall_is_found_one_timeout_later():
+    watch = OdomWatch(timeout=1.0, jump=0.5)
+    driven(watch, 0.0, 2.0)
+    judged(watch, 0.1, 2.0)
+    assert judged(watch, 6.0, 6.0) == ['']   # the stall: not judged as silence
+    assert set(judged(watch, 6.1, 7.0)) == {''}
+    why = watch.reason(7.1)
+    assert 'no odometry for 1.1 s' in why
