@@ -56,3 +56,32 @@ def lockstep_sample(t_ns: int, err, twist):
     set_stamp(r.header, t_ns, 'odom')
     r.twist.twist.linear.x, r.twist.twist.angular.z = twist
     return e, r
+
+
+def state_deviation(got, want) -> np.ndarray:
+    """|got - want| per step and component of two (n, 5) state arrays (x, y, theta, v, w),
+    the heading's difference wrapped into [0, pi]."""
+    got, want = np.asarray(got), np.asarray(want)
+    diff = np.abs(got - want)
+    diff[:, 2] = np.abs((got[:, 2] - want[:, 2] + np.pi) % (2 * np.pi) - np.pi)
+    return diff
+
+
+def assert_states_equal(got, want, what: str = 'max deviation', tol: float = 1e-9) -> None:
+    """Every component of every step within ``tol`` (lockstep equals the simulator)."""
+    diff = state_deviation(got, want)
+    assert diff.max() < tol, f'{what} {diff.max():.3g} at step {diff.max(1).argmax()}'
+
+
+def assert_every_step(stamps, dt: float, n: int) -> None:
+    """The stamps [ns] are the control steps 0..n-1 of period ``dt`` [s], none missing."""
+    steps = np.rint(np.asarray(stamps) / (dt * 1e9)).astype(int)
+    assert list(steps) == list(range(n)), 'a control step is missing from the bag'
+
+
+def assert_bag_odometry_is(bag, want, dt: float, what: str = 'max deviation') -> None:
+    """``bag``'s /odom holds every control step and equals ``want`` (n, 5), the simulator's
+    odometry or state: the check every "lockstep equals the simulator" test makes."""
+    stamps, odom = odom_states(bag)
+    assert_every_step(stamps, dt, len(want))
+    assert_states_equal(odom, want, what)

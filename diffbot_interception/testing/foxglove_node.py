@@ -90,3 +90,20 @@ def bridge_url(log_text: str) -> str:
     found = re.search(r'listening on (ws://[0-9.]+:\d+)', log_text)
     assert found, f'no "listening on ws://..." line in the bridge log:\n{log_text}'
     return found.group(1)
+
+
+def viewed_lockstep_run(node: str, out: Path, *how: str, dt_control: float, keep=('/odom',)):
+    """A 2 s lockstep ``bringup --foxglove 0`` run into ``out`` (``how``: e.g. --processes)
+    whose step 0 waits for the recorder and the bridge (ros.wait_for_subscribers=2), watched
+    by the Node client from its start; (exit code, stdout, stderr, the client's result)."""
+    from diffbot_interception.testing.rosgraph import next_domain, start_bringup
+    proc = start_bringup(out, *how, '--duration', 2.0, '--foxglove', 0, '--no-figures', '--set',
+                         f'scenario.dt_control={dt_control}', 'ros.wait_for_subscribers=2',
+                         domain=next_domain())
+    try:
+        url = wait_for_bridge(out)
+        result = run_client(node, {'url': url, 'seconds': 25.0, 'keep': list(keep)}, timeout=60)
+        stdout, stderr = proc.communicate(timeout=120)
+    finally:
+        proc.stop()
+    return proc.returncode, stdout, stderr, result

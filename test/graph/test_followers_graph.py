@@ -28,7 +28,7 @@ from std_msgs.msg import Float64MultiArray
 from diffbot_interception.core.params import dump_config, load_config
 from diffbot_interception.core.reference import build_reference
 from diffbot_interception.nodes.topics import DATA_QOS, LATCHED_QOS
-from diffbot_interception.testing.bags import odom_states, stamped_commands
+from diffbot_interception.testing.bags import assert_bag_odometry_is, odom_states, stamped_commands
 from diffbot_interception.testing.rosgraph import Listener, next_domain, run_bringup, start_node
 from diffbot_interception.testing.standin import odometry
 from diffbot_interception.wire.messages import fill_plan
@@ -122,12 +122,7 @@ def test_lockstep_equals_the_offline_simulator(runs, name):
     out = runs(name)
     cfg = load_config(out / 'params.yaml')
     sim = simulate(cfg)
-    stamps, odom = odom_states(out / 'bag')
-    steps = np.rint(stamps / (cfg.scenario.dt_control * 1e9)).astype(int)
-    assert list(steps) == list(range(len(sim.t))), 'a control step is missing from the bag'
-    diff = np.abs(odom - sim.odom[0])
-    diff[:, 2] = np.abs((odom[:, 2] - sim.odom[0][:, 2] + np.pi) % (2 * np.pi) - np.pi)
-    assert diff.max() < 1e-9, f'{name}: odometry deviates by {diff.max():.3g} at step {diff.max(1).argmax()}'
+    assert_bag_odometry_is(out / 'bag', sim.odom[0], cfg.scenario.dt_control, f'{name}: odometry deviates by')
     cmds = stamped_commands(out / 'bag')
     vw = np.array([cmds[t] for t in sorted(cmds)])[:len(sim.t)]
     assert np.abs(vw - sim.cmd[0][:len(vw)]).max() < 1e-9

@@ -21,7 +21,7 @@ from rclpy.parameter_client import AsyncParameterClient
 from test_foxglove_layout import GRAPH_TOPICS
 
 from diffbot_interception.bag.msgdefs import full_definition
-from diffbot_interception.testing.foxglove_node import ensure_client, run_client, wait_for_bridge
+from diffbot_interception.testing.foxglove_node import ensure_client, run_client, viewed_lockstep_run, wait_for_bridge
 from diffbot_interception.testing.rosgraph import Listener, next_domain, start_bringup
 
 DT_CONTROL = 0.01  # [s] 100 Hz: /odom (ros.odom_rate 0), /tracking_error, /cmd_vel
@@ -188,16 +188,8 @@ def test_lockstep_time_comes_from_clock(node, tmp_path, how):
     waits for before step 0 (ros.wait_for_subscribers=2: the recorder and the bridge, once
     the client subscribed): the client gets the run in sim time, /clock its time."""
     out = tmp_path / 'run'
-    proc = start_bringup(out, how, '--duration', 2.0, '--foxglove', 0, '--no-figures', '--set',
-                         f'scenario.dt_control={DT_CONTROL}', 'ros.wait_for_subscribers=2',
-                         domain=next_domain())
-    try:
-        url = wait_for_bridge(out)
-        result = run_client(node, {'url': url, 'seconds': 25.0, 'keep': ['/odom']}, timeout=60)
-        stdout, stderr = proc.communicate(timeout=120)
-    finally:
-        proc.stop()
-    assert proc.returncode == 0, stdout + stderr
+    code, stdout, stderr, result = viewed_lockstep_run(node, out, how, dt_control=DT_CONTROL)
+    assert code == 0, stdout + stderr
     assert 'time' in result['serverInfo']['capabilities']
     assert result['time']['count'] > 0
     assert abs(int(result['time']['last']) * 1e-9 - 2.0) <= 0.05  # the scenario's end

@@ -14,7 +14,13 @@ from pathlib import Path
 import pytest
 from mcap.reader import make_reader
 
-from diffbot_interception.testing.foxglove_node import bridge_stats, ensure_client, run_client, wait_for_bridge
+from diffbot_interception.testing.foxglove_node import (
+    bridge_stats,
+    ensure_client,
+    run_client,
+    viewed_lockstep_run,
+    wait_for_bridge,
+)
 from diffbot_interception.testing.rosgraph import Listener, next_domain, start_bringup
 
 DT_CONTROL = 0.01  # [s]
@@ -41,16 +47,8 @@ def bag_summary(bag: Path) -> tuple[dict, dict]:
 
 def test_a_lockstep_run_is_served_from_the_recorders_stream_as_recorded(node, tmp_path):
     out = tmp_path / 'run'
-    proc = start_bringup(out, '--duration', 2.0, '--foxglove', 0, '--no-figures', '--set',
-                         f'scenario.dt_control={DT_CONTROL}', 'ros.wait_for_subscribers=2',
-                         domain=next_domain())
-    try:
-        url = wait_for_bridge(out)
-        result = run_client(node, {'url': url, 'seconds': 25.0, 'keep': ['/odom']}, timeout=60)
-        stdout, stderr = proc.communicate(timeout=120)
-    finally:
-        proc.stop()
-    assert proc.returncode == 0, stdout + stderr
+    code, stdout, stderr, result = viewed_lockstep_run(node, out, dt_control=DT_CONTROL)
+    assert code == 0, stdout + stderr
     assert not (out / 'logs' / 'foxglove.log').exists()  # not foxglove_live's own readers
     assert 'fed by its recorder' in bridge_stats(out)
     assert 'dropped 0' in (out / 'logs' / 'composed.log').read_text()

@@ -8,7 +8,7 @@ import numpy as np
 
 from diffbot_interception.core.params import load_config
 from diffbot_interception.core.simulate import simulate
-from diffbot_interception.testing.bags import odom_states
+from diffbot_interception.testing.bags import assert_bag_odometry_is
 from diffbot_interception.testing.rosgraph import run_bringup
 
 REALISTIC = ('plant.model=velocity_lag', 'plant.tau_v=0.05', 'plant.tau_w=0.03',
@@ -25,12 +25,7 @@ def test_lockstep_graph_equals_offline_simulator_with_the_realistic_driver(tmp_p
     cfg = load_config(out / 'params.yaml')
     assert cfg.plant.model == 'velocity_lag' and cfg.sensing.control_delay == 2
     sim = simulate(cfg)
-    stamps, odom = odom_states(out / 'bag')
-    steps = np.rint(stamps / (cfg.scenario.dt_control * 1e9)).astype(int)
-    assert list(steps) == list(range(len(sim.t))), 'a control step is missing from the bag'
-    diff = np.abs(odom - sim.odom[0])
-    diff[:, 2] = np.abs((odom[:, 2] - sim.odom[0][:, 2] + np.pi) % (2 * np.pi) - np.pi)
-    assert diff.max() < 1e-9, f'max deviation {diff.max():.3g} at step {diff.max(1).argmax()}'
+    assert_bag_odometry_is(out / 'bag', sim.odom[0], cfg.scenario.dt_control)
     # the models really acted: odometry is noisy and held, the plant is not the torque one
     noise = np.abs(sim.odom[0][:, :2] - sim.state[0][:, :2])
     assert noise.max() > 1e-3

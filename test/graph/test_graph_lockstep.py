@@ -10,14 +10,13 @@ is scenario time).  Was in test_graph.py.
 import json
 import math
 
-import numpy as np
 import pytest
 from mcap_ros2.reader import read_ros2_messages
 
 from diffbot_interception.core.metrics import run_metrics
 from diffbot_interception.core.params import load_config
 from diffbot_interception.core.simulate import simulate
-from diffbot_interception.testing.bags import odom_states
+from diffbot_interception.testing.bags import assert_bag_odometry_is
 from diffbot_interception.testing.rosgraph import run_bringup
 
 # each test runs a real graph: seconds alone, several times that on a loaded 2-core machine
@@ -37,13 +36,7 @@ def test_lockstep_graph_equals_offline_simulator(lockstep_run):
     out, _ = lockstep_run
     cfg = load_config(out / 'params.yaml')
     sim = simulate(cfg)
-    stamps, odom = odom_states(out / 'bag')
-    steps = np.rint(stamps / (cfg.scenario.dt_control * 1e9)).astype(int)
-    assert list(steps) == list(range(len(sim.t))), 'a control step is missing from the bag'
-    state = sim.state[0]
-    diff = np.abs(odom - state)
-    diff[:, 2] = np.abs((odom[:, 2] - state[:, 2] + np.pi) % (2 * np.pi) - np.pi)
-    assert diff.max() < 1e-9, f'max deviation {diff.max():.3g} at step {diff.max(1).argmax()}'
+    assert_bag_odometry_is(out / 'bag', sim.state[0], cfg.scenario.dt_control)
     assert sim.guard_activations[0] > 0  # the scenario crosses the FOSMC singularity
 
 

@@ -10,12 +10,11 @@ import re
 import signal
 import time
 
-import numpy as np
 import pytest
 
 from diffbot_interception.core.params import load_config
 from diffbot_interception.core.simulate import simulate
-from diffbot_interception.testing.bags import odom_states
+from diffbot_interception.testing.bags import assert_every_step, assert_states_equal, odom_states
 from diffbot_interception.testing.rosgraph import node_pids, start_bringup, wait_for_logs
 
 LIMITS = ('limits.v_max=6.0', 'limits.w_max=20.0', 'limits.a_max=400.0', 'limits.alpha_max=4000.0')
@@ -74,8 +73,5 @@ def test_resent_steps_are_harmless_for_both_command_types(tmp_path, stamped):
     resent = _published(out / 'logs' / 'plant.log', 'odom') - steps
     assert pauses > 10 and resent > 10, (pauses, resent)  # re-sends did happen
     stamps, odom = odom_states(out / 'bag')
-    k = np.rint(stamps / (cfg.scenario.dt_control * 1e9)).astype(int)
-    assert list(k) == list(range(steps)), 'a control step is missing from the bag'
-    diff = np.abs(odom - sim.state[0])
-    diff[:, 2] = np.abs((odom[:, 2] - sim.state[0, :, 2] + np.pi) % (2 * np.pi) - np.pi)
-    assert diff.max() < 1e-9, f'max deviation {diff.max():.3g} at step {diff.max(1).argmax()}'
+    assert_every_step(stamps, cfg.scenario.dt_control, steps)
+    assert_states_equal(odom, sim.state[0])

@@ -9,7 +9,7 @@ import numpy as np
 
 from diffbot_interception.core.params import load_config
 from diffbot_interception.core.simulate import simulate
-from diffbot_interception.testing.bags import odom_states
+from diffbot_interception.testing.bags import assert_bag_odometry_is
 from diffbot_interception.testing.rosgraph import run_bringup
 
 SETS = ('plant.model=velocity_lag', 'plant.tau_v=0.1', 'plant.tau_w=0.1', 'plant.k_v=1.5',
@@ -26,9 +26,4 @@ def test_lockstep_runs_the_steady_error_term_as_the_simulator_does(tmp_path):
     sim = simulate(cfg)
     off = simulate(cfg.replace(**{'controller.ki_v': 0.0, 'controller.ki_w': 0.0}))
     assert np.abs(off.cmd[0] - sim.cmd[0]).max() > 1e-3, 'the term never acted: nothing compared'
-    stamps, odom = odom_states(out / 'bag')
-    steps = np.rint(stamps / (cfg.scenario.dt_control * 1e9)).astype(int)
-    assert list(steps) == list(range(len(sim.t))), 'a control step is missing from the bag'
-    diff = np.abs(odom - sim.odom[0])
-    diff[:, 2] = np.abs((odom[:, 2] - sim.odom[0][:, 2] + np.pi) % (2 * np.pi) - np.pi)
-    assert diff.max() < 1e-9, f'deviates by {diff.max():.3g} at step {diff.max(1).argmax()}'
+    assert_bag_odometry_is(out / 'bag', sim.odom[0], cfg.scenario.dt_control, 'deviates by')

@@ -8,7 +8,7 @@ import numpy as np
 
 from diffbot_interception.core.params import load_config
 from diffbot_interception.core.simulate import simulate
-from diffbot_interception.testing.bags import odom_states
+from diffbot_interception.testing.bags import assert_every_step, assert_states_equal, odom_states
 from diffbot_interception.testing.rosgraph import run_bringup
 
 SLOW = ('scenario.trajectory=circle', 'scenario.v_d=0.3', 'scenario.w_d=0.6',
@@ -29,11 +29,8 @@ def test_lockstep_scales_the_reference_as_the_simulator_does(tmp_path):
     stamps, odom = odom_states(out / 'bag')
     ref_stamps, ref = odom_states(out / 'bag', topic='/reference')
     assert np.array_equal(ref_stamps, stamps), 'a step without its reference, or one ahead of its odometry'
-    steps = np.rint(stamps / (cfg.scenario.dt_control * 1e9)).astype(int)
-    assert list(steps) == list(range(len(sim.t))), 'a control step is missing from the bag'
+    assert_every_step(stamps, cfg.scenario.dt_control, len(sim.t))
     own = sim.reference(0)
     assert not np.allclose(own, sim.ref), 'the rule never acted: nothing is compared'
-    diff = np.abs(ref - own)
-    diff[:, 2] = np.abs((ref[:, 2] - own[:, 2] + np.pi) % (2 * np.pi) - np.pi)
-    assert diff.max() < 1e-9, f'reference deviates by {diff.max():.3g} at step {diff.max(1).argmax()}'
+    assert_states_equal(ref, own, 'reference deviates by')
     assert np.abs(odom - sim.odom[0]).max() < 1e-9
