@@ -12,7 +12,7 @@ from __future__ import annotations
 
 from diffbot_interception.core.time_scaling import scaled_reference
 from diffbot_interception.core.timebase import ns
-from diffbot_interception.nodes.reference_paths import plan_message
+from diffbot_interception.wire.messages import plan_bytes
 
 #: answers kept for re-sent steps
 KEPT = 4
@@ -72,5 +72,5 @@ class LockstepScaling:
         scaling = node.time.scaling
         scaling.shift_ns, scaling.rate = self.shift_ns(t_ns, node.time.epoch_ns), self.rate
         if scaling.replan_due(t_ns):
-            node.plan_pub.publish(plan_message(node.ref.tp, node.time.plan_epoch()))
+            node.plan_pub.publish(plan_bytes(node.ref.tp, node.time.plan_epoch()))
         node.send(t_ns, *state)

@@ -36,12 +36,12 @@ from diffbot_interception.nodes.lockstep_steps import TickSchedule
 from diffbot_interception.nodes.managed import ManagedNode
 from diffbot_interception.nodes.navigations import Standing
 from diffbot_interception.nodes.process import run_node
-from diffbot_interception.nodes.reference_paths import PlannerPaths, path_message, plan_message
+from diffbot_interception.nodes.reference_paths import PlannerPaths, path_message
 from diffbot_interception.nodes.reference_time import ReferenceTime
 from diffbot_interception.nodes.replanner import Replanner, prepare
 from diffbot_interception.nodes.topics import DATA_QOS, LATCHED_QOS
 from diffbot_interception.wire import cdr
-from diffbot_interception.wire.messages import pose_twist, stamp_ns
+from diffbot_interception.wire.messages import plan_bytes, pose_twist, stamp_ns
 
 
 class ReferenceNode(ManagedNode):  # realtime: a lifecycle node (README "With Nav2")
@@ -97,7 +97,7 @@ class ReferenceNode(ManagedNode):  # realtime: a lifecycle node (README "With Na
         if self.stepped:
             self.stepped.restart()
         epoch = self.time.plan_epoch() if plan is None else plan_epoch
-        self.plan_pub.publish(plan or plan_message(ref.tp, epoch))
+        self.plan_pub.publish(plan or plan_bytes(ref.tp, epoch))
         self.time.latched(epoch)  # a scaling that moved since: latched again at the next tick
         self.path_pub.publish(path or path_message(ref, self.cfg.scenario.duration, self.time.epoch_ns,
                                                    self.cfg.ros.odom_frame))
@@ -167,7 +167,7 @@ class ReferenceNode(ManagedNode):  # realtime: a lifecycle node (README "With Na
         if self.ref is not None:
             replan, state = self.time.step(now, self.odom, self.ref.tp)
             if replan:
-                self.plan_pub.publish(plan_message(self.ref.tp, self.time.plan_epoch()))
+                self.plan_pub.publish(plan_bytes(self.ref.tp, self.time.plan_epoch()))
             self.publish(now, state)
             if self.standing and self._at_goal(now):
                 self.standing.reached(now)

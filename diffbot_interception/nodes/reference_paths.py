@@ -7,7 +7,7 @@
   heard on both subscriptions is passed on once (read from its CDR bytes,
   :mod:`..wire.path_cdr`, not as rclpy's objects); one whose frame_id is not ``ros.odom_frame``
   is refused with a warning (no tf2 here).
-- :func:`plan_message`, :func:`path_message`: ``/reference_plan`` (the packed trajectory and
+- :func:`path_message`, with :func:`..wire.messages.plan_bytes`: ``/reference_plan`` (the packed trajectory and
   the stamp of its t = 0, see messages.fill_plan) and ``/reference_path`` (the reference's
   path, each pose stamped with when the reference passes it).
 """
@@ -20,7 +20,6 @@ from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from diffbot_interception.core.reference import path_samples
 from diffbot_interception.core.timebase import ns
 from diffbot_interception.wire import path_cdr
-from diffbot_interception.wire.messages import plan_bytes
 
 DISCOVERY_PERIOD = 0.5  #: [s] (steady clock) how often path.topic's publishers are looked at
 PATH_DURABILITY = (DurabilityPolicy.TRANSIENT_LOCAL, DurabilityPolicy.VOLATILE)
@@ -60,13 +59,6 @@ class PlannerPaths:
                                         f'{odom_frame!r} (no tf2 here: publish it in {odom_frame!r})')
             return
         self.on_path(points)
-
-
-def plan_message(tp, epoch_ns: int) -> bytes:
-    """``/reference_plan`` as CDR bytes (:func:`..wire.messages.plan_bytes`, numpy: a big
-    plan's rclpy message held the GIL for 100-250 ms): the packed trajectory ``tp`` and the
-    stamp [ns] of its t = 0."""
-    return plan_bytes(tp, epoch_ns)
 
 
 def path_message(ref, duration: float, epoch_ns: int, frame: str) -> bytes:

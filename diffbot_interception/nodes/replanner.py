@@ -20,7 +20,8 @@ import threading
 
 from diffbot_interception.core.paths.timed import PathError
 from diffbot_interception.core.reference import replan_reference
-from diffbot_interception.nodes.reference_paths import path_message, plan_message
+from diffbot_interception.nodes.reference_paths import path_message
+from diffbot_interception.wire.messages import plan_bytes
 
 NICE = 10  #: the worker thread's niceness (Linux: per thread)
 
@@ -98,7 +99,7 @@ def prepare(node, points, t_now: float, robot_xy, plan_epoch: int, elapsed: floa
         ref = replan_reference(node.cfg, node.ref, points, t_now, robot_xy)
     except PathError as exc:
         raise PathError(f'path of {len(points)} poses refused: {exc}') from None
-    plan = plan_message(ref.tp, plan_epoch)   # CDR bytes: 9 MB for 1 km in a few ms
+    plan = plan_bytes(ref.tp, plan_epoch)   # CDR bytes: 9 MB for 1 km in a few ms
     return (ref, plan,
             path_message(ref, node.cfg.scenario.duration, node.time.epoch_ns, node.cfg.ros.odom_frame),
             plan_epoch, elapsed, len(points))
