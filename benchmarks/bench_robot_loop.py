@@ -74,7 +74,13 @@ SETTLE_NS = 500_000_000  # and so is the first 0.5 s after the first answered od
 #: name -> bringup flags and --set items of the --no-plant configurations; chain_no_markers:
 #: the chain without the error transform's /markers (ros.viz_rate 0), what they cost
 CONFIGS = {'processes': (['--processes'], []), 'chain': (['--chain'], []),
-           'composed': (['--composed'], []), 'chain_no_markers': (['--chain'], ['ros.viz_rate=0'])}
+           'composed': (['--composed'], []), 'chain_no_markers': (['--chain'], ['ros.viz_rate=0']),
+           'processes_normal': (['--processes'], ['ros.rt_priority=0'])}
+#: real_robot.yaml's ros.rt_priority: the chain under SCHED_FIFO 50 in every configuration
+#: but processes_normal (normal scheduling, as before); the simulated case takes it too
+RT_PRIORITY = 50
+#: the outside driver's own SCHED_FIFO priority (--driver-rt-priority; 0: normal scheduling)
+DRIVER = {'rt_priority': 0}
 
 
 def load() -> float:
@@ -206,7 +212,7 @@ def robot_run(root: Path, name: str, flags, duration: float, env=None) -> dict:
     run_dir = root / name
     out = root / f'{name}.driver.json'
     cmd = [sys.executable, str(HERE / 'robot_loop_driver.py'), '--out', str(out),
-           '--seconds', str(STARTUP + duration + 60.0)]
+           '--seconds', str(STARTUP + duration + 60.0), '--rt-priority', str(DRIVER['rt_priority'])]
     flags, sets = flags
     args = ['--no-plant', '--config', str(ROBOT_YAML), *flags, '--duration', str(duration),
             '--startup-delay', str(STARTUP), '--no-figures', '--set', 'scenario.dt_control=0.01',
@@ -232,7 +238,8 @@ def simulated_run(root: Path, name: str, duration: float) -> dict:
     run_bringup(run_dir, ['--composed', '--mode', 'realtime', '--config', str(PAPER_YAML),
                           '--duration', str(duration), '--startup-delay', str(STARTUP),
                           '--no-figures', '--set', 'scenario.dt_control=0.01',
-                          'scenario.dt_plant=0.001', f'ros.odom_rate={RATE:g}'],
+                          'scenario.dt_plant=0.001', f'ros.odom_rate={RATE:g}',
+                          f'ros.rt_priority={RT_PRIORITY}'],
                 STARTUP + duration + 120.0)
     o_stamp, o_write, _ = bag_series(run_dir / 'bag', '/odom')
     odom = {}
@@ -370,7 +377,7 @@ def entries(runs) -> list[dict]:
 
 
 #: what ``make bench`` runs (run_all calls run() as it is): the old and the new default
-QUICK = ('processes', 'chain')
+QUICK = ('processes', 'processes_normal')
 
 
 def run(rounds: int = 1, duration: float = DURATION, keep: Path | None = None,
@@ -409,5 +416,9 @@ if __name__ == '__main__':
     parser.add_argument('--configs', nargs='*', choices=tuple(CONFIGS), default=tuple(CONFIGS),
                         help=f'the --no-plant configurations (default: all; run_all: '
                              f'{" ".join(QUICK)})')
+    parser.add_argument('--driver-rt-priority', type=int, default=0,
+                        help='SCHED_FIFO priority of the outside driver, as a ros2_control '
+                             'driver runs (default 0: normal scheduling)')
     a = parser.parse_args()
+    DRIVER['rt_priority'] = a.driver_rt_priority
     print(format_table(run(a.rounds, a.duration, a.out, profile=a.profile, configs=a.configs)))

@@ -23,6 +23,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import os
 import signal
 import threading
 import time
@@ -127,7 +128,12 @@ def main(argv=None) -> int:
     p.add_argument('--out', required=True, help='JSON file of the timings')
     p.add_argument('--rate', type=float, default=100.0, help='odometry rate [Hz] (default 100)')
     p.add_argument('--seconds', type=float, default=30.0, help='longest run [s] (default 30)')
+    p.add_argument('--rt-priority', type=int, default=0,
+                   help='SCHED_FIFO priority of this driver, as a ros2_control driver runs its loop '
+                        '(0: normal scheduling, the default)')
     args = p.parse_args(argv)
+    if args.rt_priority > 0:  # before rclpy starts its threads, so that they inherit it
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(args.rt_priority))
     driver = Driver(args.rate)
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, lambda *_: driver.stop.set())

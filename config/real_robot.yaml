@@ -60,6 +60,10 @@
     perturbation: {enabled: false}
     ros:
       mode: realtime
+      # the control chain under SCHED_FIFO 50, as ros2_control's controller_manager runs its
+      # loop (the recorder at normal priority; README "The robot's loop"); a user who may not
+      # (no CAP_SYS_NICE, `ulimit -r` 0) gets one warning and normal scheduling
+      rt_priority: 50
       cmd_vel_stamped: true
       input_timeout: 0.2
       stale_zero_duration: 1.0

@@ -333,6 +333,7 @@ class RosParams:
     lockstep_stall_timeout: float  # [s]
     wait_for_subscribers: int
     start_time: float  # [s]
+    rt_priority: int
     odom_frame: str
     base_frame: str
     viz_rate: float  # [Hz]

@@ -303,6 +303,10 @@ SPECS: tuple[ParamSpec, ...] = (
               'lockstep: the plant holds step 0 (up to 10 s) until every topic has the graph\'s '
               'subscribers plus this many more (1 for a recorder)', 0, 100),
     _f('ros.start_time', 0.0, 's', 'realtime: epoch time of scenario t = 0 (0: when the node starts)', 0.0, 1e11),
+    ParamSpec('ros.rt_priority', 'int', 0, '-',
+              'realtime: SCHED_FIFO priority of the control chain\'s processes (reference, error '
+              'transform, controller, plant; not the recorder), as ros2_control runs its loop; '
+              'needs CAP_SYS_NICE or ulimit -r, else a warning (0: normal scheduling)', 0, 98),
     ParamSpec('ros.odom_frame', 'str', 'odom', '-', 'fixed frame id'),
     ParamSpec('ros.base_frame', 'str', 'base_link', '-', 'robot frame id'),
     _f('ros.viz_rate', 20.0, 'Hz', '/markers (error transform) and /tf odom -> base_link (plant) at most '

@@ -46,7 +46,8 @@ from diffbot_interception.launch.rosenv import (
     ros_arguments,
 )
 from diffbot_interception.launch.stall_watch import StallWatch
-from diffbot_interception.launch.supervisor import NodeProcess, Supervisor, composed_process
+from diffbot_interception.launch.supervisor import COMPOSED_NAME, NodeProcess, Supervisor, composed_process
+from diffbot_interception.nodes import rt_sched
 
 #: ``args.composed`` of ``--chain``: the nodes composed in one process, the recorder apart
 CHAIN = 'chain'
@@ -264,6 +265,18 @@ def node_processes(cfg, args, run_dir: Path, params: Path, ros_args, topics) -> 
     return procs
 
 
+def give_rt_priority(cfg, procs) -> None:
+    """ros.rt_priority (realtime): SCHED_FIFO for the control chain's processes, not for the
+    recorder, the Foxglove bridge or follow_path (nodes/rt_sched.py)."""
+    priority = rt_sched.chain_priority(cfg)
+    chain = [p for p in procs if p.name in NODES or p.name == COMPOSED_NAME]
+    for p in chain if priority else ():
+        p.rt_priority = priority
+    if priority and chain:
+        print(f'bringup: SCHED_FIFO {priority} for {", ".join(p.name for p in chain)} '
+              '(ros.rt_priority; the recorder at normal priority)', flush=True)
+
+
 def lifecycle_args(args, name: str) -> list:
     """--lifecycle unconfigured: a managed node waits for a lifecycle manager."""
     unconfigured = getattr(args, 'lifecycle', 'active') == 'unconfigured'
@@ -382,6 +395,7 @@ def main(argv=None) -> int:
           f'{launch.namespace}, run directory {run_dir}', flush=True)
     procs = foxglove_process(cfg, args, run_dir, params, launch.ros_args)
     procs += node_processes(cfg, args, run_dir, params, launch.ros_args, launch.topics)
+    give_rt_priority(cfg, procs)
     if foxglove_view.applies(args, launch.ros_args):  # the live view on the recorder's stream
         procs[0].args += foxglove_view.composed_arguments(args)
     if args.standing:

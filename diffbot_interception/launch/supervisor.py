@@ -21,6 +21,7 @@ from pathlib import Path
 
 from diffbot_interception.contract import END_MARK, PARENT_ENV
 from diffbot_interception.launch.status_log import StatusLog
+from diffbot_interception.nodes.rt_sched import RT_VAR
 
 POLL = 0.05  # [s]
 GRACE = 1.2  # [s] for the nodes to stop; a crash ends bringup within 3 s
@@ -45,6 +46,7 @@ class NodeProcess:
     use_sim_time: bool
     proc: subprocess.Popen | None = None
     args: list = field(default_factory=list)  # the module's own arguments, before --ros-args
+    rt_priority: int = 0  # SCHED_FIFO priority of the process (nodes/rt_sched.py; 0: normal)
 
     @property
     def log_path(self) -> Path:
@@ -55,6 +57,8 @@ class NodeProcess:
                str(self.params), '-p', f'use_sim_time:={"true" if self.use_sim_time else "false"}',
                *self.extra]
         env = dict(env, **{PARENT_ENV: str(os.getpid())})
+        if self.rt_priority:
+            env[RT_VAR] = str(self.rt_priority)
         with open(self.log_path, 'wb') as log:
             self.proc = subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT, env=env,
                                          stdin=subprocess.DEVNULL, start_new_session=True)

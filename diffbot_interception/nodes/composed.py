@@ -41,6 +41,7 @@ from diffbot_interception.core.params import ConfigError
 from diffbot_interception.foxglove import inprocess as foxglove_view
 from diffbot_interception.nodes.lifeline import tie_to_supervisor
 from diffbot_interception.nodes.process import apply_discovery_defaults, make_executor
+from diffbot_interception.nodes.rt_sched import apply_from_env
 from diffbot_interception.nodes.side_spin import SideSpin
 
 SPIN_SLICE = 0.05  # [s] the loop looks at signals, a finished plant and stopped nodes this often
@@ -239,6 +240,7 @@ def main(argv=None) -> int:
               file=sys.stderr)
         return 2
     apply_discovery_defaults()
+    apply_from_env()  # bringup's ros.rt_priority, before rclpy starts its threads
     rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
     stop = {'signal': None, 'nodes': {}}
     for sig in (signal.SIGINT, signal.SIGTERM):

@@ -17,6 +17,7 @@ from rclpy.signals import SignalHandlerOptions
 from diffbot_interception.contract import ProgressWriter
 from diffbot_interception.core.params import ConfigError
 from diffbot_interception.nodes.lifeline import tie_to_supervisor
+from diffbot_interception.nodes.rt_sched import apply_from_env
 
 #: environment variable that picks the executor: 'events' (default) or 'single' (A/B runs)
 EXECUTOR_VAR = 'DIFFBOT_EXECUTOR'
@@ -64,6 +65,7 @@ def run_node(factory, argv=None) -> int:
     ``finished`` (then its ``exit_code``, if it has one); 2 on a configuration error.
     """
     apply_discovery_defaults()
+    apply_from_env()  # bringup's ros.rt_priority, before rclpy starts its threads
     rclpy.init(args=sys.argv if argv is None else argv,
                signal_handler_options=SignalHandlerOptions.NO)
     stop = {'signal': None}

@@ -19,6 +19,7 @@ import threading
 import rclpy.task
 
 from diffbot_interception.nodes.process import make_executor
+from diffbot_interception.nodes.rt_sched import leave_realtime
 
 SLICE = 0.05  # [s] the thread looks at its stop request this often (when idle)
 JOIN = 2.0  # [s] at most this long to wait for the thread to end
@@ -43,6 +44,7 @@ class SideSpin:
         self._thread.start()
 
     def _run(self) -> None:
+        leave_realtime()  # the recorder keeps normal scheduling (nodes/rt_sched.py)
         never = rclpy.task.Future()
         while not self._stop.is_set():
             try:
