@@ -32,7 +32,7 @@ from diffbot_interception.nodes.speed_limit import SpeedLimitInput
 from diffbot_interception.nodes.topics import DATA_QOS, LATCHED_QOS, WARN_PERIOD
 from diffbot_interception.nodes.tracking_input import TrackingInput
 from diffbot_interception.wire import cdr
-from diffbot_interception.wire.messages import plan_of
+from diffbot_interception.wire.messages import plan_of_cdr
 
 #: the controller's events counted for /diagnostics
 REJECTED, STALE, GUARDS, SATURATED, NONFINITE = EVENTS = (
@@ -56,7 +56,8 @@ class ControllerNode(ManagedNode):  # realtime: a lifecycle node (README "With N
         follower = self.cfg.controller.name in FOLLOWERS
         self.law = (FollowerInput if follower else TrackingInput)(self, self._on_sample)
         self.inputs = self.law.inputs
-        self.create_subscription(Float64MultiArray, 'reference_plan', self._on_plan, LATCHED_QOS)
+        self.create_subscription(Float64MultiArray, 'reference_plan', self._on_plan, LATCHED_QOS,
+                                 raw=True)  # CDR bytes: wire.messages.plan_of_cdr
         self.speed_limit = SpeedLimitInput(self)  # Nav2's speed filter, from the next sample
         self.steps = StepAnswers(self.stamped, 1 + self.cfg.ros.wait_for_subscribers)  # lockstep: by stamp
         self.prev = (0.0, 0.0)
@@ -78,8 +79,8 @@ class ControllerNode(ManagedNode):  # realtime: a lifecycle node (README "With N
                   for key in keys if d.delta(key)]
         return checks, {**{key: d.total(key) for key in keys}, **self.law.values()}
 
-    def _on_plan(self, msg: Float64MultiArray) -> None:
-        plan = plan_of(msg)
+    def _on_plan(self, msg: bytes) -> None:
+        plan = plan_of_cdr(msg)
         if plan is not None:
             self.law.on_plan(*plan)
 

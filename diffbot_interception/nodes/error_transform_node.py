@@ -29,7 +29,7 @@ from diffbot_interception.nodes.process import run_node
 from diffbot_interception.nodes.topics import DATA_QOS, LATCHED_QOS, WARN_PERIOD
 from diffbot_interception.nodes.viz import AimMarkers
 from diffbot_interception.wire import cdr
-from diffbot_interception.wire.messages import plan_of, pose_twist, stamp_ns
+from diffbot_interception.wire.messages import plan_of_cdr, pose_twist, stamp_ns
 
 
 class ErrorTransformNode(ManagedNode):  # realtime: a lifecycle node (README "With Nav2")
@@ -47,7 +47,8 @@ class ErrorTransformNode(ManagedNode):  # realtime: a lifecycle node (README "Wi
                           qos_overriding_options=qos_overrides())
         self.subscription(Odometry, 'reference', self._on_reference, qos,
                           qos_overriding_options=qos_overrides())
-        self.create_subscription(Float64MultiArray, 'reference_plan', self._on_plan, LATCHED_QOS)
+        self.create_subscription(Float64MultiArray, 'reference_plan', self._on_plan, LATCHED_QOS,
+                                 raw=True)  # CDR bytes: wire.messages.plan_of_cdr
         self.inputs = InputPolicy(self, ('odom', 'reference'), 'odom', self._on_sample,
                                   gates=self._gates())
         self.plan = PlanPrediction(self.sp, self.t0_ns, self.lockstep)  # no plan yet
@@ -78,8 +79,8 @@ class ErrorTransformNode(ManagedNode):  # realtime: a lifecycle node (README "Wi
         values['T_h [s]'] = self.sp[T_H]
         return checks, values
 
-    def _on_plan(self, msg: Float64MultiArray) -> None:
-        plan = plan_of(msg)
+    def _on_plan(self, msg: bytes) -> None:
+        plan = plan_of_cdr(msg)
         if plan is None:
             self.get_logger().warn('/reference_plan not in our layout: ignored',
                                    throttle_duration_sec=WARN_PERIOD)

@@ -28,7 +28,7 @@ from diffbot_interception.nodes.plant_topics import PlantTopics
 from diffbot_interception.nodes.process import run_node
 from diffbot_interception.nodes.start_gate import StartGate
 from diffbot_interception.nodes.topics import DATA_QOS, LATCHED_QOS, WARN_PERIOD
-from diffbot_interception.wire.messages import plan_of, stamp_ns, twist_of
+from diffbot_interception.wire.messages import plan_of_cdr, stamp_ns, twist_of
 
 PROGRESS_NS = NS_PER_S  # log the scenario time every simulated second
 #: the plant's events counted for /diagnostics
@@ -54,7 +54,8 @@ class PlantNode(ConfiguredNode):
         self.tf = self.topics.tf  # None without tf2_msgs
         cmd_type = TwistStamped if c.ros.cmd_vel_stamped else Twist
         self.subscription(cmd_type, 'cmd_vel', self._on_cmd, DATA_QOS)
-        self.create_subscription(Float64MultiArray, 'reference_plan', self._on_plan, LATCHED_QOS)
+        self.create_subscription(Float64MultiArray, 'reference_plan', self._on_plan, LATCHED_QOS,
+                                 raw=True)  # CDR bytes: wire.messages.plan_of_cdr
         if self.lockstep:
             self.sent_ns, self.started = -1, False
             self.start_gate = StartGate(self, self.tf is not None)
@@ -104,8 +105,8 @@ class PlantNode(ConfiguredNode):
             return
         self._integrate(v, w, self.robot.timing.n_sub)
 
-    def _on_plan(self, msg) -> None:
-        plan = plan_of(msg)
+    def _on_plan(self, msg: bytes) -> None:
+        plan = plan_of_cdr(msg)
         if plan is not None:
             self.robot.set_plan(*plan)
 

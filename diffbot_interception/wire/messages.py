@@ -120,6 +120,36 @@ def plan_of(msg):
     return data[2:].copy(), int(data[0]) * NS_PER_S + int(data[1])
 
 
+def plan_of_cdr(data: bytes):
+    """:func:`plan_of` of a /reference_plan's CDR bytes (a raw subscription): the float64s
+    are read in place with numpy instead of through rclpy's message, whose 1.1 M Python
+    floats for a navigator's 100,000-pose plan held the GIL 5-8 ms in each node.  Either
+    byte order; None if the layout is not ours or the bytes are short or not finite."""
+    import struct
+
+    import numpy as np
+    if len(data) < 8 or data[1] not in (0, 1):
+        return None
+    end = '<' if data[1] == 1 else '>'
+    try:
+        pos = 4  # after the encapsulation header; CDR aligns from here
+        (ndim,) = struct.unpack_from(end + 'I', data, pos)
+        (n_label,) = struct.unpack_from(end + 'I', data, pos + 4)
+        label, pos = data[pos + 8:pos + 8 + max(n_label - 1, 0)], pos + 8 + n_label
+        pos += -(pos - 4) % 4
+        (count,) = struct.unpack_from(end + 'I', data, pos + 12)  # after size, stride, offset
+        pos += 16
+        pos += -(pos - 4) % 8
+    except struct.error:
+        return None
+    if ndim != 1 or label != PLAN_LABEL.encode() or count < 3 or len(data) < pos + 8 * count:
+        return None
+    values = np.frombuffer(data, dtype=end + 'f8', count=count, offset=pos)
+    if not np.isfinite(values).all():
+        return None
+    return values[2:].astype(np.float64), int(values[0]) * NS_PER_S + int(values[1])
+
+
 def path_points(msg):
     """The poses of a nav_msgs/Path as waypoints (n, 2) [m] (x, y; headings are not used:
     the reference's heading is the tangent of the curve through them)."""

@@ -164,6 +164,41 @@ def test_plan_bytes_are_the_message_fill_plan_fills():
     assert plan_of(deserialize_message(plan_bytes(np.zeros(0), 7), Float64MultiArray)) is None
 
 
+def test_plan_of_cdr_reads_what_rclpy_reads_and_refuses_what_plan_of_refuses():
+    """The nodes read /reference_plan raw (wire.messages.plan_of_cdr): the same (tp, epoch)
+    as plan_of on rclpy's message, from our numpy bytes and from rclpy's own serialization
+    (labels of every length, so every padding); None for another publisher's array, a
+    second dimension, non-finite values, an empty plan and truncated bytes."""
+    from rclpy.serialization import serialize_message
+    from std_msgs.msg import Float64MultiArray, MultiArrayDimension
+
+    from diffbot_interception.wire.messages import fill_plan, plan_bytes, plan_of, plan_of_cdr
+    epoch = 1_797_000_123_456_789_012
+    for tp in (build_reference(path_cfg(), lemniscate(2.0, 300)).tp, np.arange(5.0)):
+        msg = Float64MultiArray()
+        fill_plan(msg, tp, epoch)
+        want_tp, want_epoch = plan_of(msg)
+        for data in (plan_bytes(tp, epoch), serialize_message(msg)):
+            got_tp, got_epoch = plan_of_cdr(data)
+            assert got_epoch == want_epoch == epoch and got_tp.tobytes() == want_tp.tobytes()
+            assert got_tp.flags.writeable and got_tp.dtype == np.float64
+            for cut in (3, 12, len(data) // 2, len(data) - 1):
+                assert plan_of_cdr(data[:cut]) is None
+    for label in ('', 'x', 'xy', 'xyz', 'not_the_plan'):  # another publisher's array
+        other = Float64MultiArray()
+        other.layout.dim = [MultiArrayDimension(label=label, size=5, stride=5)]
+        other.data = [1.0, 2.0, 3.0, 4.0, 5.0]
+        assert plan_of_cdr(serialize_message(other)) is None
+    two = Float64MultiArray()
+    fill_plan(two, np.arange(5.0), epoch)
+    two.layout.dim = list(two.layout.dim) + [MultiArrayDimension(label='b', size=1, stride=1)]
+    assert plan_of_cdr(serialize_message(two)) is None
+    bad = Float64MultiArray()
+    fill_plan(bad, np.array([0.0, math.nan, 1.0]), epoch)
+    assert plan_of(bad) is None and plan_of_cdr(serialize_message(bad)) is None
+    assert plan_of_cdr(plan_bytes(np.zeros(0), 7)) is None and plan_of_cdr(b'') is None
+
+
 def test_aim_radius_blends_continuously_into_the_reference_heading():
     th_r, x_r, y_r = 0.4, 1.0, 2.0
     for code in (1, 2):  # line of sight (aims at the reference), interception (virtual reference)
