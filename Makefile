@@ -37,12 +37,12 @@ run: $(STAMP)
 lint: $(STAMP)
 	$(BIN)/ruff check .
 
-# the suite in two passes: everything but the timing-sensitive graph files on both cores,
-# then those files alone, one after another (under a second worker's load their periods,
-# latencies and stop times failed; see test/conftest.py SERIAL)
+# the suite in two passes at the same time (diffbot_interception/testing/passes.py): the
+# timing-sensitive graph files (test/conftest.py SERIAL) one after another at normal priority,
+# everything else on $(JOBS) workers beside them at nice 10, on the CPU time the first leaves
+# (at one priority the serial files' periods, latencies and stop times failed)
 test: lint
-	$(BIN)/python -m pytest -q $(XDIST) --durations=15 -m "not serial" test
-	$(BIN)/python -m pytest -q --durations=15 -m serial test
+	$(BIN)/python -m diffbot_interception.testing.passes --jobs $(JOBS)
 
 check: lint
 	$(BIN)/python -m pytest -q $(XDIST) --durations=10 test/unit

@@ -51,7 +51,8 @@ COMMANDS = readme_commands()
 #: make target -> (words its recipe must hold, whether the test runs the recipe)
 MAKE_TARGETS = {
     'run': (('bringup',), True),  # "the paper scenario as a ROS graph (bringup)"
-    'test': (('-m', 'pytest', 'test'), False),  # "the test suite"; not from within it
+    # "the test suite" (both pytest passes: testing/passes.py); not from within it
+    'test': (('-m', 'diffbot_interception.testing.passes'), False),
     'check': (('-m', 'pytest', 'test/unit'), False),  # "the fast tier"; not from within it
     'bench': (('benchmarks/run_all.py',), False),  # "runs the benchmarks (writes bench.json)"
     'soak': (('benchmarks/soak.py',), False),  # "the 10-minute lockstep soak"
