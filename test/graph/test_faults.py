@@ -175,8 +175,7 @@ def test_no_plant_real_driver_closes_the_loop_and_survives_odometry_loss(tmp_pat
     out = tmp_path / 'run'
     with Listener(domain) as lis:
         driver = StandInDriver(lis)
-        with start_bringup(out, '--no-plant', '--duration', '9', '--startup-delay', '3',
-                           '--strategy', 'reference',
+        with start_bringup(out, '--no-plant', '--duration', '9', '--strategy', 'reference',
                            '--set', 'scenario.dt_control=0.01', domain=domain) as proc:
             while not (out / 'params.yaml').exists():
                 lis.spin_for(0.1)

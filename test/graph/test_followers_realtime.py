@@ -30,8 +30,7 @@ pytestmark = pytest.mark.timeout(180)
 def test_rpp_follows_the_circle_in_realtime_within_the_limits(tmp_path):
     out = tmp_path / 'run'
     proc = run_bringup(out, '--mode', 'realtime', '--processes', '--no-figures', '--controller', 'rpp',
-                       '--duration', 4.0, '--startup-delay', 3,
-                       *_sets({**CIRCLE, **LIMITS, 'scenario.dt_control': 0.01}))
+                       '--duration', 4.0, *_sets({**CIRCLE, **LIMITS, 'scenario.dt_control': 0.01}))
     assert proc.returncode == 0, proc.stderr + proc.stdout
     stamps, odom = odom_states(out / 'bag')
     assert len(stamps) > 300, f'{len(stamps)} /odom recorded in 4 s at 100 Hz'

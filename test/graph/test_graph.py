@@ -31,8 +31,7 @@ def test_realtime_graph_converges(tmp_path):
     """Wall-clock timers everywhere; FOSMC with the paper's gains needs a fast loop (at
     100 Hz it chatters even offline), so this runs the controller at 200 Hz."""
     out = tmp_path / 'rt'
-    proc = run_bringup(out, '--mode', 'realtime', '--duration', '3', '--startup-delay', '3',
-                       '--strategy', 'reference',
+    proc = run_bringup(out, '--mode', 'realtime', '--duration', '3', '--strategy', 'reference',
                        '--set', 'scenario.dt_control=0.005',
                        'perturbation.enabled=false')
     assert proc.returncode == 0, proc.stderr + proc.stdout
