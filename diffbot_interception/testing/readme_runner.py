@@ -128,6 +128,16 @@ class Workspace:
         if bag is not None and parsed is not None:
             self.bags.setdefault('excite' if parsed.excite else 'run', bag)
 
+    def given(self, cmd: Command, args, run_dir: Path, stdout: str) -> None:
+        """Take a bringup run made elsewhere (``run_dir``, its ``stdout``) as README command
+        ``cmd``'s (``args``, run as written but for --out): its bag for later commands."""
+        bag = run_dir / 'bag'
+        assert (bag / 'metadata.yaml').exists() and '/odom' in recorded_topics(bag), \
+            f'{cmd.id}: no bag with /odom in {run_dir}\n{stdout[-3000:]}'
+        parsed = parse('bringup', list(args), cmd)
+        self.bags.setdefault('excite' if parsed.excite else 'run', bag)
+        self.aliases[short.option(list(args), '--out')] = run_dir
+
     def _bringup(self, key: str, *args) -> Path:
         """The bag ``key`` ('run' or 'excite'); bringup ``args`` runs first if none yet."""
         if key not in self.bags:

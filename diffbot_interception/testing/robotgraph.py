@@ -24,6 +24,13 @@ def busy(lis) -> bool:
                for name, _ in lis.node.get_topic_names_and_types())
 
 
+#: the README's excitation (step 1 of "On your robot"), the arguments after ``bringup``: run
+#: once per test session by test/graph/conftest.py's ``excitation`` (test_identify_graph.py
+#: fits it; test_readme_commands.py takes it as that README line's run)
+README_EXCITE = ('--no-plant', '--excite', '--v-max', '0.5', '--w-max', '1.5', '--duration', '20',
+                 '--out', 'runs/excite')
+
+
 def quiet_domain() -> int:
     """A ROS domain on which nothing publishes: the stand-in's /odom must be the only one
     (a graph left running by someone else on the same domain would be recorded).  The

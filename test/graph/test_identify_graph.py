@@ -25,6 +25,7 @@ from diffbot_interception.core.params import load_config
 from diffbot_interception.identification.profile import read_identified
 from diffbot_interception.testing import standin
 from diffbot_interception.testing.robotgraph import (
+    README_EXCITE,
     decoded,
     diffbot,
     path_error_after,
@@ -41,19 +42,13 @@ PNG_MAGIC = b'\x89PNG\r\n\x1a\n'
 
 
 @pytest.fixture(scope='module')
-def excited(tmp_path_factory):
-    """The run directory and bringup's output of one excitation of the stand-in."""
-    root = tmp_path_factory.mktemp('excite')
-    domain = quiet_domain()
-    driver = start_standin(root, domain, '--seed', '3')
-    try:
-        proc = run_bringup(root / 'run', '--no-plant', '--excite', '--duration', str(DURATION),
-                           '--v-max', str(V_MAX), '--w-max', str(W_MAX), domain=domain,
-                           timeout=120)
-    finally:
-        stop(*driver)
-    assert proc.returncode == 0, proc.stdout + proc.stderr
-    return root / 'run', proc.stdout
+def excited(excitation):
+    """The run directory and bringup's output of one excitation of the stand-in: the
+    README's command (test/graph/conftest.py), whose values are this file's constants."""
+    args = README_EXCITE
+    assert (float(args[args.index('--duration') + 1]), float(args[args.index('--v-max') + 1]),
+            float(args[args.index('--w-max') + 1])) == (DURATION, V_MAX, W_MAX)
+    return excitation
 
 
 def test_bringup_excite_records_the_bag_and_says_what_next(excited):

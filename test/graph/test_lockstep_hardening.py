@@ -1,6 +1,6 @@
-"""Reliability of bringup and the lockstep graph (issue 16 items 1-4): stalls, a reused
-run directory, the shutdown budget (re-sent steps: test_lockstep_resend.py, which times
-nothing).
+"""Reliability of bringup and the lockstep graph (issue 16 items 1-4): stalls and the
+shutdown budget (re-sent steps: test_lockstep_resend.py, a reused run directory:
+test_run_dir.py, which time nothing).
 
 Real bringup processes over Fast DDS; bags read back with mcap_ros2.  In the serial group
 (test/conftest.py SERIAL): the stall and stop figures are seconds of wall time.
@@ -27,7 +27,6 @@ from diffbot_interception.testing.rosgraph import (
     graph_env,
     next_domain,
     node_pids,
-    run_bringup,
     start_bringup,
     wait_for_logs,
 )
@@ -63,26 +62,6 @@ def test_a_stalled_node_ends_the_run_naming_it(tmp_path):
     assert 'stopped' in err
     assert 2.0 <= took < 2.0 + 6.0, took
     assert gone(children.values(), timeout=1.0), 'a process outlived bringup'
-
-
-def test_a_run_directory_that_holds_a_run_is_refused(tmp_path):
-    out = tmp_path / 'run'
-    first = run_bringup(out, '--duration', '0.05', '--no-record', timeout=120)
-    assert first.returncode == 0, first.stderr
-    before = {p.name: p.stat().st_mtime_ns for p in (out / 'logs').iterdir()}
-    params = (out / 'params.yaml').read_text()
-    t0 = time.monotonic()
-    again = run_bringup(out, '--duration', '0.05', timeout=120)
-    assert again.returncode == 2 and time.monotonic() - t0 < 20
-    lines = again.stderr.strip().splitlines()
-    assert len(lines) == 1 and '--out' in lines[0] and '--overwrite' in lines[0], again.stderr
-    assert {p.name: p.stat().st_mtime_ns for p in (out / 'logs').iterdir()} == before
-    assert (out / 'params.yaml').read_text() == params and not (out / 'bag').exists()
-    third = run_bringup(out, '--duration', '0.05', '--overwrite', timeout=120)
-    assert third.returncode == 0, third.stderr
-    assert (out / 'bag' / 'metadata.yaml').exists()
-    log = out / 'logs' / 'composed.log'  # the default for a simulation: one process
-    assert log.stat().st_mtime_ns > before['composed.log'] and 'bag closed' in log.read_text()
 
 
 def _burners(n):

@@ -45,6 +45,7 @@ from diffbot_interception.testing.readme_commands import (
     wall_time,
 )
 from diffbot_interception.testing.readme_runner import Workspace, names_exist, parse, run_ours
+from diffbot_interception.testing.robotgraph import README_EXCITE
 
 pytestmark = pytest.mark.timeout(150)
 COMMANDS = readme_commands()
@@ -184,6 +185,14 @@ def test_inline_command_names_what_exists(cmd):
 
 
 @pytest.mark.parametrize('cmd', by_class('ours', inline=False, wall=True))
-def test_command_runs(cmd, ws):
+def test_command_runs(cmd, ws, request):
     _, exe, args = classify(cmd.argv)
+    if exe == 'bringup' and tuple(args) == README_EXCITE:  # as written, full length: the
+        ws.given(cmd, args, *request.getfixturevalue('excitation'))  # session's (test/graph/conftest.py)
+        return
     run_ours(cmd, exe, args, ws)
+
+
+def test_the_readme_excitation_is_the_shared_one():
+    """The session's excitation (test_identify_graph's too) is the README's command."""
+    assert any(classify(c.argv)[1:] == ('bringup', README_EXCITE) for c in COMMANDS)

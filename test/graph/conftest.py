@@ -1,0 +1,29 @@
+"""Fixtures shared by graph files: the README's excitation of the stand-in driver.
+
+``excitation`` runs README "On your robot" step 1 (:data:`README_EXCITE`, the bringup
+command as written, ``--out`` in a temporary directory) once per session against the
+stand-in driver (testing/standin.py, ``--seed 3``) in a quiet ROS domain.  Its users,
+test_identify_graph.py (the bag, identify, tune, deploy) and test_readme_commands.py (the
+README line runs and leaves its bag), are both in conftest's SERIAL group, so under xdist
+they share one worker and so one excitation; the fixture keeps no process across tests.
+"""
+import pytest
+
+from diffbot_interception.testing.robotgraph import README_EXCITE, quiet_domain, start_standin, stop
+from diffbot_interception.testing.rosgraph import run_bringup
+
+
+@pytest.fixture(scope='session')
+def excitation(tmp_path_factory):
+    """(run directory, bringup's stdout) of :data:`README_EXCITE` against the stand-in."""
+    root = tmp_path_factory.mktemp('excite')
+    domain = quiet_domain()
+    driver = start_standin(root, domain, '--seed', '3')
+    args = list(README_EXCITE)
+    del args[args.index('--out'):args.index('--out') + 2]  # run_bringup gives its own
+    try:
+        proc = run_bringup(root / 'run', *args, domain=domain, timeout=120)
+    finally:
+        stop(*driver)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    return root / 'run', proc.stdout
