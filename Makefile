@@ -37,12 +37,15 @@ run: $(STAMP)
 lint: $(STAMP)
 	$(BIN)/ruff check .
 
-# the suite in two passes at the same time (diffbot_interception/testing/passes.py): the
-# timing-sensitive graph files (test/conftest.py SERIAL) one after another at normal priority,
-# everything else on $(JOBS) workers beside them at nice 10, on the CPU time the first leaves
-# (at one priority the serial files' periods, latencies and stop times failed)
+# the suite in two passes (diffbot_interception/testing/passes.py): everything but the
+# timing-sensitive graph files (test/conftest.py SERIAL) on $(JOBS) workers, and those files one
+# after another.  PASSES=one-after-another (the default): the serial files alone after the rest
+# (under a second worker's load their periods, latencies and stop times failed).
+# PASSES=together: both at once, the rest at nice 10 on the CPU the serial pass leaves; not
+# yet the default: no quiet machine here to show that the serial files pass beside it (README)
+PASSES ?= one-after-another
 test: lint
-	$(BIN)/python -m diffbot_interception.testing.passes --jobs $(JOBS)
+	$(BIN)/python -m diffbot_interception.testing.passes --jobs $(JOBS) --passes $(PASSES)
 
 check: lint
 	$(BIN)/python -m pytest -q $(XDIST) --durations=10 test/unit

@@ -15,8 +15,11 @@ terminal as it goes; the serial pass writes ``serial.log`` (path printed at the 
 is printed whole when it ends.  Each pass's wall time is printed with the load average
 beside it; the exit status is non-zero if either pass failed.
 
-Usage: ``python -m diffbot_interception.testing.passes [--jobs N] [--nice N] [-- pytest args]``
-(the pytest arguments go to both passes, e.g. ``-x``).
+Usage: ``python -m diffbot_interception.testing.passes [--jobs N] [--nice N] [--passes
+together|one-after-another] [-- pytest args]`` (the pytest arguments go to both passes, e.g.
+``-x``).  ``one-after-another`` is the suite as it ran before (the parallel pass, then the
+serial one alone); ``make test`` takes it from ``PASSES`` (see the Makefile for which is the
+default and why).
 """
 from __future__ import annotations
 
@@ -63,10 +66,26 @@ def _wait(procs: dict, t0: float) -> tuple:
     return ended, codes
 
 
-def run(jobs: int = 2, nice: int = NICE, extra=(), log_dir: Path | None = None) -> int:
-    """Both passes at once (module docstring); the exit status (0: both passed)."""
+def one_after_another(cmds: dict) -> int:
+    """The parallel pass, then the serial one (each at normal priority); the exit status."""
+    codes, t0 = {}, time.monotonic()
+    for name in ('parallel', 'serial'):
+        start = time.monotonic()
+        codes[name] = subprocess.call(cmds[name])
+        print(f'== {name} pass: exit {codes[name]} in {(time.monotonic() - start) / 60:.1f} min '
+              f'(load average {_load()})', flush=True)
+    print(f'both passes: {(time.monotonic() - t0) / 60:.1f} min wall (load average {_load()})')
+    return 0 if all(c == 0 for c in codes.values()) else 1
+
+
+def run(jobs: int = 2, nice: int = NICE, extra=(), log_dir: Path | None = None,
+        together: bool = True) -> int:
+    """Both passes at once (module docstring), or ``together=False`` one after the other;
+    the exit status (0: both passed)."""
     took = warm()
     print(f'numba kernels ready in {took:.1f} s (load average {_load()})', flush=True)
+    if not together:
+        return one_after_another(commands(jobs, list(extra)))
     log_dir = Path(log_dir or tempfile.mkdtemp(prefix='diffbot-test-'))
     cmds, t0 = commands(jobs, list(extra)), time.monotonic()
     serial_log = log_dir / 'serial.log'
@@ -99,8 +118,11 @@ def main(argv=None) -> int:
     p.add_argument('--nice', type=int, default=NICE, choices=range(0, 20), metavar='0..19',
                    help=f'niceness of the parallel pass (default {NICE})')
     p.add_argument('--log-dir', type=Path, default=None, help='where serial.log goes')
+    p.add_argument('--passes', choices=('together', 'one-after-another'), default='together',
+                   help='both passes at once (the default), or the parallel pass and then the '
+                        'serial one alone, at normal priority')
     args = p.parse_args(argv)
-    return run(args.jobs, args.nice, extra, args.log_dir)
+    return run(args.jobs, args.nice, extra, args.log_dir, args.passes == 'together')
 
 
 if __name__ == '__main__':

@@ -29,3 +29,13 @@ def test_bad_options_are_refused(capsys):
     with pytest.raises(SystemExit) as exc:
         passes.main(['--nice', '25'])
     assert exc.value.code == 2 and '--nice' in capsys.readouterr().err
+
+
+def test_one_after_another_runs_the_parallel_pass_first_and_reports_both(monkeypatch, capsys):
+    ran = []
+    monkeypatch.setattr(passes.subprocess, 'call', lambda argv: ran.append(argv) or len(ran) - 1)
+    code = passes.one_after_another({'serial': ['s'], 'parallel': ['p']})
+    assert ran == [['p'], ['s']] and code == 1  # the serial pass "failed" (exit 1)
+    out = capsys.readouterr().out
+    assert '== parallel pass: exit 0' in out and '== serial pass: exit 1' in out
+    assert 'load average' in out
