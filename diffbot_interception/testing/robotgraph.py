@@ -29,6 +29,9 @@ def busy(lis) -> bool:
 #: fits it; test_readme_commands.py takes it as that README line's run)
 README_EXCITE = ('--no-plant', '--excite', '--v-max', '0.5', '--w-max', '1.5', '--duration', '20',
                  '--out', 'runs/excite')
+#: step 2, ``diffbot identify`` of that excitation's bag (the arguments after ``diffbot``):
+#: run once per session on it (test/graph/conftest.py ``identification``)
+README_IDENTIFY = ('identify', 'runs/excite/bag', '--out', 'robot.yaml', '--cmd-timeout', '0.5')
 
 
 def quiet_domain() -> int:

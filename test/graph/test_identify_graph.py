@@ -26,6 +26,7 @@ from diffbot_interception.identification.profile import read_identified
 from diffbot_interception.testing import standin
 from diffbot_interception.testing.robotgraph import (
     README_EXCITE,
+    README_IDENTIFY,
     decoded,
     diffbot,
     path_error_after,
@@ -73,13 +74,15 @@ def test_bringup_excite_records_the_bag_and_says_what_next(excited):
 
 
 @pytest.fixture(scope='module')
-def identified(excited):
+def identified(excited, identification):
     """(CompletedProcess, wall time [s], robot.yaml) of ``diffbot identify`` on the bag."""
     run_dir, _ = excited
-    proc, wall = diffbot('identify', run_dir / 'bag', '--out', run_dir / 'robot.yaml',
-                         '--cmd-timeout', standin.TIMEOUT)
+    args = README_IDENTIFY  # the README's command (test/graph/conftest.py), as this file asks
+    assert float(args[args.index('--cmd-timeout') + 1]) == standin.TIMEOUT
+    proc, wall, robot = identification
+    assert robot == run_dir / 'robot.yaml'
     print(f'\ndiffbot identify on a {DURATION:g} s bag: {wall:.1f} s wall (subprocess)')
-    return proc, wall, run_dir / 'robot.yaml'
+    return proc, wall, robot
 
 
 def test_identify_fits_the_standin(excited, identified):

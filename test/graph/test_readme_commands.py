@@ -45,7 +45,7 @@ from diffbot_interception.testing.readme_commands import (
     wall_time,
 )
 from diffbot_interception.testing.readme_runner import Workspace, names_exist, parse, run_ours
-from diffbot_interception.testing.robotgraph import README_EXCITE
+from diffbot_interception.testing.robotgraph import README_EXCITE, README_IDENTIFY
 
 pytestmark = pytest.mark.timeout(150)
 COMMANDS = readme_commands()
@@ -190,9 +190,17 @@ def test_command_runs(cmd, ws, request):
     if exe == 'bringup' and tuple(args) == README_EXCITE:  # as written, full length: the
         ws.given(cmd, args, *request.getfixturevalue('excitation'))  # session's (test/graph/conftest.py)
         return
+    if exe == 'diffbot' and tuple(args) == README_IDENTIFY and 'excite' in ws.bags and \
+            ws.bags['excite'] == request.getfixturevalue('excitation')[0] / 'bag':  # of that bag
+        proc, _, robot = request.getfixturevalue('identification')
+        assert proc.returncode == 0 and robot.exists(), f'{cmd.id}\n{proc.stdout}{proc.stderr}'
+        ws.aliases['robot.yaml'] = robot
+        return
     run_ours(cmd, exe, args, ws)
 
 
 def test_the_readme_excitation_is_the_shared_one():
-    """The session's excitation (test_identify_graph's too) is the README's command."""
+    """The session's excitation and identification (test_identify_graph's too) are the
+    README's commands."""
     assert any(classify(c.argv)[1:] == ('bringup', README_EXCITE) for c in COMMANDS)
+    assert any(classify(c.argv)[1:] == ('diffbot', README_IDENTIFY) for c in COMMANDS)
