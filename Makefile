@@ -37,12 +37,15 @@ run: $(STAMP)
 lint: $(STAMP)
 	$(BIN)/ruff check .
 
-# the suite in two passes: everything but the timing-sensitive graph files on both cores,
-# then those files alone, one after another (under a second worker's load their periods,
-# latencies and stop times failed; see test/conftest.py SERIAL)
+# the suite in two passes (diffbot_interception/testing/passes.py): everything but the
+# timing-sensitive graph files (test/conftest.py SERIAL) on $(JOBS) workers, and those files one
+# after another.  PASSES=one-after-another (the default): the serial files alone after the rest
+# (under a second worker's load their periods, latencies and stop times failed).
+# PASSES=together: both at once, the rest at nice 10 on the CPU the serial pass leaves; not
+# yet the default: no quiet machine here to show that the serial files pass beside it (README)
+PASSES ?= one-after-another
 test: lint
-	$(BIN)/python -m pytest -q $(XDIST) --durations=15 -m "not serial" test
-	$(BIN)/python -m pytest -q --durations=15 -m serial test
+	$(BIN)/python -m diffbot_interception.testing.passes --jobs $(JOBS) --passes $(PASSES)
 
 check: lint
 	$(BIN)/python -m pytest -q $(XDIST) --durations=10 test/unit

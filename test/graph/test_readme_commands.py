@@ -45,13 +45,15 @@ from diffbot_interception.testing.readme_commands import (
     wall_time,
 )
 from diffbot_interception.testing.readme_runner import Workspace, names_exist, parse, run_ours
+from diffbot_interception.testing.robotgraph import README_EXCITE, README_IDENTIFY
 
 pytestmark = pytest.mark.timeout(150)
 COMMANDS = readme_commands()
 #: make target -> (words its recipe must hold, whether the test runs the recipe)
 MAKE_TARGETS = {
     'run': (('bringup',), True),  # "the paper scenario as a ROS graph (bringup)"
-    'test': (('-m', 'pytest', 'test'), False),  # "the test suite"; not from within it
+    # "the test suite" (both pytest passes: testing/passes.py); not from within it
+    'test': (('-m', 'diffbot_interception.testing.passes'), False),
     'check': (('-m', 'pytest', 'test/unit'), False),  # "the fast tier"; not from within it
     'bench': (('benchmarks/run_all.py',), False),  # "runs the benchmarks (writes bench.json)"
     'soak': (('benchmarks/soak.py',), False),  # "the 10-minute lockstep soak"
@@ -183,6 +185,22 @@ def test_inline_command_names_what_exists(cmd):
 
 
 @pytest.mark.parametrize('cmd', by_class('ours', inline=False, wall=True))
-def test_command_runs(cmd, ws):
+def test_command_runs(cmd, ws, request):
     _, exe, args = classify(cmd.argv)
+    if exe == 'bringup' and tuple(args) == README_EXCITE:  # as written, full length: the
+        ws.given(cmd, args, *request.getfixturevalue('excitation'))  # session's (test/graph/conftest.py)
+        return
+    if exe == 'diffbot' and tuple(args) == README_IDENTIFY and 'excite' in ws.bags and \
+            ws.bags['excite'] == request.getfixturevalue('excitation')[0] / 'bag':  # of that bag
+        proc, _, robot = request.getfixturevalue('identification')
+        assert proc.returncode == 0 and robot.exists(), f'{cmd.id}\n{proc.stdout}{proc.stderr}'
+        ws.aliases['robot.yaml'] = robot
+        return
     run_ours(cmd, exe, args, ws)
+
+
+def test_the_readme_excitation_is_the_shared_one():
+    """The session's excitation and identification (test_identify_graph's too) are the
+    README's commands."""
+    assert any(classify(c.argv)[1:] == ('bringup', README_EXCITE) for c in COMMANDS)
+    assert any(classify(c.argv)[1:] == ('diffbot', README_IDENTIFY) for c in COMMANDS)
