@@ -22,6 +22,8 @@ matplotlib.use('Agg')
 import numpy as np  # noqa: E402
 from matplotlib.figure import Figure  # noqa: E402  (after the backend is chosen)
 
+from diffbot_interception.plot_jobs import save_figures  # noqa: E402
+
 DPI = 110
 ZOOM = (0.0, 1.5)  # [s] time window of Figure 8 and of the right column of Figure 9
 CLIP_PERCENTILE = 0.5  # [%] trimmed at each end to choose the y-range of commands/torques
@@ -285,7 +287,7 @@ def _fig_signals(runs, arrays, names, units, what, window, title):
 
 
 def write_figures(runs: Sequence[RunSeries], out_dir, perturb_window=None, title: str = '',
-                  eps_c: Optional[float] = None) -> list[Path]:
+                  eps_c: Optional[float] = None, jobs: int = 1) -> list[Path]:
     """Write the paper-style figures of ``runs`` as PNG files into ``out_dir``.
 
     Parameters
@@ -300,6 +302,9 @@ def write_figures(runs: Sequence[RunSeries], out_dir, perturb_window=None, title
         Appended to every figure's title (e.g. the scenario).
     eps_c : float, optional
         Convergence band [m, rad] drawn in the posture-error figures.
+    jobs : int
+        2 or more: a forked process draws every second figure meanwhile
+        (:func:`diffbot_interception.plot_jobs.save_figures`; the same files).
 
     Returns
     -------
@@ -324,10 +329,4 @@ def write_figures(runs: Sequence[RunSeries], out_dir, perturb_window=None, title
         makers['fig_torques.png'] = lambda: _fig_signals(
             runs, [r.torque for r in runs], (r'$\tau_R$', r'$\tau_L$'), ('N m', 'N m'),
             'Wheel torques', w, title)
-    paths = []
-    for name, make in makers.items():
-        fig = make()
-        fig.savefig(out / name, dpi=DPI)
-        fig.clear()
-        paths.append(out / name)
-    return paths
+    return save_figures(makers, out, DPI, jobs)

@@ -32,11 +32,11 @@ from diffbot_interception.core.params import (
     read_params,
     ros_settings,
 )
-from diffbot_interception.core.paths.timed import PathError
+from diffbot_interception.core.paths.waypoints import PathError  # not .timed: no numba before the graph starts
 from diffbot_interception.core.spec import CONTROLLERS, STRATEGIES
 from diffbot_interception.foxglove import inprocess as foxglove_view
 from diffbot_interception.launch import excite as excite
-from diffbot_interception.launch import standing
+from diffbot_interception.launch import report_warm, standing
 from diffbot_interception.launch.rosenv import (
     RANGES,
     normalise_namespace,
@@ -387,7 +387,9 @@ def main(argv=None) -> int:
     if args.standing:
         procs.append(standing.follow_path_process(
             launch.ros_args + lifecycle_args(args, 'follow_path'), params, run_dir))
+    warm = report_warm.start(args)  # the report's imports while the graph runs (issue 25)
     status = supervise(cfg, args, procs, env)
+    report_warm.wait(warm)
     _report_stop(status.stop_times)
     if status.failed:
         print(f'bringup: {status.message}', file=sys.stderr)

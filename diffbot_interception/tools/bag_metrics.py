@@ -58,26 +58,36 @@ def read_series(bag, topics=None) -> dict:
     """
     names = {t: (topics or {}).get(t, t) for t in TOPICS + PLAN_TOPICS}
     ours = {actual: t for t, actual in names.items()}
-    rows = {t: {} for t in TOPICS}
-    paths, plans = [], []
-    for item in iter_decoded(bag, list(ours)):
-        topic, msg = ours[item.topic], item.msg
-        if topic == '/reference_path':
-            if msg.poses:
-                paths.append((stamp_ns(msg.poses[0].header.stamp), path_points(msg)))
-            continue
-        if topic == '/reference_plan':
-            plan = plan_of(msg)
-            if plan is not None:
-                plans.append(plan)
-            continue
-        t_ns, values = _row(topic, msg, item.log_time_ns)
-        rows[topic].setdefault(t_ns, values)
-    out = {'paths': paths, 'plans': plans}
-    for topic, by_stamp in rows.items():
+    taken = {t: [] for t in TOPICS + PLAN_TOPICS}  # (log time [ns], what the message gave)
+    for item in iter_decoded(bag, list(ours), log_time_order=False):
+        topic = ours[item.topic]
+        taken[topic].append((item.log_time_ns, _taken(topic, item.msg, item.log_time_ns)))
+    for items in taken.values():  # each topic in log-time order (ties: file order), stable
+        items.sort(key=lambda item: item[0])
+    out = {'paths': [p for _, p in taken['/reference_path'] if p is not None],
+           'plans': [p for _, p in taken['/reference_plan'] if p is not None]}
+    for topic in TOPICS:
+        by_stamp = {}
+        for _, (t_ns, values) in taken[topic]:
+            by_stamp.setdefault(t_ns, values)
         stamps = np.array(sorted(by_stamp), dtype=np.int64)
         out[topic] = (stamps, np.array([by_stamp[s] for s in stamps], dtype=float))
     return out
+
+
+def _taken(topic, msg, log_ns):
+    """What :func:`read_series` keeps of one message: (valid from [ns], xy) of a path with
+    poses, the plan of a plan message (None: none), else the :func:`_row`.
+
+    The bag is read in file order and each topic put in log-time order after (what a
+    log-time-order read gives each topic): merging the topics in log-time order (mcap's
+    heap, in Python) cost a quarter of the read.
+    """
+    if topic == '/reference_path':
+        return (stamp_ns(msg.poses[0].header.stamp), path_points(msg)) if msg.poses else None
+    if topic == '/reference_plan':
+        return plan_of(msg)
+    return _row(topic, msg, log_ns)
 
 
 def _hold(stamps, values, at, width):
@@ -202,6 +212,6 @@ def report_bag(bag, cfg, out_dir, source='report', figures=True, topics=None) ->
         series = RunSeries(label, a['t'], a['pose'], a['ref'][:, :3], a['err'], a['cmd'], a['torque'],
                            path=polyline if end is not None else None)
         p = cfg.perturbation
-        write_figures([series], out_dir / 'figures',
-                      (p.t_start, p.t_end) if p.enabled else None, title=f'{label} ({source})')
+        write_figures([series], out_dir / 'figures', (p.t_start, p.t_end) if p.enabled else None,
+                      title=f'{label} ({source})', jobs=2)
     return [run]
