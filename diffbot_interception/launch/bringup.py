@@ -401,6 +401,7 @@ def main(argv=None) -> int:
     code = finish_run(cfg, run_dir, args, launch.topics)
     print(f'bringup: wall {time.monotonic() - t_begin:.1f} s: graph {t_graph - t_begin:.1f} s '
           f'(start, scenario, stop), report {time.monotonic() - t_graph:.1f} s', flush=True)
+    report_warm.freeze()  # the interpreter's exit then skips a last collection (~0.5 s)
     if status.interrupted:
         return 130
     return code

@@ -8,10 +8,11 @@ thread when the graph starts; :func:`wait` joins it before the report, which the
 the modules loaded (an import the thread could not finish is imported, and fails with
 its own message, by the report itself).  The thread is joined before the report forks
 its figure process (:mod:`diffbot_interception.plot_jobs` draws serially while another
-thread runs).
+thread runs).  :func:`freeze` takes what is loaded out of the garbage collector's walks.
 """
 from __future__ import annotations
 
+import gc
 import importlib
 import io
 import threading
@@ -46,6 +47,15 @@ def start(args) -> threading.Thread | None:
 
 
 def wait(thread: threading.Thread | None) -> None:
-    """Join the warming thread (None: nothing to wait for)."""
+    """Join the warming thread (None: nothing to wait for), then :func:`freeze`: the
+    report's collections no longer walk every object of the modules loaded."""
     if thread is not None:
         thread.join()
+    freeze()
+
+
+def freeze() -> None:
+    """Move every object now alive out of the garbage collector's generations
+    (``gc.freeze``): its full collections (while the report reads 50,000 messages) and the
+    interpreter's last one at exit (about 0.5 s with numba and matplotlib loaded) skip them."""
+    gc.freeze()

@@ -22,6 +22,7 @@ the run, the controller publishes its final zero and the recorder finalises the 
 from __future__ import annotations
 
 import argparse
+import gc
 import importlib
 import signal
 import sys
@@ -274,6 +275,7 @@ def main(argv=None) -> int:
             view.close()
         rclpy.try_shutdown()
     print(f'{END_MARK}{why} after {time.monotonic() - t0:.2f} s', file=sys.stderr, flush=True)
+    gc.freeze()  # the interpreter's exit then skips a last collection of every object (~0.5 s)
     return code
 
 
