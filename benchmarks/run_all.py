@@ -13,6 +13,7 @@ import argparse
 import importlib.util
 import json
 import math
+import os
 import sys
 import time
 import traceback
@@ -21,6 +22,7 @@ from pathlib import Path
 HERE = Path(__file__).resolve().parent
 REPO = HERE.parent
 KEYS = ('name', 'value', 'unit', 'target', 'meets')
+WALL_TARGET = 300.0  # [s] make bench, every module (issue 25 item 5)
 
 
 def load_module(path: Path):
@@ -42,8 +44,17 @@ def _clean(value):
 
 
 def run_module(path: Path) -> list[dict]:
-    """The module's entries, or one failing entry describing why it could not run."""
-    t0 = time.perf_counter()
+    """The module's entries, or one failing entry describing why it could not run; then
+    its wall time with the load average before it (``run_all.<stem>.wall``: where make
+    bench's minutes go, issue 25)."""
+    t0, load = time.perf_counter(), os.getloadavg()[0]
+    entries = _module_entries(path, t0)
+    entries.append({'name': f'run_all.{path.stem}.wall', 'value': time.perf_counter() - t0,
+                    'unit': f's (load average {load:.2f} before)', 'target': None, 'meets': None})
+    return entries
+
+
+def _module_entries(path: Path, t0: float) -> list[dict]:
     try:
         entries = load_module(path).run()
         if not isinstance(entries, list) or not all(isinstance(e, dict) for e in entries):
@@ -93,9 +104,14 @@ def main(argv=None) -> int:
     paths = sorted(HERE.glob('bench_*.py'))
     if args.only:
         paths = [p for p in paths if p.stem in args.only]
-    entries = []
+    entries, t0, load = [], time.perf_counter(), os.getloadavg()
     for path in paths:
         entries += run_module(path)
+    wall = time.perf_counter() - t0
+    entries.append({'name': 'run_all.wall', 'value': wall,
+                    'unit': f's, {len(paths)} modules (load average {load[0]:.2f} before, '
+                            f'{os.getloadavg()[0]:.2f} after, {os.cpu_count()} cores)',
+                    'target': WALL_TARGET, 'meets': wall <= WALL_TARGET if not args.only else None})
     print()
     print(format_table(entries))
     args.out.write_text(json.dumps(entries, indent=2) + '\n')
