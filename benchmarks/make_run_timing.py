@@ -70,7 +70,8 @@ def one_run(root: Path, i: int, extra) -> dict:
 def say(i: int, r: dict) -> None:
     steps = r.get('last_step', float('nan')) - r.get('t1', float('nan'))
     print(f'run {i}: wall {r["wall"]:.2f} s (bringup: graph {r["graph"]:.2f}, report {r["report"]:.2f}; '
-          f'exit {r["wall"] - r["bringup_wall"]:.2f} after its last line); nodes built at '
+          f'{r["wall"] - r["bringup_wall"]:.2f} before and after its own clock: interpreter start, '
+          f'imports, exit); nodes built at '
           f'{r.get("nodes_built", float("nan")):.2f} s, t = 1 s at {r.get("t1", float("nan")):.2f} s, '
           f'9,000 steps in {steps:.2f} s ({9000 / steps:.0f} steps/s); load average '
           f'{"/".join(f"{x:.2f}" for x in r["load"])} before, '
