@@ -1,9 +1,10 @@
 """Run every ``benchmarks/bench_*.py`` module's ``run()``, print the figures, write bench.json.
 
 Each module returns a list of ``{"name", "value", "unit", "target", "meets"}`` (``meets``
-None: a figure without a target).  A module
-that fails to import or run prints its error and is recorded as one entry with
-``meets`` false; the runner goes on with the others and always exits 0.
+None: a figure without a target).  Each module runs in a fresh process of its own
+(see :func:`run_module`).  A module that fails to import or run prints its error and is
+recorded as one entry with ``meets`` false; the runner goes on with the others and always
+exits 0.
 
 Usage: ``python benchmarks/run_all.py [--out bench.json] [--only NAME ...]``
 """
@@ -14,7 +15,9 @@ import importlib.util
 import json
 import math
 import os
+import subprocess
 import sys
+import tempfile
 import time
 import traceback
 from pathlib import Path
@@ -46,9 +49,27 @@ def _clean(value):
 def run_module(path: Path) -> list[dict]:
     """The module's entries, or one failing entry describing why it could not run; then
     its wall time with the load average before it (``run_all.<stem>.wall``: where make
-    bench's minutes go, issue 25)."""
+    bench's minutes go, issue 25).
+
+    Each module runs in a fresh process of its own (``--child``): a module changes its
+    process for its own measurement (bench_controllers pins it to one CPU and sets
+    ``NUMBA_NUM_THREADS=1`` at import), and in one shared process every module after it
+    ran on one core with one numba thread, its subprocesses (bringup's graphs, Dask's
+    workers) too.
+    """
     t0, load = time.perf_counter(), os.getloadavg()[0]
-    entries = _module_entries(path, t0)
+    with tempfile.TemporaryDirectory(prefix='run_all_') as tmp:
+        out = Path(tmp) / 'entries.json'
+        proc = subprocess.run([sys.executable, str(Path(__file__).resolve()), '--child', str(path),
+                               str(out)])
+        try:
+            entries = json.loads(out.read_text())
+        except (OSError, ValueError) as exc:
+            print(f'{path.name}: FAILED: its process ended with {proc.returncode} before it '
+                  f'wrote its figures ({exc})', file=sys.stderr, flush=True)
+            entries = [{'name': f'{path.stem}.error', 'value': None,
+                        'unit': f'process exit status {proc.returncode}', 'target': None,
+                        'meets': False}]
     entries.append({'name': f'run_all.{path.stem}.wall', 'value': time.perf_counter() - t0,
                     'unit': f's (load average {load:.2f} before)', 'target': None, 'meets': None})
     return entries
@@ -100,7 +121,13 @@ def main(argv=None) -> int:
                         help='where to write the JSON list of figures (default: bench.json)')
     parser.add_argument('--only', nargs='*', default=None,
                         help='module stems to run, e.g. bench_simulator (default: all)')
+    parser.add_argument('--child', nargs=2, type=Path, metavar=('MODULE', 'OUT'),
+                        help=argparse.SUPPRESS)  # one module in this process, figures to OUT
     args = parser.parse_args(argv)
+    if args.child:
+        module, out = args.child
+        out.write_text(json.dumps(_module_entries(module, time.perf_counter())))
+        return 0
     paths = sorted(HERE.glob('bench_*.py'))
     if args.only:
         paths = [p for p in paths if p.stem in args.only]
