@@ -387,7 +387,7 @@ def main(argv=None) -> int:
     if args.standing:
         procs.append(standing.follow_path_process(
             launch.ros_args + lifecycle_args(args, 'follow_path'), params, run_dir))
-    warm = report_warm.start(args)  # the report's imports while the graph runs (issue 25)
+    warm = report_warm.start(args, cfg.ros.mode)  # the report's imports while the graph runs (issue 25)
     status = supervise(cfg, args, procs, env)
     report_warm.wait(warm)
     _report_stop(status.stop_times)

@@ -35,10 +35,11 @@ def _warm(figures: bool) -> None:
         pass
 
 
-def start(args) -> threading.Thread | None:
+def start(args, mode: str) -> threading.Thread | None:
     """The warming thread, started; None when no report on a bag follows (--no-record,
-    --standing, --excite: each reports its own way)."""
-    if args.no_record or args.standing or args.excite:
+    --standing, --excite: each reports its own way) and in realtime ``mode`` (a second of
+    CPU beside the nodes would count in a robot's latencies; lockstep's steps only wait)."""
+    if args.no_record or args.standing or args.excite or mode != 'lockstep':
         return None
     thread = threading.Thread(target=_warm, args=(not args.no_figures,), name='report-warm',
                               daemon=True)
