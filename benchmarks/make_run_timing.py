@@ -1,9 +1,10 @@
 """Time ``make run`` (``bringup --config config/paper_circle.yaml``): wall and its parts.
 
-Each run is timed from outside (process start to exit) and split with bringup's own
-last line (graph, report) and the composed process's log (its start-up up to the first
-progress line, the scenario's steps, its end): the figures ``make run``'s README
-paragraph states.  The load average is printed beside each run, as the machine is
+Each run is timed from outside (process start to exit; and the CPU time of bringup and
+every process it waited for, less dependent on the load than the wall) and split with
+bringup's own last line (graph, report) and the composed process's log (its start-up up
+to the first progress line, the scenario's steps, its end): the figures ``make run``'s
+README paragraph states.  The load average is printed beside each run, as the machine is
 shared.  Not a ``bench_*`` module: ``make bench`` does not run it (issue 25).
 
 Usage: ``python benchmarks/make_run_timing.py [--runs 3] [--out DIR] [-- BRINGUP ARGS]``;
@@ -14,6 +15,7 @@ from __future__ import annotations
 import argparse
 import os
 import re
+import resource
 import statistics
 import subprocess
 import sys
@@ -54,14 +56,17 @@ def _log_times(log: Path, t0: float) -> dict:
 def one_run(root: Path, i: int, extra) -> dict:
     run_dir = root / f'run{i}'
     load = os.getloadavg()
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
     t0 = time.time()
     proc = subprocess.run(_bringup() + ['--config', str(CONFIG), '--out', str(run_dir), *extra],
                           capture_output=True, text=True, cwd=root)
     wall = time.time() - t0
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)  # bringup and every process it waited for
+    cpu = after.ru_utime + after.ru_stime - before.ru_utime - before.ru_stime
     if proc.returncode != 0:
         raise RuntimeError(f'bringup exited {proc.returncode}:\n{proc.stdout[-2000:]}{proc.stderr[-2000:]}')
     m = WALL.search(proc.stdout)
-    r = dict(wall=wall, load=load, load_after=os.getloadavg(), graph=float(m.group(2)),
+    r = dict(wall=wall, cpu=cpu, load=load, load_after=os.getloadavg(), graph=float(m.group(2)),
              report=float(m.group(3)), bringup_wall=float(m.group(1)))
     r.update(_log_times(run_dir / 'logs' / 'composed.log', t0))
     return r
@@ -69,7 +74,8 @@ def one_run(root: Path, i: int, extra) -> dict:
 
 def say(i: int, r: dict) -> None:
     steps = r.get('last_step', float('nan')) - r.get('t1', float('nan'))
-    print(f'run {i}: wall {r["wall"]:.2f} s (bringup: graph {r["graph"]:.2f}, report {r["report"]:.2f}; '
+    print(f'run {i}: wall {r["wall"]:.2f} s, CPU {r["cpu"]:.2f} s of every process (bringup: '
+          f'graph {r["graph"]:.2f}, report {r["report"]:.2f}; '
           f'{r["wall"] - r["bringup_wall"]:.2f} before and after its own clock: interpreter start, '
           f'imports, exit); nodes built at '
           f'{r.get("nodes_built", float("nan")):.2f} s, t = 1 s at {r.get("t1", float("nan")):.2f} s, '
@@ -93,7 +99,8 @@ def main(argv=None) -> int:
             say(i, runs[-1])
     walls = [r['wall'] for r in runs]
     print(f'wall: median {statistics.median(walls):.2f} s of {len(walls)} '
-          f'(range {min(walls):.2f}-{max(walls):.2f}); graph median '
+          f'(range {min(walls):.2f}-{max(walls):.2f}); CPU median '
+          f'{statistics.median(r["cpu"] for r in runs):.2f} s; graph median '
           f'{statistics.median(r["graph"] for r in runs):.2f} s, report median '
           f'{statistics.median(r["report"] for r in runs):.2f} s; {os.cpu_count()} cores')
     return 0
