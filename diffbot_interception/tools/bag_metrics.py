@@ -81,7 +81,7 @@ def _taken(topic, msg, log_ns):
 
     The bag is read in file order and each topic put in log-time order after (what a
     log-time-order read gives each topic): merging the topics in log-time order (mcap's
-    heap, in Python) cost a quarter of the read.
+    heap, in Python) cost about a sixth of the read's CPU.
     """
     if topic == '/reference_path':
         return (stamp_ns(msg.poses[0].header.stamp), path_points(msg)) if msg.poses else None
