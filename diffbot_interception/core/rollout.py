@@ -33,7 +33,6 @@ from diffbot_interception.core.controllers import (
     fosmc,
     hptc,
     kanayama,
-    limit_command,
     saturated,
 )
 from diffbot_interception.core.driver import (
@@ -66,6 +65,7 @@ from diffbot_interception.core.path_cost import accumulate_path, accumulate_path
 from diffbot_interception.core.steady_error import KI_V, KI_W, mark_limited, steady_error, steady_error_on
 from diffbot_interception.core.time_scaling import SP_LAG_SLOW, SP_LAG_STOP, scaled_reference
 from diffbot_interception.core.transform import PREDICTION, STRATEGY_CODE, tracking_error, tracking_error_as
+from diffbot_interception.core.unlimited import any_limited, limit_command_as
 
 ANY = -1  #: a code the runs of a batch do not share: dispatched per run and step
 DIVERGED = 1e6  # |error| [m, rad] beyond which a run is stopped and costs +inf
@@ -86,7 +86,10 @@ class Variant(NamedTuple):
     non-finite commands and divergence, what a cost needs); scaling: 1 if some run scales
     the reference's time (``scenario.lag_slow`` > 0, core.time_scaling), else 0; path: 1 to
     accumulate the path measures of core.path_cost (J_path), 0 to leave them out;
-    integral: 1 if some run has the steady-error term on (core.steady_error), else 0.
+    integral: 1 if some run has the steady-error term on (core.steady_error), else 0;
+    limits: 1 if some run has a bound of ``limits.*`` on or a static gain other than 1
+    (core.unlimited), else 0; record: 1 if the loop may write the record arrays, 0 (a cost
+    batch) to leave that code out.
     """
 
     controller: int = ANY
@@ -100,6 +103,8 @@ class Variant(NamedTuple):
     scaling: int = 1
     path: int = 0
     integral: int = 1
+    limits: int = 1
+    record: int = 1
 
 
 GENERIC = Variant()  #: every dispatch at run time: the loop as it was before the variants
@@ -132,7 +137,8 @@ def variant_of(vec, record: bool, measures: str = 'all', path: bool = False) -> 
     scaled = int((sp[:, SP_LAG_SLOW] > 0.0).any())
     return Variant(controller, strategy, prediction, int(not ideal.all()), int(delayed.any()),
                    _shared(pp[:, P_MODEL]), int(full or record), full, scaled, int(bool(path)),
-                   int(((vec['CP'][:, KI_V] != 0.0) | (vec['CP'][:, KI_W] != 0.0)).any()))
+                   int(((vec['CP'][:, KI_V] != 0.0) | (vec['CP'][:, KI_W] != 0.0)).any()),
+                   int(any_limited(vec['LP'])), int(bool(record)))
 
 
 @kernel
@@ -152,7 +158,8 @@ def _record(R, i, k, n_steps, s, ideal, o, r):
         energy[i, k, 0], energy[i, k, 1], energy[i, k, 2], energy[i, k, 3] = o[19], o[20], o[21], o[22]
 
 
-def _make_rollout(CTRL, STRAT, PRED, SENSE, DELAY, MODEL, ENERGY, STATS, SCALE, PATHC, INTEG):  # noqa: C901, N803
+def _make_rollout(CTRL, STRAT, PRED, SENSE, DELAY, MODEL, ENERGY, STATS, SCALE, PATHC, INTEG,  # noqa: C901, N803
+                  LIMIT, REC):
     """The loop of one :class:`Variant` (its fields as closure constants, pruned by numba)."""
     def rollout(lo, hi, S, H, tp, ref, V, n_steps, n_sub, dtc_ns, dtp_ns, rec, R, stats, P, PS):
         """Simulate runs lo..hi-1, accumulating stats[i] (slots core.metrics.S_*).
@@ -206,7 +213,7 @@ def _make_rollout(CTRL, STRAT, PRED, SENSE, DELAY, MODEL, ENERGY, STATS, SCALE, 
                 if integ:  # the steady-error term (core.steady_error), before the limits
                     dv, dw = steady_error(x_e, y_e, th_e, dt_c, cp, s, S_INT)
                     v0, w0 = v0 + dv, w0 + dw
-                v_c, w_c, nf = limit_command(v0, w0, v_prev, w_prev, dt_c, LP[i])
+                v_c, w_c, nf = limit_command_as(LIMIT, v0, w0, v_prev, w_prev, dt_c, LP[i])
                 if integ:
                     mark_limited(s, S_INT, nf != 0 or saturated(v0, w0, v_c, w_c, LP[i]))
                 plant = (x, y, th, v, w, p_r, p_l, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
@@ -243,7 +250,7 @@ def _make_rollout(CTRL, STRAT, PRED, SENSE, DELAY, MODEL, ENERGY, STATS, SCALE, 
                         st[S_E2_L] += plant[12]
                         st[S_E1_R] += plant[13]
                         st[S_E1_L] += plant[14]
-                if rec:
+                if REC and rec:
                     _record(R, i, k, n_steps, s, ideal, (x_e, y_e, th_e, th_p, v_c, w_c, g, nf) + plant,
                             (xr, yr, thr, vr, wr))
                 s[0], s[1], s[2], s[3], s[4], s[5], s[6], s[7], s[8] = (

@@ -93,7 +93,7 @@ class SimResult:
     measures: str = 'all'
     #: (n, N+1, 5) recorded: the reference each run tracked (its own under time scaling)
     run_ref: np.ndarray | None = None
-    path: np.ndarray = None
+    path: np.ndarray = None  #: the reference's path (core.path_cost); None in a cost batch without path measures
     path_s: np.ndarray = None
 
     def reference(self, i: int = 0) -> np.ndarray:
@@ -109,6 +109,8 @@ class SimResult:
         """J_path (core.path_cost) per run from the in-loop sums, shape (n,); NaN where the
         loop did not accumulate them (a tracking law's batch without ``path=True``)."""
         w = self.vectors['MP'][:, M_PROGRESS]
+        if self.path_s is None:  # laid out only for a batch with path measures or a record
+            return np.full(self.stats.shape[0], np.nan)
         return np.array([stats_path(self.stats[i], float(self.path_s[-1]), w[i])[0]
                          for i in range(self.stats.shape[0])])
 
@@ -124,9 +126,11 @@ class SimResult:
         return stats_metrics(self.stats[i], cfg, self.dtc_ns)
 
 
-def batch_arguments(vec, timing, record) -> tuple:
+def batch_arguments(vec, timing, record, path=True) -> tuple:
     """The arguments of :func:`.rollout.run_batch` for packed vectors ``vec`` under
-    ``timing``: fresh state, history, record and stats arrays, and the reference table."""
+    ``timing``: fresh state, history, record and stats arrays, and the reference table;
+    ``path`` False: a one-point stand-in for the reference's path (a loop that reads no
+    path, as a cost batch: laying it out takes longer than a short run)."""
     n = vec['CP'].shape[0]
     n_steps, n_sub, dtc, dtp = timing.n_steps, timing.n_sub, timing.dtc_ns, timing.dtp_ns
     m = n_steps + 1 if record else 1
@@ -141,7 +145,7 @@ def batch_arguments(vec, timing, record) -> tuple:
     ref = np.zeros((n_steps + 1, 5))
     _reference_table(vec['TP'], n_steps, dtc, ref)
     V = tuple(np.ascontiguousarray(vec[k], dtype=np.float64) for k in VECTORS[1:])
-    path, s = reference_path(ref)
+    path, s = reference_path(ref) if path else (np.zeros((1, 3)), np.zeros(1))
     return S, H, vec['TP'], ref, V, n_steps, n_sub, dtc, dtp, bool(record), R, stats, path, s
 
 
@@ -172,7 +176,8 @@ def simulate_vectors(vec, timing, record=True, names=(), X=None, threads=None,
     ``path``: accumulate J_path (:mod:`.path_cost`) in the loop too (a path follower's loop
     always does).
     """
-    args = batch_arguments(vec, timing, record)
+    with_path = bool(record or path or 'FP' in vec)
+    args = batch_arguments(vec, timing, record, with_path)
     if threads is None:
         threads = numba.get_num_threads() if numba is not None else 1
     _run(vec, args, record, measures, path, threads, timing)
@@ -190,7 +195,7 @@ def simulate_vectors(vec, timing, record=True, names=(), X=None, threads=None,
                      stats[:, NONFINITE].astype(int), (stats[:, DIVERGED_FLAG] > 0) | bad_row,
                      n_valid=stats[:, N_VALID].astype(int), names=tuple(names), X=X,
                      vectors=vec, stats=stats, dtc_ns=dtc, measures=measures, run_ref=refs,
-                     path=args[12], path_s=args[13])
+                     path=args[12] if with_path else None, path_s=args[13] if with_path else None)
 
 
 def simulate(cfg, names=(), X=None, record=True) -> SimResult:

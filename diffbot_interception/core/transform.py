@@ -60,6 +60,11 @@ def virtual_reference_as(prediction, sp, tp, t, x_r, y_r, th_r, v_r):
     return x_r + T_h * v_r * math.cos(th_r), y_r + T_h * v_r * math.sin(th_r)
 
 
+#: a squared distance this far (relative) beyond aim_radius^2 (not subnormal) is beyond it
+#: whatever the round-off of the squares and of hypot
+_FAR = 1.0 + 1e-6
+
+
 @kernel
 def desired_orientation(code, x, y, x_r, y_r, th_r, x_vr, y_vr, aim_radius):
     """theta_d [rad]: theta_d1 = theta_r, theta_d2 = theta_TR, theta_d3 = theta_TVR.
@@ -74,7 +79,11 @@ def desired_orientation(code, x, y, x_r, y_r, th_r, x_vr, y_vr, aim_radius):
         return th_r
     px, py = (x_r, y_r) if code == LINE_OF_SIGHT else (x_vr, y_vr)
     aim = math.atan2(py - y, px - x)
-    d = math.hypot(px - x, py - y)
+    dx, dy = px - x, py - y
+    if dx * dx + dy * dy > _FAR * (aim_radius * aim_radius) and (aim_radius > 1e-150 or
+                                                                 aim_radius == 0.0):
+        return aim  # surely d >= aim_radius: no hypot (issue 25 item 4)
+    d = math.hypot(dx, dy)
     if d >= aim_radius:
         return aim
     return th_r + (d / aim_radius) * wrap_angle(aim - th_r)
