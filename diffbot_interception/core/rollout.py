@@ -24,17 +24,7 @@ from typing import NamedTuple
 import numpy as np
 
 from diffbot_interception.core._jit import JIT_OPTIONS, kernel, numba
-from diffbot_interception.core.controllers import (
-    CODE,
-    FOSMC,
-    HPTC,
-    KANAYAMA,
-    control,
-    fosmc,
-    hptc,
-    kanayama,
-    saturated,
-)
+from diffbot_interception.core.controllers import CODE, FOSMC, HPTC, KANAYAMA, control, fosmc, hptc, kanayama, saturated
 from diffbot_interception.core.driver import (
     P_CONTROL_DELAY,
     P_DELAY,
