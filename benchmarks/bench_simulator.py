@@ -10,7 +10,9 @@ What each feature costs when on (:data:`FEATURES`) is timed against the base cas
 round-robin rounds of one process, so the ratios hold under a shared machine's load.
 
 ``run()`` returns ``[{"name", "value", "unit", "target", "meets"}, ...]``; run as a
-script it prints them as a table.  Target: >= 20 million robot-steps/s at n = 300.
+script it prints them as a table.  Target: >= 30 million robot-steps/s at n = 300 on the
+2 cores (issue 25 item 4).  The one-thread figure is also given per CPU-second, which
+other work on the machine disturbs less than wall time.
 """
 from __future__ import annotations
 
@@ -28,7 +30,7 @@ import numpy as np
 
 REPO = Path(__file__).resolve().parents[1]
 PAPER_YAML = REPO / 'config' / 'paper_circle.yaml'
-TARGET_N300 = 20e6  # robot-steps/s on the 2-core machine (issue 2)
+TARGET_N300 = 30e6  # robot-steps/s on the 2-core machine (issue 25 item 4; issue 2 asked 2e7)
 SIZES = (1, 30, 300)
 NAMES = ('g1', 'g2')
 
@@ -105,7 +107,8 @@ def measure_throughput(reps=None) -> dict:
 
 
 def measure_single_thread(n: int = 300, reps: int = 3) -> float:
-    """Throughput at n with numba's pool limited to one thread (the parallel speed-up)."""
+    """(robot-steps/s, robot-steps per CPU-second) at n with numba's pool limited to one
+    thread (the parallel speed-up), medians of ``reps``."""
     import numba
 
     from diffbot_interception.core.simulate import cost
@@ -114,9 +117,14 @@ def measure_single_thread(n: int = 300, reps: int = 3) -> float:
     numba.set_num_threads(1)
     try:
         t = _median_time(lambda: cost(cfg, NAMES, X), reps)
+        cpu = []
+        for _ in range(reps):
+            c0 = time.process_time()
+            cost(cfg, NAMES, X)
+            cpu.append(time.process_time() - c0)
     finally:
         numba.set_num_threads(before)
-    return _robot_steps(cfg, n) / t
+    return _robot_steps(cfg, n) / t, _robot_steps(cfg, n) / statistics.median(cpu)
 
 
 #: what each feature costs when on: overrides of the paper scenario (cost mode unless
@@ -129,6 +137,8 @@ FEATURES = {
     'command_delay': ({'plant.delay': 0.003}, 'cost'),
     'velocity_lag_plant': ({'plant.model': 'velocity_lag'}, 'cost'),
     'trajectory_prediction': ({'strategy.prediction': 'trajectory'}, 'cost'),
+    'envelope': ({'limits.v_max': 8.0, 'limits.w_max': 12.0, 'limits.a_max': 200.0,
+                  'limits.alpha_max': 400.0}, 'cost'),
 }
 
 
@@ -184,7 +194,7 @@ def run() -> list[dict]:
     import numba
     load = os.getloadavg()[0]  # other sessions may share the two cores
     thr = measure_throughput()
-    single = measure_single_thread()
+    single, single_cpu = measure_single_thread()
     comp = measure_compile()
     plain = measure_plain_python()
     features = measure_feature_costs(rounds=3)
@@ -192,6 +202,7 @@ def run() -> list[dict]:
                  TARGET_N300 if n == 300 else None) for n in SIZES]
     out += [
         entry('simulator.throughput.n300.one_thread', single, 'robot-steps/s'),
+        entry('simulator.throughput.n300.one_thread_cpu', single_cpu, 'robot-steps per CPU-second'),
         entry('simulator.parallel_speedup.n300', thr[300] / single,
               f'x on {numba.get_num_threads()} threads ({numba.threading_layer()})'),
         entry('simulator.plain_python.n1', plain, 'robot-steps/s'),
