@@ -46,7 +46,7 @@ from diffbot_interception.core.metrics import (
     S_SAT,
     accumulate,
 )
-from diffbot_interception.core.path_cost import accumulate_path, accumulate_path_stats
+from diffbot_interception.core.path_cost import accumulate_path, accumulate_path_stats, reference_step
 from diffbot_interception.core.rollout import DIVERGED, _record
 from diffbot_interception.core.spec import CONTROLLERS
 from diffbot_interception.core.transform import REFERENCE, tracking_error_as
@@ -134,7 +134,8 @@ def _make_follow(FOLLOWER, MODEL, SENSE, DELAY, ENERGY):  # noqa: C901, N803
                 st[S_N_VALID] = k + 1
                 accumulate(st, k, n_steps, t, dt_c, x_e, y_e, th_e, th_p, v_c, w_c, v_prev,
                            w_prev, MP[i])
-                d = accumulate_path(st, k, n_steps, t, dt_c, path, s_path, ref, MP[i][M_GOAL_TOL], x, y)
+                d = accumulate_path(st, k, n_steps, t, dt_c, path, s_path, reference_step(ref, k),
+                                    MP[i][M_GOAL_TOL], x, y)
                 accumulate_path_stats(st, t, d, s_path[s_path.shape[0] - 1], MP[i][M_GOAL_TOL])
                 if k < n_steps:
                     st[S_GUARDS] += g

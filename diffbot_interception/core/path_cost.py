@@ -131,12 +131,21 @@ def foot_point(path, s, j, x, y):
 
 
 @kernel
-def accumulate_path(st, k, n_steps, t, dt, path, s, ref, tol, x, y):
-    """Add sample k (time t [s], period dt [s], reference table ``ref`` (N+1, >=2), end
-    tolerance ``tol`` [m], true position (x, y) [m]) to the path sums of one run's stats
-    row ``st`` (slots core.metrics.S_*): returns d [m]."""
+def reference_step(ref, k):
+    """[m] how far the reference table ``ref`` (N+1, >=2) moves from sample k - 1 to k (0 at
+    k = 0): the same for every run of a batch, so a step-major loop computes it once."""
     if k > 0:
-        st[S_S_REF] += math.hypot(ref[k, 0] - ref[k - 1, 0], ref[k, 1] - ref[k - 1, 1])
+        return math.hypot(ref[k, 0] - ref[k - 1, 0], ref[k, 1] - ref[k - 1, 1])
+    return 0.0
+
+
+@kernel
+def accumulate_path(st, k, n_steps, t, dt, path, s, ds_ref, tol, x, y):
+    """Add sample k (time t [s], period dt [s], the reference's step ``ds_ref`` [m] of
+    :func:`reference_step`, end tolerance ``tol`` [m], true position (x, y) [m]) to the
+    path sums of one run's stats row ``st`` (slots core.metrics.S_*): returns d [m]."""
+    if k > 0:
+        st[S_S_REF] += ds_ref
     j, d, sj = foot_point(path, s, int(st[S_FOOT]), x, y)
     st[S_PATH_ON] = 1.0
     st[S_FOOT], st[S_S_ROB] = j, sj

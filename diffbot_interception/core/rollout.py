@@ -51,7 +51,7 @@ from diffbot_interception.core.metrics import (
     accumulate,
     accumulate_itse,
 )
-from diffbot_interception.core.path_cost import accumulate_path, accumulate_path_stats
+from diffbot_interception.core.path_cost import accumulate_path, accumulate_path_stats, reference_step
 from diffbot_interception.core.steady_error import KI_V, KI_W, mark_limited, steady_error, steady_error_on
 from diffbot_interception.core.time_scaling import SP_LAG_SLOW, SP_LAG_STOP, scaled_reference
 from diffbot_interception.core.transform import PREDICTION, STRATEGY_CODE, tracking_error, tracking_error_as
@@ -165,6 +165,9 @@ def _make_rollout(CTRL, STRAT, PRED, SENSE, DELAY, MODEL, ENERGY, STATS, SCALE, 
         for k in range(n_steps + 1):
             t = (k * dtc_ns) * 1e-9
             x_r, y_r, th_r, v_r, w_r = ref[k, 0], ref[k, 1], ref[k, 2], ref[k, 3], ref[k, 4]
+            ds_ref = 0.0
+            if PATHC:  # the reference's step, once for every run
+                ds_ref = reference_step(ref, k)
             for i in range(lo, hi):
                 st, s, pp, sp, cp = stats[i], S[i], PP[i], SP[i], CP[i]
                 if st[S_DIVERGED] != 0.0:
@@ -227,7 +230,7 @@ def _make_rollout(CTRL, STRAT, PRED, SENSE, DELAY, MODEL, ENERGY, STATS, SCALE, 
                 else:
                     accumulate_itse(st, k, n_steps, t, dt_c, x_e, y_e, th_e, th_p)
                 if PATHC:
-                    d = accumulate_path(st, k, n_steps, t, dt_c, P, PS, ref, MP[i][M_GOAL_TOL], x, y)
+                    d = accumulate_path(st, k, n_steps, t, dt_c, P, PS, ds_ref, MP[i][M_GOAL_TOL], x, y)
                     if STATS:
                         accumulate_path_stats(st, t, d, PS[PS.shape[0] - 1], MP[i][M_GOAL_TOL])
                 if k < n_steps:
