@@ -36,6 +36,10 @@ class PlantParams:
     tau_w: float  # [s]
     k_v: float
     k_w: float
+    k_vw: float  # [m/rad]
+    k_wv: float  # [rad/m]
+    k_slip: float
+    tau_slip: float  # [s]
     delay: float  # [s]
     v_max: float  # [m/s]
     w_max: float  # [rad/s]

@@ -38,24 +38,29 @@ from diffbot_interception.core.dynamics import (
     plant_step,
     wheel_speeds,
 )
+from diffbot_interception.core.skid_lag import skid_velocities
 from diffbot_interception.core.spec import PLANT_MODELS
 from diffbot_interception.core.transform import wrap_angle
 from diffbot_interception.core.velocity_lag import lag_segment, saturate
 
-TORQUE, VELOCITY_LAG = 0, 1
+TORQUE, VELOCITY_LAG, SKID_LAG = 0, 1, 2
 ANY_MODEL = -1  #: driver_step_as: the model coded in pp
 #: pp: model code, time constants tau_v, tau_w [s], delay [plant steps],
 #: saturation v_max [m/s], w_max [rad/s], a_max [m/s^2], alpha_max [rad/s^2] (NaN = none),
 #: noise std on x, y [m] and theta [rad], noise seed, odometry every N control steps,
-#: control delay [control steps], static gains k_v, k_w [-] (achieved per commanded)
+#: control delay [control steps], static gains k_v, k_w [-] (achieved per commanded);
+#: skid_lag (core.skid_lag): coupling k_vw [m/rad], k_wv [rad/m], slip gain k_s [-] and time
+#: constant tau_s [s], and the slip's state z [-] (the one slot a run writes: zeroed by
+#: drive_interval_as at plant step 0, so every run starts from rest)
 (P_MODEL, P_TAU_V, P_TAU_W, P_DELAY, P_V_MAX, P_W_MAX, P_A_MAX, P_ALPHA_MAX, P_NOISE_XY,
- P_NOISE_TH, P_SEED, P_ODOM_EVERY, P_CONTROL_DELAY, P_K_V, P_K_W) = range(15)
+ P_NOISE_TH, P_SEED, P_ODOM_EVERY, P_CONTROL_DELAY, P_K_V, P_K_W,
+ P_K_VW, P_K_WV, P_K_S, P_TAU_S, P_W_S) = range(20)
 _M32 = 0xFFFFFFFF
 
 
 def pack_driver(plant, sensing, dt_plant) -> np.ndarray:
     """``pp`` of ``cfg.plant`` and ``cfg.sensing`` at plant step ``dt_plant`` [s]."""
-    pp = np.zeros(15)
+    pp = np.zeros(20)
     pp[P_MODEL] = PLANT_MODELS.index(plant.model)
     pp[P_TAU_V], pp[P_TAU_W] = plant.tau_v, plant.tau_w
     pp[P_DELAY] = round(plant.delay / dt_plant)
@@ -64,6 +69,8 @@ def pack_driver(plant, sensing, dt_plant) -> np.ndarray:
     pp[P_NOISE_XY], pp[P_NOISE_TH], pp[P_SEED] = sensing.noise_xy, sensing.noise_theta, sensing.seed
     pp[P_ODOM_EVERY], pp[P_CONTROL_DELAY] = sensing.odom_every, sensing.control_delay
     pp[P_K_V], pp[P_K_W] = plant.k_v, plant.k_w
+    pp[P_K_VW], pp[P_K_WV] = plant.k_vw, plant.k_wv
+    pp[P_K_S], pp[P_TAU_S] = plant.k_slip, plant.tau_slip
     return pp
 
 
@@ -150,6 +157,22 @@ def lag_plant_step(x, y, th, v, w, phi_r, phi_l, u_v, u_w, t, dt, rp, qp, pp):
 
 
 @kernel
+def skid_plant_step(x, y, th, v, w, phi_r, phi_l, u_v, u_w, t, dt, rp, qp, pp):
+    """skid_lag: :func:`lag_plant_step` with the coupling and slip of :mod:`.skid_lag`
+    (the slip's state in pp[P_W_S])."""
+    dv_p, dw_p, _ = perturbation(t, qp)
+    v_new, w_new, pp[P_W_S] = skid_velocities(
+        v, w, pp[P_W_S], u_v, u_w, pp[P_K_V], pp[P_K_W], pp[P_K_VW], pp[P_K_WV], pp[P_K_S],
+        pp[P_TAU_V], pp[P_TAU_W], pp[P_TAU_S], pp[P_V_MAX], pp[P_W_MAX], pp[P_A_MAX],
+        pp[P_ALPHA_MAX], dt)
+    tau_r, tau_l = inverse_dynamics((v_new - v) / dt, (w_new - w) / dt, v, w, rp)
+    v_a, w_a = v + dv_p, w + dw_p
+    rate_r, rate_l = wheel_speeds(v, w, rp)
+    return (x + v_a * math.cos(th) * dt, y + v_a * math.sin(th) * dt, wrap_angle(th + w_a * dt),
+            v_new, w_new, phi_r + rate_r * dt, phi_l + rate_l * dt, dv_p, dw_p, tau_r, tau_l)
+
+
+@kernel
 def torque_plant_step(x, y, th, v, w, p_r, p_l, u_v, u_w, t, dt, rp_nom, rp_true, dp, qp):
     """torque: the dynamic controller's wheel torques, then one plant step of (8)-(9).
 
@@ -173,8 +196,10 @@ def driver_step(x, y, th, v, w, p_r, p_l, u_v, u_w, t, dt, rp_nom, rp_true, dp, 
 
 @kernel
 def driver_step_as(model, x, y, th, v, w, p_r, p_l, u_v, u_w, t, dt, rp_nom, rp_true, dp, qp, pp):
-    """:func:`driver_step` of plant ``model`` (TORQUE, VELOCITY_LAG, or ANY_MODEL: pp's); a
-    constant ``model`` in a specialised caller compiles only that model."""
+    """:func:`driver_step` of plant ``model`` (TORQUE, VELOCITY_LAG, SKID_LAG, or ANY_MODEL:
+    pp's); a constant ``model`` in a specialised caller compiles only that model."""
+    if model == SKID_LAG or (model == ANY_MODEL and pp[P_MODEL] > 1.5):
+        return skid_plant_step(x, y, th, v, w, p_r, p_l, u_v, u_w, t, dt, rp_true, qp, pp)
     if model == VELOCITY_LAG or (model == ANY_MODEL and pp[P_MODEL] > 0.5):
         return lag_plant_step(x, y, th, v, w, p_r, p_l, u_v, u_w, t, dt, rp_true, qp, pp)
     return torque_plant_step(x, y, th, v, w, p_r, p_l, u_v, u_w, t, dt, rp_nom, rp_true, dp, qp)
@@ -210,6 +235,8 @@ def drive_interval_as(model, delayed, energy, x, y, th, v, w, p_r, p_l, v_c, w_c
     only what they select: the same operations, so the same results."""
     if count <= 0:
         return x, y, th, v, w, p_r, p_l, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
+    if g0 == 0 and (model == SKID_LAG or (model == ANY_MODEL and pp[P_MODEL] > 1.5)):
+        pp[P_W_S] = 0.0  # a run starts from rest
     dt = dtp_ns * 1e-9
     u_v, u_w = v_c, w_c
     if delayed:

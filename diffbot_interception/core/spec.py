@@ -95,7 +95,7 @@ TRACKING_LAWS = ('fosmc', 'hptc', 'kanayama')
 FOLLOWERS = ('rpp', 'graceful', 'mppi')
 CONTROLLERS = TRACKING_LAWS + FOLLOWERS
 TRAJECTORIES = ('circle', 'line', 'figure_eight', 'path')
-PLANT_MODELS = ('torque', 'velocity_lag')
+PLANT_MODELS = ('torque', 'velocity_lag', 'skid_lag')
 ANCHORS = ('world', 'robot')
 
 SPECS: tuple[ParamSpec, ...] = (
@@ -112,11 +112,17 @@ SPECS: tuple[ParamSpec, ...] = (
     _f('plant.inertia_scale', 1.0, '-', 'true I and I_w = nominal times this', 0.01, 100.0),
     # the driver: torque (dynamic controller + (8)) or a first-order velocity loop
     _s('plant.model', 'torque', PLANT_MODELS,
-       'torque: dynamic controller + model (8); velocity_lag: tau dy/dt = sat(k u(t - delay)) - y per channel'),
+       'torque: dynamic controller + model (8); velocity_lag: tau dy/dt = sat(k u(t - delay)) - y per channel; '
+       'skid_lag: velocity_lag with the coupling k_vw, k_wv and the slip k_slip, tau_slip (core/skid_lag.py)'),
     _f('plant.tau_v', 0.05, 's', 'velocity_lag: time constant of v (0: none)', 0.0, 10.0),
     _f('plant.tau_w', 0.05, 's', 'velocity_lag: time constant of w (0: none)', 0.0, 10.0),
     _f('plant.k_v', 1.0, '-', 'velocity_lag: static gain of v (achieved per commanded v)', 0.02, 50.0),
     _f('plant.k_w', 1.0, '-', 'velocity_lag: static gain of w (achieved per commanded w)', 0.02, 50.0),
+    _f('plant.k_vw', 0.0, 'm/rad', 'skid_lag: v achieved per commanded w (coupling)', -50.0, 50.0),
+    _f('plant.k_wv', 0.0, 'rad/m', 'skid_lag: w achieved per commanded v (coupling)', -50.0, 50.0),
+    _f('plant.k_slip', 0.0, '-', 'skid_lag: gain of the slow part of w (slip: a steady turn '
+       'achieves k_w + k_slip)', -50.0, 50.0),
+    _f('plant.tau_slip', 0.5, 's', 'skid_lag: time constant of the slow part of w', 1e-3, 100.0),
     _f('plant.delay', 0.0, 's', 'pure delay of the command in the driver (both models), whole dt_plant steps',
        0.0, 1.0),
     _f('plant.v_max', NAN, 'm/s', 'velocity_lag: saturation of v', 0.0, 1e6, True),

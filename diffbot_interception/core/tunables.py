@@ -20,6 +20,7 @@ from typing import Mapping, Optional
 
 from diffbot_interception.core import controllers as ctl
 from diffbot_interception.core import dynamics as dyn
+from diffbot_interception.core import steady_error as se
 from diffbot_interception.core import transform as tf
 from diffbot_interception.core.followers.mppi_params import TABLE as _MPPI_TABLE
 from diffbot_interception.core.followers.param_table import slots as _slots
@@ -110,6 +111,8 @@ TUNABLES: tuple[Tunable, ...] = (
     Tunable('k_theta', 'cp', ctl.K_TH, _keys('kanayama.k_theta', ('kanayama',)),
             bounds={'kanayama': (0.0, 50.0)}),
     Tunable('T_h', 'sp', tf.T_H, _keys('strategy.horizon'), strategies=('interception',), gain=False),
+    Tunable('ki_v', 'cp', se.KI_V, _keys('controller.ki_v')),  # the steady-error term's
+    Tunable('ki_w', 'cp', se.KI_W, _keys('controller.ki_w')),  # integral gains (issue 22)
     Tunable('k_v', 'dp', dyn.K_V, _keys('dynamics.k_v'), gain=False),
     Tunable('k_w', 'dp', dyn.K_W, _keys('dynamics.k_w'), gain=False),
 ) + _follower_tunables()

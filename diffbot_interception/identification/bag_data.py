@@ -231,6 +231,8 @@ def summary_lines(rec: DriveRecord, ident: Identification, cmd_topic=None,
     lines.append('(gain: achieved per commanded; saturation and rate limit: achieved values)')
     for name, fit in (('v', ident.v), ('omega', ident.w)):
         lines.append(f'model {name}: {fit.reason}')
+    if ident.skid is not None:
+        lines.append(f'model v and omega: {ident.skid.reason}')
     return lines
 
 

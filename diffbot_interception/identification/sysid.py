@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -30,6 +31,7 @@ from diffbot_interception.core.velocity_lag import simulate_lag
 from diffbot_interception.identification.excitation import V_STEP_MIN, W_STEP_MIN, excitation_ok, excitation_profile
 from diffbot_interception.identification.lagfit import MAX_DELAY, ChannelFit
 from diffbot_interception.identification.lagselect import fit_channel
+from diffbot_interception.identification.skidfit import fit_skid
 
 __all__ = ['ChannelFit', 'Identification', 'InsufficientExcitation', 'excitation_ok',
            'excitation_profile', 'fit_channel', 'identification_params', 'identify',
@@ -69,6 +71,9 @@ class Identification:
         Commands (v [m/s], omega [rad/s]) in force from each time on.
     y : ndarray, shape (n, 2)
         Measured (v, omega); NaN at command-only times.
+    skid : SkidFit or None
+        The coupled skid-steer candidate (:mod:`.skidfit`); when ``skid.chosen`` it is the
+        model (plant.model skid_lag) instead of the per-channel fits.
     """
 
     v: ChannelFit
@@ -80,9 +85,18 @@ class Identification:
     t: np.ndarray
     u: np.ndarray
     y: np.ndarray
+    skid: Any = None
+
+    @property
+    def coupled(self) -> bool:
+        """Whether the skid-steer model was chosen (plant.model skid_lag)."""
+        return self.skid is not None and self.skid.chosen
 
     def model_response(self) -> np.ndarray:
-        """The fitted model's (v, omega) on ``t``, shape (n, 2), by :func:`simulate_lag`."""
+        """The fitted model's (v, omega) on ``t``, shape (n, 2), by :func:`simulate_lag`
+        (or the chosen skid model's, core.skid_lag)."""
+        if self.coupled:
+            return self.skid.response(self.t, self.u)
         return np.column_stack([
             simulate_lag(self.t, f.k * self.u[:, c], f.tau, f.delay, f.u_max, f.a_max, f.y0)
             for c, f in enumerate((self.v, self.w))])
@@ -257,7 +271,28 @@ def identify(t_cmd, v_cmd, w_cmd, t_odom, x, y, theta, v_odom=None, w_odom=None,
     fits = tuple(fit_channel(grid, u[:, c], meas[:, c]) for c in range(2))
     _notes(fits, stats, warnings)
     return Identification(v=fits[0], w=fits[1], odometry=stats, warnings=tuple(warnings),
-                          velocity_source=(v_src, w_src), t0=t0, t=grid, u=u, y=meas)
+                          velocity_source=(v_src, w_src), t0=t0, t=grid, u=u, y=meas,
+                          skid=fit_skid(grid, u, meas, fits))
+
+
+#: The steady-error term identify turns on (core.steady_error; the values its +-50 % gain-error
+#: tests use): the model is fitted on short steps, and a real base's steady turn may differ
+#: from it (the skid-steer stand-in turns at 0.47 x its command on a circle where the model,
+#: fitted at 0.38, predicts a tuned path error of 0.5 mm; measured 6.3 mm without the term)
+STEADY_ERROR = {'controller.ki_v': 2.0, 'controller.ki_w': 4.0}
+
+
+def _skid_params(p, v, w, margin) -> dict:
+    """The skid model's plant.* (core.skid_lag) and the omega gain compensation and limits
+    at its steady-turn gain k_w + k_slip."""
+    steady = p['k_w'] + p['k_s']
+    return {'plant.model': 'skid_lag', 'plant.k_v': p['k_v'], 'plant.k_w': p['k_w'],
+            'plant.k_vw': p['k_vw'], 'plant.k_wv': p['k_wv'], 'plant.k_slip': p['k_s'],
+            'plant.tau_slip': p['tau_s'], 'plant.tau_v': p['tau_v'], 'plant.tau_w': p['tau_w'],
+            'plant.delay': p['delay'], 'limits.gain_v': p['k_v'], 'limits.gain_w': steady,
+            'limits.v_max': margin * v.y_peak / p['k_v'], 'limits.w_max': margin * w.y_peak / steady,
+            'limits.a_max': margin * v.rate_peak / p['k_v'],
+            'limits.alpha_max': margin * w.rate_peak / steady}
 
 
 def identification_params(ident: Identification, margin: float = 0.9,
@@ -273,7 +308,8 @@ def identification_params(ident: Identification, margin: float = 0.9,
     value the robot was seen to reach (the tested range), both achieved values, divided by
     the channel's static gain (the command that achieves them; the acceleration limits too),
     and ``limits.gain_v``/``gain_w`` compensate the gains (commands divided by them);
-    ``sensing.noise_xy`` [m] and ``sensing.noise_theta`` [rad] are the odometry noise.
+    ``sensing.noise_xy`` [m] and ``sensing.noise_theta`` [rad] are the odometry noise;
+    ``controller.ki_v``/``ki_w`` turn the steady-error term on (:data:`STEADY_ERROR`).
     """
     margin, dt_plant = float(margin), float(dt_plant)
     if not 0.0 < margin <= 1.0:
@@ -297,5 +333,7 @@ def identification_params(ident: Identification, margin: float = 0.9,
         'limits.a_max': limit(v.a_max, v.rate_peak, v.k),
         'limits.alpha_max': limit(w.a_max, w.rate_peak, w.k),
         'sensing.noise_xy': ident.odometry.noise_xy,
-        'sensing.noise_theta': ident.odometry.noise_theta}
+        'sensing.noise_theta': ident.odometry.noise_theta, **STEADY_ERROR}
+    if ident.coupled:
+        params.update(_skid_params(ident.skid.params, v, w, margin))
     return {key: x if isinstance(x, str) else float(x) for key, x in params.items()}

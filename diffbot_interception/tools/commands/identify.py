@@ -146,7 +146,7 @@ def run(args) -> int:
                                  scenario=args.config is None, header=_header(args, rec, ident))
     lim = out.cfg.limits
     print(f'\nfigure: {figure}')
-    print(f'params: {out.path} (plant.model velocity_lag; scenario.dt_control '
+    print(f'params: {out.path} (plant.model {out.cfg.plant.model}; scenario.dt_control '
           f'{out.cfg.scenario.dt_control:g} s; limits v {lim.v_max:.3g} m/s, omega '
           f'{lim.w_max:.3g} rad/s, a {lim.a_max:.3g} m/s^2, alpha {lim.alpha_max:.3g} rad/s^2; '
           f'cmd_vel {"TwistStamped" if rec.stamped else "Twist"})')
