@@ -43,6 +43,20 @@ def fit_label(fit, names) -> str:
             f'{fit.rms:.3g} {unit}, n = {fit.n}')
 
 
+def skid_label(skid, c) -> str:
+    """Legend text of the chosen skid model (core.skid_lag) on channel c."""
+    p = skid.params
+    if c == 0:
+        part = f'gain {p["k_v"]:.3g}, v per omega {p["k_vw"]:.3g} m/rad'
+    else:
+        part = (f'gain {p["k_w"]:.3g} -> {p["k_w"] + p["k_s"]:.3g} in a turn (slip, '
+                rf'$\tau_s$ = {p["tau_s"]:.2g} s), omega per v {p["k_wv"]:.3g} rad/m')
+    tau = p['tau_v'] if c == 0 else p['tau_w']
+    return (rf'chosen coupled skid-steer (skid_lag): $\tau$ = {1e3 * tau:.1f} ms, delay = '
+            f'{1e3 * p["delay"]:.1f} ms, {part}\n$R^2$ = {skid.r2[c]:.3f} (held-out '
+            f'{skid.r2_holdout[c]:.3f})')
+
+
 def _zoom_window(t, u):
     """ZOOM seconds starting a quarter before the largest command change."""
     k = int(np.argmax(np.abs(np.diff(u)))) + 1 if u.size > 1 else 0
@@ -68,9 +82,11 @@ def identification_figure(ident, title: str = '') -> Figure:
     for c, (fit, names) in enumerate(zip((ident.v, ident.w), NAMES)):
         u, y = ident.u[:, c], ident.y[:, c]
         m = np.isfinite(y)
-        others = [x for x in ident.candidate_responses(c) if x[0] != fit.model]
+        chosen = 'skid_lag' if ident.coupled else fit.model
+        others = [x for x in ident.candidate_responses(c) if x[0] != chosen]
+        label = skid_label(ident.skid, c) if ident.coupled else fit_label(fit, names)
         for col in range(2):
-            _draw(axes[c, col], ident.t, u, y, model[:, c], m, fit_label(fit, names), others)
+            _draw(axes[c, col], ident.t, u, y, model[:, c], m, label, others)
         lo, hi = _zoom_window(ident.t, u)
         axes[c, 1].set_xlim(lo, hi)
         inside = m & (ident.t >= lo) & (ident.t <= hi)

@@ -43,7 +43,10 @@ PART_SLOT = {'u': 2, 'a': 3, 'k': 4}  # where each part sits in (tau, delay, u_m
 
 
 def model_label(kind: str) -> str:
-    """Readable name of a structure ('kua' -> 'lag + gain + saturation + rate limit')."""
+    """Readable name of a structure ('kua' -> 'lag + gain + saturation + rate limit'; the
+    coupled candidate of :mod:`.skidfit` is 'skid_lag')."""
+    if kind == 'skid_lag':
+        return 'coupled skid-steer (skid_lag)'
     return ' + '.join(['lag'] + [PART_NAMES[c] for c in kind])
 
 

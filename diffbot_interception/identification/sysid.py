@@ -104,8 +104,11 @@ class Identification:
     def candidate_responses(self, c: int) -> list:
         """[(model, held-out R^2, response on ``t``)] of every structure tried on channel c."""
         f = (self.v, self.w)[c]
-        return [(kind, r2, simulate_lag(self.t, k * self.u[:, c], tau, delay, u_max, a_max, f.y0))
-                for kind, (tau, delay, u_max, a_max, k), r2 in f.candidates]
+        out = [(kind, r2, simulate_lag(self.t, k * self.u[:, c], tau, delay, u_max, a_max, f.y0))
+               for kind, (tau, delay, u_max, a_max, k), r2 in f.candidates]
+        if self.skid is not None:  # the coupled candidate (skidfit) as 'skid_lag'
+            out.append(('skid_lag', self.skid.r2_holdout[c], self.skid.response(self.t, self.u)[:, c]))
+        return out
 
 
 def _array(name: str, a, n=None, optional=False):
