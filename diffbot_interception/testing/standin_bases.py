@@ -19,7 +19,11 @@ what the sides do, on a 1 ms grid with explicit Euler; 50 Hz odometry with noise
 
 Run as a process (the graph tests)::
 
-    python standin_bases.py skid|gain [--seed N] [--ros-args -r cmd_vel:=/husky/cmd_vel ...]
+    python standin_bases.py skid|gain [--seed N] [--truth FILE] [--ros-args -r cmd_vel:=/husky/cmd_vel ...]
+
+``--truth FILE`` writes the true pose beside each odometry message (stamp [s], x, y, theta;
+CSV), as a physics engine's ground-truth plugin does: the path error of the robot itself,
+under the odometry's noise.
 
 :func:`simulate_offline` gives the same dynamics on recorded commands (no ROS).
 """
@@ -121,12 +125,14 @@ def main():
     p = argparse.ArgumentParser()
     p.add_argument('kind', choices=sorted(BASES))
     p.add_argument('--seed', type=int, default=0)
+    p.add_argument('--truth', default='', help='CSV file of the true pose at each odometry stamp')
     args = p.parse_args(rclpy.utilities.remove_ros_args(sys.argv)[1:])
     rclpy.init(args=sys.argv)
     node = Node(f'{args.kind}_base')
     base, rng = Base(args.kind), np.random.default_rng(args.seed)
     state = {'cmd': (0.0, 0.0), 't': time.monotonic()}
     qos = QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE)
+    truth = open(args.truth, 'w', buffering=1) if args.truth else None
 
     def on_cmd(msg):
         state['cmd'] = (msg.twist.linear.x, msg.twist.angular.z)
@@ -150,6 +156,9 @@ def main():
         m.twist.twist.linear.x = base.v + NOISE['v'] * nz[3]
         m.twist.twist.angular.z = base.w + NOISE['w'] * nz[4]
         pub.publish(m)
+        if truth is not None:
+            truth.write(f'{m.header.stamp.sec + 1e-9 * m.header.stamp.nanosec:.6f},'
+                        f'{base.pose[0]:.6f},{base.pose[1]:.6f},{base.pose[2]:.6f}\n')
 
     node.create_timer(1.0 / ODOM_RATE, on_timer)
     from diffbot_interception.testing.standin import spin_until_stopped

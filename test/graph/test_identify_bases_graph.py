@@ -68,6 +68,20 @@ def path_error_last_half(bag, odom_topic):
     return path_error(ref[:, 1:], odom[sel, 1:])
 
 
+def truth_error_last_half(bag, truth_file):
+    """The same path error of the stand-in's true pose (its --truth file) over the run's last
+    half: the robot's own error, without the odometry's 2 mm noise, which alone puts about
+    6 mm under the largest of the odometry's 300 samples."""
+    ref = np.array([(m.header.stamp.sec + 1e-9 * m.header.stamp.nanosec,
+                     m.pose.pose.position.x, m.pose.pose.position.y)
+                    for _, m in decoded(bag, '/reference')])
+    truth = np.loadtxt(truth_file, delimiter=',', ndmin=2)
+    half = 0.5 * (ref[0, 0] + ref[-1, 0])
+    sel = (truth[:, 0] >= half) & (truth[:, 0] <= ref[-1, 0])
+    assert np.count_nonzero(sel) > 100
+    return path_error(ref[:, 1:], truth[sel, 1:3])
+
+
 def circle_config(robot, out):
     """robot.yaml with a circle at SHARE of what the robot achieved (limits.* are 0.9 x the
     achieved values / the gain, in command space), its header kept."""
@@ -126,7 +140,9 @@ def test_the_readme_steps_on_a_base_unlike_our_models(tmp_path, kind):
     remaps = [a for pair in zip(['--remap'] * 2, [f'cmd_vel:={NAMES[kind][0]}',
                                                   f'odom:={NAMES[kind][1]}']) for a in pair] \
         if remap_args(kind) else []
-    base = start_base(tmp_path, domain, kind, '--seed', '1', *remap_args(kind))
+    truth_file = tmp_path / 'truth.csv'
+    base = start_base(tmp_path, domain, kind, '--seed', '1', '--truth', str(truth_file),
+                      *remap_args(kind))
     try:
         v_max, w_max = EXCITE[kind]
         rec = run_bringup(tmp_path / 'excite', '--no-plant', '--excite', '--duration', '20',
@@ -164,22 +180,21 @@ def test_the_readme_steps_on_a_base_unlike_our_models(tmp_path, kind):
         g1, g2 = profile.fosmc.gains_interception
         runs = {'tuned': (), 'profile': ('--set', f'fosmc.gains.interception=[{g1},{g2}]',
                                          f'strategy.horizon={profile.strategy.horizon}')}
-        errors = {}
+        errors, truth = {}, {}
         for name, extra in runs.items():
             run = run_bringup(tmp_path / name, *deploy[1:], '--no-figures', '--startup-delay',
                               STARTUP, *extra, domain=domain, timeout=120)
             assert run.returncode == 0, run.stdout + run.stderr
             print(''.join(ln + '\n' for ln in (run.stdout + run.stderr).splitlines() if 'warning' in ln))
             errors[name] = path_error_last_half(tmp_path / name / 'bag', NAMES[kind][1])
+            truth[name] = truth_error_last_half(tmp_path / name / 'bag', truth_file)
     finally:
         stop(*base)
-    print(f'{kind}: path error over the last half [m]: ' + '; '.join(
-        f'{n} max {e.max():.4f} mean {e.mean():.4f}' for n, e in errors.items()))
+    for label, errs in (('odometry', errors), ('true pose', truth)):
+        print(f'{kind}: path error over the last half [m], {label}: ' + '; '.join(
+            f'{n} max {e.max():.4f} mean {e.mean():.4f}' for n, e in errs.items()))
     assert errors['tuned'].max() < 0.025
     assert wall < 60.0
-    if not errors['tuned'].max() < errors['profile'].max():
-        # issue 22 item 4 asks for better than the profile's gains; since the profile was
-        # retuned for the curvature-kept envelope (issue 21 item 5) its gains beat the tune on
-        # these circles (clean-clone run: skid 0.0103 vs 0.0066 m, gain 0.0073 vs 0.0066 m)
-        pytest.xfail(f'tuned {errors["tuned"].max():.4f} m not better than the retuned '
-                     f'profile {errors["profile"].max():.4f} m (issue 22 item 4: open)')
+    # better than the profile's gains on the same circle: the robot's own path (its true
+    # pose), as the odometry's noise floor (about 6 mm) hides sub-millimetre differences
+    assert truth['tuned'].max() < truth['profile'].max()

@@ -111,8 +111,15 @@ def _setting(cfg) -> str:
     """One line on what the swarm simulates: the plant, the control rate and the limits."""
     pl, lim, dt = cfg.plant, cfg.limits, cfg.scenario.dt_control
     gains = f', gains k_v {pl.k_v:.3g}, k_w {pl.k_w:.3g}' if (pl.k_v, pl.k_w) != (1.0, 1.0) else ''
-    plant = (f'velocity_lag (tau_v {pl.tau_v * 1e3:.1f} ms, tau_w {pl.tau_w * 1e3:.1f} ms, '
-             f'delay {pl.delay * 1e3:.1f} ms{gains})' if pl.model == 'velocity_lag' else pl.model)
+    if pl.model == 'skid_lag':  # core.skid_lag: the coupling and the slip
+        gains += (f', k_w {pl.k_w + pl.k_slip:.3g} in a turn (slip, tau {pl.tau_slip:.2g} s), '
+                  f'coupling k_vw {pl.k_vw:.3g} m/rad, k_wv {pl.k_wv:.3g} rad/m')
+    plant = (f'{pl.model} (tau_v {pl.tau_v * 1e3:.1f} ms, tau_w {pl.tau_w * 1e3:.1f} ms, '
+             f'delay {pl.delay * 1e3:.1f} ms{gains})' if pl.model != 'torque' else pl.model)
+    ki = cfg.controller.ki_v, cfg.controller.ki_w
+    if any(ki):
+        plant += f'; steady-error term ki_v {ki[0]:.3g}, ki_w {ki[1]:.3g} 1/s^2'
+
     bounds = [f'{name} {value:.3g} {unit}' for name, value, unit in (
         ('v', lim.v_max, 'm/s'), ('omega', lim.w_max, 'rad/s'), ('a', lim.a_max, 'm/s^2'),
         ('alpha', lim.alpha_max, 'rad/s^2')) if math.isfinite(value)]
