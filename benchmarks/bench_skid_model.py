@@ -24,6 +24,7 @@ import numpy as np
 from diffbot_interception.core.params import load_config
 from diffbot_interception.core.paths.timed import path_error
 from diffbot_interception.core.simulate import simulate
+from diffbot_interception.core.skid_lag import simulate_skid
 from diffbot_interception.core.velocity_lag import simulate_lag
 from diffbot_interception.testing import standin_bases
 from diffbot_interception.testing.robotgraph import decoded
@@ -48,6 +49,12 @@ def model_response(c, t_out, plant):
     order = np.argsort(t, kind='stable')
     idx = np.maximum(np.searchsorted(c[:, 0], t, side='right') - 1, 0)
     t, uv, uw = t[order], c[idx, 1][order], c[idx, 2][order]
+    if plant.model == 'skid_lag':
+        v, w = simulate_skid(t, uv, uw, {
+            'k_v': plant.k_v, 'k_w': plant.k_w, 'k_vw': plant.k_vw, 'k_wv': plant.k_wv,
+            'k_s': plant.k_slip, 'tau_v': plant.tau_v, 'tau_w': plant.tau_w,
+            'tau_s': plant.tau_slip, 'delay': plant.delay})
+        return np.interp(t_out, t, v), np.interp(t_out, t, w)
     v = simulate_lag(t, plant.k_v * uv, plant.tau_v, plant.delay)
     w = simulate_lag(t, plant.k_w * uw, plant.tau_w, plant.delay)
     return np.interp(t_out, t, v), np.interp(t_out, t, w)
@@ -120,7 +127,9 @@ def main():
     for run in ('tuned', 'profile'):
         e = bag_error(a.run_dir / run / 'bag', a.odom)
         row = [f'bag {1e3 * e.max():.2f} / {1e3 * e.mean():.2f}']
-        for label, kw in (('model', pl.k_w), (f'model k_w {k_circle:.3f}', k_circle)):
+        variants = (('model', pl.k_w),) if pl.model == 'skid_lag' else (
+            ('model', pl.k_w), (f'model k_w {k_circle:.3f}', k_circle))
+        for label, kw in variants:
             for tl, t in (('off', off), ('on', on)):
                 e = simulated_error(cfg, **gains[run], **t, **{'plant.k_w': kw})
                 row.append(f'{label} term {tl} {1e3 * e.max():.2f} / {1e3 * e.mean():.2f}')

@@ -9,8 +9,8 @@ per-channel structures and scored on the same held-out blocks
 for each (tau_w, tau_s) of a small grid the gains are a least-squares solve on unit lags
 of the commands (one delay, the plant's: the larger channel delay).  It is chosen only
 when it lowers a channel's held-out error by LIMIT_GAIN per part it adds and is no worse
-on the other; then it is refitted on the whole record.  Per-channel fits with a saturation
-or a rate limit keep their own model (the skid candidate has no limits).
+on the other; then it is refitted on the whole record.  It is fitted without limits; a
+saturation or rate limit the per-channel fits found stays in the plant (``plant.*``).
 
 Reference: issue 22 item 2; Mandow et al. 2007, "Experimental kinematics for wheeled
 skid-steer mobile robots"; L. Ljung, "System Identification", 2nd ed., section 16.4.
@@ -63,21 +63,20 @@ def _solve(cols, y, m):
     return g, sum(gi * c for gi, c in zip(g, cols))
 
 
-def _fit(t, u, y, fits, m):
+def _fit(t, u, y, fits, m, slips):
     """The model's params fitted on samples m (v: two gains; omega: a grid on the time
-    constants, three gains each)."""
+    constants, three gains each); ``slips``: {tau_s: slip column} (:func:`slip_column`)."""
     d = max(fits[0].delay, fits[1].delay)
 
-    def lag(c, tau):
-        return simulate_lag(t, u[:, c], tau, d)
+    def lag(col, tau):
+        return simulate_lag(t, col, tau, d)
 
-    (k_v, k_vw), _ = _solve([lag(0, fits[0].tau), lag(1, fits[0].tau)], y[:, 0], m)
+    (k_v, k_vw), _ = _solve([lag(u[:, 0], fits[0].tau), lag(u[:, 1], fits[0].tau)], y[:, 0], m)
     best = (math.inf, None)
     for tau_w in fits[1].tau * TAU_W_SCALE:
-        fast = [lag(1, tau_w), lag(0, tau_w)]
-        for tau_s in TAU_S_GRID:
-            slip = simulate_lag(t, slip_column(t, u[:, 1], tau_s), tau_w, d)
-            g, model = _solve(fast + [slip], y[:, 1], m)
+        fast = [lag(u[:, 1], tau_w), lag(u[:, 0], tau_w)]
+        for tau_s, col in slips.items():
+            g, model = _solve(fast + [lag(col, tau_w)], y[:, 1], m)
             sse = float(np.sum((y[m, 1] - model[m]) ** 2))
             if sse < best[0]:
                 best = (sse, (tau_w, tau_s, g))
@@ -89,14 +88,13 @@ def _fit(t, u, y, fits, m):
 
 def fit_skid(t, u, y, fits):
     """The skid candidate of the record (t (n,), u (n, 2), y (n, 2) with NaN at command
-    times) against the per-channel ``fits`` (v, omega ChannelFit); None if a per-channel
-    fit needs a saturation or rate limit."""
-    if any(c in f.model for f in fits for c in 'ua'):
-        return None
+    times) against the per-channel ``fits`` (v, omega ChannelFit).  It is fitted without
+    limits; a saturation or rate limit of the per-channel fits stays in the plant beside it."""
     held = holdout_mask(t)
+    slips = {float(tau_s): slip_column(t, u[:, 1], tau_s) for tau_s in TAU_S_GRID}
     ok = np.isfinite(y[:, 0]) & np.isfinite(y[:, 1])
     train, test = ok & ~held, ok & held
-    p = _fit(t, u, y, fits, train)
+    p = _fit(t, u, y, fits, train, slips)
     model = np.column_stack(simulate_skid(t, u[:, 0], u[:, 1], p))
     r2h = tuple(_r2(y[:, c], model[:, c], test) for c in range(2))
     own = tuple(f.r2_holdout for f in fits)
@@ -105,7 +103,7 @@ def fit_skid(t, u, y, fits):
     no_worse = all(r2h[c] >= own[c] - 1e-3 for c in range(2))
     chosen = any(wins) and no_worse
     if chosen:
-        p = _fit(t, u, y, fits, ok)
+        p = _fit(t, u, y, fits, ok, slips)
         model = np.column_stack(simulate_skid(t, u[:, 0], u[:, 1], p))
     r2 = tuple(_r2(y[:, c], model[:, c], ok) for c in range(2))
     steady = p['k_w'] + p['k_s']

@@ -371,6 +371,8 @@ def _draws(rng, cfgs):
         'driver.torque_plant_step': lambda: tuple(a() for _ in range(9)) + (u(0, 6), 1e-3, rp(),
                                                                              rp(), dps[0], qp),
         'driver.delays': lambda: (pick(pps),),
+        'driver.skid_plant_step': lambda: tuple(a() for _ in range(9)) + (u(0, 6), 1e-3, rp(), qp,
+                                                                           pick(pps)),
     }
 
 
