@@ -56,13 +56,21 @@ def printed(out, prefix):
     return shlex.split(line[line.index(prefix) + len(prefix):].split(';')[0])
 
 
+def last_half_start(ref):
+    """The stamp [s] at which the run's last half begins: RUN / 2 before the reference's end
+    (a recorder that subscribed late under load leaves the bag's first seconds out, which
+    would otherwise move the window of one run against the other's)."""
+    assert ref[-1, 0] - ref[0, 0] >= 0.5 * RUN - 0.1, 'the bag lacks the run\'s last half'
+    return ref[-1, 0] - 0.5 * RUN
+
+
 def path_error_last_half(bag, odom_topic):
     def poses(topic):
         return np.array([(m.header.stamp.sec + 1e-9 * m.header.stamp.nanosec,
                           m.pose.pose.position.x, m.pose.pose.position.y)
                          for _, m in decoded(bag, topic)])
     ref, odom = poses('/reference'), poses(odom_topic)
-    half = 0.5 * (ref[0, 0] + ref[-1, 0])
+    half = last_half_start(ref)
     sel = (odom[:, 0] >= half) & (odom[:, 0] <= ref[-1, 0])
     assert np.count_nonzero(sel) > 100
     return path_error(ref[:, 1:], odom[sel, 1:])
@@ -76,7 +84,7 @@ def truth_error_last_half(bag, truth_file):
                      m.pose.pose.position.x, m.pose.pose.position.y)
                     for _, m in decoded(bag, '/reference')])
     truth = np.loadtxt(truth_file, delimiter=',', ndmin=2)
-    half = 0.5 * (ref[0, 0] + ref[-1, 0])
+    half = last_half_start(ref)
     sel = (truth[:, 0] >= half) & (truth[:, 0] <= ref[-1, 0])
     assert np.count_nonzero(sel) > 100
     return path_error(ref[:, 1:], truth[sel, 1:3])
