@@ -116,15 +116,14 @@ def _setting(cfg) -> str:
                   f'coupling k_vw {pl.k_vw:.3g} m/rad, k_wv {pl.k_wv:.3g} rad/m')
     plant = (f'{pl.model} (tau_v {pl.tau_v * 1e3:.1f} ms, tau_w {pl.tau_w * 1e3:.1f} ms, '
              f'delay {pl.delay * 1e3:.1f} ms{gains})' if pl.model != 'torque' else pl.model)
-    ki = cfg.controller.ki_v, cfg.controller.ki_w
-    if any(ki):
-        plant += f'; steady-error term ki_v {ki[0]:.3g}, ki_w {ki[1]:.3g} 1/s^2'
 
     bounds = [f'{name} {value:.3g} {unit}' for name, value, unit in (
         ('v', lim.v_max, 'm/s'), ('omega', lim.w_max, 'rad/s'), ('a', lim.a_max, 'm/s^2'),
         ('alpha', lim.alpha_max, 'rad/s^2')) if math.isfinite(value)]
+    ki = cfg.controller.ki_v, cfg.controller.ki_w
+    term = f'; steady-error term ki_v {ki[0]:.3g}, ki_w {ki[1]:.3g} 1/s^2' if any(ki) else ''
     return (f'plant {plant}, control at {1.0 / dt:.4g} Hz (dt_control {dt:g} s), limits '
-            + (', '.join(bounds) if bounds else 'none'))
+            + (', '.join(bounds) if bounds else 'none') + term)
 
 
 def _report(outcome, cfg, config_path) -> tuple[str, dict]:
