@@ -60,27 +60,28 @@ def model_response(c, t_out, plant):
     return np.interp(t_out, t, v), np.interp(t_out, t, w)
 
 
-def last_half(ref_xy, t_ref, t_pts, pts):
-    """The path error [m] of the points after the reference's half time (as the test)."""
-    half = 0.5 * (t_ref[0] + t_ref[-1])
+def last_half(ref_xy, t_ref, t_pts, pts, duration):
+    """The path error [m] of the points in the run's last duration / 2 [s] (as the test)."""
+    half = t_ref[-1] - 0.5 * duration
     sel = (t_pts >= half) & (t_pts <= t_ref[-1])
     return path_error(ref_xy, pts[sel])
 
 
-def bag_error(bag, odom_topic):
+def bag_error(bag, odom_topic, duration):
     """The path error [m] of the bag's odometry over the last half (the test's measure)."""
     def poses(topic):
         return np.array([(_stamp(m), m.pose.pose.position.x, m.pose.pose.position.y)
                          for _, m in decoded(bag, topic)])
     ref, odom = poses('/reference'), poses(odom_topic)
-    return last_half(ref[:, 1:], ref[:, 0], odom[:, 0], odom[:, 1:])
+    return last_half(ref[:, 1:], ref[:, 0], odom[:, 0], odom[:, 1:], duration)
 
 
 def simulated_error(cfg, **overrides):
     """The path error [m] over the last half of cfg's closed loop, simulated (true pose)."""
     r = simulate(cfg.replace(**overrides))
     n = int(r.n_valid[0])
-    return last_half(r.reference(0)[:, :2], r.t, r.t[:n], r.state[0, :n, :2])
+    return last_half(r.reference(0)[:, :2], r.t, r.t[:n], r.state[0, :n, :2],
+                     cfg.scenario.duration)
 
 
 def main():
@@ -125,7 +126,7 @@ def main():
     on = term if any(term.values()) else {'controller.ki_v': 2.0, 'controller.ki_w': 4.0}
     print(f'path error over the last half, max / mean [mm] (steady-error term {on})')
     for run in ('tuned', 'profile'):
-        e = bag_error(a.run_dir / run / 'bag', a.odom)
+        e = bag_error(a.run_dir / run / 'bag', a.odom, cfg.scenario.duration)
         row = [f'bag {1e3 * e.max():.2f} / {1e3 * e.mean():.2f}']
         variants = (('model', pl.k_w),) if pl.model == 'skid_lag' else (
             ('model', pl.k_w), (f'model k_w {k_circle:.3f}', k_circle))
