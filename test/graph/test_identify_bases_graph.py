@@ -207,10 +207,12 @@ def test_the_readme_steps_on_a_base_unlike_our_models(tmp_path, kind):
     # pose), as the odometry's noise floor (about 6 mm) hides sub-millimetre differences
     if not truth['tuned'].max() < truth['profile'].max():
         # issue 22 item 4 asks for better than the profile's gains.  With the skid model and
-        # the steady-error term both are within about 1 mm of the path, and the simulated
-        # closed loop of the identified model ranks the tuned gains first (skid 0.74 vs 1.09
-        # mm, gain 0.47 vs 0.67 mm: benchmarks/bench_skid_model.py); on the realtime graph
-        # the order flips from run to run with the load's command and odometry gaps (skid
-        # 0.9 vs 1.5 mm, then 1.1 vs 0.7 mm; gain 1.7 vs 0.5 mm at load 12)
+        # the steady-error term both are within about 1 mm of the path.  On the skid base the
+        # identified model's closed loop ranks the tuned gains first (0.74 vs 1.09 mm,
+        # benchmarks/bench_skid_model.py) and the true pose mostly agrees (0.9 vs 1.5, 1.1
+        # vs 0.7, 0.9 vs 1.1 mm in three runs, the order flipping with the load's command and
+        # odometry gaps); on the gain base the model itself ranks them either way between
+        # identifications (0.47 vs 0.67, 0.65 vs 0.58 mm): the tune's cost, J_ITSE own, is
+        # not this path error (--cost pose gave 0.46 mm on the second; not adopted yet)
         pytest.xfail(f'tuned {truth["tuned"].max():.4f} m not better than the profile '
                      f'{truth["profile"].max():.4f} m on the true pose (issue 22 item 4: open)')
