@@ -35,7 +35,6 @@ import numpy as np
 from diffbot_interception.core._jit import kernel
 from diffbot_interception.core.velocity_lag import lag_segment, saturate, simulate_lag
 
-
 #: [rad/s] a commanded |omega| above this is a turn (the slip builds up)
 W_TURN = 0.05
 
