@@ -262,6 +262,7 @@ def main(argv=None) -> int:
         if side is None or node is not side.node:
             executor.add_node(node)
     stop['nodes'] = nodes
+    gc.freeze()  # what start-up built is out of every collection (the loop's pauses)
     view = None  # --foxglove: the live view (a port that cannot be opened: exit 2)
     t0 = time.monotonic()
     try:  # the view's node on the recorder's executor, added before its thread spins it

@@ -7,6 +7,7 @@ The node hooks it calls (``drain``, ``before_stop``, ``finished``, ``exit_code``
 """
 from __future__ import annotations
 
+import gc
 import os
 import signal
 import sys
@@ -83,6 +84,7 @@ def run_node(factory, argv=None) -> int:
         print(f'error: {exc}', file=sys.stderr)
         rclpy.try_shutdown()
         return 2
+    gc.freeze()  # what start-up built (modules, kernels, the node) is out of every collection
     progress = ProgressWriter.from_env(node.get_name())
     executor.add_node(node)
     try:
