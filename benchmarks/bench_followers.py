@@ -72,7 +72,9 @@ def run() -> list[dict]:
             rows.append({'name': f'{name}: batch of {N_RUNS} x 10 s', 'value': warm['batch'], 'unit': 's'})
             rows.append({'name': f'{name}: simulations per second', 'value': N_RUNS / warm['batch'],
                          'unit': 'sims/s'})
-    return rows
+    # run_all's entries carry a target and a verdict; these figures have neither (they
+    # failed run_all's check, so make bench printed an error in their place)
+    return [dict(r, target=None, meets=None) for r in rows]
 
 
 if __name__ == '__main__':
