@@ -149,6 +149,25 @@ def parse_bounds(items: Optional[Sequence[str]], strategy: str, controller: str)
     return Bounds(tuple(names), np.array(lb), np.array(ub))
 
 
+def bound_notes(bounds: Bounds, x: Sequence[float], rel: float = 1e-3) -> list[str]:
+    """A line per tuned value within ``rel`` of the bound width from a bound: the cost may
+    fall further beyond it, so the user sees the box decided, not the swarm.  T_h at its upper
+    bound on a circle is the constant curvature's doing (a farther aim point on the tangent
+    keeps helping there and hurts at corners: README "The horizon's bound")."""
+    notes = []
+    for name, lo, hi, value in zip(bounds.names, bounds.lb, bounds.ub, x):
+        tol = rel * (hi - lo)
+        side = 'upper' if value >= hi - tol else 'lower' if value <= lo + tol else None
+        if side is None:
+            continue
+        why = (' (on a circle the cost keeps falling with the horizon; on a path with corners a '
+               'longer one cuts them: README "The horizon\'s bound")'
+               if (name, side) == ('T_h', 'upper') else '')
+        notes.append(f'note: {name} = {value:.4g} is at its {side} bound ({name}={lo:g}:{hi:g}): '
+                     f'the cost may fall further beyond it; widen --bounds to see{why}')
+    return notes
+
+
 def current_values(cfg, names: Sequence[str]) -> np.ndarray:
     """The values (d,) the simulator uses for ``names`` under ``cfg`` (its packed vectors)."""
     vec = batch_vectors(cfg)

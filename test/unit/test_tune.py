@@ -65,6 +65,18 @@ def test_parse_bounds_and_defaults():
     assert tuning.parse_bounds([], 'reference', 'fosmc').names == ('g1', 'g2')
 
 
+def test_bound_notes_name_a_value_at_a_bound_and_only_then():
+    """Issue 22 item 5: a tuned value at its bound is said (the box decided, not the swarm);
+    T_h at its upper bound points at the README's section on the horizon's bound."""
+    b = tuning.parse_bounds(['g1=0:20', 'g2=0:20', 'T_h=0.05:1.5'], 'interception', 'fosmc')
+    assert tuning.bound_notes(b, [4.3, 0.68, 1.2]) == []
+    notes = tuning.bound_notes(b, [0.0, 0.68, 1.5])
+    assert len(notes) == 2
+    assert notes[0].startswith('note: g1 = 0 is at its lower bound (g1=0:20)')
+    assert 'T_h = 1.5 is at its upper bound (T_h=0.05:1.5)' in notes[1]
+    assert "The horizon's bound" in notes[1] and "horizon's" not in notes[0]
+
+
 @pytest.mark.parametrize('items, strategy, controller, needle', [
     (['g1=5:1'], 'reference', 'fosmc', 'below'),
     (['g1=1:1'], 'reference', 'fosmc', 'below'),
