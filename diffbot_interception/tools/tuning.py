@@ -149,11 +149,14 @@ def parse_bounds(items: Optional[Sequence[str]], strategy: str, controller: str)
     return Bounds(tuple(names), np.array(lb), np.array(ub))
 
 
-def bound_notes(bounds: Bounds, x: Sequence[float], rel: float = 1e-3) -> list[str]:
+def bound_notes(bounds: Bounds, x: Sequence[float], strategy: str = '', controller: str = '',
+                rel: float = 1e-3) -> list[str]:
     """A line per tuned value within ``rel`` of the bound width from a bound: the cost may
     fall further beyond it, so the user sees the box decided, not the swarm.  T_h at its upper
     bound on a circle is the constant curvature's doing (a farther aim point on the tangent
-    keeps helping there and hurts at corners: README "The horizon's bound")."""
+    keeps helping there and hurts at corners: README "The horizon's bound").  With
+    ``strategy`` and ``controller`` a bound at the end of the parameter's allowed range says so
+    (nothing to widen)."""
     notes = []
     for name, lo, hi, value in zip(bounds.names, bounds.lb, bounds.ub, x):
         tol = rel * (hi - lo)
@@ -163,6 +166,14 @@ def bound_notes(bounds: Bounds, x: Sequence[float], rel: float = 1e-3) -> list[s
         why = (' (on a circle the cost keeps falling with the horizon; on a path with corners a '
                'longer one cuts them: README "The horizon\'s bound")'
                if (name, side) == ('T_h', 'upper') else '')
+        end = None
+        if strategy and controller:  # the bound is where the parameter's allowed range ends
+            spec = tunables.tunable(name).spec(strategy, controller)
+            end = spec.lo if side == 'lower' else spec.hi
+        if end is not None and (lo if side == 'lower' else hi) == end:
+            notes.append(f'note: {name} = {value:.4g} is at its {side} bound ({name}={lo:g}:{hi:g}), '
+                         f"the end of {spec.name}'s allowed range ({spec.range_text()})")
+            continue
         notes.append(f'note: {name} = {value:.4g} is at its {side} bound ({name}={lo:g}:{hi:g}): '
                      f'the cost may fall further beyond it; widen --bounds to see{why}')
     return notes

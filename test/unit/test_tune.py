@@ -75,6 +75,10 @@ def test_bound_notes_name_a_value_at_a_bound_and_only_then():
     assert notes[0].startswith('note: g1 = 0 is at its lower bound (g1=0:20)')
     assert 'T_h = 1.5 is at its upper bound (T_h=0.05:1.5)' in notes[1]
     assert "The horizon's bound" in notes[1] and "horizon's" not in notes[0]
+    # with the combination: g1's lower bound 0 is where its allowed range ends
+    ends = tuning.bound_notes(b, [0.0, 0.68, 1.5], 'interception', 'fosmc')
+    assert "the end of fosmc.gains.interception's allowed range" in ends[0] and 'widen' not in ends[0]
+    assert 'widen --bounds' in ends[1]
 
 
 @pytest.mark.parametrize('items, strategy, controller, needle', [

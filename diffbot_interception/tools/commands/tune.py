@@ -147,7 +147,7 @@ def _report(outcome, cfg, config_path) -> tuple[str, dict]:
              _row('tuned', names, outcome.values, tuned),
              "start: the config's values (clipped into the bounds), the first particle; "
              'T_c: max(|x_e|, |y_e|, |theta_e|) < eps_c from then on',
-             *tuning.bound_notes(outcome.bounds, outcome.x)]
+             *tuning.bound_notes(outcome.bounds, outcome.x, s, c)]
     return '\n'.join(lines), tuned
 
 
