@@ -115,6 +115,13 @@ def format_table(entries: list[dict]) -> str:
     return '\n'.join('  '.join(c.ljust(w) for c, w in zip(r, widths)).rstrip() for r in rows)
 
 
+def has_run(path: Path) -> bool:
+    """True when the module defines ``run()`` at its top level (read, not imported)."""
+    import ast
+    tree = ast.parse(path.read_text(), filename=str(path))
+    return any(isinstance(n, ast.FunctionDef) and n.name == 'run' for n in tree.body)
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument('--out', type=Path, default=REPO / 'bench.json',
@@ -131,6 +138,11 @@ def main(argv=None) -> int:
     paths = sorted(HERE.glob('bench_*.py'))
     if args.only:
         paths = [p for p in paths if p.stem in args.only]
+    scripts = [p for p in paths if not has_run(p)]
+    for path in scripts:  # scripts of their own (inputs on the command line): not run here
+        print(f'{path.name}: a script without run() (it takes its inputs on the command line, '
+              'see its docstring): not run by make bench', flush=True)
+    paths = [p for p in paths if p not in scripts]
     entries, t0, load = [], time.perf_counter(), os.getloadavg()
     for path in paths:
         entries += run_module(path)
