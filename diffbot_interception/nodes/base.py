@@ -116,7 +116,10 @@ class ConfiguredNode(GraphNode, Node):
         standing = self._parameter_overrides.get('navigation.standing')  # bringup gives it to all
         self.diagnostics.standing = bool(getattr(standing, 'value', False))
         ros = self.cfg.ros
-        self.t0_ns = scenario_start_ns(ros, self.get_clock().now().nanoseconds)
+        now_ns = self.get_clock().now().nanoseconds
+        self.t0_ns = scenario_start_ns(ros, now_ns)
+        if ros.mode == 'realtime' and self.t0_ns > now_ns:  # bringup's start-up delay ahead
+            self.diagnostics.start_ns = self.t0_ns
         # the first log call of a process takes tens of ms: make it now, not mid-run
         self.get_logger().info(f'{name}: {ros.mode} mode, parameters read')
 

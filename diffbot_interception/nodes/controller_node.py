@@ -108,8 +108,10 @@ class ControllerNode(ManagedNode):  # realtime: a lifecycle node (README "With N
         return 0.0, 0.0
 
     def _stale_zero(self) -> None:
-        """realtime: the watchdog's zero while the inputs are stale (:mod:`.command_clock`)."""
-        self.diagnostics.count(STALE)
+        """realtime: the watchdog's zero while the inputs are stale (:mod:`.command_clock`);
+        before t = 0 it is the start-up delay's hold, not counted as stale."""
+        if not self.diagnostics.waiting():
+            self.diagnostics.count(STALE)
         self.prev = (0.0, 0.0)
         self.publish(self.get_clock().now().nanoseconds, 0.0, 0.0)
 

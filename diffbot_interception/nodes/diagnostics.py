@@ -57,6 +57,9 @@ class Diagnostics:
         self.elapsed = period
         self.level = None
         self.standing = False  # a standing graph: a silent /reference is idle (IDLE_INPUTS)
+        #: realtime: scenario t = 0 [ns, the node's clock]; before it a silent /reference is
+        #: the start-up delay, not a fault (None: no start ahead, lockstep or already begun)
+        self.start_ns = None
         self.pub = node.create_publisher(DiagnosticArray, TOPIC, QOS)
         node.create_timer(period, self.tick, clock=Clock(clock_type=ClockType.STEADY_TIME))
 
@@ -94,6 +97,15 @@ class Diagnostics:
         """Events of ``key`` per second in the last period [1/s]."""
         return self.delta(key) / self.elapsed if self.elapsed > 0 else 0.0
 
+    def waiting(self) -> bool:
+        """True before a realtime scenario's t = 0 (bringup's start-up delay)."""
+        if self.start_ns is None:
+            return False
+        if self.node.get_clock().now().nanoseconds < self.start_ns:
+            return True
+        self.start_ns = None  # begun: from now on a silent input is a fault again
+        return False
+
     def status(self) -> DiagnosticStatus:
         """This period's status: the node's checks, the missing inputs, rates and values."""
         checks, values = self.diagnose(self)
@@ -101,6 +113,10 @@ class Diagnostics:
         if self.standing and IDLE_INPUTS[0] in silent:  # no plan: idle, not a fault
             silent = [k for k in silent if k not in IDLE_INPUTS]
             checks = list(checks) + [(OK, 'idle (standing: no plan, no /reference)')]
+        elif self.waiting() and any(k in silent for k in IDLE_INPUTS):  # the reference starts at t = 0
+            wait = 1e-9 * (self.start_ns - self.node.get_clock().now().nanoseconds)
+            silent = [k for k in silent if k not in IDLE_INPUTS]
+            checks = list(checks) + [(OK, f'waiting for the start (t = 0 in {max(wait, 0.0):.1f} s)')]
         checks = list(checks) + [(WARN, f'no {k[:-3]} for {self.elapsed:.1f} s') for k in silent]
         level = max((lv for lv, _ in checks), default=OK)
         st = DiagnosticStatus(name=status_name(self.node), hardware_id=self.node.get_name())

@@ -87,6 +87,32 @@ def test_a_standing_graph_without_a_plan_is_idle_not_faulty(make):
     assert level == WARN and 'no /reference' in message
 
 
+def test_before_a_realtime_start_a_silent_reference_is_the_wait_not_a_fault(make):
+    """bringup's start-up delay: until ros.start_time the reference publishes nothing, so the
+    controller and the error transform say OK, waiting (bringup printed three WARN lines of
+    'no /reference' on every deploy before); the watchdog's zeros of the wait are not counted
+    as stale; once t = 0 has passed a silent /reference warns again."""
+    import time
+
+    from diffbot_interception.nodes.error_transform_node import ErrorTransformNode
+    ahead = {'ros.mode': 'realtime', 'ros.start_time': time.time() + 30.0}
+    ctrl = make(ControllerNode, **ahead)
+    level, message, _ = _status(ctrl)
+    assert level == OK and message.startswith('waiting for the start (t = 0 in 2'), message
+    ctrl.publish = lambda *a: None
+    ctrl._stale_zero()
+    assert ctrl.diagnostics.total('stale-input zero commands') == 0
+    level, message, _ = _status(make(ErrorTransformNode, **ahead))
+    assert level == WARN and message.startswith('no /odom for') and 'no /reference' not in message
+    begun = make(ControllerNode, **{'ros.mode': 'realtime', 'ros.start_time': time.time() + 0.05})
+    time.sleep(0.1)
+    level, message, _ = _status(begun)
+    assert level == WARN and 'no /reference' in message and 'waiting' not in message
+    begun.publish = lambda *a: None
+    begun._stale_zero()
+    assert begun.diagnostics.total('stale-input zero commands') == 1
+
+
 def test_controller_counts_guard_activations_at_the_singularity(make):
     node = make(ControllerNode, **{'strategy.name': 'reference'})
     node.publish = lambda *a: None
