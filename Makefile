@@ -11,7 +11,8 @@ STAMP  := $(VENV)/.installed
 
 # `make test`: ruff, then the whole suite on both cores (pytest-xdist; the timing-sensitive
 # graph files in one serial group, see test/conftest.py), under 8 minutes on a 2-core machine.
-# `make check`: ruff and the unit tests (no ROS graph), the edit loop, under 2 minutes.
+# `make check`: ruff and the unit tests (no ROS graph) but the slow offline ones (marker `full`:
+# installs, whole reproductions, Dask clusters; make test runs them), the edit loop.
 JOBS   ?= 2
 XDIST  := -n $(JOBS) --dist loadgroup
 
@@ -48,7 +49,7 @@ test: lint
 	$(BIN)/python -m diffbot_interception.testing.passes --jobs $(JOBS) --passes $(PASSES)
 
 check: lint
-	$(BIN)/python -m pytest -q $(XDIST) --durations=10 test/unit
+	$(BIN)/python -m pytest -q $(XDIST) --durations=10 -m 'not full' test/unit
 
 bench: $(STAMP)
 	$(BIN)/python benchmarks/run_all.py

@@ -9,6 +9,8 @@ numba kernels once before the workers start (testing/warm.py); every test file i
 xdist group (its module fixtures run once), except the timing-sensitive files of
 :data:`SERIAL`, which share the group ``serial`` (one worker, one after another) and are
 handed out first, then the other graph files, then the unit tests (longest first).
+The slow offline tests (:data:`FULL_FILES`, and those using :data:`FULL_FIXTURES`) carry the
+marker ``full``: ``make check`` leaves them out (``-m 'not full'``), ``make test`` runs them.
 """
 import subprocess
 from pathlib import Path
@@ -29,6 +31,12 @@ SERIAL = ('test_lockstep_hardening.py', 'test_live_realtime.py', 'test_graph.py'
           'test_identify_bases_graph.py', 'test_sim_time.py',
           'test_foxglove_live.py', 'test_foxglove_tap.py', 'test_chain.py', 'test_readme_commands.py',
           'test_driver_restart.py', 'test_followers_realtime.py')
+
+
+#: slow offline tests (an install into a new venv, a colcon build, whole reproductions, a Dask
+#: cluster): marker ``full``, run by make test, left out of make check's edit loop
+FULL_FILES = ('test_reproduce.py',)
+FULL_FIXTURES = ('pip_venv', 'colcon_ws', 'slow_spec')
 
 
 def _xdist_workers(config) -> int:
@@ -61,6 +69,8 @@ def pytest_collection_modifyitems(config, items):
         item.add_marker(pytest.mark.xdist_group(group))
         if path.name in SERIAL:  # make test runs these in a pass of their own
             item.add_marker(pytest.mark.serial)
+        if path.name in FULL_FILES or any(f in getattr(item, 'fixturenames', ()) for f in FULL_FIXTURES):
+            item.add_marker(pytest.mark.full)
     items.sort(key=rank)  # stable: the order within a file is kept
 
 
