@@ -56,6 +56,7 @@ class Diagnostics:
         self._t = time.monotonic()
         self.elapsed = period
         self.level = None
+        self.ticks = 0  # statuses published
         self.standing = False  # a standing graph: a silent /reference is idle (IDLE_INPUTS)
         #: realtime: scenario t = 0 [ns, the node's clock]; before it a silent /reference is
         #: the start-up delay, not a fault (None: no start ahead, lockstep or already begun)
@@ -113,9 +114,11 @@ class Diagnostics:
         if self.standing and IDLE_INPUTS[0] in silent:  # no plan: idle, not a fault
             silent = [k for k in silent if k not in IDLE_INPUTS]
             checks = list(checks) + [(OK, 'idle (standing: no plan, no /reference)')]
-        elif self.waiting() and any(k in silent for k in IDLE_INPUTS):  # the reference starts at t = 0
+        elif self.waiting():  # the reference starts at t = 0
             wait = 1e-9 * (self.start_ns - self.node.get_clock().now().nanoseconds)
-            silent = [k for k in silent if k not in IDLE_INPUTS]
+            # the first period of a node is discovery's too: an input not matched yet is
+            # not a fault (the driver's /odom took 1-2 s to arrive on a deploy)
+            silent = [k for k in silent if k not in IDLE_INPUTS and self.ticks > 0]
             checks = list(checks) + [(OK, f'waiting for the start (t = 0 in {max(wait, 0.0):.1f} s)')]
         checks = list(checks) + [(WARN, f'no {k[:-3]} for {self.elapsed:.1f} s') for k in silent]
         level = max((lv for lv, _ in checks), default=OK)
@@ -149,6 +152,7 @@ class Diagnostics:
                 logger.error(text)
         self._t = now
         self._before = {k: self.total(k) for k in list(self.counts) + list(self.published)}
+        self.ticks += 1
 
 
 def _text(value) -> str:

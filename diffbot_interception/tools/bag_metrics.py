@@ -31,6 +31,7 @@ TOPICS = ('/odom', '/reference', '/tracking_error', '/cmd_vel', '/wheel_states')
 #: latched: the reference's path (figures, path error) and plan (future, end of a path)
 PLAN_TOPICS = ('/reference_path', '/reference_plan')
 LATE_COMMAND = 0.25  # [s] realtime: a first command later than this after t = 0 is warned of
+LATE_START = 0.1  # [s] a bag whose first samples come later than this (or 3 control periods) is warned of
 
 
 def _row(topic, msg, log_ns):
@@ -131,7 +132,9 @@ def align(series, cfg) -> dict:
     torque_t, torque = series['/wheel_states']
     warnings = []
     late = seconds(first - t0)
-    if late > 2 * cfg.scenario.dt_control:
+    # the chain's first answer comes a sample or two after t = 0 (the reference's first
+    # message, the next odometry, the error transform): 22 ms on a 100 Hz deploy is not late
+    if late > max(3 * cfg.scenario.dt_control, LATE_START):
         warnings.append(f'the bag starts {late:.3f} s after scenario t = 0 (first /odom, '
                         f'/reference or /tracking_error): J and T_c cover only what was recorded')
     moving = (cmd_t >= t0) & np.any(cmd != 0.0, axis=1) if len(cmd_t) else np.zeros(0, bool)

@@ -91,7 +91,8 @@ def test_before_a_realtime_start_a_silent_reference_is_the_wait_not_a_fault(make
     """bringup's start-up delay: until ros.start_time the reference publishes nothing, so the
     controller and the error transform say OK, waiting (bringup printed three WARN lines of
     'no /reference' on every deploy before); the watchdog's zeros of the wait are not counted
-    as stale; once t = 0 has passed a silent /reference warns again."""
+    as stale; a silent /odom warns from the second period on (the first is discovery's); once
+    t = 0 has passed a silent /reference warns again."""
     import time
 
     from diffbot_interception.nodes.error_transform_node import ErrorTransformNode
@@ -102,7 +103,11 @@ def test_before_a_realtime_start_a_silent_reference_is_the_wait_not_a_fault(make
     ctrl.publish = lambda *a: None
     ctrl._stale_zero()
     assert ctrl.diagnostics.total('stale-input zero commands') == 0
-    level, message, _ = _status(make(ErrorTransformNode, **ahead))
+    et = make(ErrorTransformNode, **ahead)
+    level, message, _ = _status(et)  # its first period is discovery's too: /odom not yet due
+    assert level == OK and message.startswith('waiting for the start'), message
+    et.diagnostics.tick()
+    level, message, _ = _status(et)  # a driver silent past the first period is a fault
     assert level == WARN and message.startswith('no /odom for') and 'no /reference' not in message
     begun = make(ControllerNode, **{'ros.mode': 'realtime', 'ros.start_time': time.time() + 0.05})
     time.sleep(0.1)

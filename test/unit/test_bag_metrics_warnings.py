@@ -39,3 +39,22 @@ def test_a_late_first_command_is_warned_of_in_realtime(first, warned):
 def test_lockstep_is_not_warned_of():  # its first command is the first step's by construction
     assert not [w for w in align(series(0.6, t0=0), config('lockstep'))['warnings']
                 if 'first command' in w]
+
+
+def _late_start(series_, seconds_late):
+    """The same topics with /reference and /tracking_error starting ``seconds_late`` after t = 0."""
+    out = dict(series_)
+    for topic in ('/reference', '/tracking_error'):
+        t, v = series_[topic]
+        keep = t >= T0 + int(seconds_late * 1e9)
+        out[topic] = (t[keep], v[keep])
+    return out
+
+
+@pytest.mark.parametrize('late, warned', [(0.02, False), (0.06, False), (0.5, True)])
+def test_a_bag_that_starts_late_is_warned_of_but_not_the_chains_first_sample(late, warned):
+    """The chain's first answer comes a sample or two after t = 0 (22 ms on a 100 Hz deploy
+    was warned of as a late bag); half a second is a recorder that subscribed late."""
+    text = [w for w in align(_late_start(series(0.0), late), config())['warnings']
+            if 'the bag starts' in w]
+    assert bool(text) == warned, text
