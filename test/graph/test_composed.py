@@ -23,6 +23,7 @@ from diffbot_interception.testing.rosgraph import gone, run_bringup, start_bring
 
 pytestmark = pytest.mark.timeout(150)
 MODES = ('--composed', '--processes')
+JUDGE = 6.0  # [s] of the busy chain's stepping watched for beats (the check needs > 2)
 FAULT = '''
 import importlib, os
 spec = os.environ.get('DIFFBOT_TEST_FAULT')
@@ -122,7 +123,10 @@ def test_composed_sigterm_final_zero_and_complete_bag(tmp_path, mode):
 def test_a_busy_composed_graph_keeps_beating_for_the_stall_watch(tmp_path):
     """A lockstep chain in one process never lets the executor idle; each node's progress
     must still reach bringup's stall watch while it steps (before the fix the beats stopped
-    for as long as the chain ran: the 60-minute soak was ended as stalled after 20 s)."""
+    for as long as the chain ran: the 60-minute soak was ended as stalled after 20 s).
+    JUDGE s of stepping are watched, then SIGINT ends the still-busy chain (exit 0, as a
+    signal's end is: the plant halted although the executor never idles); the whole 30,000
+    steps took 15-19 s here without judging more than those first seconds."""
     import json
 
     from diffbot_interception.contract import ENV
@@ -136,6 +140,7 @@ def test_a_busy_composed_graph_keeps_beating_for_the_stall_watch(tmp_path):
     args = [sys.executable, '-m', 'diffbot_interception.nodes.composed', '--sim-time',
             '--ros-args', '--params-file', str(params)]
     seen = []  # (wall s, plant's beat, plant's /odom stamp [ns])
+    signalled = None  # wall s of the SIGINT, once JUDGE s of stepping were seen
     with GraphProcess(args, next_domain(), log=tmp_path / 'composed.log',
                       env=dict(os.environ, **{ENV: str(beats)})) as proc:
         while proc.poll() is None:
@@ -144,11 +149,18 @@ def test_a_busy_composed_graph_keeps_beating_for_the_stall_watch(tmp_path):
                 seen.append((time.monotonic(), info['beat'], info['stamps'].get('odom')))
             except (OSError, ValueError):
                 pass
+            stepped = [t for t, _, odom in seen if odom]
+            if stepped and stepped[-1] - stepped[0] > JUDGE and signalled is None:
+                proc.send_signal(signal.SIGINT)  # judged: stop the chain while it is busy
+                signalled = time.monotonic()
             time.sleep(0.05)
-    assert proc.returncode == 0, (tmp_path / 'composed.log').read_text()
+    log = (tmp_path / 'composed.log').read_text()
+    assert proc.returncode == 0, log
     stepping = [(t, b) for t, b, odom in seen if odom]
     assert stepping, 'no progress written while the plant stepped'
     assert stepping[-1][0] - stepping[0][0] > 2.0, 'the run was too short to judge'
+    if signalled is not None:  # the busy chain heard the signal and ended promptly
+        assert 'stopped by signal' in log and time.monotonic() - signalled < 10.0, log
     changes = [t for (t, b), (_, b0) in zip(stepping[1:], stepping) if b != b0]
     gaps = np.diff([stepping[0][0], *changes, stepping[-1][0]])
     assert gaps.max() < 1.0, f'no beat for {gaps.max():.2f} s while the plant stepped'
