@@ -98,7 +98,8 @@ def test_composed_sigterm_final_zero_and_complete_bag(tmp_path, mode):
     the graph does not wait for the recorder, which misses what was sent before it subscribed
     (a few of the first), but nothing after: no gap in any publisher's sequence numbers."""
     out = tmp_path / 'run'
-    with start_bringup(out, '--composed', '--mode', mode, '--duration', '60') as proc:
+    with start_bringup(out, '--composed', '--mode', mode, '--duration', '60',
+                       *(('--startup-delay', '4') if mode == 'realtime' else ())) as proc:
         text = wait_for_text(out / 'logs' / 'composed.log', 'progress: t = 1.0', timeout=60)
         assert 'Traceback' not in text
         members = proc.members()

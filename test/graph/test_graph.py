@@ -25,6 +25,9 @@ from diffbot_interception.testing.rosgraph import (
 
 # each test runs a real graph: seconds alone, several times that on a loaded 2-core machine
 pytestmark = pytest.mark.timeout(150)
+#: [s] bringup's --startup-delay of the realtime run: its composed process has every node up
+#: about 2 s after bringup starts on this 2-core machine (bringup's default, 6, waits longer)
+STARTUP_DELAY = '4'
 
 
 def test_realtime_graph_converges(tmp_path):
@@ -32,7 +35,7 @@ def test_realtime_graph_converges(tmp_path):
     100 Hz it chatters even offline), so this runs the controller at 200 Hz."""
     out = tmp_path / 'rt'
     proc = run_bringup(out, '--mode', 'realtime', '--duration', '3', '--strategy', 'reference',
-                       '--set', 'scenario.dt_control=0.005',
+                       '--startup-delay', STARTUP_DELAY, '--set', 'scenario.dt_control=0.005',
                        'perturbation.enabled=false')
     assert proc.returncode == 0, proc.stderr + proc.stdout
     run = json.loads((out / 'metrics.json').read_text())['runs'][0]
