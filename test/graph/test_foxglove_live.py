@@ -32,7 +32,9 @@ RATES = {'/odom': 1 / DT_CONTROL, '/cmd_vel': 1 / DT_CONTROL,
 #: 2-core machine (80 Hz of 100 seen with another test's pip install beside it)
 RATE_TOLERANCE = 0.25
 PASS_LOSS = 0.03  # the client gets at least 97 % of what the recorder got in the same window
-DURATION, DELAY = 10.0, 10.0  # [s] scenario, and bringup's --startup-delay
+#: [s] scenario, and bringup's --startup-delay: the bridge listened 2.3 s after bringup's start
+#: here (7.7 s before t = 0 at a delay of 10), so at 8 the client has over 5 s to connect
+DURATION, DELAY = 10.0, 8.0
 HORIZON = '/error_transform.strategy.horizon'
 ELSEWHERE = 0.65  # [s] the horizon another parameter client sets
 
@@ -56,6 +58,7 @@ def realtime(node, tmp_path_factory):
         start = yaml.safe_load((out / 'params.yaml').read_text())['/**']['ros__parameters'][
             'ros']['start_time']
         now = time.time()
+        assert start - now > 1.0, f'the bridge listened only {start - now:.2f} s before t = 0'
         client = Client(node, {'url': url, 'seconds': start + DURATION + 0.5 - now,
                                'keep': list(RATES),
                                'param': {'name': HORIZON, 'value': 0.55, 'bad': -1.0,
