@@ -134,7 +134,8 @@ def _running(p) -> bool:
 def test_no_orphans_when_bringup_is_killed(tmp_path, layout, names):
     """SIGKILL of bringup during a --no-plant run: every node ends by itself, the
     controller's last word to the driver is zero; no nonzero command more than 1 s
-    later, no process left after 3 s."""
+    later, no process left after 3 s (the watch ends as soon as every node has, its last
+    messages heard 0.3 s after: nothing is left to send one)."""
     domain = next_domain()
     lis = Listener(domain)
     driver = LagDriver(lis.node, v_max=8.0, w_max=20.0, a_max=50.0, alpha_max=400.0, tau=0.03,
@@ -148,15 +149,20 @@ def test_no_orphans_when_bringup_is_killed(tmp_path, layout, names):
         _wait_file(out / 'params.yaml', lis)
         t0 = load_config(out / 'params.yaml').ros.start_time
         lis.spin_for(t0 + 1.5 - time.time())
+        # the robot being driven (under load the --processes nodes come up as late as t = 0:
+        # at load 4-5 two runs in three were not driving yet at t = 1.5 s)
+        driven = lambda: any(v != 0.0 for _, v, _ in driver.cmds[-20:])  # noqa: E731
+        lis.spin_for(15.0, until=driven)
         children = node_pids(proc)
         assert names <= set(children), children
-        assert any(v != 0.0 for _, v, _ in driver.cmds[-20:]), 'the robot was not being driven'
+        assert driven(), 'the robot was not being driven'
         proc.kill()
         t_kill, ended = time.time(), {}
-        while time.time() < t_kill + 3.0:
+        while time.time() < t_kill + 3.0 and len(ended) < len(children):
             lis.spin_for(0.02)
             ended.update({n: time.time() - t_kill for n, p in children.items()
                           if n not in ended and not _running(p)})
+        lis.spin_for(0.3)  # every node gone (or 3 s up): what they sent last arrives
         alive = [p for p in children.values() if _running(p)]
     finally:
         if proc.poll() is None:
