@@ -12,6 +12,7 @@ import time
 import numpy as np
 import pytest
 import yaml
+from geometry_msgs.msg import TwistStamped
 from mcap_ros2.reader import read_ros2_messages
 from rclpy.parameter import Parameter
 from rclpy.parameter_client import AsyncParameterClient
@@ -21,6 +22,9 @@ from diffbot_interception.core.params import load_config
 from diffbot_interception.testing.livegraph import NEW_GAINS, call, series, statuses, switch_time
 from diffbot_interception.testing.rosgraph import Listener, next_domain, start_bringup
 from diffbot_interception.wire.messages import posture, stamp_ns, twist_of
+
+#: non-zero commands (at 200 Hz) heard before the gains change: the test asks > 100 of each
+OLD_COMMANDS = 200
 
 
 @pytest.fixture(scope='module')
@@ -38,9 +42,16 @@ def realtime_live(tmp_path_factory):
         assert client.wait_for_services(30.0), 'no parameter services'
         start = yaml.safe_load((out / 'params.yaml').read_text())['/**']['ros__parameters']['ros']['start_time']
         # at 3 s: the first commands came up to 1.7 s after t = 0 once the nodes were managed
-        # (lifecycle services: more endpoints to discover in the 3 s startup delay)
-        while time.time() < start + 3.0 and proc.poll() is None:
-            time.sleep(0.05)
+        # (lifecycle services: more endpoints to discover in the 3 s startup delay), and 2.7 s
+        # after it beside another test's load (69 old-gain commands, not > 100): so also not
+        # before OLD_COMMANDS non-zero commands were heard here, but no later than 4.2 s (the
+        # new gains then still have 0.8 s, 160 commands at 200 Hz)
+        moving = []
+        lis.node.create_subscription(TwistStamped, 'cmd_vel', lambda m: moving.append(
+            m.twist.linear.x != 0.0 or m.twist.angular.z != 0.0), 100)
+        while proc.poll() is None and time.time() < start + 4.2 and (
+                time.time() < start + 3.0 or sum(moving) < OLD_COMMANDS):
+            lis.spin_for(0.05)
         t_req = time.time()
         good = call(lis, client.set_parameters([Parameter('fosmc.gains.reference', value=NEW_GAINS)]))
         t_resp = time.time()
