@@ -273,6 +273,9 @@ def test_plant_drops_malformed_cmd_vel_and_brakes_when_it_stops(tmp_path):
     assert 'non-finite /cmd_vel dropped' in text and 'braking to zero' in text
 
 
+PAIR_PERIOD = 0.01  # [s] between the /reference + /odom pairs sent to the error transform
+
+
 def test_error_transform_drops_malformed_odometry_and_reference(tmp_path):
     domain = next_domain()
     proc, log = _start_node(tmp_path, 'error_transform_node', {}, domain)
@@ -284,13 +287,25 @@ def test_error_transform_drops_malformed_odometry_and_reference(tmp_path):
     ref_pub = lis.node.create_publisher(Odometry, 'reference', QOS)
     bad = [math.nan, math.inf, -math.inf, 1e300]
     try:
-        lis.spin_for(3.0)
+        node = lis.node  # the node up and matched (its readers and writer seen here), then
+        # 0.5 s for its writer to match this reader in its process (it was a fixed 3 s)
+        matched = lambda: (node.count_subscribers('/odom') >= 1  # noqa: E731
+                           and node.count_subscribers('/reference') >= 1
+                           and node.count_publishers('/tracking_error') >= 1)
+        assert lis.spin_for(30.0, until=matched), 'the error transform never matched:\n' + \
+            log.read_text()
+        lis.spin_for(0.5)
+        # 100 Hz pairs, spinning between them (lis.spin_for(0.005) spun 20 ms slices: about
+        # 24 ms a pair, 7 s for the 300)
+        t_next = time.monotonic()
         for i in range(300):
             t = time.time()
             x = bad[i % 4] if i % 3 == 0 else 1.0
             ref_pub.publish(odom_msg(t if i % 7 else 0.0, 4.0, x if i % 5 == 0 else 0.0, 1.5, 4.0, 1.0))
             odom_pub.publish(odom_msg(t, x, 2.0, math.pi))
-            lis.spin_for(0.005)
+            t_next += PAIR_PERIOD
+            while (left := t_next - time.monotonic()) > 0.0:
+                lis.executor.spin_once(timeout_sec=left)
         lis.spin_for(0.5)
         assert proc.poll() is None, 'the error transform crashed:\n' + log.read_text()
     finally:
