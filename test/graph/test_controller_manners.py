@@ -19,12 +19,13 @@ from diffbot_interception.testing.standin import HOUR, error_msg, odom_msg
 NODE = [sys.executable, '-m', 'diffbot_interception.nodes.{}', '--ros-args', '--params-file']
 
 
-def _start(spawn, tmp_path, node, overrides, domain, *extra):
+def _start(spawn, tmp_path, node, overrides, domain, *extra, name=None):
+    """``node`` with ``overrides``, its log ``<name>.log`` (default the node's)."""
     cfg = load_config(None, {'ros.mode': 'realtime', 'strategy.name': 'reference', **overrides})
-    params = tmp_path / f'{node}.yaml'
+    params = tmp_path / f'{name or node}.yaml'
     dump_config(cfg, params)
     args = [a.format(node) for a in NODE] + [str(params), *extra]
-    return spawn(node, args, domain)
+    return spawn(name or node, args, domain)
 
 
 class Feeder:
@@ -163,10 +164,13 @@ def test_best_effort_odometry_is_heard_and_qos_overrides_are_accepted(spawn, tmp
     assert _sub_reliability(lis, '/odom') == ReliabilityPolicy.RELIABLE, over.log_path.read_text()
     over.send_signal(signal.SIGINT)
     assert over.wait(timeout=10) == 0
-    # a misspelt policy or a bad value is refused at start, naming it
-    for item in ('qos_overrides./odom.subscription.reliabilty:=reliable',
-                 'qos_overrides./odom.subscription.reliability:=sometimes'):
-        bad = _start(spawn, tmp_path, 'error_transform_node', {}, domain, '-p', item)
+    # a misspelt policy or a bad value is refused at start, naming it (the two side by side,
+    # each with its own log)
+    items = ('qos_overrides./odom.subscription.reliabilty:=reliable',
+             'qos_overrides./odom.subscription.reliability:=sometimes')
+    bads = [_start(spawn, tmp_path, 'error_transform_node', {}, domain, '-p', item,
+                   name=f'error_transform_bad{k}') for k, item in enumerate(items)]
+    for item, bad in zip(items, bads):
         assert bad.wait(timeout=30) == 2
         text = bad.log_path.read_text()
         assert item.split(':=')[0] in text and 'Traceback' not in text, text
