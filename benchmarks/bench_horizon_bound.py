@@ -21,6 +21,7 @@ import os
 import pathlib
 
 import numpy as np
+from bench_skid_model import simulated_error
 
 from diffbot_interception.core.params import load_config
 from diffbot_interception.core.paths.timed import path_error
@@ -32,12 +33,9 @@ NAMES = ('g1', 'g2', 'T_h')
 
 
 def circle_error(cfg):
-    """(largest, mean) path error [m] over the last half of cfg's simulated run (true pose)."""
-    r = simulate(cfg)
-    n = int(r.n_valid[0])
-    ref, t = r.reference(0)[:, :2], r.t[:n]
-    sel = t >= t[-1] - 0.5 * cfg.scenario.duration
-    e = path_error(ref, r.state[0, :n, :2][sel])
+    """(largest, mean) path error [m] over the last half of cfg's simulated run (true pose),
+    the window bench_skid_model and the bases' graph test use."""
+    e = simulated_error(cfg)
     return e.max(), e.mean()
 
 
