@@ -60,9 +60,9 @@ def robot_scenario(v_limit: float, w_limit: float, stamped: bool) -> dict:
     Parameters
     ----------
     v_limit : float
-        The command limit on |v| [m/s] (``limits.v_max``), > 0.
+        The achieved limit on |v| [m/s] (``limits.v_max`` times ``limits.gain_v``), > 0.
     w_limit : float
-        The command limit on |omega| [rad/s] (``limits.w_max``), > 0.
+        The achieved limit on |omega| [rad/s] (``limits.w_max`` times ``limits.gain_w``), > 0.
     stamped : bool
         Whether the driver takes TwistStamped (``ros.cmd_vel_stamped``).
 
@@ -127,7 +127,10 @@ def identified_params_file(ident: Identification, base_cfg, path, *, margin: flo
     values = identification_params(ident, margin, base_cfg.scenario.dt_plant)
     over = dict(overrides or {})
     if scenario:
-        over = {**robot_scenario(values['limits.v_max'], values['limits.w_max'],
+        # the reference is what the robot achieves: the command limits times the gains
+        # (a skid-steer turning at 0.43 x its command got a circle it could not turn)
+        over = {**robot_scenario(values['limits.v_max'] * values['limits.gain_v'],
+                                 values['limits.w_max'] * values['limits.gain_w'],
                                  over.get('ros.cmd_vel_stamped', True)), **over}
     cfg = base_cfg.replace(**values, **over)
     path = Path(path)

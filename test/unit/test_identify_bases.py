@@ -91,3 +91,18 @@ def test_a_fit_below_the_held_out_bar_is_refused_saying_what_to_try(tmp_path, ga
     assert 'no motion' not in proc.stderr and proc.stderr.count('\n') == 1
     assert not (tmp_path / 'robot.yaml').exists()
     assert (tmp_path / 'robot_fit.png').read_bytes().startswith(PNG_MAGIC)
+
+
+def test_identifys_circle_asks_what_the_robot_achieves_not_its_command_limits(skid, tmp_path):
+    """The default circle identify writes is in achieved units: its turn rate is at most half
+    of what the robot achieves (limits.w_max x limits.gain_w), not half the command limit
+    (found run by hand: the skid stand-in, turning at 0.43 x its command, got a 0.48 rad/s
+    circle above the 0.42 rad/s it can turn, and tune drove both gains to zero)."""
+    from diffbot_interception.core.params import load_config
+    from diffbot_interception.identification.profile import identified_params_file
+    _, ident = skid
+    cfg = identified_params_file(ident, load_config(None), tmp_path / 'robot.yaml', scenario=True).cfg
+    achieved_w = cfg.limits.w_max * cfg.limits.gain_w
+    assert cfg.limits.gain_w < 0.6
+    assert abs(cfg.scenario.w_d) <= 0.5 * achieved_w + 1e-12
+    assert cfg.scenario.v_d == pytest.approx(0.5 * cfg.limits.v_max * cfg.limits.gain_v)
