@@ -99,7 +99,8 @@ def test_before_a_realtime_start_a_silent_reference_is_the_wait_not_a_fault(make
     ahead = {'ros.mode': 'realtime', 'ros.start_time': time.time() + 30.0}
     ctrl = make(ControllerNode, **ahead)
     level, message, _ = _status(ctrl)
-    assert level == OK and message.startswith('waiting for the start (t = 0 in 2'), message
+    assert level == OK and message.startswith('waiting for the start (t = 0 in '), message
+    assert 28.0 < float(message.split(' in ')[1].split()[0]) <= 30.0, message
     ctrl.publish = lambda *a: None
     ctrl._stale_zero()
     assert ctrl.diagnostics.total('stale-input zero commands') == 0

@@ -57,7 +57,17 @@ def test_no_priority_asked_leaves_normal_scheduling():
     assert float(out.stdout.split()[-1]) == 0.005  # Python's default, untouched
 
 
+def _others_may_read(path) -> bool:
+    """True when a user other than the owner may reach ``path`` (every directory above it
+    searchable by others): a checkout under ``mktemp -d`` (mode 0700) is not."""
+    from pathlib import Path
+    return all(p.stat().st_mode & 0o001 for p in Path(path).resolve().parents)
+
+
 @pytest.mark.skipif(os.geteuid() != 0, reason='dropping to nobody needs root')
+@pytest.mark.skipif(not _others_may_read(rt_sched.__file__),
+                    reason='the checkout is not readable by nobody (a directory above it is 0700, '
+                           'e.g. mktemp -d): the child could not import the package')
 def test_a_user_who_may_not_gets_one_warning_and_normal_scheduling():
     out = child(DROP, 50)
     assert out.returncode == 0, out.stderr
